@@ -1,0 +1,39 @@
+cmake_minimum_required(VERSION 3.18)
+project(srpose LANGUAGES CXX VERSION 0.1.0)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SRPOSE_BUILD_TESTS "Build the unit tests" ON)
+option(SRPOSE_WERROR "Treat warnings as errors in srpose code" ON)
+option(SRPOSE_NATIVE "Optimise for the build machine (-march=native); off in what ships" OFF)
+set(SRPOSE_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
+
+# Torch: Debian's libtorch-dev by default, any LibTorch (CUDA included) via CMAKE_PREFIX_PATH.
+find_package(Torch REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(Threads REQUIRED)
+
+include(cmake/SrposeTargets.cmake)
+
+foreach(layer src/srpose/core src/srpose/geometry src/srpose/features src/srpose/model
+              src/srpose/metrics src/srpose/viz datasets train eval src/srpose/api src/srpose/cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
+    add_subdirectory(${layer})
+  endif()
+endforeach()
+
+if(SRPOSE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

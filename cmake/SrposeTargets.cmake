@@ -1,0 +1,40 @@
+# Shared compile settings for srpose targets.
+set(SRPOSE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
+set(SRPOSE_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH "The shared/ folder with SPEC fixtures")
+
+function(srpose_compile_options target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  if(SRPOSE_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+  if(SRPOSE_NATIVE)
+    target_compile_options(${target} PRIVATE -march=native)
+  endif()
+  if(SRPOSE_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=${SRPOSE_SANITIZE} -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=${SRPOSE_SANITIZE})
+  endif()
+endfunction()
+
+# srpose_library(NAME SOURCES ... DEPS ...): one library per layer, linked bottom-up.
+function(srpose_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_library(${name} STATIC ${ARG_SOURCES})
+  target_include_directories(${name} PUBLIC ${SRPOSE_ROOT}/src ${SRPOSE_ROOT})
+  target_link_libraries(${name} PUBLIC ${ARG_DEPS})
+  # torch/torch.h dominates compile time; one precompiled header serves every layer.
+  if(TARGET srpose_pch)
+    target_precompile_headers(${name} REUSE_FROM srpose_pch)
+  endif()
+  srpose_compile_options(${name})
+endfunction()
+
+function(srpose_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_testing GTest::gtest GTest::gtest_main)
+  target_precompile_headers(${name} REUSE_FROM srpose_pch)
+  srpose_compile_options(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "SRPOSE_SHARED_DIR=${SRPOSE_SHARED_DIR};SRPOSE_BUILD_DIR=${CMAKE_BINARY_DIR};SRPOSE_SOURCE_DIR=${SRPOSE_ROOT}")
+endfunction()

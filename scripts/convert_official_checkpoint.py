@@ -1,0 +1,107 @@
+#!/usr/bin/python3
+"""Convert a released SRPose Lightning checkpoint into a file `srpose` loads directly.
+
+Usage: /usr/bin/python3 scripts/convert_official_checkpoint.py IN.ckpt OUT.ckpt
+
+Runs on Debian's python3 with python3-torch; Lightning is not needed: its AttributeDict is
+replaced by a stand-in module before loading. The output is a torch.save zip of
+{"format": "srpose", "version": 1, "hyper_parameters": {...}, "model": {...},
+ "extractor": {...}, "config": ""} (see src/srpose/model/checkpoint.h).
+"""
+import os
+import sys
+import types
+
+DESCRIPTOR_DIMS = {"superpoint": 256, "sift": 128, "disk": 128, "aliked": 128}
+
+
+def fail(message):
+    print(f"convert_official_checkpoint: {message}", file=sys.stderr)
+    sys.exit(1)
+
+
+def install_lightning_stand_in():
+    # Debian's torch 1.13 ignores torch.load(pickle_module=...), so register the module
+    # the pickle refers to under its own name.
+    data = types.ModuleType("lightning.fabric.utilities.data")
+
+    class AttributeDict(dict):
+        pass
+
+    data.AttributeDict = AttributeDict
+    for name in ("lightning", "lightning.fabric", "lightning.fabric.utilities"):
+        sys.modules.setdefault(name, types.ModuleType(name))
+    sys.modules["lightning.fabric.utilities.data"] = data
+
+
+def convert(source):
+    import torch
+
+    if not isinstance(source, dict) or "state_dict" not in source:
+        fail("input has no 'state_dict': not a Lightning checkpoint")
+    state = source["state_dict"]
+    hparams = dict(source.get("hyper_parameters") or {})
+    for key in ("task", "n_layers", "num_heads", "features"):
+        if key not in hparams:
+            fail(f"hyper_parameters lack '{key}' (found: {sorted(hparams)})")
+    model = {k[len("module."):]: v.detach().clone().contiguous()
+             for k, v in state.items() if k.startswith("module.")}
+    extractor = {k[len("extractor."):]: v.detach().clone().contiguous()
+                 for k, v in state.items() if k.startswith("extractor.")}
+    if "posenc.weight" not in model:
+        fail("state_dict has no 'module.posenc.weight': not an SRPose checkpoint")
+    d_model = int(model["posenc.weight"].shape[0]) * int(hparams["num_heads"])
+    if "input_proj.weight" in model:
+        descriptor_dim = int(model["input_proj.weight"].shape[1])
+    else:
+        descriptor_dim = DESCRIPTOR_DIMS.get(str(hparams["features"]), d_model)
+    hyper = {
+        "task": str(hparams["task"]),
+        "n_layers": int(hparams["n_layers"]),
+        "num_heads": int(hparams["num_heads"]),
+        "d_model": d_model,
+        "descriptor_dim": descriptor_dim,
+        "features": str(hparams["features"]),
+        "num_keypoints": int(hparams.get("num_keypoints", 1024)),
+        "guidance": True,
+        "cross_attention": True,
+        "position_encoding": True,
+        "intrinsic_calibration": True,
+    }
+    return {"format": "srpose", "version": 1, "hyper_parameters": hyper, "model": model,
+            "extractor": extractor, "config": ""}
+
+
+def main(argv):
+    if len(argv) != 3:
+        print(__doc__.strip().splitlines()[2], file=sys.stderr)
+        sys.exit(2)
+    src, dst = argv[1], argv[2]
+    if not os.path.isfile(src):
+        fail(f"{src}: no such file")
+    try:
+        import torch
+    except ImportError:
+        fail("python3-torch is missing; run with Debian's /usr/bin/python3 (scripts/setup.sh installs it)")
+    install_lightning_stand_in()
+    try:
+        source = torch.load(src, map_location="cpu")
+    except Exception as e:  # any unreadable input ends with one line
+        fail(f"{src}: cannot read as a torch checkpoint ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})")
+    out = convert(source)
+    tmp = f"{dst}.tmp.{os.getpid()}"
+    try:
+        torch.save(out, tmp)
+        os.replace(tmp, dst)
+    except OSError as e:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        fail(f"{dst}: cannot write ({e.strerror})")
+    hp = out["hyper_parameters"]
+    print(f"wrote {dst}: task {hp['task']}, {hp['n_layers']} layers, {hp['num_heads']} heads, "
+          f"features {hp['features']} ({hp['descriptor_dim']}-d), {len(out['model'])} model and "
+          f"{len(out['extractor'])} extractor tensors")
+
+
+if __name__ == "__main__":
+    main(sys.argv)

@@ -1,0 +1,42 @@
+// The whole resolved config of a run: one section per component. Key names are shared by
+// every subcommand (`--set model.n_layers=2` works everywhere).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "datasets/options.h"
+#include "srpose/core/config.h"
+#include "srpose/features/options.h"
+#include "srpose/model/loss.h"
+#include "srpose/model/options.h"
+#include "train/options.h"
+
+namespace srpose::cli {
+
+struct AppConfig {
+  ModelOptions model;
+  DetectorOptions detector;
+  DataOptions data;
+  TrainerOptions trainer;
+  LossOptions loss;
+  // Checkpoint a training run starts from (fine-tuning); `--init` overrides it.
+  std::string init;
+
+  template <class V>
+  void Visit(V& v) {
+    v.Section("model", model, "the SRPose regressor");
+    v.Section("detector", detector, "the frozen sparse detector");
+    v.Section("data", data, "the pair dataset");
+    v.Section("trainer", trainer, "the training loop");
+    v.Section("loss", loss, "loss weights");
+    v.Field("init", init, "checkpoint to start training from");
+  }
+  void Check() const {}
+};
+
+// Loads --config (optional) and --set overrides, validates, and logs the resolved YAML.
+AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::string>& overrides,
+                        std::string* resolved_yaml);
+
+}  // namespace srpose::cli

@@ -1,0 +1,9 @@
+// Subcommands of the `srpose` executable; each returns the process exit status.
+#pragma once
+
+namespace srpose::cli {
+
+int RunInfer(int argc, char** argv);
+int RunConfig(int argc, char** argv);
+
+}  // namespace srpose::cli

@@ -1,0 +1,68 @@
+// srpose: one executable, one short function per subcommand.
+#include <c10/util/Exception.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "srpose/cli/commands.h"
+#include "srpose/core/error.h"
+
+namespace {
+
+struct Command {
+  const char* name;
+  const char* help;
+  std::function<int(int, char**)> run;
+};
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> commands = {
+      {"infer", "relative pose of two views (features npz)", srpose::cli::RunInfer},
+      {"config", "print the resolved config", srpose::cli::RunConfig},
+  };
+  return commands;
+}
+
+void PrintUsage() {
+  std::fprintf(stderr, "usage: srpose COMMAND [flags]   (srpose COMMAND --help for its flags)\n");
+  for (const auto& c : Commands()) std::fprintf(stderr, "  %-10s %s\n", c.name, c.help);
+}
+
+// One line on stderr per failure: the first line of the message.
+void PrintError(const std::string& message) {
+  std::fprintf(stderr, "srpose: error: %s\n", message.c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  spdlog::set_pattern("[%H:%M:%S %^%l%$] %v");
+  if (const char* level = std::getenv("SRPOSE_LOG")) spdlog::set_level(spdlog::level::from_str(level));
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    PrintUsage();
+    return argc < 2 ? 2 : 0;
+  }
+  for (const auto& command : Commands()) {
+    if (command.name != std::string(argv[1])) continue;
+    try {
+      return command.run(argc, argv);
+    } catch (const srpose::UsageError& e) {
+      PrintError(e.what());
+      return 2;
+    } catch (const c10::Error& e) {
+      const std::string msg = e.what_without_backtrace();
+      PrintError(msg.substr(0, msg.find('\n')));
+      return 1;
+    } catch (const std::exception& e) {
+      PrintError(e.what());
+      return 1;
+    }
+  }
+  PrintError(std::string("unknown command '") + argv[1] + "'");
+  PrintUsage();
+  return 2;
+}

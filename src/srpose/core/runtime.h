@@ -1,0 +1,22 @@
+// Process-wide runtime settings: thread count, device selection and the BLAS check.
+#pragma once
+
+#include <torch/types.h>
+
+#include <string>
+
+namespace srpose {
+
+// Sets LibTorch's intra-op threads; threads <= 0 means all cores.
+void SetThreads(int threads);
+int Threads();
+
+// Parses "cpu", "cuda" or "cuda:N"; refuses CUDA when this LibTorch was built without it.
+torch::Device ParseDevice(const std::string& name);
+
+// Path of the BLAS library LibTorch runs on (resolved through Debian's alternatives).
+std::string BlasLibrary();
+// Logs one warning per process when the BLAS is Debian's slow reference implementation.
+void WarnIfReferenceBlas();
+
+}  // namespace srpose

@@ -1,0 +1,27 @@
+#include "srpose/features/options.h"
+
+#include <cstdio>
+
+namespace srpose {
+
+std::pair<int, int> DetectorOptions::ResizeTarget() const {
+  if (resize == "none") return {0, 0};
+  int w = 0, h = 0;
+  char x = 0, extra = 0;
+  if (std::sscanf(resize.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 8 ||
+      h < 8 || w > 16384 || h > 16384) {
+    throw ConfigError("resize", "must be WxH with 8 <= W, H <= 16384, or none (got '" + resize + "')");
+  }
+  return {w, h};
+}
+
+void DetectorOptions::Check() const {
+  CheckKey(max_keypoints >= 1 && max_keypoints <= 65536, "max_keypoints", max_keypoints,
+           "must be in [1, 65536]");
+  CheckKey(nms_radius >= 0 && nms_radius <= 64, "nms_radius", nms_radius, "must be in [0, 64]");
+  CheckKey(border >= 0, "border", border, "must be >= 0");
+  CheckKey(threshold >= 0 && threshold < 1, "threshold", threshold, "must be in [0, 1)");
+  ResizeTarget();
+}
+
+}  // namespace srpose

@@ -1,0 +1,228 @@
+#include "srpose/model/checkpoint.h"
+
+#include <torch/serialize.h>
+#include <torch/torch.h>
+
+#include "srpose/core/error.h"
+#include "srpose/core/file_io.h"
+
+namespace srpose {
+namespace {
+
+using GenericDict = c10::impl::GenericDict;
+
+constexpr int64_t kFormatVersion = 1;
+
+GenericDict StringDict(const c10::TypePtr& value_type) {
+  return GenericDict(c10::StringType::get(), value_type);
+}
+
+GenericDict ToDict(const TensorMap& map) {
+  auto dict = StringDict(c10::TensorType::get());
+  for (const auto& [key, tensor] : map) dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
+  return dict;
+}
+
+std::string ListNames(const std::vector<std::string>& names) {
+  std::string out;
+  for (size_t i = 0; i < names.size() && i < 6; ++i) out += (i ? ", " : "") + names[i];
+  if (names.size() > 6) out += ", ... (" + std::to_string(names.size() - 6) + " more)";
+  return out;
+}
+
+class DictReader {
+ public:
+  DictReader(GenericDict dict, std::string what) : dict_(std::move(dict)), what_(std::move(what)) {}
+  bool Has(const std::string& key) const { return dict_.contains(key); }
+  c10::IValue Get(const std::string& key) const {
+    SRPOSE_CHECK(Has(key), what_, ": missing entry '", key, "'");
+    return dict_.at(key);
+  }
+  DictReader Sub(const std::string& key) const {
+    const auto value = Get(key);
+    SRPOSE_CHECK(value.isGenericDict(), what_, ": entry '", key, "' is not a dict");
+    return DictReader(value.toGenericDict(), what_ + ":" + key);
+  }
+  int64_t Int(const std::string& key) const {
+    const auto v = Get(key);
+    SRPOSE_CHECK(v.isInt() || v.isBool(), what_, ": '", key, "' must be an integer");
+    return v.isBool() ? v.toBool() : v.toInt();
+  }
+  bool Bool(const std::string& key, bool fallback) const {
+    if (!Has(key)) return fallback;
+    const auto v = Get(key);
+    SRPOSE_CHECK(v.isBool() || v.isInt(), what_, ": '", key, "' must be a bool");
+    return v.isBool() ? v.toBool() : v.toInt() != 0;
+  }
+  std::string Str(const std::string& key) const {
+    const auto v = Get(key);
+    SRPOSE_CHECK(v.isString(), what_, ": '", key, "' must be a string");
+    return v.toStringRef();
+  }
+  TensorMap Tensors() const {
+    TensorMap out;
+    for (const auto& item : dict_) {
+      SRPOSE_CHECK(item.key().isString() && item.value().isTensor(), what_,
+                   ": every entry must be a named tensor");
+      out[item.key().toStringRef()] = item.value().toTensor();
+    }
+    return out;
+  }
+  template <class F>
+  void ForEach(F f) const {
+    for (const auto& item : dict_) {
+      SRPOSE_CHECK(item.key().isString(), what_, ": keys must be strings");
+      f(item.key().toStringRef(), item.value());
+    }
+  }
+
+ private:
+  GenericDict dict_;
+  std::string what_;
+};
+
+c10::IValue ReadPickle(const std::string& path) {
+  const std::string bytes = ReadFile(path);
+  SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
+  try {
+    return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
+  } catch (const c10::Error& e) {
+    const std::string why = e.what_without_backtrace();
+    if (why.find("AttributeDict") != std::string::npos || why.find("lightning") != std::string::npos) {
+      SRPOSE_FAIL(path, ": this is a released Lightning checkpoint; convert it first with: "
+                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+    }
+    SRPOSE_FAIL(path, ": not a readable srpose checkpoint (", why.substr(0, why.find('\n')), ")");
+  }
+}
+
+}  // namespace
+
+Checkpoint LoadCheckpoint(const std::string& path) {
+  const c10::IValue root = ReadPickle(path);
+  SRPOSE_CHECK(root.isGenericDict(), path, ": not an srpose checkpoint (top level is not a dict)");
+  DictReader top(root.toGenericDict(), path);
+  if (!top.Has("format") && top.Has("state_dict")) {
+    SRPOSE_FAIL(path, ": looks like a released Lightning checkpoint; convert it first with: "
+                "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+  }
+  SRPOSE_CHECK(top.Has("format") && top.Str("format") == "srpose", path,
+               ": not an srpose checkpoint (no format: srpose entry)");
+  SRPOSE_CHECK(top.Int("version") <= kFormatVersion, path, ": checkpoint format version ",
+               top.Int("version"), " is newer than this srpose (", kFormatVersion, ")");
+  Checkpoint ck;
+  const DictReader hp = top.Sub("hyper_parameters");
+  ck.model.task = hp.Str("task");
+  ck.model.n_layers = static_cast<int>(hp.Int("n_layers"));
+  ck.model.num_heads = static_cast<int>(hp.Int("num_heads"));
+  ck.model.d_model = hp.Has("d_model") ? static_cast<int>(hp.Int("d_model")) : 256;
+  ck.model.descriptor_dim = static_cast<int>(hp.Int("descriptor_dim"));
+  ck.model.guidance = hp.Bool("guidance", true);
+  ck.model.cross_attention = hp.Bool("cross_attention", true);
+  ck.model.position_encoding = hp.Bool("position_encoding", true);
+  ck.model.intrinsic_calibration = hp.Bool("intrinsic_calibration", true);
+  ck.features = hp.Str("features");
+  ck.num_keypoints = hp.Has("num_keypoints") ? hp.Int("num_keypoints") : 1024;
+  try {
+    ck.model.Check();
+  } catch (const ConfigError& e) {
+    SRPOSE_FAIL(path, ": bad hyper-parameter ", e.what());
+  }
+  ck.model_state = top.Sub("model").Tensors();
+  ck.extractor_state = top.Has("extractor") ? top.Sub("extractor").Tensors() : TensorMap{};
+  ck.config = top.Has("config") ? top.Str("config") : "";
+  if (top.Has("train")) {
+    const DictReader train = top.Sub("train");
+    ck.train_tensors = train.Sub("tensors").Tensors();
+    train.Sub("values").ForEach([&](const std::string& k, const c10::IValue& v) {
+      SRPOSE_CHECK(v.isInt(), path, ": train value '", k, "' is not an integer");
+      ck.train_values[k] = v.toInt();
+    });
+    train.Sub("strings").ForEach([&](const std::string& k, const c10::IValue& v) {
+      SRPOSE_CHECK(v.isString(), path, ": train string '", k, "' is not a string");
+      ck.train_strings[k] = v.toStringRef();
+    });
+  }
+  return ck;
+}
+
+void SaveCheckpoint(const Checkpoint& ck, const std::string& path) {
+  auto hp = StringDict(c10::AnyType::get());
+  hp.insert("task", ck.model.task);
+  hp.insert("n_layers", int64_t{ck.model.n_layers});
+  hp.insert("num_heads", int64_t{ck.model.num_heads});
+  hp.insert("d_model", int64_t{ck.model.d_model});
+  hp.insert("descriptor_dim", int64_t{ck.model.descriptor_dim});
+  hp.insert("guidance", ck.model.guidance);
+  hp.insert("cross_attention", ck.model.cross_attention);
+  hp.insert("position_encoding", ck.model.position_encoding);
+  hp.insert("intrinsic_calibration", ck.model.intrinsic_calibration);
+  hp.insert("features", ck.features);
+  hp.insert("num_keypoints", ck.num_keypoints);
+
+  auto top = StringDict(c10::AnyType::get());
+  top.insert("format", std::string("srpose"));
+  top.insert("version", kFormatVersion);
+  top.insert("hyper_parameters", hp);
+  top.insert("model", ToDict(ck.model_state));
+  top.insert("extractor", ToDict(ck.extractor_state));
+  top.insert("config", ck.config);
+  if (!ck.train_tensors.empty() || !ck.train_values.empty() || !ck.train_strings.empty()) {
+    auto values = StringDict(c10::IntType::get());
+    for (const auto& [k, v] : ck.train_values) values.insert(k, v);
+    auto strings = StringDict(c10::StringType::get());
+    for (const auto& [k, v] : ck.train_strings) strings.insert(k, v);
+    auto train = StringDict(c10::AnyType::get());
+    train.insert("tensors", ToDict(ck.train_tensors));
+    train.insert("values", values);
+    train.insert("strings", strings);
+    top.insert("train", train);
+  }
+  const std::vector<char> bytes = torch::pickle_save(top);
+  WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
+}
+
+TensorMap StateDict(const torch::nn::Module& module) {
+  TensorMap out;
+  for (const auto& item : module.named_parameters(true)) out[item.key()] = item.value();
+  for (const auto& item : module.named_buffers(true)) out[item.key()] = item.value();
+  return out;
+}
+
+void LoadStateDict(torch::nn::Module& module, const TensorMap& state, const std::string& what) {
+  const TensorMap own = StateDict(module);
+  std::vector<std::string> missing, unexpected, mis_shaped;
+  for (const auto& [key, tensor] : own) {
+    auto it = state.find(key);
+    if (it == state.end()) {
+      missing.push_back(key);
+    } else if (it->second.sizes() != tensor.sizes()) {
+      std::ostringstream s;
+      s << key << " (checkpoint " << it->second.sizes() << ", model " << tensor.sizes() << ")";
+      mis_shaped.push_back(s.str());
+    }
+  }
+  for (const auto& item : state) {
+    if (!own.count(item.first)) unexpected.push_back(item.first);
+  }
+  SRPOSE_CHECK(missing.empty(), what, ": missing tensors: ", ListNames(missing));
+  SRPOSE_CHECK(mis_shaped.empty(), what, ": mis-shaped tensors: ", ListNames(mis_shaped));
+  SRPOSE_CHECK(unexpected.empty(), what, ": unexpected tensors: ", ListNames(unexpected));
+  torch::NoGradGuard no_grad;
+  for (const auto& [key, tensor] : own) {
+    const auto& source = state.at(key);
+    SRPOSE_CHECK(source.is_floating_point() == tensor.is_floating_point(), what, ": tensor ", key,
+                 " has dtype ", source.scalar_type(), ", expected ", tensor.scalar_type());
+    tensor.copy_(source);
+  }
+}
+
+}  // namespace srpose
+
+namespace srpose {
+SRPose BuildModel(const Checkpoint& checkpoint, const std::string& what) {
+  SRPose model(checkpoint.model, checkpoint.model.descriptor_dim);
+  LoadStateDict(*model, checkpoint.model_state, what);
+  return model;
+}
+}  // namespace srpose

@@ -1,0 +1,41 @@
+// Options of the SRPose regressor (config section `model`).
+#pragma once
+
+#include <string>
+
+#include "srpose/core/config.h"
+
+namespace srpose {
+
+struct ModelOptions {
+  int n_layers = 6;
+  int num_heads = 4;
+  int d_model = 256;
+  // Width D_in of the detector's descriptors; 0 = take it from the detector.
+  int descriptor_dim = 0;
+  std::string task = "scene";
+  // Ablations of the paper (all on = the released model).
+  bool guidance = true;
+  bool cross_attention = true;
+  bool position_encoding = true;
+  bool intrinsic_calibration = true;
+
+  template <class V>
+  void Visit(V& v) {
+    v.Field("n_layers", n_layers, "number of self + cross layers");
+    v.Field("num_heads", num_heads, "attention heads");
+    v.Field("d_model", d_model, "model width d");
+    v.Field("descriptor_dim", descriptor_dim, "detector descriptor width (0: from detector)");
+    v.Choice("task", task, {"scene", "object"}, "scene or object (box prompt) task");
+    v.Field("guidance", guidance, "multiply cross-attention scores by descriptor similarity");
+    v.Field("cross_attention", cross_attention, "off: each cross block becomes a self block");
+    v.Field("position_encoding", position_encoding, "add the keypoint position encoding");
+    v.Field("intrinsic_calibration", intrinsic_calibration,
+            "K^-1 keypoints (off: pixels scaled to [-1, 1] by the image size)");
+  }
+  void Check() const;
+  bool object_task() const { return task == "object"; }
+  int head_dim() const { return d_model / num_heads; }
+};
+
+}  // namespace srpose

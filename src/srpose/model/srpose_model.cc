@@ -1,0 +1,289 @@
+#include "srpose/model/srpose_model.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+
+#include "srpose/core/error.h"
+#include "srpose/geometry/rotation.h"
+
+namespace srpose {
+namespace {
+
+namespace nn = torch::nn;
+
+// Logit for masked keys: finite, so a row with no valid key stays finite (uniform).
+constexpr double kMaskedLogit = -1e30;
+
+nn::Sequential MakeFfn(int d) {
+  // Names .0 .1 .3 match the released keys (GELU at .2 has no parameters).
+  return nn::Sequential(nn::Linear(2 * d, 2 * d),
+                        nn::LayerNorm(nn::LayerNormOptions({2 * d}).eps(1e-5)),
+                        nn::GELU(), nn::Linear(2 * d, d));
+}
+
+nn::Sequential MakeHead(int d, int out) {
+  return nn::Sequential(nn::Linear(2 * d, d), nn::ReLU(), nn::Linear(d, d / 2), nn::ReLU(),
+                        nn::Linear(d / 2, out));
+}
+
+// [B, M, H*dh] -> [B, H, M, dh]
+torch::Tensor SplitHeads(const torch::Tensor& x, int heads) {
+  return x.view({x.size(0), x.size(1), heads, -1}).transpose(1, 2);
+}
+
+// [B, H, M, dh] -> [B, M, H*dh]
+torch::Tensor MergeHeads(const torch::Tensor& x) {
+  return x.transpose(1, 2).reshape({x.size(0), x.size(2), -1});
+}
+
+torch::Tensor MaskedMean(const torch::Tensor& x, const torch::Tensor& mask) {
+  if (!mask.defined()) return x.mean(1);
+  const auto m = mask.unsqueeze(-1).to(x.dtype());
+  return (x * m).sum(1) / m.sum(1).clamp_min(1.0);
+}
+
+void CheckTensor(const torch::Tensor& t, const char* name, int64_t rank) {
+  SRPOSE_CHECK(t.defined(), "model input '", name, "' is missing");
+  SRPOSE_CHECK(t.dim() == rank, "model input '", name, "' must have ", rank, " dimensions, got ",
+               t.sizes());
+  SRPOSE_CHECK(t.is_floating_point() || t.scalar_type() == torch::kBool, "model input '", name,
+               "' must be floating point, got ", t.scalar_type());
+  if (t.is_floating_point()) {
+    SRPOSE_CHECK(torch::isfinite(t).all().item<bool>(), "model input '", name,
+                 "' contains NaN or infinite values");
+  }
+}
+
+}  // namespace
+
+void CheckPoseInput(const PoseInput& in, int descriptor_dim, bool object_task,
+                    bool need_image_size) {
+  CheckTensor(in.keypoints0, "keypoints0", 3);
+  CheckTensor(in.keypoints1, "keypoints1", 3);
+  CheckTensor(in.descriptors0, "descriptors0", 3);
+  CheckTensor(in.descriptors1, "descriptors1", 3);
+  CheckTensor(in.intrinsics0, "intrinsics0", 3);
+  CheckTensor(in.intrinsics1, "intrinsics1", 3);
+  const int64_t B = in.keypoints0.size(0);
+  const int64_t M = in.keypoints0.size(1), N = in.keypoints1.size(1);
+  SRPOSE_CHECK(M > 0 && N > 0, "model input has no keypoints (view 0: ", M, ", view 1: ", N, ")");
+  SRPOSE_CHECK(in.keypoints0.size(2) == 2 && in.keypoints1.size(2) == 2,
+               "keypoints must be [B, M, 2] (x, y), got ", in.keypoints0.sizes(), " and ",
+               in.keypoints1.sizes());
+  SRPOSE_CHECK(in.descriptors0.sizes() == torch::IntArrayRef({B, M, descriptor_dim}),
+               "descriptors0 must be [", B, ", ", M, ", ", descriptor_dim, "] for this model, got ",
+               in.descriptors0.sizes());
+  SRPOSE_CHECK(in.descriptors1.sizes() == torch::IntArrayRef({B, N, descriptor_dim}),
+               "descriptors1 must be [", B, ", ", N, ", ", descriptor_dim, "] for this model, got ",
+               in.descriptors1.sizes());
+  SRPOSE_CHECK(in.keypoints1.size(0) == B, "keypoints1 batch ", in.keypoints1.size(0),
+               " != keypoints0 batch ", B);
+  for (const auto* K : {&in.intrinsics0, &in.intrinsics1}) {
+    SRPOSE_CHECK(K->sizes() == torch::IntArrayRef({B, 3, 3}), "intrinsics must be [", B,
+                 ", 3, 3], got ", K->sizes());
+    const auto det = torch::det(K->to(torch::kFloat64));
+    SRPOSE_CHECK((det.abs() > 1e-12).all().item<bool>(),
+                 "intrinsics matrix is singular (det = ", det.abs().min().item<double>(), ")");
+  }
+  if (in.mask0.defined()) {
+    SRPOSE_CHECK(in.mask0.sizes() == torch::IntArrayRef({B, M}), "mask0 must be [B, M]");
+  }
+  if (in.mask1.defined()) {
+    SRPOSE_CHECK(in.mask1.sizes() == torch::IntArrayRef({B, N}), "mask1 must be [B, N]");
+  }
+  if (need_image_size) {
+    for (const auto* s : {&in.image_size0, &in.image_size1}) {
+      SRPOSE_CHECK(s->defined() && s->sizes() == torch::IntArrayRef({B, 2}),
+                   "image_size0/1 [B, 2] are required when model.intrinsic_calibration is off");
+      SRPOSE_CHECK((*s > 0).all().item<bool>(), "image sizes must be positive");
+    }
+  }
+  if (object_task) {
+    SRPOSE_CHECK(in.bbox0.defined() && in.bbox0.sizes() == torch::IntArrayRef({B, 4}),
+                 "the object task needs bbox0 [B, 4] = (x0, y0, x1, y1)");
+    SRPOSE_CHECK(torch::isfinite(in.bbox0).all().item<bool>(), "bbox0 contains NaN or inf");
+    const auto b = in.bbox0;
+    SRPOSE_CHECK((b.select(1, 2) >= b.select(1, 0)).all().item<bool>() &&
+                     (b.select(1, 3) >= b.select(1, 1)).all().item<bool>(),
+                 "bbox0 is inverted (need x0 <= x1 and y0 <= y1), got ", b);
+  }
+}
+
+SelfBlockImpl::SelfBlockImpl(int d_model, int num_heads)
+    : num_heads_(num_heads), head_dim_(d_model / num_heads) {
+  Wqkv = register_module("Wqkv", nn::Linear(d_model, 3 * d_model));
+  out_proj = register_module("out_proj", nn::Linear(d_model, d_model));
+  ffn = register_module("ffn", MakeFfn(d_model));
+}
+
+torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& encoding,
+                                     const torch::Tensor& key_mask) {
+  const int64_t B = x.size(0), M = x.size(1);
+  // Wqkv's output is interleaved per head: feature h * 3dh + j * 3 + c, c = q, k, v.
+  const auto qkv = Wqkv(x).view({B, M, num_heads_, head_dim_, 3});
+  auto q = qkv.select(-1, 0);
+  auto k = qkv.select(-1, 1);
+  const auto v = qkv.select(-1, 2).transpose(1, 2);
+  if (encoding.defined()) {
+    const auto e = encoding.unsqueeze(2);  // shared by every head
+    q = q + e;
+    k = k + e;
+  }
+  q = q.transpose(1, 2);
+  k = k.transpose(1, 2);
+  auto scores = torch::matmul(q, k.transpose(-2, -1)).mul_(1.0 / std::sqrt(double(head_dim_)));
+  if (key_mask.defined()) scores.masked_fill_(~key_mask.view({B, 1, 1, M}), kMaskedLogit);
+  const auto context = torch::matmul(torch::softmax(scores, -1), v);
+  const auto message = out_proj(MergeHeads(context));
+  return x + ffn->forward(torch::cat({x, message}, -1));
+}
+
+CrossBlockImpl::CrossBlockImpl(int d_model, int num_heads)
+    : num_heads_(num_heads), head_dim_(d_model / num_heads) {
+  to_qk = register_module("to_qk", nn::Linear(d_model, d_model));
+  to_v = register_module("to_v", nn::Linear(d_model, d_model));
+  to_out = register_module("to_out", nn::Linear(d_model, d_model));
+  ffn = register_module("ffn", MakeFfn(d_model));
+}
+
+std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
+    const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& prior,
+    const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01) {
+  const double scale = std::pow(double(head_dim_), -0.25);
+  const auto a0 = SplitHeads(to_qk(x0), num_heads_) * scale;
+  const auto a1 = SplitHeads(to_qk(x1), num_heads_) * scale;
+  const auto b0 = SplitHeads(to_v(x0), num_heads_);
+  const auto b1 = SplitHeads(to_v(x1), num_heads_);
+  auto sim = torch::matmul(a0, a1.transpose(-2, -1));  // [B, H, M, N]
+  if (prior.defined()) sim.mul_(prior.unsqueeze(1));    // guidance multiplies, never adds
+  const int64_t B = x0.size(0), M = x0.size(1), N = x1.size(1);
+  const auto sim01 = mask1.defined() ? sim.masked_fill(~mask1.view({B, 1, 1, N}), kMaskedLogit) : sim;
+  const auto sim10 = mask0.defined() ? sim.masked_fill(~mask0.view({B, 1, M, 1}), kMaskedLogit) : sim;
+  const auto attn01 = torch::softmax(sim01, -1);
+  const auto attn10 = torch::softmax(sim10, -2);
+  if (attention01) *attention01 = attn01.mean(1);
+  const auto m0 = to_out(MergeHeads(torch::matmul(attn01, b1)));
+  const auto m1 = to_out(MergeHeads(torch::matmul(attn10.transpose(-2, -1), b0)));
+  return {x0 + ffn->forward(torch::cat({x0, m0}, -1)), x1 + ffn->forward(torch::cat({x1, m1}, -1))};
+}
+
+// One layer: a self block, then a guided cross block (or a second self block when the
+// cross-attention ablation is on), registered as `self_attn` and `cross_attn`.
+struct SRPoseImpl::Layer : torch::nn::Module {
+  Layer(const ModelOptions& o) {
+    self_attn = register_module("self_attn", SelfBlock(o.d_model, o.num_heads));
+    if (o.cross_attention) {
+      cross_attn = register_module("cross_attn", CrossBlock(o.d_model, o.num_heads));
+    } else {
+      second_self = register_module("cross_attn", SelfBlock(o.d_model, o.num_heads));
+    }
+  }
+  SelfBlock self_attn{nullptr}, second_self{nullptr};
+  CrossBlock cross_attn{nullptr};
+};
+
+SRPoseImpl::SRPoseImpl(const ModelOptions& options, int descriptor_dim)
+    : options_(options), descriptor_dim_(descriptor_dim) {
+  options_.Check();
+  SRPOSE_CHECK(descriptor_dim > 0, "model: descriptor width must be positive, got ",
+               descriptor_dim);
+  options_.descriptor_dim = descriptor_dim;
+  const int d = options_.d_model;
+  posenc = register_module("posenc", nn::Linear(2, options_.head_dim()));
+  if (descriptor_dim != d) input_proj = register_module("input_proj", nn::Linear(descriptor_dim, d));
+  transformers = register_module("transformers", nn::ModuleList());
+  for (int l = 0; l < options_.n_layers; ++l) transformers->push_back(std::make_shared<Layer>(options_));
+  rotation_regressor = register_module("rotation_regressor", MakeHead(d, 6));
+  translation_regressor = register_module("translation_regressor", MakeHead(d, 3));
+}
+
+torch::Tensor SRPoseImpl::Calibrate(const torch::Tensor& keypoints, const torch::Tensor& K,
+                                    const torch::Tensor& image_size) const {
+  if (!options_.intrinsic_calibration) {
+    return keypoints * (2.0 / image_size.unsqueeze(1).to(keypoints.dtype())) - 1.0;
+  }
+  // p = (K^-1 [x, y, 1])[0:2]; K's last row is (0, 0, 1), so no division.
+  const auto Kinv = torch::inverse(K);
+  const auto A = Kinv.narrow(1, 0, 2).narrow(2, 0, 2);
+  const auto c = Kinv.narrow(1, 0, 2).select(2, 2);
+  return torch::matmul(keypoints, A.transpose(1, 2)) + c.unsqueeze(1);
+}
+
+PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
+  CheckPoseInput(in, descriptor_dim_, options_.object_task(), !options_.intrinsic_calibration);
+  auto kpts0 = in.keypoints0, desc0 = in.descriptors0;
+  const auto& kpts1 = in.keypoints1;
+  const auto& desc1 = in.descriptors1;
+  torch::Tensor mask0 = in.mask0, mask1 = in.mask1;
+  const int64_t B = kpts0.size(0), M = kpts0.size(1);
+
+  torch::Tensor prior;  // S = (cos + 1) / 2 from the raw descriptors
+  if (options_.guidance || options_.object_task()) {
+    const auto n0 = desc0 / desc0.norm(2, -1, true);
+    const auto n1 = desc1 / desc1.norm(2, -1, true);
+    prior = (torch::matmul(n0, n1.transpose(1, 2)) + 1.0) / 2.0;
+  }
+
+  PoseOutput out;
+  out.index0 = torch::arange(M, torch::TensorOptions().dtype(torch::kLong).device(kpts0.device()))
+                   .unsqueeze(0)
+                   .expand({B, M});
+  if (options_.object_task()) {
+    // Released quirk: keypoint 0 of view 0 is zeroed (descriptor, position, row of S) and
+    // doubles as the padding entry.
+    kpts0 = kpts0.clone();
+    desc0 = desc0.clone();
+    prior = prior.clone();
+    kpts0.select(1, 0).zero_();
+    desc0.select(1, 0).zero_();
+    prior.select(1, 0).zero_();
+    const auto x = kpts0.select(2, 0), y = kpts0.select(2, 1);
+    const auto box = in.bbox0.to(kpts0.dtype());
+    auto inside = (x >= box.select(1, 0).unsqueeze(1)) & (x <= box.select(1, 2).unsqueeze(1)) &
+                  (y >= box.select(1, 1).unsqueeze(1)) & (y <= box.select(1, 3).unsqueeze(1));
+    if (mask0.defined()) inside = inside & mask0;
+    const auto counts = inside.sum(1);
+    const int64_t kept = std::max<int64_t>(1, counts.max().item<int64_t>());
+    // A stable sort puts the kept keypoints first, in their original order.
+    const auto order = std::get<1>(torch::sort((~inside).to(torch::kInt), true, 1, false));
+    const auto valid = torch::arange(kept, counts.options()).unsqueeze(0) < counts.unsqueeze(1);
+    const auto index = torch::where(valid, order.narrow(1, 0, kept), torch::zeros_like(valid, torch::kLong));
+    kpts0 = kpts0.gather(1, index.unsqueeze(-1).expand({B, kept, 2}));
+    desc0 = desc0.gather(1, index.unsqueeze(-1).expand({B, kept, desc0.size(2)}));
+    prior = prior.gather(1, index.unsqueeze(-1).expand({B, kept, prior.size(2)}));
+    mask0 = valid;
+    out.index0 = index;
+  }
+  if (!options_.guidance) prior = torch::Tensor();
+
+  const auto p0 = Calibrate(kpts0, in.intrinsics0, in.image_size0);
+  const auto p1 = Calibrate(kpts1, in.intrinsics1, in.image_size1);
+  torch::Tensor e0, e1;
+  if (options_.position_encoding) {
+    e0 = posenc(p0);
+    e1 = posenc(p1);
+  }
+  auto x0 = input_proj ? input_proj(desc0) : desc0;
+  auto x1 = input_proj ? input_proj(desc1) : desc1;
+  for (size_t l = 0; l < transformers->size(); ++l) {
+    auto& layer = *transformers->ptr<Layer>(l);
+    x0 = layer.self_attn(x0, e0, mask0);
+    x1 = layer.self_attn(x1, e1, mask1);
+    if (layer.cross_attn) {
+      const bool last = l + 1 == transformers->size();
+      std::tie(x0, x1) = layer.cross_attn->forward(
+          x0, x1, prior, mask0, mask1, want_attention && last ? &out.cross_attention01 : nullptr);
+    } else {
+      x0 = layer.second_self(x0, e0, mask0);
+      x1 = layer.second_self(x1, e1, mask1);
+    }
+  }
+  const auto pooled = torch::cat({MaskedMean(x0, mask0), MaskedMean(x1, mask1)}, -1);
+  out.rotation = geometry::Rotation6dToMatrix(rotation_regressor->forward(pooled));
+  out.translation = translation_regressor->forward(pooled);
+  out.valid0 = mask0.defined() ? mask0 : torch::ones({B, kpts0.size(1)}, torch::TensorOptions().dtype(torch::kBool).device(kpts0.device()));
+  return out;
+}
+
+}  // namespace srpose

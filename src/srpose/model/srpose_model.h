@@ -1,0 +1,100 @@
+// The SRPose regressor (SPEC.md "Forward"): sparse keypoints and descriptors of two views
+// in, the relative pose T_0to1 = (R, t) out, X1 = R X0 + t (cam1_from_cam0).
+//
+// Parameters are registered under the released checkpoint's names (without `module.`):
+// posenc, input_proj, transformers.<l>.{self_attn,cross_attn}, rotation_regressor,
+// translation_regressor.
+#pragma once
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/container/modulelist.h>
+#include <torch/nn/modules/container/sequential.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/pimpl.h>
+
+#include <optional>
+
+#include "srpose/model/options.h"
+
+namespace srpose {
+
+struct PoseInput {
+  torch::Tensor keypoints0;    // [B, M, 2] (x, y) pixels of the ORIGINAL image 0
+  torch::Tensor descriptors0;  // [B, M, D_in]
+  torch::Tensor keypoints1;    // [B, N, 2]
+  torch::Tensor descriptors1;  // [B, N, D_in]
+  torch::Tensor intrinsics0;   // [B, 3, 3] K of the original image 0
+  torch::Tensor intrinsics1;   // [B, 3, 3]
+  torch::Tensor mask0;         // optional [B, M] bool, true = real keypoint (batch padding)
+  torch::Tensor mask1;         // optional [B, N]
+  torch::Tensor image_size0;   // optional [B, 2] (w, h), needed without intrinsic calibration
+  torch::Tensor image_size1;   // optional [B, 2]
+  torch::Tensor bbox0;         // object task: [B, 4] (x0, y0, x1, y1) pixels, inclusive
+};
+
+struct PoseOutput {
+  torch::Tensor rotation;     // [B, 3, 3] R of T_0to1
+  torch::Tensor translation;  // [B, 3] t of T_0to1, training-GT units (metres)
+  torch::Tensor valid0;       // [B, M'] bool: view-0 keypoints that took part (object prompt)
+  torch::Tensor index0;       // [B, M'] int64: their indices into the input keypoints0
+  torch::Tensor cross_attention01;  // [B, M', N], head-averaged last-layer attn (on request)
+};
+
+// Self block: attention within one view, then x + ffn([x, message]).
+class SelfBlockImpl : public torch::nn::Module {
+ public:
+  SelfBlockImpl(int d_model, int num_heads);
+  // x [B, M, d], encoding [B, M, dh] or undefined, key_mask [B, M] or undefined.
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& encoding,
+                        const torch::Tensor& key_mask);
+
+ private:
+  int num_heads_, head_dim_;
+  torch::nn::Linear Wqkv{nullptr}, out_proj{nullptr};
+  torch::nn::Sequential ffn{nullptr};
+};
+TORCH_MODULE(SelfBlock);
+
+// Guided cross block: scores a0 a1^T (each scaled by dh^-1/4) times the prior S.
+class CrossBlockImpl : public torch::nn::Module {
+ public:
+  CrossBlockImpl(int d_model, int num_heads);
+  // prior [B, M, N] or undefined (no guidance); masks [B, M] / [B, N] or undefined.
+  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& x0, const torch::Tensor& x1,
+                                                  const torch::Tensor& prior,
+                                                  const torch::Tensor& mask0,
+                                                  const torch::Tensor& mask1,
+                                                  torch::Tensor* attention01 = nullptr);
+
+ private:
+  int num_heads_, head_dim_;
+  torch::nn::Linear to_qk{nullptr}, to_v{nullptr}, to_out{nullptr};
+  torch::nn::Sequential ffn{nullptr};
+};
+TORCH_MODULE(CrossBlock);
+
+class SRPoseImpl : public torch::nn::Module {
+ public:
+  SRPoseImpl(const ModelOptions& options, int descriptor_dim);
+  PoseOutput forward(const PoseInput& input, bool want_attention = false);
+  const ModelOptions& options() const { return options_; }
+  int descriptor_dim() const { return descriptor_dim_; }
+
+ private:
+  struct Layer;
+  torch::Tensor Calibrate(const torch::Tensor& keypoints, const torch::Tensor& K,
+                          const torch::Tensor& image_size) const;
+
+  ModelOptions options_;
+  int descriptor_dim_;
+  torch::nn::Linear posenc{nullptr}, input_proj{nullptr};
+  torch::nn::ModuleList transformers{nullptr};
+  torch::nn::Sequential rotation_regressor{nullptr}, translation_regressor{nullptr};
+};
+TORCH_MODULE(SRPose);
+
+// Validates shapes, dtypes and finiteness of a PoseInput; throws naming the field.
+void CheckPoseInput(const PoseInput& input, int descriptor_dim, bool object_task,
+                    bool need_image_size);
+
+}  // namespace srpose

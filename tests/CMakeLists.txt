@@ -1,0 +1,14 @@
+include(GoogleTest)
+
+# Shared test helpers (fixture paths, tensor comparison, per-test reseeding).
+add_library(srpose_testing STATIC testing/testing.cc)
+target_include_directories(srpose_testing PUBLIC ${SRPOSE_ROOT}/tests ${SRPOSE_ROOT}/src)
+target_link_libraries(srpose_testing PUBLIC srpose_core GTest::gtest)
+target_precompile_headers(srpose_testing REUSE_FROM srpose_pch)
+srpose_compile_options(srpose_testing)
+
+foreach(dir core geometry features model metrics viz datasets train eval cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

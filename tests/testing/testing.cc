@@ -1,0 +1,65 @@
+#include "testing/testing.h"
+
+#include <sys/wait.h>
+#include <torch/torch.h>
+
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+
+namespace srpose::testing {
+
+namespace fs = std::filesystem;
+
+namespace {
+std::string Env(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v && *v ? v : fallback;
+}
+}  // namespace
+
+std::string SharedDir() { return Env("SRPOSE_SHARED_DIR", "../shared"); }
+std::string ReferencePath(const std::string& name) { return SharedDir() + "/reference/" + name; }
+std::string BuildDir() { return Env("SRPOSE_BUILD_DIR", "build"); }
+std::string SourceDir() { return Env("SRPOSE_SOURCE_DIR", "."); }
+std::string SrposeBinary() { return BuildDir() + "/srpose"; }
+
+std::string TempDir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "test";
+  for (auto& c : name) {
+    if (c == '/') c = '_';
+  }
+  const fs::path dir = fs::temp_directory_path() / ("srpose_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+uint64_t ReseedForTest() {
+  const uint64_t suite = std::stoull(Env("SRPOSE_TEST_SEED", "0"));
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "";
+  const uint64_t seed = suite ^ (std::hash<std::string>{}(name) & 0xffffffffull);
+  torch::manual_seed(seed);
+  return seed;
+}
+
+double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a.to(torch::kCPU, torch::kFloat64) - b.to(torch::kCPU, torch::kFloat64)).abs().max().item<double>();
+}
+
+int RunCommand(const std::string& command, std::string* out) {
+  std::array<char, 4096> buffer;
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+  if (!pipe) return -1;
+  out->clear();
+  size_t n;
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) out->append(buffer.data(), n);
+  const int status = ::pclose(pipe);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+}  // namespace srpose::testing
