@@ -16,9 +16,13 @@ function(srpose_compile_options target)
   endif()
 endfunction()
 
-# srpose_library(NAME SOURCES ... DEPS ...): one library per layer, linked bottom-up.
+# srpose_library(NAME [SOURCES ...] DEPS ...): one library per layer, linked bottom-up.
+# Without SOURCES, every *.cc of the folder (and its subfolders) is compiled.
 function(srpose_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  if(NOT ARG_SOURCES)
+    file(GLOB_RECURSE ARG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+  endif()
   add_library(${name} STATIC ${ARG_SOURCES})
   target_include_directories(${name} PUBLIC ${SRPOSE_ROOT}/src ${SRPOSE_ROOT})
   target_link_libraries(${name} PUBLIC ${ARG_DEPS})
@@ -37,4 +41,16 @@ function(srpose_test name)
   srpose_compile_options(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
     PROPERTIES ENVIRONMENT "SRPOSE_SHARED_DIR=${SRPOSE_SHARED_DIR};SRPOSE_BUILD_DIR=${CMAKE_BINARY_DIR};SRPOSE_SOURCE_DIR=${SRPOSE_ROOT}")
+endfunction()
+
+# srpose_tests(DEPS ...): one gtest binary per *_test.cc of the calling folder, named
+# <folder>_<file> (e.g. model_checkpoint_test).
+function(srpose_tests)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  get_filename_component(layer ${CMAKE_CURRENT_SOURCE_DIR} NAME)
+  file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+  foreach(test ${tests})
+    get_filename_component(base ${test} NAME_WE)
+    srpose_test(${layer}_${base} SOURCES ${test} DEPS ${ARG_DEPS})
+  endforeach()
 endfunction()

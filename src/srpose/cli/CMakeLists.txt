@@ -1,8 +1,9 @@
 find_package(nlohmann_json REQUIRED)
-srpose_library(srpose_cli
-  SOURCES args.cc app_config.cc features_io.cc infer.cc config_cmd.cc
+# Every subcommand lives in its own .cc of this folder; main.cc only dispatches.
+file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+list(FILTER cli_sources EXCLUDE REGEX "/main\\.cc$")
+srpose_library(srpose_cli SOURCES ${cli_sources}
   DEPS srpose_model srpose_features nlohmann_json::nlohmann_json)
-target_include_directories(srpose_cli PUBLIC ${SRPOSE_ROOT})
 
 add_executable(srpose main.cc)
 target_link_libraries(srpose PRIVATE srpose_cli)

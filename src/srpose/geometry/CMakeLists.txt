@@ -1,3 +1,1 @@
-srpose_library(srpose_geometry
-  SOURCES rotation.cc
-  DEPS srpose_core Eigen3::Eigen)
+srpose_library(srpose_geometry DEPS srpose_core Eigen3::Eigen)

@@ -1,3 +1,1 @@
-srpose_library(srpose_model
-  SOURCES options.cc srpose_model.cc loss.cc checkpoint.cc
-  DEPS srpose_geometry)
+srpose_library(srpose_model DEPS srpose_geometry)
