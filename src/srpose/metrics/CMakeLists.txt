@@ -1,0 +1,1 @@
+srpose_library(srpose_metrics DEPS srpose_geometry)

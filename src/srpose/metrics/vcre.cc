@@ -1,0 +1,86 @@
+#include "srpose/metrics/vcre.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "srpose/core/error.h"
+
+namespace srpose::metrics {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Eigen::Matrix4d Rigid(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = R;
+  T.topRightCorner<3, 1>() = t;
+  return T;
+}
+
+Eigen::Vector2d Project(const Eigen::Matrix3d& K, const Eigen::Vector3d& X, const VcreOptions& o) {
+  const Eigen::Vector3d x = K * X;
+  return {std::clamp(x.x() / x.z(), 0.0, o.width), std::clamp(x.y() / x.z(), 0.0, o.height)};
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3d> VirtualPoints() {
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 7; ++i) {
+    for (int j = 0; j < 4; ++j) {
+      for (int k = 0; k < 7; ++k)
+        points.emplace_back(-0.9 + 0.3 * i, -0.45 + 0.3 * j, 1.8 + 0.3 * k);
+    }
+  }
+  return points;
+}
+
+double Vcre(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est, const Eigen::Matrix3d& R_gt,
+            const Eigen::Vector3d& t_gt, const Eigen::Matrix3d& K1, const VcreOptions& options) {
+  SRPOSE_CHECK(options.width > 0 && options.height > 0, "VCRE: image size must be positive, got ",
+               options.width, "x", options.height);
+  const Eigen::Matrix4d T_est = R_est.hasNaN() ? Eigen::Matrix4d::Identity() : Rigid(R_est, t_est);
+  const Eigen::Matrix4d T_gt = Rigid(R_gt, t_gt);
+  const Eigen::Matrix4d M = options.residual == VcreResidual::kSrpose
+                                ? Eigen::Matrix4d(T_est.inverse() * T_gt)
+                                : Eigen::Matrix4d(T_est * T_gt.inverse());
+  const auto points = VirtualPoints();
+  double sum = 0;
+  for (const auto& X : points) {
+    const Eigen::Vector3d MX = (M * X.homogeneous()).hnormalized();
+    sum += (Project(K1, X, options) - Project(K1, MX, options)).norm();
+  }
+  return sum / points.size();
+}
+
+MapFreeError MapFreePoseError(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est,
+                              const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt) {
+  MapFreeError e;
+  e.t_m = ((-R_est.transpose() * t_est) - (-R_gt.transpose() * t_gt)).norm();
+  const Eigen::Quaterniond q_est(R_est), q_gt(R_gt);
+  const Eigen::Quaterniond rel = q_est.conjugate() * q_gt;
+  const double s = rel.vec().norm() / rel.norm();
+  e.rot_deg = 2.0 * std::asin(std::min(1.0, s)) * 180.0 / kPi;
+  return e;
+}
+
+double MapFreePosePrecision(const std::vector<MapFreeError>& errors, size_t expected,
+                            double max_t_m, double max_rot_deg) {
+  SRPOSE_CHECK(expected >= errors.size() && expected > 0, "map-free precision: ", errors.size(),
+               " estimates for ", expected, " expected queries");
+  const auto n = std::count_if(errors.begin(), errors.end(), [&](const MapFreeError& e) {
+    return e.t_m < max_t_m && e.rot_deg < max_rot_deg;
+  });
+  return static_cast<double>(n) / expected;
+}
+
+double VcrePrecision(const std::vector<double>& vcre_px, size_t expected, double max_px) {
+  SRPOSE_CHECK(expected >= vcre_px.size() && expected > 0, "VCRE precision: ", vcre_px.size(),
+               " values for ", expected, " expected queries");
+  const auto n =
+      std::count_if(vcre_px.begin(), vcre_px.end(), [&](double v) { return v < max_px; });
+  return static_cast<double>(n) / expected;
+}
+
+}  // namespace srpose::metrics
