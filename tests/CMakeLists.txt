@@ -7,7 +7,7 @@ target_link_libraries(srpose_testing PUBLIC srpose_core GTest::gtest)
 target_precompile_headers(srpose_testing REUSE_FROM srpose_pch)
 srpose_compile_options(srpose_testing)
 
-foreach(dir core geometry features model metrics viz datasets train eval cli)
+foreach(dir core geometry features model metrics viz datasets train eval api cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -146,11 +146,12 @@ C ReadConfig(const ConfigSource& source) {
 }
 
 template <class C>
-std::string WriteConfig(C& config) {
+std::string WriteConfig(const C& config) {
+  C copy = config;  // Visit is shared with the reader, so it is not const
   YAML::Emitter out;
   out << YAML::BeginMap;
   ConfigWriter writer(&out);
-  config.Visit(writer);
+  copy.Visit(writer);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
 }

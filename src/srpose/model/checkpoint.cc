@@ -88,7 +88,9 @@ c10::IValue ReadPickle(const std::string& path) {
     return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
   } catch (const c10::Error& e) {
     const std::string why = e.what_without_backtrace();
-    if (why.find("AttributeDict") != std::string::npos || why.find("lightning") != std::string::npos) {
+    // The pickle is stored uncompressed, so the Lightning markers are visible in the bytes.
+    if (bytes.find("pytorch-lightning_version") != std::string::npos ||
+        bytes.find("lightning.fabric") != std::string::npos) {
       SRPOSE_FAIL(path, ": this is a released Lightning checkpoint; convert it first with: "
                   "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
     }

@@ -1,0 +1,244 @@
+// Invariants of the SRPose forward pass (SPEC.md): keypoint permutation, the IC scaling
+// property, batch padding, the object prompt, the 6D rotation and loss gradients.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "model/model_testing.h"
+#include "srpose/geometry/rotation.h"
+#include "srpose/model/loss.h"
+#include "srpose/model/srpose_model.h"
+#include "testing/testing.h"
+
+namespace srpose {
+namespace {
+
+using testing::MaxAbsDiff;
+
+PoseOutput Forward(SRPose& model, const PoseInput& in) {
+  torch::NoGradGuard no_grad;
+  model->eval();
+  return model->forward(in);
+}
+
+TEST(ModelInvariants, PermutingKeypointsKeepsThePose) {
+  testing::ReseedForTest();
+  SRPose model(testing::SmallOptions(), 16);
+  PoseInput in = testing::RandomInput(2, 50, 40, 16);
+  const PoseOutput ref = Forward(model, in);
+  const auto p0 = torch::randperm(50), p1 = torch::randperm(40);
+  PoseInput perm = in;
+  perm.keypoints0 = in.keypoints0.index_select(1, p0);
+  perm.descriptors0 = in.descriptors0.index_select(1, p0);
+  perm.keypoints1 = in.keypoints1.index_select(1, p1);
+  perm.descriptors1 = in.descriptors1.index_select(1, p1);
+  const PoseOutput out = Forward(model, perm);
+  EXPECT_LT(MaxAbsDiff(out.rotation, ref.rotation), 1e-5);
+  EXPECT_LT(MaxAbsDiff(out.translation, ref.translation), 1e-5);
+}
+
+TEST(ModelInvariants, ScalingKeypointsWithKKeepsThePose) {
+  testing::ReseedForTest();
+  SRPose model(testing::SmallOptions(), 16);
+  PoseInput in = testing::RandomInput(1, 30, 35, 16);
+  const PoseOutput ref = Forward(model, in);
+  PoseInput scaled = in;
+  const auto s0 = torch::tensor({2.5f, 2.5f, 1.0f}).view({1, 3, 1});
+  const auto s1 = torch::tensor({0.5f, 0.5f, 1.0f}).view({1, 3, 1});
+  scaled.keypoints0 = in.keypoints0 * 2.5;
+  scaled.intrinsics0 = in.intrinsics0 * s0;  // first two rows scaled
+  scaled.keypoints1 = in.keypoints1 * 0.5;
+  scaled.intrinsics1 = in.intrinsics1 * s1;
+  const PoseOutput out = Forward(model, scaled);
+  EXPECT_LT(MaxAbsDiff(out.rotation, ref.rotation), 1e-4);
+  EXPECT_LT(MaxAbsDiff(out.translation, ref.translation), 1e-4);
+  // Without calibration the same scaling changes the input, so the check above can fail.
+  PoseInput moved = in;
+  moved.keypoints0 = in.keypoints0 * 2.5;
+  EXPECT_GT(MaxAbsDiff(Forward(model, moved).rotation, ref.rotation), 1e-4);
+}
+
+TEST(ModelInvariants, PaddedBatchEqualsEachPairAlone) {
+  testing::ReseedForTest();
+  SRPose model(testing::SmallOptions(), 16);
+  const PoseInput a = testing::RandomInput(1, 30, 25, 16);
+  const PoseInput b = testing::RandomInput(1, 20, 40, 16);
+  PoseInput batch;
+  auto pad = [](const torch::Tensor& t, int64_t n) {
+    return torch::cat({t, torch::randn({1, n - t.size(1), t.size(2)})}, 1);
+  };
+  batch.keypoints0 = torch::cat({a.keypoints0, pad(b.keypoints0, 30)});
+  batch.descriptors0 = torch::cat({a.descriptors0, pad(b.descriptors0, 30)});
+  batch.keypoints1 = torch::cat({pad(a.keypoints1, 40), b.keypoints1});
+  batch.descriptors1 = torch::cat({pad(a.descriptors1, 40), b.descriptors1});
+  batch.intrinsics0 = torch::cat({a.intrinsics0, b.intrinsics0});
+  batch.intrinsics1 = torch::cat({a.intrinsics1, b.intrinsics1});
+  batch.mask0 = torch::arange(30).unsqueeze(0).lt(torch::tensor({30, 20}).unsqueeze(1));
+  batch.mask1 = torch::arange(40).unsqueeze(0).lt(torch::tensor({25, 40}).unsqueeze(1));
+  const PoseOutput out = Forward(model, batch);
+  const PoseOutput ra = Forward(model, a), rb = Forward(model, b);
+  EXPECT_LT(MaxAbsDiff(out.rotation[0], ra.rotation[0]), 1e-5);
+  EXPECT_LT(MaxAbsDiff(out.rotation[1], rb.rotation[0]), 1e-5);
+  EXPECT_LT(MaxAbsDiff(out.translation[0], ra.translation[0]), 1e-5);
+  EXPECT_LT(MaxAbsDiff(out.translation[1], rb.translation[0]), 1e-5);
+}
+
+TEST(ModelInvariants, ObjectBatchWithDifferentInBoxCountsEqualsEachAlone) {
+  testing::ReseedForTest();
+  SRPose model(testing::SmallOptions("object"), 16);
+  PoseInput in = testing::RandomInput(2, 60, 50, 16);
+  in.bbox0 = torch::tensor({{100.0f, 100.0f, 400.0f, 350.0f}, {0.0f, 0.0f, 200.0f, 150.0f}});
+  const PoseOutput out = Forward(model, in);
+  const auto counts = out.valid0.sum(1);
+  EXPECT_NE(counts[0].item<int64_t>(), counts[1].item<int64_t>());
+  for (int64_t b = 0; b < 2; ++b) {
+    PoseInput one;
+    one.keypoints0 = in.keypoints0.narrow(0, b, 1);
+    one.descriptors0 = in.descriptors0.narrow(0, b, 1);
+    one.keypoints1 = in.keypoints1.narrow(0, b, 1);
+    one.descriptors1 = in.descriptors1.narrow(0, b, 1);
+    one.intrinsics0 = in.intrinsics0.narrow(0, b, 1);
+    one.intrinsics1 = in.intrinsics1.narrow(0, b, 1);
+    one.bbox0 = in.bbox0.narrow(0, b, 1);
+    const PoseOutput alone = Forward(model, one);
+    EXPECT_LT(MaxAbsDiff(out.rotation[b], alone.rotation[0]), 1e-5) << b;
+    EXPECT_LT(MaxAbsDiff(out.translation[b], alone.translation[0]), 1e-5) << b;
+    EXPECT_EQ(alone.valid0.sum().item<int64_t>(), counts[b].item<int64_t>());
+  }
+  // Kept keypoints lie in the box (index 0 is the zeroed quirk entry, at (0, 0)).
+  const auto kept = out.index0[0].masked_select(out.valid0[0]);
+  for (int64_t i = 0; i < kept.size(0); ++i) {
+    const auto p = in.keypoints0[0][kept[i].item<int64_t>()];
+    if (kept[i].item<int64_t>() == 0) continue;
+    EXPECT_GE(p[0].item<float>(), 100.0f);
+    EXPECT_LE(p[0].item<float>(), 400.0f);
+  }
+}
+
+TEST(ModelInvariants, SixDRotationIsOrthonormalWithDetOne) {
+  testing::ReseedForTest();
+  const auto r6 = torch::randn({1000, 6}, torch::kFloat64) * 3;
+  const auto R = geometry::Rotation6dToMatrix(r6);
+  const auto I = torch::eye(3, torch::kFloat64).expand({1000, 3, 3});
+  EXPECT_LT(MaxAbsDiff(torch::matmul(R.transpose(1, 2), R), I), 1e-10);
+  EXPECT_LT(MaxAbsDiff(torch::det(R), torch::ones({1000}, torch::kFloat64)), 1e-10);
+  // The first column is the normalised first vector.
+  const auto a = r6.narrow(1, 0, 3);
+  EXPECT_LT(MaxAbsDiff(R.select(2, 0), a / a.norm(2, -1, true)), 1e-10);
+}
+
+TEST(ModelInvariants, AblationsChangeTheComputationAndStayFinite) {
+  testing::ReseedForTest();
+  PoseInput in = testing::RandomInput(1, 20, 20, 16);
+  in.image_size0 = torch::tensor({{640.0f, 480.0f}});
+  in.image_size1 = torch::tensor({{640.0f, 480.0f}});
+  for (const char* flag : {"guidance", "cross_attention", "position_encoding", "intrinsic_calibration"}) {
+    ModelOptions o = testing::SmallOptions();
+    torch::manual_seed(7);
+    SRPose full(o, 16);
+    if (std::string(flag) == "guidance") o.guidance = false;
+    if (std::string(flag) == "cross_attention") o.cross_attention = false;
+    if (std::string(flag) == "position_encoding") o.position_encoding = false;
+    if (std::string(flag) == "intrinsic_calibration") o.intrinsic_calibration = false;
+    torch::manual_seed(7);
+    SRPose ablated(o, 16);
+    const PoseOutput a = Forward(full, in), b = Forward(ablated, in);
+    EXPECT_TRUE(torch::isfinite(b.rotation).all().item<bool>()) << flag;
+    EXPECT_GT(MaxAbsDiff(a.rotation, b.rotation), 1e-6) << flag;
+  }
+  ModelOptions o = testing::SmallOptions();
+  o.cross_attention = false;
+  SRPose no_cross(o, 16);
+  EXPECT_TRUE(no_cross->named_parameters().contains("transformers.0.cross_attn.Wqkv.weight"));
+  SRPose same_width(testing::SmallOptions(), 32);
+  EXPECT_FALSE(same_width->named_parameters().contains("input_proj.weight"));
+}
+
+TEST(ModelInvariants, RefusesBadInputs) {
+  testing::ReseedForTest();
+  SRPose model(testing::SmallOptions(), 16);
+  PoseInput in = testing::RandomInput(1, 10, 10, 16);
+  PoseInput nan = in;
+  nan.keypoints0 = in.keypoints0.clone();
+  nan.keypoints0[0][3][0] = NAN;
+  EXPECT_THROW(Forward(model, nan), Error);
+  PoseInput singular = in;
+  singular.intrinsics1 = torch::zeros({1, 3, 3});
+  EXPECT_THROW(Forward(model, singular), Error);
+  PoseInput wrong_dim = in;
+  wrong_dim.descriptors0 = torch::randn({1, 10, 8});
+  EXPECT_THROW(Forward(model, wrong_dim), Error);
+  PoseInput empty = in;
+  empty.keypoints1 = torch::zeros({1, 0, 2});
+  empty.descriptors1 = torch::zeros({1, 0, 16});
+  EXPECT_THROW(Forward(model, empty), Error);
+  SRPose object(testing::SmallOptions("object"), 16);
+  EXPECT_THROW(Forward(object, in), Error);  // no box
+  PoseInput inverted = in;
+  inverted.bbox0 = torch::tensor({{300.0f, 10.0f, 100.0f, 200.0f}});
+  EXPECT_THROW(Forward(object, inverted), Error);
+}
+
+TEST(Loss, GradientsMatchFiniteDifferences) {
+  testing::ReseedForTest();
+  ModelOptions o = testing::SmallOptions();
+  o.d_model = 8;
+  o.num_heads = 2;
+  o.n_layers = 1;
+  SRPose model(o, 4);
+  model->to(torch::kFloat64);
+  PoseInput in = testing::RandomInput(2, 6, 5, 4);
+  for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1,
+                  &in.intrinsics0, &in.intrinsics1}) {
+    *t = t->to(torch::kFloat64);
+  }
+  const auto R_gt = geometry::Rotation6dToMatrix(torch::randn({2, 6}, torch::kFloat64));
+  const auto t_gt = torch::randn({2, 3}, torch::kFloat64);
+  auto loss_value = [&] {
+    const PoseOutput out = model->forward(in);
+    return PoseLoss(out.rotation, out.translation, R_gt, t_gt, LossOptions{}).total;
+  };
+  model->zero_grad();
+  loss_value().backward();
+  int checked = 0;
+  for (auto& p : model->named_parameters()) {
+    if (p.key().find("regressor") == std::string::npos && p.key().find("posenc") == std::string::npos &&
+        p.key().find("to_qk") == std::string::npos) {
+      continue;
+    }
+    auto flat = p.value().view(-1);
+    const auto grad = p.value().grad().view(-1);
+    for (int64_t i = 0; i < std::min<int64_t>(3, flat.numel()); ++i) {
+      torch::NoGradGuard no_grad;
+      const double eps = 1e-6, orig = flat[i].item<double>();
+      flat[i] = orig + eps;
+      const double up = loss_value().item<double>();
+      flat[i] = orig - eps;
+      const double down = loss_value().item<double>();
+      flat[i] = orig;
+      const double numeric = (up - down) / (2 * eps);
+      EXPECT_NEAR(grad[i].item<double>(), numeric, 1e-6 + 1e-4 * std::abs(numeric)) << p.key() << "[" << i << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 12);
+}
+
+TEST(Loss, ZeroAtGroundTruthAndWeightsApply) {
+  testing::ReseedForTest();
+  const auto R = geometry::Rotation6dToMatrix(torch::randn({4, 6}, torch::kFloat64));
+  const auto t = torch::randn({4, 3}, torch::kFloat64);
+  const LossTerms zero = PoseLoss(R, t, R, t, LossOptions{});
+  // Angles are floored by the 0.99999 clip: arccos(0.99999) = 0.004472 rad, Huber = x^2 / 2.
+  const double floor = std::acos(0.99999);
+  EXPECT_NEAR(zero.rotation_angle.item<double>(), 0.5 * floor * floor, 1e-9);
+  EXPECT_NEAR(zero.translation.item<double>(), 0.0, 1e-12);
+  const auto R2 = geometry::Rotation6dToMatrix(torch::randn({4, 6}, torch::kFloat64));
+  LossOptions only_rotation;
+  only_rotation.translation_angle = only_rotation.translation = only_rotation.translation_direction = 0;
+  const LossTerms terms = PoseLoss(R2, t * 2, R, t, only_rotation);
+  EXPECT_NEAR(terms.total.item<double>(), terms.rotation_angle.item<double>(), 1e-12);
+  EXPECT_GT(terms.translation.item<double>(), 0.0);
+}
+
+}  // namespace
+}  // namespace srpose
