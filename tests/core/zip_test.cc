@@ -51,7 +51,7 @@ TEST(Zip, RefusesCorruptArchivesNamingThem) {
     EXPECT_NE(std::string(e.what()).find("s.zip: not a submission"), std::string::npos);
   }
   std::string flipped = bytes;
-  flipped[40] ^= 1;  // inside the first member's data
+  flipped[30 + 15 + 5] ^= 1;  // header, 15-byte name, then the 6th data byte
   EXPECT_THROW(ParseZip(flipped, "c.zip"), Error);
   EXPECT_THROW(ParseZip(bytes.substr(0, bytes.size() - 30), "t.zip"), Error);
 }

@@ -1,7 +1,5 @@
 #include "srpose/core/npz.h"
 
-#include <zlib.h>
-
 #include <algorithm>
 #include <cstring>
 #include <limits>
@@ -9,6 +7,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/zip.h"
 
 namespace srpose {
 namespace {
@@ -115,143 +114,10 @@ uint16_t U16(const std::string& b, size_t at) {
 uint32_t U32(const std::string& b, size_t at) {
   return static_cast<uint32_t>(U16(b, at)) | static_cast<uint32_t>(U16(b, at + 2)) << 16;
 }
-uint64_t U64(const std::string& b, size_t at) {
-  return static_cast<uint64_t>(U32(b, at)) | static_cast<uint64_t>(U32(b, at + 4)) << 32;
-}
 void Put16(std::string* b, uint16_t v) {
   b->push_back(static_cast<char>(v & 0xff));
   b->push_back(static_cast<char>(v >> 8));
 }
-void Put32(std::string* b, uint32_t v) {
-  Put16(b, static_cast<uint16_t>(v & 0xffff));
-  Put16(b, static_cast<uint16_t>(v >> 16));
-}
-
-std::string Inflate(const std::string& data, uint64_t size, const std::string& name) {
-  std::string out(size, '\0');
-  z_stream zs{};
-  SRPOSE_CHECK(inflateInit2(&zs, -MAX_WBITS) == Z_OK, name, ": zlib init failed");
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
-  zs.avail_in = static_cast<uInt>(data.size());
-  zs.next_out = reinterpret_cast<Bytef*>(out.data());
-  zs.avail_out = static_cast<uInt>(out.size());
-  const int rc = inflate(&zs, Z_FINISH);
-  inflateEnd(&zs);
-  SRPOSE_CHECK(rc == Z_STREAM_END && zs.total_out == size, name,
-               ": corrupt deflate data in npz member");
-  return out;
-}
-
-std::string Deflate(const std::string& data) {
-  z_stream zs{};
-  deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, -MAX_WBITS, 8, Z_DEFAULT_STRATEGY);
-  std::string out(deflateBound(&zs, data.size()), '\0');
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
-  zs.avail_in = static_cast<uInt>(data.size());
-  zs.next_out = reinterpret_cast<Bytef*>(out.data());
-  zs.avail_out = static_cast<uInt>(out.size());
-  deflate(&zs, Z_FINISH);
-  out.resize(zs.total_out);
-  deflateEnd(&zs);
-  return out;
-}
-
-struct ZipEntry {
-  std::string name;
-  uint16_t method = 0;
-  uint16_t flags = 0;
-  uint32_t crc = 0;
-  uint64_t compressed = 0;
-  uint64_t size = 0;
-  uint64_t offset = 0;
-};
-
-// Reads the zip64 extended-information extra field for the values saturated at 0xFFFFFFFF.
-void ReadZip64Extra(const std::string& b, size_t at, size_t len, ZipEntry* e) {
-  size_t pos = at;
-  while (pos + 4 <= at + len) {
-    const uint16_t id = U16(b, pos);
-    const uint16_t size = U16(b, pos + 2);
-    size_t field = pos + 4;
-    if (id == 0x0001) {
-      if (e->size == 0xffffffffu && field + 8 <= pos + 4 + size) e->size = U64(b, field), field += 8;
-      if (e->compressed == 0xffffffffu && field + 8 <= pos + 4 + size)
-        e->compressed = U64(b, field), field += 8;
-      if (e->offset == 0xffffffffu && field + 8 <= pos + 4 + size) e->offset = U64(b, field);
-    }
-    pos += 4 + size;
-  }
-}
-
-std::vector<ZipEntry> ReadCentralDirectory(const std::string& b, const std::string& name) {
-  SRPOSE_CHECK(b.size() >= 22, name, ": not an npz (too short to be a zip archive)");
-  size_t eocd = std::string::npos;
-  const size_t lowest = b.size() > 22 + 65535 ? b.size() - 22 - 65535 : 0;
-  for (size_t pos = b.size() - 22 + 1; pos-- > lowest;) {
-    if (U32(b, pos) == 0x06054b50) {
-      eocd = pos;
-      break;
-    }
-  }
-  SRPOSE_CHECK(eocd != std::string::npos, name,
-               ": not an npz (no zip end record; truncated or not a zip file)");
-  uint64_t count = U16(b, eocd + 10);
-  uint64_t dir_offset = U32(b, eocd + 16);
-  if ((count == 0xffff || dir_offset == 0xffffffffu) && eocd >= 20 &&
-      U32(b, eocd - 20) == 0x07064b50) {
-    const uint64_t z64 = U64(b, eocd - 12);
-    SRPOSE_CHECK(z64 + 56 <= b.size() && U32(b, z64) == 0x06064b50, name, ": bad zip64 record");
-    count = U64(b, z64 + 32);
-    dir_offset = U64(b, z64 + 48);
-  }
-  std::vector<ZipEntry> entries;
-  size_t pos = dir_offset;
-  for (uint64_t i = 0; i < count; ++i) {
-    SRPOSE_CHECK(pos + 46 <= b.size() && U32(b, pos) == 0x02014b50, name,
-                 ": corrupt zip central directory");
-    ZipEntry e;
-    e.flags = U16(b, pos + 8);
-    e.method = U16(b, pos + 10);
-    e.crc = U32(b, pos + 16);
-    e.compressed = U32(b, pos + 20);
-    e.size = U32(b, pos + 24);
-    const uint16_t name_len = U16(b, pos + 28);
-    const uint16_t extra_len = U16(b, pos + 30);
-    const uint16_t comment_len = U16(b, pos + 32);
-    e.offset = U32(b, pos + 42);
-    SRPOSE_CHECK(pos + 46 + name_len + extra_len <= b.size(), name,
-                 ": corrupt zip central directory");
-    e.name = b.substr(pos + 46, name_len);
-    ReadZip64Extra(b, pos + 46 + name_len, extra_len, &e);
-    entries.push_back(e);
-    pos += 46 + name_len + extra_len + comment_len;
-  }
-  return entries;
-}
-
-std::string MemberBytes(const std::string& b, const ZipEntry& e, const std::string& name) {
-  const std::string where = name + ":" + e.name;
-  SRPOSE_CHECK((e.flags & 1) == 0, where, ": encrypted zip members are not supported");
-  SRPOSE_CHECK(e.offset + 30 <= b.size() && U32(b, e.offset) == 0x04034b50, where,
-               ": corrupt zip local header (truncated file?)");
-  const uint64_t data_at = e.offset + 30 + U16(b, e.offset + 26) + U16(b, e.offset + 28);
-  SRPOSE_CHECK(data_at + e.compressed <= b.size(), where, ": member data truncated");
-  const std::string raw = b.substr(data_at, e.compressed);
-  std::string data;
-  if (e.method == 0) {
-    SRPOSE_CHECK(e.compressed == e.size, where, ": stored member size mismatch");
-    data = raw;
-  } else if (e.method == 8) {
-    data = Inflate(raw, e.size, where);
-  } else {
-    SRPOSE_FAIL(where, ": zip compression method ", e.method, " is not supported (stored or deflate)");
-  }
-  const uint32_t crc = static_cast<uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(data.data()), static_cast<uInt>(data.size())));
-  SRPOSE_CHECK(crc == e.crc, where, ": CRC mismatch (corrupt file)");
-  return data;
-}
-
 }  // namespace
 
 int64_t NpyArray::numel() const {
@@ -283,8 +149,8 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   descr = descr.substr(1, descr.size() - 2);
   const char order = descr[0];
   const char kind = descr[1];
-  SRPOSE_CHECK(order == '<' || order == '>' || order == '|' || order == '=', name,
-               ": bad dtype '", descr, "'");
+  SRPOSE_CHECK(order == '<' || order == '>' || order == '|' || order == '=', name, ": bad dtype '",
+               descr, "'");
   SRPOSE_CHECK(descr.size() > 2 && std::all_of(descr.begin() + 2, descr.end(), ::isdigit), name,
                ": unsupported dtype '", descr, "'");
   const int size = std::stoi(descr.substr(2));
@@ -323,8 +189,10 @@ std::string SerializeNpy(const NpyArray& array) {
     if (i + 1 < array.shape.size()) shape += ", ";
   }
   shape += ")";
-  std::string descr = std::string(info.size == 1 ? "|" : "<") + info.kind + std::to_string(info.size);
-  std::string header = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
+  std::string descr =
+      std::string(info.size == 1 ? "|" : "<") + info.kind + std::to_string(info.size);
+  std::string header =
+      "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
   const size_t total = 10 + header.size() + 1;
   header += std::string((64 - total % 64) % 64, ' ') + "\n";
   std::string out = "\x93NUMPY";
@@ -338,64 +206,18 @@ std::string SerializeNpy(const NpyArray& array) {
 
 NpzArrays ParseNpz(const std::string& b, const std::string& name) {
   NpzArrays arrays;
-  for (const auto& entry : ReadCentralDirectory(b, name)) {
-    std::string key = entry.name;
+  for (const auto& member : ParseZip(b, name, "an npz")) {
+    std::string key = member.name;
     if (key.size() > 4 && key.compare(key.size() - 4, 4, ".npy") == 0) key.resize(key.size() - 4);
-    arrays[key] = ParseNpy(MemberBytes(b, entry, name), name + ":" + key);
+    arrays[key] = ParseNpy(member.data, name + ":" + key);
   }
   return arrays;
 }
 
 std::string SerializeNpz(const NpzArrays& arrays, bool compress) {
-  std::string out, central;
-  uint16_t count = 0;
-  for (const auto& [key, array] : arrays) {
-    const std::string member = key + ".npy";
-    const std::string data = SerializeNpy(array);
-    const std::string stored = compress ? Deflate(data) : data;
-    SRPOSE_CHECK(out.size() + stored.size() < 0xffffffffu, "npz writer: archive over 4 GiB");
-    const uint32_t crc = static_cast<uint32_t>(
-        crc32(0L, reinterpret_cast<const Bytef*>(data.data()), static_cast<uInt>(data.size())));
-    const uint32_t offset = static_cast<uint32_t>(out.size());
-    const uint16_t method = compress ? 8 : 0;
-    auto common = [&](std::string* b) {
-      Put16(b, 20);  // version needed
-      Put16(b, 0);   // flags
-      Put16(b, method);
-      Put16(b, 0);  // time
-      Put16(b, 0x21);  // date: 1980-01-01
-      Put32(b, crc);
-      Put32(b, static_cast<uint32_t>(stored.size()));
-      Put32(b, static_cast<uint32_t>(data.size()));
-      Put16(b, static_cast<uint16_t>(member.size()));
-      Put16(b, 0);  // extra
-    };
-    Put32(&out, 0x04034b50);
-    common(&out);
-    out += member;
-    out += stored;
-    Put32(&central, 0x02014b50);
-    Put16(&central, 20);  // version made by
-    common(&central);
-    Put16(&central, 0);  // comment
-    Put16(&central, 0);  // disk
-    Put16(&central, 0);  // internal attributes
-    Put32(&central, 0);  // external attributes
-    Put32(&central, offset);
-    central += member;
-    ++count;
-  }
-  const uint32_t dir_offset = static_cast<uint32_t>(out.size());
-  out += central;
-  Put32(&out, 0x06054b50);
-  Put16(&out, 0);
-  Put16(&out, 0);
-  Put16(&out, count);
-  Put16(&out, count);
-  Put32(&out, static_cast<uint32_t>(central.size()));
-  Put32(&out, dir_offset);
-  Put16(&out, 0);
-  return out;
+  std::vector<ZipMember> members;
+  for (const auto& [key, array] : arrays) members.push_back({key + ".npy", SerializeNpy(array)});
+  return SerializeZip(members, compress);
 }
 
 NpyArray ReadNpy(const std::string& path) { return ParseNpy(ReadFile(path), path); }
@@ -408,14 +230,30 @@ void WriteNpz(const std::string& path, const NpzArrays& arrays, bool compress) {
 torch::Tensor ToTensor(const NpyArray& array, const std::string& name) {
   torch::ScalarType st = torch::kFloat32;
   switch (array.type) {
-    case NpyType::kBool: st = torch::kBool; break;
-    case NpyType::kInt8: st = torch::kInt8; break;
-    case NpyType::kInt16: st = torch::kInt16; break;
-    case NpyType::kInt32: st = torch::kInt32; break;
-    case NpyType::kInt64: st = torch::kInt64; break;
-    case NpyType::kUInt8: st = torch::kUInt8; break;
-    case NpyType::kFloat32: st = torch::kFloat32; break;
-    case NpyType::kFloat64: st = torch::kFloat64; break;
+    case NpyType::kBool:
+      st = torch::kBool;
+      break;
+    case NpyType::kInt8:
+      st = torch::kInt8;
+      break;
+    case NpyType::kInt16:
+      st = torch::kInt16;
+      break;
+    case NpyType::kInt32:
+      st = torch::kInt32;
+      break;
+    case NpyType::kInt64:
+      st = torch::kInt64;
+      break;
+    case NpyType::kUInt8:
+      st = torch::kUInt8;
+      break;
+    case NpyType::kFloat32:
+      st = torch::kFloat32;
+      break;
+    case NpyType::kFloat64:
+      st = torch::kFloat64;
+      break;
     case NpyType::kUInt16: {
       std::vector<int32_t> v(array.numel());
       for (size_t i = 0; i < v.size(); ++i) {
@@ -448,15 +286,32 @@ NpyArray FromTensor(const torch::Tensor& input) {
   const torch::Tensor t = input.detach().to(torch::kCPU).contiguous();
   NpyArray array;
   switch (t.scalar_type()) {
-    case torch::kBool: array.type = NpyType::kBool; break;
-    case torch::kInt8: array.type = NpyType::kInt8; break;
-    case torch::kInt16: array.type = NpyType::kInt16; break;
-    case torch::kInt32: array.type = NpyType::kInt32; break;
-    case torch::kInt64: array.type = NpyType::kInt64; break;
-    case torch::kUInt8: array.type = NpyType::kUInt8; break;
-    case torch::kFloat32: array.type = NpyType::kFloat32; break;
-    case torch::kFloat64: array.type = NpyType::kFloat64; break;
-    default: SRPOSE_FAIL("npy writer: unsupported tensor dtype ", t.scalar_type());
+    case torch::kBool:
+      array.type = NpyType::kBool;
+      break;
+    case torch::kInt8:
+      array.type = NpyType::kInt8;
+      break;
+    case torch::kInt16:
+      array.type = NpyType::kInt16;
+      break;
+    case torch::kInt32:
+      array.type = NpyType::kInt32;
+      break;
+    case torch::kInt64:
+      array.type = NpyType::kInt64;
+      break;
+    case torch::kUInt8:
+      array.type = NpyType::kUInt8;
+      break;
+    case torch::kFloat32:
+      array.type = NpyType::kFloat32;
+      break;
+    case torch::kFloat64:
+      array.type = NpyType::kFloat64;
+      break;
+    default:
+      SRPOSE_FAIL("npy writer: unsupported tensor dtype ", t.scalar_type());
   }
   array.shape.assign(t.sizes().begin(), t.sizes().end());
   const auto* begin = static_cast<const uint8_t*>(t.data_ptr());
