@@ -1,0 +1,173 @@
+#include "srpose/model/bench.h"
+
+#include <torch/cuda.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <sstream>
+
+#include "srpose/core/error.h"
+#include "srpose/geometry/rotation.h"
+#include "srpose/model/flops.h"
+#include "srpose/model/loss.h"
+
+namespace srpose {
+namespace {
+
+void Synchronize(const torch::Device& device) {
+  if (device.is_cuda()) torch::cuda::synchronize(device.index());
+}
+
+double MedianOf(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+int64_t ProcStatusKb(const std::string& field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind(field + ":", 0) != 0) continue;
+    std::istringstream value(line.substr(field.size() + 1));
+    int64_t kb = -1;
+    value >> kb;
+    return kb;
+  }
+  return -1;
+}
+
+bool ResetPeakRss() {
+  std::ofstream out("/proc/self/clear_refs");
+  if (!out) return false;
+  out << "5" << std::flush;
+  return static_cast<bool>(out);
+}
+
+Timing TimeRuns(const std::function<void()>& fn, const TimingOptions& options) {
+  SRPOSE_CHECK(options.runs >= 1, "bench: --runs must be >= 1, got ", options.runs);
+  SRPOSE_CHECK(options.warmup >= 0, "bench: warm-up runs must be >= 0, got ", options.warmup);
+  for (int i = 0; i < options.warmup; ++i) fn();
+  Synchronize(options.device);
+  Timing t;
+  t.peak_reset = ResetPeakRss();
+  const int64_t before_kb = ProcStatusKb("VmRSS");
+  for (int i = 0; i < options.runs; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    fn();
+    Synchronize(options.device);
+    t.ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+            .count());
+  }
+  const int64_t peak_kb = ProcStatusKb("VmHWM");
+  t.median_ms = MedianOf(t.ms);
+  t.min_ms = *std::min_element(t.ms.begin(), t.ms.end());
+  t.max_ms = *std::max_element(t.ms.begin(), t.ms.end());
+  t.peak_rss_mb = peak_kb / 1024.0;
+  t.peak_delta_mb = std::max<int64_t>(0, peak_kb - before_kb) / 1024.0;
+  return t;
+}
+
+PoseInput RandomPoseInput(int64_t batch, int64_t m, int64_t n, int descriptor_dim,
+                          torch::Generator& generator, torch::Device device) {
+  const auto f32 = torch::TensorOptions().dtype(torch::kFloat32);
+  auto keypoints = [&](int64_t k) {
+    auto p = torch::rand({batch, k, 2}, generator, f32);
+    return p * torch::tensor({640.0f, 480.0f});
+  };
+  auto descriptors = [&](int64_t k) {
+    auto d = torch::randn({batch, k, descriptor_dim}, generator, f32);
+    return d / d.norm(2, -1, true);
+  };
+  auto intrinsics = [&]() {
+    const auto u = torch::rand({batch, 3}, generator, f32);
+    auto K = torch::zeros({batch, 3, 3}, f32);
+    K.select(1, 0).select(1, 0).copy_(400 + 200 * u.select(1, 0));
+    K.select(1, 1).select(1, 1).copy_(400 + 200 * u.select(1, 0));
+    K.select(1, 0).select(1, 2).copy_(310 + 20 * u.select(1, 1));
+    K.select(1, 1).select(1, 2).copy_(230 + 20 * u.select(1, 2));
+    K.select(1, 2).select(1, 2).fill_(1);
+    return K;
+  };
+  PoseInput in;
+  in.keypoints0 = keypoints(m).to(device);
+  in.descriptors0 = descriptors(m).to(device);
+  in.keypoints1 = keypoints(n).to(device);
+  in.descriptors1 = descriptors(n).to(device);
+  in.intrinsics0 = intrinsics().to(device);
+  in.intrinsics1 = intrinsics().to(device);
+  return in;
+}
+
+BenchResult BenchRegressor(const ModelOptions& options, int descriptor_dim, int64_t batch,
+                           int64_t keypoints, const TimingOptions& timing, uint64_t seed) {
+  torch::manual_seed(seed);
+  auto generator = torch::make_generator<torch::CPUGeneratorImpl>(seed);
+  SRPose model(options, descriptor_dim);
+  model->eval();
+  model->to(timing.device);
+  const PoseInput input =
+      RandomPoseInput(batch, keypoints, keypoints, descriptor_dim, generator, timing.device);
+  torch::NoGradGuard no_grad;
+  BenchResult r;
+  r.what = "regressor";
+  r.timing = TimeRuns([&] { model->forward(input); }, timing);
+  r.flops = CountForwardFlops(options, descriptor_dim, batch, keypoints, keypoints).total();
+  r.gflops = r.flops / (r.timing.median_ms * 1e6);
+  r.items_per_s = batch / (r.timing.median_ms / 1e3);
+  return r;
+}
+
+BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed) {
+  SRPOSE_CHECK(size >= 1, "bench: sgemm size must be >= 1, got ", size);
+  auto generator = torch::make_generator<torch::CPUGeneratorImpl>(seed);
+  const auto a = torch::randn({size, size}, generator).to(timing.device);
+  const auto b = torch::randn({size, size}, generator).to(timing.device);
+  auto c = torch::empty({size, size}, a.options());
+  torch::NoGradGuard no_grad;
+  BenchResult r;
+  r.what = "sgemm";
+  r.timing = TimeRuns([&] { torch::mm_out(c, a, b); }, timing);
+  r.flops = MatmulFlops(size, size, size);
+  r.gflops = r.flops / (r.timing.median_ms * 1e6);
+  return r;
+}
+
+BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int64_t batch,
+                           int64_t keypoints, const TimingOptions& timing, uint64_t seed) {
+  torch::manual_seed(seed);
+  auto generator = torch::make_generator<torch::CPUGeneratorImpl>(seed);
+  SRPose model(options, descriptor_dim);
+  model->train();
+  model->to(timing.device);
+  torch::optim::AdamW optimizer(model->parameters(), torch::optim::AdamWOptions(1e-4));
+  // Cached features and ground truth prepared once, off the timed path.
+  const PoseInput input =
+      RandomPoseInput(batch, keypoints, keypoints, descriptor_dim, generator, timing.device);
+  const auto R_gt =
+      geometry::Rotation6dToMatrix(torch::randn({batch, 6}, generator)).to(timing.device);
+  const auto t_gt = torch::randn({batch, 3}, generator).to(timing.device);
+  const LossOptions loss_options;
+  BenchResult r;
+  r.what = "train-step";
+  r.timing = TimeRuns(
+      [&] {
+        optimizer.zero_grad();
+        const PoseOutput out = model->forward(input);
+        PoseLoss(out.rotation, out.translation, R_gt, t_gt, loss_options).total.backward();
+        optimizer.step();
+      },
+      timing);
+  // Backward costs about two forwards.
+  r.flops = 3 * CountForwardFlops(options, descriptor_dim, batch, keypoints, keypoints).total();
+  r.gflops = r.flops / (r.timing.median_ms * 1e6);
+  r.items_per_s = batch / (r.timing.median_ms / 1e3);
+  return r;
+}
+
+}  // namespace srpose
