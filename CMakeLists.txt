@@ -32,6 +32,10 @@ foreach(layer src/srpose/core src/srpose/geometry src/srpose/features src/srpose
   endif()
 endforeach()
 
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/examples/CMakeLists.txt)
+  add_subdirectory(examples)
+endif()
+
 if(SRPOSE_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

@@ -10,9 +10,17 @@ std::pair<int, int> DetectorOptions::ResizeTarget() const {
   char x = 0, extra = 0;
   if (std::sscanf(resize.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 8 ||
       h < 8 || w > 16384 || h > 16384) {
-    throw ConfigError("resize", "must be WxH with 8 <= W, H <= 16384, or none (got '" + resize + "')");
+    throw ConfigError("resize",
+                      "must be WxH with 8 <= W, H <= 16384, or none (got '" + resize + "')");
   }
   return {w, h};
+}
+
+std::string DetectorOptions::Fingerprint() const {
+  DetectorOptions copy = *this;
+  copy.device.clear();
+  copy.weights.clear();
+  return WriteConfig(copy);
 }
 
 void DetectorOptions::Check() const {

@@ -11,9 +11,10 @@ struct DetectorOptions {
   std::string name = "superpoint";
   // 1024 for training, 2048 for evaluation in the paper.
   int max_keypoints = 1024;
-  double threshold = 0.0;  // SuperPoint score threshold (SRPose uses 0)
-  int nms_radius = 4;
-  int border = 4;
+  // Minimum score (SuperPoint probability, SIFT / ORB response); SRPose uses 0.
+  double threshold = 0.0;
+  int nms_radius = 4;  // SuperPoint only; SIFT and ORB do their own suppression
+  int border = 4;      // keypoints closer than this to an image border are dropped
   // "WxH" (default 640x480 as the paper) or "none" to detect on the image as it is.
   std::string resize = "640x480";
   bool root_sift = false;
@@ -36,7 +37,12 @@ struct DetectorOptions {
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
   std::pair<int, int> ResizeTarget() const;
-  int DescriptorDim() const { return name == "superpoint" ? 256 : name == "sift" ? 128 : 32; }
+  // superpoint 256, sift 128, orb 256 (its 256 bits unpacked to +-1/16, so that the cosine
+  // of two ORB descriptors is 1 - 2 hamming / 256).
+  int DescriptorDim() const { return name == "sift" ? 128 : 256; }
+  // The fields that change the detector's output as one string (device and the weights
+  // path left out: a detector adds a hash of the weights themselves); the cache keys on it.
+  std::string Fingerprint() const;
 };
 
 }  // namespace srpose

@@ -1,0 +1,213 @@
+// PoseEstimator: checkpoint + detector loaded once; detection, input checks and the SRPose
+// forward pass per call (see srpose/srpose.h for the contract).
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "srpose/core/runtime.h"
+#include "srpose/features/detector.h"
+#include "srpose/model/checkpoint.h"
+#include "srpose/srpose.h"
+
+namespace srpose {
+namespace {
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+void CheckIntrinsics(const cv::Matx33d& K, const char* name) {
+  bool finite = true;
+  for (int i = 0; i < 9; ++i) finite = finite && std::isfinite(K.val[i]);
+  SRPOSE_CHECK(finite, name, " contains NaN or infinite values (fx ", K(0, 0), ", fy ", K(1, 1),
+               ", cx ", K(0, 2), ", cy ", K(1, 2), ")");
+  SRPOSE_CHECK(K(2, 0) == 0 && K(2, 1) == 0 && K(2, 2) == 1, name,
+               ": last row must be (0, 0, 1), got (", K(2, 0), ", ", K(2, 1), ", ", K(2, 2), ")");
+  SRPOSE_CHECK(K(1, 0) == 0 && K(0, 0) > 0 && K(1, 1) > 0, name,
+               " is singular or not an intrinsic matrix: need fx > 0, fy > 0 and K[1][0] = 0 "
+               "(got fx ",
+               K(0, 0), ", fy ", K(1, 1), ", K[1][0] ", K(1, 0), ")");
+}
+
+void CheckBox(const Box& b, const cv::Size& image_size) {
+  SRPOSE_CHECK(
+      std::isfinite(b.x0) && std::isfinite(b.y0) && std::isfinite(b.x1) && std::isfinite(b.y1),
+      "box0 contains NaN or infinite values");
+  SRPOSE_CHECK(b.x0 < b.x1 && b.y0 < b.y1, "box0 (", b.x0, ", ", b.y0, ", ", b.x1, ", ", b.y1,
+               ") is inverted or empty: need x0 < x1 and y0 < y1");
+  if (image_size.area() == 0) return;
+  SRPOSE_CHECK(
+      b.x1 >= 0 && b.y1 >= 0 && b.x0 <= image_size.width - 1 && b.y0 <= image_size.height - 1,
+      "box0 (", b.x0, ", ", b.y0, ", ", b.x1, ", ", b.y1, ") lies outside image 0 (",
+      image_size.width, "x", image_size.height, ")");
+}
+
+torch::Tensor KTensor(const cv::Matx33d& K) {
+  auto t = torch::empty({1, 3, 3}, torch::kFloat64);
+  std::copy(K.val, K.val + 9, t.data_ptr<double>());
+  return t.to(torch::kFloat32);
+}
+
+std::vector<cv::Point2f> Points(const torch::Tensor& keypoints) {
+  std::vector<cv::Point2f> out(keypoints.size(0));
+  const auto kp = keypoints.contiguous();
+  const auto at = kp.accessor<float, 2>();
+  for (size_t i = 0; i < out.size(); ++i) out[i] = {at[i][0], at[i][1]};
+  return out;
+}
+
+Features ToFeatures(const ViewFeatures& view, int descriptor_dim, const char* name) {
+  const int64_t n = static_cast<int64_t>(view.keypoints.size());
+  const cv::Mat& d = view.descriptors;
+  SRPOSE_CHECK(n == 0 || (d.type() == CV_32FC1 && d.rows == n && d.cols == descriptor_dim), name,
+               ": descriptors must be ", n, " x ", descriptor_dim, " CV_32F, got ", d.rows, " x ",
+               d.cols, " (type ", d.type(), ")");
+  Features f;
+  f.keypoints = torch::empty({n, 2});
+  if (n) std::copy_n(&view.keypoints[0].x, 2 * n, f.keypoints.data_ptr<float>());
+  f.descriptors = n ? torch::from_blob(d.clone().data, {n, descriptor_dim}, torch::kFloat32).clone()
+                    : torch::zeros({0, descriptor_dim});
+  f.scores = torch::zeros({n});
+  SRPOSE_CHECK(torch::isfinite(f.keypoints).all().item<bool>() &&
+                   torch::isfinite(f.descriptors).all().item<bool>(),
+               name, ": keypoints or descriptors contain NaN or infinite values");
+  f.width = view.image_size.width;
+  f.height = view.image_size.height;
+  return f;
+}
+
+}  // namespace
+
+cv::Matx33d MakeK(double fx, double fy, double cx, double cy) {
+  return cv::Matx33d(fx, 0, cx, 0, fy, cy, 0, 0, 1);
+}
+
+struct PoseEstimator::Impl {
+  DetectorOptions detector_options;
+  bool object_task = false;
+  int descriptor_dim = 0;
+  torch::Device device = torch::kCPU;
+  SRPose model{nullptr};
+  std::unique_ptr<Detector> detector;
+
+  PoseResult Regress(const Features& f0, const Features& f1, const cv::Matx33d& K0,
+                     const cv::Matx33d& K1, const std::optional<Box>& box0) const;
+  void CheckCall(const cv::Matx33d& K0, const cv::Matx33d& K1, const std::optional<Box>& box0,
+                 const cv::Size& size0) const {
+    CheckIntrinsics(K0, "K0");
+    CheckIntrinsics(K1, "K1");
+    SRPOSE_CHECK(!object_task || box0, "this is an object-task checkpoint: it needs box0");
+    SRPOSE_CHECK(object_task || !box0,
+                 "box0 given to a scene-task checkpoint (only object checkpoints take a box)");
+    if (box0) CheckBox(*box0, size0);
+  }
+};
+
+PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
+                                        const cv::Matx33d& K0, const cv::Matx33d& K1,
+                                        const std::optional<Box>& box0) const {
+  PoseResult r;
+  r.num_keypoints0 = static_cast<int>(f0.size());
+  r.num_keypoints1 = static_cast<int>(f1.size());
+  r.keypoints0 = Points(f0.keypoints);
+  r.keypoints1 = Points(f1.keypoints);
+  for (const auto& [n, which] : {std::pair{r.num_keypoints0, 0}, std::pair{r.num_keypoints1, 1}}) {
+    if (n == 0) {
+      r.reason = internal::Concat("no keypoints in image ", which, " (flat or textureless?)");
+      return r;
+    }
+  }
+  PoseInput in;
+  in.keypoints0 = f0.keypoints.unsqueeze(0).to(device);
+  in.keypoints1 = f1.keypoints.unsqueeze(0).to(device);
+  in.descriptors0 = f0.descriptors.unsqueeze(0).to(device);
+  in.descriptors1 = f1.descriptors.unsqueeze(0).to(device);
+  in.intrinsics0 = KTensor(K0).to(device);
+  in.intrinsics1 = KTensor(K1).to(device);
+  if (box0) {
+    in.bbox0 = torch::tensor({box0->x0, box0->y0, box0->x1, box0->y1}, torch::kFloat32)
+                   .view({1, 4})
+                   .to(device);
+  }
+  torch::NoGradGuard no_grad;
+  const auto start = std::chrono::steady_clock::now();
+  const PoseOutput out = model.ptr()->forward(in);
+  const auto R = out.rotation[0].to(torch::kCPU, torch::kFloat64).contiguous();
+  const auto t = out.translation[0].to(torch::kCPU, torch::kFloat64).contiguous();
+  r.regress_ms = MsSince(start);
+  const auto used = out.index0[0].masked_select(out.valid0[0]).cpu();
+  r.used0.assign(used.data_ptr<int64_t>(), used.data_ptr<int64_t>() + used.numel());
+  r.num_used0 = static_cast<int>(r.used0.size());
+  std::copy_n(R.data_ptr<double>(), 9, r.R_0to1.val);
+  std::copy_n(t.data_ptr<double>(), 3, r.t_0to1.val);
+  if (r.num_used0 == 0) {
+    r.reason = "no keypoint of image 0 lies inside box0";
+  } else if (!torch::isfinite(R).all().item<bool>() || !torch::isfinite(t).all().item<bool>()) {
+    r.reason = "the model produced a non-finite pose";
+  }
+  r.valid = r.reason.empty();
+  return r;
+}
+
+PoseEstimator::PoseEstimator(const std::string& checkpoint, const DetectorOptions& detector)
+    : impl_(std::make_unique<Impl>()) {
+  detector.Check();
+  const Checkpoint ck = LoadCheckpoint(checkpoint);
+  SRPOSE_CHECK(detector.name == ck.features, checkpoint, ": trained on ", ck.features,
+               " features, but the detector is ", detector.name,
+               " (set detector.name=", ck.features, ")");
+  SRPOSE_CHECK(detector.DescriptorDim() == ck.model.descriptor_dim, checkpoint, ": expects ",
+               ck.model.descriptor_dim, "-d descriptors, the ", detector.name, " detector gives ",
+               detector.DescriptorDim());
+  const TensorMap weights = detector.name != "superpoint" ? TensorMap{}
+                            : detector.weights.empty()    ? ck.extractor_state
+                                                          : LoadExtractorWeights(detector.weights);
+  SRPOSE_CHECK(detector.name != "superpoint" || !weights.empty(), checkpoint,
+               ": has no SuperPoint (extractor) weights; set detector.weights to a file from "
+               "scripts/convert_superpoint.py");
+  impl_->detector_options = detector;
+  impl_->detector = MakeDetector(detector, weights);
+  impl_->object_task = ck.model.object_task();
+  impl_->descriptor_dim = ck.model.descriptor_dim;
+  impl_->device = ParseDevice(detector.device);
+  impl_->model = BuildModel(ck, checkpoint);
+  impl_->model->eval();
+  for (auto& p : impl_->model->parameters()) p.set_requires_grad(false);
+  impl_->model->to(impl_->device);
+}
+
+PoseEstimator::~PoseEstimator() = default;
+PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
+PoseEstimator& PoseEstimator::operator=(PoseEstimator&&) noexcept = default;
+
+PoseResult PoseEstimator::Estimate(const cv::Mat& image0, const cv::Matx33d& K0,
+                                   const cv::Mat& image1, const cv::Matx33d& K1,
+                                   const std::optional<Box>& box0) const {
+  features::CheckImage(image0, "image 0");
+  features::CheckImage(image1, "image 1");
+  impl_->CheckCall(K0, K1, box0, image0.size());
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<Features> f = impl_->detector->Detect({image0, image1});
+  const double detect_ms = MsSince(start);
+  PoseResult r = impl_->Regress(f[0], f[1], K0, K1, box0);
+  r.detect_ms = detect_ms;
+  return r;
+}
+
+PoseResult PoseEstimator::EstimateFromFeatures(const ViewFeatures& view0, const cv::Matx33d& K0,
+                                               const ViewFeatures& view1, const cv::Matx33d& K1,
+                                               const std::optional<Box>& box0) const {
+  impl_->CheckCall(K0, K1, box0, view0.image_size);
+  const Features f0 = ToFeatures(view0, impl_->descriptor_dim, "view 0");
+  const Features f1 = ToFeatures(view1, impl_->descriptor_dim, "view 1");
+  return impl_->Regress(f0, f1, K0, K1, box0);
+}
+
+bool PoseEstimator::object_task() const { return impl_->object_task; }
+int PoseEstimator::descriptor_dim() const { return impl_->descriptor_dim; }
+const DetectorOptions& PoseEstimator::detector_options() const { return impl_->detector_options; }
+
+}  // namespace srpose

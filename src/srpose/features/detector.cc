@@ -1,0 +1,161 @@
+#include "srpose/features/detector.h"
+
+#include <torch/serialize.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "srpose/core/error.h"
+#include "srpose/core/file_io.h"
+#include "srpose/features/opencv_detectors.h"
+#include "srpose/features/superpoint.h"
+
+namespace srpose {
+namespace features {
+
+void CheckImage(const cv::Mat& image, const std::string& what) {
+  SRPOSE_CHECK(!image.empty(), what, ": empty image");
+  const int depth = image.depth(), channels = image.channels();
+  SRPOSE_CHECK(depth == CV_8U || depth == CV_16U || depth == CV_32F, what,
+               ": unsupported pixel depth (OpenCV depth ", depth,
+               "); expected 8-bit, 16-bit or float");
+  SRPOSE_CHECK(channels == 1 || channels == 3 || channels == 4, what, ": ", channels,
+               " channels; expected gray, BGR or BGRA");
+  SRPOSE_CHECK(image.cols >= 8 && image.rows >= 8, what, ": image is ", image.cols, "x", image.rows,
+               "; the detectors need at least 8x8 pixels");
+}
+
+cv::Mat ResizeForDetector(const cv::Mat& image, std::pair<int, int> target) {
+  if (target.first == 0 || (image.cols == target.first && image.rows == target.second)) {
+    return image;
+  }
+  cv::Mat resized;
+  cv::resize(image, resized, cv::Size(target.first, target.second), 0, 0, cv::INTER_LINEAR);
+  return resized;
+}
+
+cv::Mat ToGrayFloat(const cv::Mat& image) {
+  const double scale = image.depth() == CV_8U    ? 1.0 / 255
+                       : image.depth() == CV_16U ? 1.0 / 65535
+                                                 : 1.0;
+  cv::Mat value;
+  image.convertTo(value, CV_MAKETYPE(CV_32F, image.channels()), scale);
+  if (value.channels() == 1) return value.isContinuous() ? value : value.clone();
+  std::vector<cv::Mat> bgr;
+  cv::split(value, bgr);
+  cv::Mat gray = 0.299f * bgr[2] + 0.587f * bgr[1] + 0.114f * bgr[0];
+  return gray;
+}
+
+bool IsFlat(const cv::Mat& gray) {
+  double low = 0, high = 0;
+  cv::minMaxLoc(gray, &low, &high);
+  return low == high;
+}
+
+Features NoFeatures(int descriptor_dim, const cv::Size& size) {
+  Features f;
+  f.keypoints = torch::zeros({0, 2});
+  f.scores = torch::zeros({0});
+  f.descriptors = torch::zeros({0, descriptor_dim});
+  f.width = size.width;
+  f.height = size.height;
+  return f;
+}
+
+torch::Tensor ScaleToOriginal(const torch::Tensor& keypoints, const cv::Size& used,
+                              const cv::Size& original) {
+  if (used == original) return keypoints.contiguous();
+  const auto scale = torch::tensor({static_cast<float>(original.width) / used.width,
+                                    static_cast<float>(original.height) / used.height});
+  return (keypoints * scale).contiguous();
+}
+
+std::string HashHex(const std::string& bytes) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char out[17];
+  std::snprintf(out, sizeof(out), "%016llx", static_cast<unsigned long long>(h));
+  return out;
+}
+
+std::string HashTensors(const TensorMap& tensors) {
+  std::string bytes;
+  for (const auto& [name, tensor] : tensors) {
+    const auto t = tensor.detach().to(torch::kCPU).contiguous();
+    std::ostringstream head;
+    head << name << ' ' << t.scalar_type() << ' ' << t.sizes() << '\n';
+    bytes += head.str();
+    bytes.append(static_cast<const char*>(t.data_ptr()), t.numel() * t.element_size());
+  }
+  return HashHex(bytes);
+}
+
+}  // namespace features
+
+std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options,
+                                       const TensorMap& superpoint_weights) {
+  options.Check();
+  if (options.name == "superpoint") return MakeSuperPointDetector(options, superpoint_weights);
+  if (options.name == "sift") return MakeSiftDetector(options);
+  if (options.name == "orb") return MakeOrbDetector(options);
+  throw ConfigError("name", "unknown detector '" + options.name + "'");
+}
+
+namespace {
+
+c10::IValue ReadPickle(const std::string& path) {
+  const std::string bytes = ReadFile(path);
+  SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
+  try {
+    return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
+  } catch (const c10::Error& e) {
+    const std::string why = e.what_without_backtrace();
+    SRPOSE_FAIL(path, ": not an srpose checkpoint (", why.substr(0, why.find('\n')),
+                "); convert superpoint_v1.pth with scripts/convert_superpoint.py and released "
+                "SRPose checkpoints with scripts/convert_official_checkpoint.py");
+  }
+}
+
+}  // namespace
+
+TensorMap LoadExtractorWeights(const std::string& path) {
+  const c10::IValue root = ReadPickle(path);
+  SRPOSE_CHECK(root.isGenericDict(), path, ": not an srpose checkpoint (top level is not a dict)");
+  const auto top = root.toGenericDict();
+  SRPOSE_CHECK(top.contains("format") && top.at("format").isString() &&
+                   top.at("format").toStringRef() == "srpose",
+               path, ": not an srpose checkpoint (no format: srpose entry); convert it with ",
+               "scripts/convert_superpoint.py or scripts/convert_official_checkpoint.py");
+  SRPOSE_CHECK(top.contains("extractor") && top.at("extractor").isGenericDict(), path,
+               ": has no extractor (SuperPoint) weights");
+  TensorMap out;
+  for (const auto& item : top.at("extractor").toGenericDict()) {
+    SRPOSE_CHECK(item.key().isString() && item.value().isTensor(), path,
+                 ": extractor entries must be named tensors");
+    out[item.key().toStringRef()] = item.value().toTensor();
+  }
+  SRPOSE_CHECK(!out.empty(), path, ": has no extractor (SuperPoint) weights");
+  return out;
+}
+
+cv::Mat ReadImage(const std::string& path) {
+  std::error_code ec;
+  SRPOSE_CHECK(std::filesystem::is_regular_file(path, ec), path, ": no such image file");
+  SRPOSE_CHECK(std::filesystem::file_size(path, ec) > 0, path, ": empty image file");
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    SRPOSE_FAIL(path, ": cannot decode image (", e.msg, ")");
+  }
+  SRPOSE_CHECK(!image.empty(), path, ": cannot decode image (corrupt or unsupported format)");
+  return image;
+}
+
+}  // namespace srpose

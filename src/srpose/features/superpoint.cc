@@ -1,0 +1,208 @@
+#include "srpose/features/superpoint.h"
+
+#include <torch/torch.h>
+
+#include <map>
+
+#include "srpose/core/error.h"
+#include "srpose/core/runtime.h"
+
+namespace srpose {
+namespace {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+constexpr int kCell = 8;
+constexpr int kDescriptorDim = 256;
+
+nn::Conv2d Conv(int in, int out, int kernel) {
+  return nn::Conv2d(nn::Conv2dOptions(in, out, kernel).padding(kernel / 2));
+}
+
+torch::Tensor MaxPool(const torch::Tensor& x, int radius) {
+  return F::max_pool2d(x.unsqueeze(1),
+                       F::MaxPool2dFuncOptions(2 * radius + 1).stride(1).padding(radius))
+      .squeeze(1);
+}
+
+// Copies the 24 named tensors into the net, refusing missing, unexpected or mis-shaped ones.
+void LoadWeights(torch::nn::Module& net, const TensorMap& weights) {
+  torch::NoGradGuard no_grad;
+  const auto params = net.named_parameters(true);
+  for (const auto& item : params) {
+    const auto it = weights.find(item.key());
+    SRPOSE_CHECK(it != weights.end(), "superpoint weights: missing tensor '", item.key(), "'");
+    SRPOSE_CHECK(it->second.sizes() == item.value().sizes(), "superpoint weights: tensor '",
+                 item.key(), "' has shape ", it->second.sizes(), ", expected ",
+                 item.value().sizes());
+    SRPOSE_CHECK(it->second.is_floating_point(), "superpoint weights: tensor '", item.key(),
+                 "' is not floating point");
+    item.value().copy_(it->second);
+  }
+  for (const auto& [key, tensor] : weights) {
+    SRPOSE_CHECK(params.contains(key), "superpoint weights: unexpected tensor '", key, "'");
+  }
+}
+
+}  // namespace
+
+SuperPointNetImpl::SuperPointNetImpl() {
+  conv1a = register_module("conv1a", Conv(1, 64, 3));
+  conv1b = register_module("conv1b", Conv(64, 64, 3));
+  conv2a = register_module("conv2a", Conv(64, 64, 3));
+  conv2b = register_module("conv2b", Conv(64, 64, 3));
+  conv3a = register_module("conv3a", Conv(64, 128, 3));
+  conv3b = register_module("conv3b", Conv(128, 128, 3));
+  conv4a = register_module("conv4a", Conv(128, 128, 3));
+  conv4b = register_module("conv4b", Conv(128, 128, 3));
+  convPa = register_module("convPa", Conv(128, 256, 3));
+  convPb = register_module("convPb", Conv(256, 65, 1));
+  convDa = register_module("convDa", Conv(128, 256, 3));
+  convDb = register_module("convDb", Conv(256, kDescriptorDim, 1));
+}
+
+std::pair<torch::Tensor, torch::Tensor> SuperPointNetImpl::forward(const torch::Tensor& image) {
+  auto x = torch::relu(conv1b(torch::relu(conv1a(image))));
+  x = torch::relu(conv2b(torch::relu(conv2a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
+  x = torch::relu(conv3b(torch::relu(conv3a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
+  x = torch::relu(conv4b(torch::relu(conv4a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
+  const int64_t B = x.size(0), h = x.size(2), w = x.size(3);
+  // Channel a * 8 + b of cell (i, j) is pixel (8 i + a, 8 j + b).
+  auto scores = torch::softmax(convPb(torch::relu(convPa(x))), 1).narrow(1, 0, kCell * kCell);
+  scores = scores.permute({0, 2, 3, 1})
+               .reshape({B, h, w, kCell, kCell})
+               .permute({0, 1, 3, 2, 4})
+               .reshape({B, h * kCell, w * kCell});
+  auto descriptors = convDb(torch::relu(convDa(x)));
+  descriptors = F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
+  return {scores, descriptors};
+}
+
+namespace superpoint {
+
+torch::Tensor SimpleNms(const torch::Tensor& scores, int radius) {
+  if (radius <= 0) return scores;
+  const auto zeros = torch::zeros_like(scores);
+  auto keep = scores == MaxPool(scores, radius);
+  for (int round = 0; round < 2; ++round) {
+    const auto suppressed = MaxPool(keep.to(scores.dtype()), radius) > 0;
+    const auto rest = torch::where(suppressed, zeros, scores);
+    keep = keep | ((rest == MaxPool(rest, radius)) & ~suppressed);
+  }
+  return torch::where(keep, scores, zeros);
+}
+
+std::pair<torch::Tensor, torch::Tensor> SelectKeypoints(const torch::Tensor& scores,
+                                                        const DetectorOptions& options) {
+  auto s = scores.clone();
+  const int64_t H = s.size(0), W = s.size(1);
+  const int64_t b = options.border;
+  if (b > 0) {
+    s.narrow(0, 0, std::min(b, H)).fill_(-1);
+    s.narrow(0, std::max<int64_t>(0, H - b), std::min(b, H)).fill_(-1);
+    s.narrow(1, 0, std::min(b, W)).fill_(-1);
+    s.narrow(1, std::max<int64_t>(0, W - b), std::min(b, W)).fill_(-1);
+  }
+  const auto rows_cols = torch::nonzero(s > options.threshold);  // [n, 2] row-major order
+  if (rows_cols.size(0) == 0) return {torch::zeros({0, 2}), torch::zeros({0})};
+  const auto candidates = s.index({rows_cols.select(1, 0), rows_cols.select(1, 1)});
+  const int64_t k = std::min<int64_t>(options.max_keypoints, candidates.size(0));
+  const auto [top, index] = torch::topk(candidates, k, 0, true, true);
+  const auto yx = rows_cols.index_select(0, index);
+  return {yx.flip({1}).to(torch::kFloat32), top};
+}
+
+torch::Tensor SampleDescriptors(const torch::Tensor& keypoints, const torch::Tensor& map) {
+  const int64_t C = map.size(0), h = map.size(1), w = map.size(2);
+  if (keypoints.size(0) == 0) return torch::zeros({0, C}, map.options());
+  const double half = kCell / 2.0;
+  const auto extent =
+      torch::tensor({w * kCell - half - 0.5, h * kCell - half - 0.5}, keypoints.options());
+  const auto grid = ((keypoints - half + 0.5) / extent * 2 - 1).view({1, 1, -1, 2});
+  auto d = F::grid_sample(map.unsqueeze(0), grid.to(map.dtype()),
+                          F::GridSampleFuncOptions()
+                              .mode(torch::kBilinear)
+                              .padding_mode(torch::kZeros)
+                              .align_corners(true));
+  d = F::normalize(d.view({C, -1}), F::NormalizeFuncOptions().p(2).dim(0));
+  return d.t().contiguous();
+}
+
+}  // namespace superpoint
+
+namespace {
+
+class SuperPointDetector : public Detector {
+ public:
+  SuperPointDetector(const DetectorOptions& options, const TensorMap& weights)
+      : options_(options), device_(ParseDevice(options.device)) {
+    SRPOSE_CHECK(!weights.empty(),
+                 "superpoint: no weights (the checkpoint has no extractor tensors; set "
+                 "detector.weights to a file from scripts/convert_superpoint.py)");
+    LoadWeights(*net_, weights);
+    net_->eval();
+    net_->to(device_);
+    fingerprint_ = options_.Fingerprint() + "weights: " + features::HashTensors(weights) + "\n";
+  }
+
+  std::vector<Features> Detect(const std::vector<cv::Mat>& images) const override {
+    std::vector<Features> out(images.size());
+    std::map<std::pair<int, int>, std::vector<size_t>> by_size;
+    std::vector<cv::Mat> gray(images.size());
+    for (size_t i = 0; i < images.size(); ++i) {
+      features::CheckImage(images[i], "image " + std::to_string(i));
+      gray[i] =
+          features::ToGrayFloat(features::ResizeForDetector(images[i], options_.ResizeTarget()));
+      if (features::IsFlat(gray[i])) {
+        out[i] = features::NoFeatures(kDescriptorDim, images[i].size());
+      } else {
+        by_size[{gray[i].cols, gray[i].rows}].push_back(i);
+      }
+    }
+    for (const auto& [size, batch] : by_size) RunBatch(images, gray, batch, &out);
+    return out;
+  }
+
+  int descriptor_dim() const override { return kDescriptorDim; }
+  std::string name() const override { return "superpoint"; }
+  std::string fingerprint() const override { return fingerprint_; }
+
+ private:
+  void RunBatch(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& gray,
+                const std::vector<size_t>& batch, std::vector<Features>* out) const {
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> inputs;
+    for (size_t i : batch) {
+      inputs.push_back(
+          torch::from_blob(gray[i].data, {1, gray[i].rows, gray[i].cols}, torch::kFloat32));
+    }
+    const auto [scores, maps] = net_.ptr()->forward(torch::stack(inputs).to(device_));
+    const auto nms = superpoint::SimpleNms(scores, options_.nms_radius).cpu();
+    const auto maps_cpu = maps.cpu();
+    for (size_t b = 0; b < batch.size(); ++b) {
+      const cv::Mat& original = images[batch[b]];
+      auto [keypoints, kept] = superpoint::SelectKeypoints(nms[b], options_);
+      Features& f = (*out)[batch[b]];
+      f.descriptors = superpoint::SampleDescriptors(keypoints, maps_cpu[b]);
+      f.keypoints = features::ScaleToOriginal(keypoints, gray[batch[b]].size(), original.size());
+      f.scores = kept.contiguous();
+      f.width = original.cols;
+      f.height = original.rows;
+    }
+  }
+
+  DetectorOptions options_;
+  torch::Device device_;
+  SuperPointNet net_;
+  std::string fingerprint_;
+};
+
+}  // namespace
+
+std::unique_ptr<Detector> MakeSuperPointDetector(const DetectorOptions& options,
+                                                 const TensorMap& weights) {
+  return std::make_unique<SuperPointDetector>(options, weights);
+}
+
+}  // namespace srpose

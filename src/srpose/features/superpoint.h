@@ -1,0 +1,52 @@
+// SuperPoint (DeTone et al. 2018) as SRPose runs it (SPEC.md "SuperPoint"): a VGG encoder
+// of 3x3 convs with three 2x max-pools, a 65-way score head (64 cell pixels + dustbin)
+// and a 256-d descriptor head at 1/8 resolution; NMS by max-pooling, border removal, a
+// score threshold, top-k, and bilinear descriptor sampling at the keypoints.
+//
+// Parameter names are the released `extractor.` keys without the prefix (conv1a ... convDb),
+// so LoadStateDict takes a checkpoint's extractor_state as it is.
+#pragma once
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/pimpl.h>
+
+#include <utility>
+
+#include "srpose/features/detector.h"
+
+namespace srpose {
+
+class SuperPointNetImpl : public torch::nn::Module {
+ public:
+  SuperPointNetImpl();
+  // image [B, 1, H, W] in [0, 1] -> dense scores [B, 8 (H / 8), 8 (W / 8)] (softmax
+  // probabilities, dustbin dropped) and L2-normalised descriptors [B, 256, H / 8, W / 8].
+  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& image);
+
+ private:
+  torch::nn::Conv2d conv1a{nullptr}, conv1b{nullptr}, conv2a{nullptr}, conv2b{nullptr},
+      conv3a{nullptr}, conv3b{nullptr}, conv4a{nullptr}, conv4b{nullptr}, convPa{nullptr},
+      convPb{nullptr}, convDa{nullptr}, convDb{nullptr};
+};
+TORCH_MODULE(SuperPointNet);
+
+namespace superpoint {
+
+// keep = s == maxpool(s), then two rounds of suppression around kept maxima (SPEC.md);
+// scores [B, H, W] -> same shape with non-maxima set to 0.
+torch::Tensor SimpleNms(const torch::Tensor& scores, int radius);
+// Keypoints [N, 2] (x, y) of one score map [H, W]: NMS'ed scores > threshold, outside
+// the border, top `max_keypoints` by score (descending). Returns {keypoints, scores}.
+std::pair<torch::Tensor, torch::Tensor> SelectKeypoints(const torch::Tensor& scores,
+                                                        const DetectorOptions& options);
+// Bilinear descriptors [N, 256] at keypoints [N, 2] from one map [256, h, w] (cell 8).
+torch::Tensor SampleDescriptors(const torch::Tensor& keypoints, const torch::Tensor& map);
+
+}  // namespace superpoint
+
+// The Detector over SuperPointNet. `weights`: the 24 tensors conv1a.weight ... convDb.bias.
+std::unique_ptr<Detector> MakeSuperPointDetector(const DetectorOptions& options,
+                                                 const TensorMap& weights);
+
+}  // namespace srpose

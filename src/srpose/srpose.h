@@ -1,0 +1,97 @@
+// srpose: the public C++ API. Two images, their intrinsics (and, for object checkpoints, a
+// box in image 0) in; the relative pose out, with no matching and no RANSAC.
+//
+//   srpose::PoseEstimator estimator("converted.ckpt");
+//   srpose::PoseResult r = estimator.Estimate(image0, srpose::MakeK(fx, fy, cx, cy),
+//                                             image1, srpose::MakeK(fx, fy, cx, cy));
+//   if (r.valid) use(r.R_0to1, r.t_0to1);  // X1 = R_0to1 X0 + t_0to1 (cam1_from_cam0)
+//
+// Conventions: K is the 3x3 intrinsic matrix of the ORIGINAL image (last row 0 0 1);
+// keypoints are (x, y) pixels of the original image; the box is (x0, y0, x1, y1) pixels,
+// inclusive. t_0to1 is in the units of the checkpoint's training ground truth (metres
+// except MegaDepth).
+//
+// Errors: bad input that the caller controls (empty image, image smaller than 8x8, NaN,
+// singular or malformed K, a box that is inverted or outside image 0, a detector that
+// does not match the checkpoint) throws srpose::Error with one clear message. Outcomes
+// that depend on the image content (no keypoints in a view, no keypoint inside the box,
+// a non-finite network output) return a PoseResult with valid = false and a reason.
+//
+// Thread safety: a PoseEstimator is immutable after construction. Estimate and
+// EstimateFromFeatures are const and may run concurrently from any number of threads on
+// CPU: each call opens its own torch::NoGradGuard (thread-local), the frozen modules are
+// only read (no autograd state, no buffers written), and the OpenCV detectors are created
+// per call. Concurrent calls share LibTorch's intra-op thread pool; set its size once with
+// torch::set_num_threads (the estimator never changes it).
+#pragma once
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "srpose/core/error.h"
+#include "srpose/features/options.h"
+
+namespace srpose {
+
+// K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]].
+cv::Matx33d MakeK(double fx, double fy, double cx, double cy);
+
+struct Box {
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // pixels of image 0, inclusive
+};
+
+// One view's precomputed features (EstimateFromFeatures).
+struct ViewFeatures {
+  std::vector<cv::Point2f> keypoints;  // (x, y) pixels of the original image
+  cv::Mat descriptors;                 // [N, D] CV_32F, D = the checkpoint's descriptor width
+  cv::Size image_size;                 // optional (0 x 0: unknown); bounds the box check
+};
+
+struct PoseResult {
+  bool valid = false;
+  std::string reason;  // why the pose is not valid; empty when valid
+  cv::Matx33d R_0to1 = cv::Matx33d::eye();
+  cv::Vec3d t_0to1 = cv::Vec3d(0, 0, 0);
+  int num_keypoints0 = 0;  // detected (or given) keypoints per view
+  int num_keypoints1 = 0;
+  int num_used0 = 0;      // view-0 keypoints the model used (object task: those in the box)
+  double detect_ms = 0;   // both images (0 for EstimateFromFeatures)
+  double regress_ms = 0;  // the SRPose forward pass
+  std::vector<cv::Point2f> keypoints0, keypoints1;  // original pixels, by descending score
+  std::vector<int> used0;  // indices into keypoints0 of the keypoints the model used
+};
+
+class PoseEstimator {
+ public:
+  // Loads the checkpoint (native, or converted from a released one) and builds the
+  // detector. The detector must match the checkpoint's features (its `name`, hence its
+  // descriptor width); SuperPoint weights come from detector.weights when set, else from
+  // the checkpoint's extractor tensors. Throws srpose::Error on any mismatch.
+  explicit PoseEstimator(const std::string& checkpoint,
+                         const DetectorOptions& detector = DetectorOptions());
+  ~PoseEstimator();
+  PoseEstimator(PoseEstimator&&) noexcept;
+  PoseEstimator& operator=(PoseEstimator&&) noexcept;
+
+  // Detects on both images (any 8/16-bit gray, BGR or BGRA) and regresses the pose.
+  // `box0` is required by object checkpoints and refused by scene ones.
+  PoseResult Estimate(const cv::Mat& image0, const cv::Matx33d& K0, const cv::Mat& image1,
+                      const cv::Matx33d& K1, const std::optional<Box>& box0 = std::nullopt) const;
+  // The same from given features (e.g. cached ones); keypoints/descriptors are echoed back.
+  PoseResult EstimateFromFeatures(const ViewFeatures& view0, const cv::Matx33d& K0,
+                                  const ViewFeatures& view1, const cv::Matx33d& K1,
+                                  const std::optional<Box>& box0 = std::nullopt) const;
+
+  bool object_task() const;
+  int descriptor_dim() const;
+  const DetectorOptions& detector_options() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace srpose

@@ -1,0 +1,261 @@
+// SuperPoint: parity with the released implementation through `srpose detect`, the NMS and
+// descriptor-sampling rules of SPEC.md, and the weight converters.
+#include "srpose/features/superpoint.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+
+#include "srpose/core/npz.h"
+#include "srpose/features/detector.h"
+#include "testing/testing.h"
+
+namespace srpose {
+namespace {
+
+// One converted parity checkpoint per test binary (the converter takes a few seconds).
+class SuperPointReference : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(testing::TempDir());
+    std::string out;
+    ASSERT_EQ(
+        testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
+                                "/scripts/convert_official_checkpoint.py " +
+                                testing::ReferencePath("parity_small.ckpt") + " " + Checkpoint(),
+                            &out),
+        0)
+        << out;
+  }
+  void SetUp() override { testing::ReseedForTest(); }
+  static std::string Checkpoint() { return *dir_ + "/parity.ckpt"; }
+  static std::string* dir_;
+};
+std::string* SuperPointReference::dir_ = nullptr;
+
+using KeypointKey = std::pair<int, int>;
+
+std::map<KeypointKey, int64_t> IndexByPosition(const torch::Tensor& keypoints) {
+  std::map<KeypointKey, int64_t> index;
+  for (int64_t i = 0; i < keypoints.size(0); ++i) {
+    const KeypointKey key(static_cast<int>(std::lround(keypoints[i][0].item<double>())),
+                          static_cast<int>(std::lround(keypoints[i][1].item<double>())));
+    EXPECT_TRUE(index.emplace(key, i).second)
+        << "duplicate keypoint " << key.first << "," << key.second;
+  }
+  return index;
+}
+
+// Same keypoint set; scores and descriptors compared keypoint by keypoint.
+void ExpectSameFeatures(const NpzArrays& got, const NpzArrays& want, double score_tol,
+                        double desc_tol) {
+  const auto kp = ToTensor(got.at("keypoints"), "keypoints");
+  const auto ref_kp = ToTensor(want.at("keypoints"), "keypoints").to(torch::kFloat32);
+  ASSERT_EQ(kp.sizes(), ref_kp.sizes());
+  const auto index = IndexByPosition(ref_kp);
+  const auto scores = ToTensor(got.at("scores"), "s"),
+             ref_scores = ToTensor(want.at("scores"), "s");
+  const auto desc = ToTensor(got.at("descriptors"), "d");
+  const auto ref_desc = ToTensor(want.at("descriptors"), "d");
+  double worst_score = 0, worst_desc = 0;
+  for (int64_t i = 0; i < kp.size(0); ++i) {
+    EXPECT_EQ(kp[i][0].item<float>(), std::round(kp[i][0].item<float>())) << "integer pixels";
+    const KeypointKey key(std::lround(kp[i][0].item<double>()),
+                          std::lround(kp[i][1].item<double>()));
+    const auto it = index.find(key);
+    ASSERT_NE(it, index.end()) << "keypoint " << key.first << "," << key.second
+                               << " is not in the reference";
+    worst_score = std::max(worst_score, testing::MaxAbsDiff(scores[i], ref_scores[it->second]));
+    worst_desc = std::max(worst_desc, testing::MaxAbsDiff(desc[i], ref_desc[it->second]));
+  }
+  EXPECT_LT(worst_score, score_tol);
+  EXPECT_LT(worst_desc, desc_tol);
+  std::printf("parity: %lld keypoints, max score diff %.3g, max descriptor diff %.3g\n",
+              static_cast<long long>(kp.size(0)), worst_score, worst_desc);
+}
+
+TEST_F(SuperPointReference, DetectCliReproducesTheReleasedDetector) {
+  const std::string out_path = *dir_ + "/feats.npz";
+  std::string out;
+  ASSERT_EQ(
+      testing::RunCommand(testing::SrposeBinary() + " detect --checkpoint " + Checkpoint() +
+                              " --image " + testing::ReferencePath("superpoint_small_input.png") +
+                              " --resize none --max-keypoints 512 --threshold 0 --threads 2"
+                              " --out " +
+                              out_path,
+                          &out),
+      0)
+      << out;
+  const NpzArrays got = ReadNpz(out_path);
+  const NpzArrays want = ReadNpz(testing::ReferencePath("superpoint_small_io.npz"));
+  ASSERT_EQ(got.size(), 3u);
+  EXPECT_EQ(got.at("descriptors").shape, (std::vector<int64_t>{512, 256}));
+  ExpectSameFeatures(got, want, 1e-5, 1e-4);
+}
+
+TEST_F(SuperPointReference, FloatImageGivesTheSameFeaturesAsThePng) {
+  // The fixture's `image` is png / 255 as float: the float path must agree with the 8-bit one.
+  const NpzArrays ref = ReadNpz(testing::ReferencePath("superpoint_small_io.npz"));
+  const auto image = ToTensor(ref.at("image"), "image").to(torch::kFloat32).contiguous();
+  const int64_t H = image.size(-2), W = image.size(-1);
+  cv::Mat as_float(H, W, CV_32F);
+  std::memcpy(as_float.data, image.data_ptr<float>(), H * W * sizeof(float));
+  DetectorOptions options;
+  options.resize = "none";
+  options.max_keypoints = 512;
+  const auto detector = MakeDetector(options, LoadExtractorWeights(Checkpoint()));
+  const Features f = detector->DetectOne(as_float);
+  NpzArrays got = {{"keypoints", FromTensor(f.keypoints)},
+                   {"scores", FromTensor(f.scores)},
+                   {"descriptors", FromTensor(f.descriptors)}};
+  ExpectSameFeatures(got, ref, 1e-5, 1e-4);
+  EXPECT_EQ(f.width, W);
+  EXPECT_EQ(f.height, H);
+}
+
+TEST_F(SuperPointReference, ConvertSuperPointRoundTripsTheOriginalLayout) {
+  // superpoint_v1.pth is a plain state dict without prefix: build one from the parity
+  // weights, convert it, and get the same tensors back.
+  const std::string pth = *dir_ + "/superpoint_v1.pth", out_path = *dir_ + "/sp.ckpt";
+  std::string out;
+  ASSERT_EQ(testing::RunCommand("/usr/bin/python3 -c \"import torch; torch.save(torch.load('" +
+                                    Checkpoint() + "')['extractor'], '" + pth + "')\"",
+                                &out),
+            0)
+      << out;
+  ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
+                                    "/scripts/convert_superpoint.py " + pth + " " + out_path,
+                                &out),
+            0)
+      << out;
+  const TensorMap want = LoadExtractorWeights(Checkpoint());
+  const TensorMap got = LoadExtractorWeights(out_path);
+  ASSERT_EQ(got.size(), 24u);
+  ASSERT_EQ(want.size(), 24u);
+  for (const auto& [name, tensor] : want) {
+    ASSERT_TRUE(got.count(name)) << name;
+    EXPECT_TRUE(torch::equal(got.at(name), tensor)) << name;
+  }
+  EXPECT_EQ(features::HashTensors(got), features::HashTensors(want));
+}
+
+TEST_F(SuperPointReference, ConvertSuperPointRefusesAWrongShape) {
+  const std::string pth = *dir_ + "/bad.pth";
+  std::string out;
+  ASSERT_EQ(
+      testing::RunCommand("/usr/bin/python3 -c \"import torch; d = torch.load('" + Checkpoint() +
+                              "')['extractor']; d['convPb.weight'] = "
+                              "torch.zeros(64, 256, 1, 1); torch.save(d, '" +
+                              pth + "')\"",
+                          &out),
+      0)
+      << out;
+  EXPECT_EQ(
+      testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
+                              "/scripts/convert_superpoint.py " + pth + " " + *dir_ + "/x.ckpt",
+                          &out),
+      1);
+  EXPECT_NE(out.find("convPb.weight has shape (64, 256, 1, 1), expected (65, 256, 1, 1)"),
+            std::string::npos)
+      << out;
+}
+
+TEST(LoadExtractorWeights, RefusesFilesWithoutWeights) {
+  const std::string dir = testing::TempDir();
+  std::ofstream(dir + "/junk.ckpt") << "not a zip";
+  try {
+    LoadExtractorWeights(dir + "/junk.ckpt");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("junk.ckpt: not an srpose checkpoint"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(LoadExtractorWeights(dir + "/missing.ckpt"), Error);
+}
+
+TEST(SuperPointNms, KeepsTheLargerOfTwoCloseMaximaAndBothOfTwoFarOnes) {
+  auto close = torch::zeros({1, 32, 32});
+  close[0][10][10] = 0.9;
+  close[0][10][13] = 0.5;  // 3 pixels away: inside radius 4
+  auto kept = superpoint::SimpleNms(close, 4);
+  EXPECT_EQ(kept.gt(0).sum().item<int64_t>(), 1);
+  EXPECT_FLOAT_EQ(kept[0][10][10].item<float>(), 0.9f);
+
+  auto far = torch::zeros({1, 32, 32});
+  far[0][10][10] = 0.9;
+  far[0][10][20] = 0.5;  // 10 pixels away
+  kept = superpoint::SimpleNms(far, 4);
+  EXPECT_EQ(kept.gt(0).sum().item<int64_t>(), 2);
+  EXPECT_FLOAT_EQ(kept[0][10][20].item<float>(), 0.5f);
+}
+
+TEST(SuperPointNms, NoKeptPointHasALargerKeptPointWithinTheRadius) {
+  // Round 0 keeps window maxima; later rounds only add points outside the radius of kept
+  // ones that are maxima of the remaining scores: so kept points never crowd a larger one.
+  testing::ReseedForTest();
+  auto s = torch::rand({1, 40, 40});
+  const auto kept = superpoint::SimpleNms(s, 2);
+  EXPECT_GT(kept.gt(0).sum().item<int64_t>(), 0);
+  // A kept point never has a larger kept point within the radius.
+  const auto k = kept[0];
+  for (int y = 0; y < 40; ++y) {
+    for (int x = 0; x < 40; ++x) {
+      const float v = k[y][x].item<float>();
+      if (v == 0) continue;
+      for (int dy = -2; dy <= 2; ++dy) {
+        for (int dx = -2; dx <= 2; ++dx) {
+          const int yy = y + dy, xx = x + dx;
+          if ((dx || dy) && yy >= 0 && yy < 40 && xx >= 0 && xx < 40) {
+            EXPECT_LT(k[yy][xx].item<float>(), v) << y << "," << x;
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(SuperPointSampling, CellCornersSampleTheFirstAndLastCells) {
+  // With the released normalisation (x - 4 + 0.5) / (8 w - 4 - 0.5), pixel 3.5 maps to
+  // the first descriptor cell and pixel 8 w - 1 to the last one, exactly.
+  testing::ReseedForTest();
+  const int64_t h = 5, w = 7;
+  const auto map = torch::randn({256, h, w});
+  const auto keypoints = torch::tensor({3.5f, 3.5f, 8.0f * w - 1, 8.0f * h - 1}).view({2, 2});
+  const auto d = superpoint::SampleDescriptors(keypoints, map);
+  ASSERT_EQ(d.sizes(), torch::IntArrayRef({2, 256}));
+  const auto first = map.select(1, 0).select(1, 0), last = map.select(1, h - 1).select(1, w - 1);
+  EXPECT_LT(testing::MaxAbsDiff(d[0], first / first.norm()), 1e-6);
+  EXPECT_LT(testing::MaxAbsDiff(d[1], last / last.norm()), 1e-6);
+}
+
+TEST(SuperPointSelect, HonoursBorderThresholdAndTopK) {
+  testing::ReseedForTest();
+  auto s = torch::rand({48, 64}) * 0.5;
+  DetectorOptions options;
+  options.border = 4;
+  options.threshold = 0.25;
+  options.max_keypoints = 20;
+  const auto [kp, scores] = superpoint::SelectKeypoints(s, options);
+  ASSERT_EQ(kp.size(0), 20);
+  for (int64_t i = 0; i < kp.size(0); ++i) {
+    const float x = kp[i][0].item<float>(), y = kp[i][1].item<float>();
+    EXPECT_GE(x, 4);
+    EXPECT_LT(x, 64 - 4);
+    EXPECT_GE(y, 4);
+    EXPECT_LT(y, 48 - 4);
+    EXPECT_FLOAT_EQ(scores[i].item<float>(),
+                    s[static_cast<int>(y)][static_cast<int>(x)].item<float>());
+    if (i) {
+      EXPECT_GE(scores[i - 1].item<float>(), scores[i].item<float>());
+    }
+  }
+  // The 20 best of the interior, nothing better left out.
+  const auto interior = s.narrow(0, 4, 40).narrow(1, 4, 56).flatten();
+  EXPECT_FLOAT_EQ(scores[19].item<float>(), std::get<0>(interior.topk(20))[19].item<float>());
+}
+
+}  // namespace
+}  // namespace srpose
