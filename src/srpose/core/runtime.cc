@@ -1,5 +1,6 @@
 #include "srpose/core/runtime.h"
 
+#include <dlfcn.h>
 #include <link.h>
 #include <spdlog/spdlog.h>
 #include <torch/cuda.h>
@@ -14,8 +15,10 @@
 namespace srpose {
 
 void SetThreads(int threads) {
-  const int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int n =
+      threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   torch::set_num_threads(n);
+  SetBlasThreads(n);
 }
 
 int Threads() { return torch::get_num_threads(); }
@@ -28,6 +31,23 @@ torch::Device ParseDevice(const std::string& name) {
     return torch::Device(name);
   }
   throw UsageError("--device " + name + ": expected cpu, cuda or cuda:N");
+}
+
+namespace {
+using GetThreadsFn = int (*)();
+using SetThreadsFn = void (*)(int);
+}  // namespace
+
+int BlasThreads() {
+  const auto get = reinterpret_cast<GetThreadsFn>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  return get ? get() : 0;
+}
+
+int SetBlasThreads(int threads) {
+  const auto set = reinterpret_cast<SetThreadsFn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+  const int previous = BlasThreads();
+  if (set && threads > 0 && threads != previous) set(threads);
+  return previous;
 }
 
 namespace {
@@ -44,7 +64,15 @@ int FindBlas(dl_phdr_info* info, size_t, void* data) {
 
 std::string BlasLibrary() {
   std::string path;
-  dl_iterate_phdr(FindBlas, &path);
+  // The library whose sgemm_ a lookup from the global scope finds is the one LibTorch calls
+  // (libtorch_cpu also loads libopenblas.so.0 directly, even when libblas.so.3 is the
+  // reference BLAS, so "an OpenBLAS is loaded" proves nothing).
+  Dl_info info{};
+  if (void* sgemm = dlsym(RTLD_DEFAULT, "sgemm_");
+      sgemm && dladdr(sgemm, &info) && info.dli_fname) {
+    path = info.dli_fname;
+  }
+  if (path.empty()) dl_iterate_phdr(FindBlas, &path);
   if (path.empty()) return "built-in";
   std::error_code ec;
   const auto resolved = std::filesystem::canonical(path, ec);
@@ -56,8 +84,10 @@ void WarnIfReferenceBlas() {
   std::call_once(once, [] {
     const std::string blas = BlasLibrary();
     if (blas.find("/blas/") != std::string::npos && blas.find("openblas") == std::string::npos) {
-      spdlog::warn("LibTorch runs on the reference BLAS ({}); install libopenblas0-pthread for "
-                   "~8x faster matrix products (scripts/setup.sh does)", blas);
+      spdlog::warn(
+          "LibTorch runs on the reference BLAS ({}); install libopenblas0-pthread for "
+          "~8x faster matrix products (scripts/setup.sh does)",
+          blas);
     }
   });
 }

@@ -7,14 +7,21 @@
 
 namespace srpose {
 
-// Sets LibTorch's intra-op threads; threads <= 0 means all cores.
+// Sets LibTorch's intra-op threads and OpenBLAS's threads; threads <= 0 means all cores.
 void SetThreads(int threads);
 int Threads();
+
+// OpenBLAS's own thread count (its pthread pool, separate from LibTorch's OpenMP pool);
+// 0 when the BLAS in use is not OpenBLAS. SetBlasThreads returns the previous count and
+// does nothing without OpenBLAS.
+int BlasThreads();
+int SetBlasThreads(int threads);
 
 // Parses "cpu", "cuda" or "cuda:N"; refuses CUDA when this LibTorch was built without it.
 torch::Device ParseDevice(const std::string& name);
 
-// Path of the BLAS library LibTorch runs on (resolved through Debian's alternatives).
+// Path of the BLAS library LibTorch runs on: the object that defines the `sgemm_` LibTorch
+// binds to, resolved through Debian's alternatives.
 std::string BlasLibrary();
 // Logs one warning per process when the BLAS is Debian's slow reference implementation.
 void WarnIfReferenceBlas();

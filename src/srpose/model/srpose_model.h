@@ -33,10 +33,10 @@ struct PoseInput {
 };
 
 struct PoseOutput {
-  torch::Tensor rotation;     // [B, 3, 3] R of T_0to1
-  torch::Tensor translation;  // [B, 3] t of T_0to1, training-GT units (metres)
-  torch::Tensor valid0;       // [B, M'] bool: view-0 keypoints that took part (object prompt)
-  torch::Tensor index0;       // [B, M'] int64: their indices into the input keypoints0
+  torch::Tensor rotation;           // [B, 3, 3] R of T_0to1
+  torch::Tensor translation;        // [B, 3] t of T_0to1, training-GT units (metres)
+  torch::Tensor valid0;             // [B, M'] bool: view-0 keypoints that took part (object prompt)
+  torch::Tensor index0;             // [B, M'] int64: their indices into the input keypoints0
   torch::Tensor cross_attention01;  // [B, M', N], head-averaged last-layer attn (on request)
 };
 
@@ -49,6 +49,7 @@ class SelfBlockImpl : public torch::nn::Module {
                         const torch::Tensor& key_mask);
 
  private:
+  friend struct FusedInference;  // the CPU inference path (srpose_model.cc)
   int num_heads_, head_dim_;
   torch::nn::Linear Wqkv{nullptr}, out_proj{nullptr};
   torch::nn::Sequential ffn{nullptr};
@@ -67,6 +68,7 @@ class CrossBlockImpl : public torch::nn::Module {
                                                   torch::Tensor* attention01 = nullptr);
 
  private:
+  friend struct FusedInference;
   int num_heads_, head_dim_;
   torch::nn::Linear to_qk{nullptr}, to_v{nullptr}, to_out{nullptr};
   torch::nn::Sequential ffn{nullptr};
@@ -76,6 +78,9 @@ TORCH_MODULE(CrossBlock);
 class SRPoseImpl : public torch::nn::Module {
  public:
   SRPoseImpl(const ModelOptions& options, int descriptor_dim);
+  // Float32 CPU inputs with gradients off take a fused path (both views' tokens in one
+  // buffer, attention in query tiles across LibTorch's threads, docs/PERFORMANCE.md); any
+  // other call runs the plain formulation, which autograd and CUDA use.
   PoseOutput forward(const PoseInput& input, bool want_attention = false);
   const ModelOptions& options() const { return options_; }
   int descriptor_dim() const { return descriptor_dim_; }
@@ -84,6 +89,10 @@ class SRPoseImpl : public torch::nn::Module {
   struct Layer;
   torch::Tensor Calibrate(const torch::Tensor& keypoints, const torch::Tensor& K,
                           const torch::Tensor& image_size) const;
+  // The plain formulation of the layers (autograd, CUDA, float64).
+  void RunLayers(torch::Tensor& x0, torch::Tensor& x1, const torch::Tensor& e0,
+                 const torch::Tensor& e1, const torch::Tensor& prior, const torch::Tensor& mask0,
+                 const torch::Tensor& mask1, bool want_attention, PoseOutput* out);
 
   ModelOptions options_;
   int descriptor_dim_;
