@@ -150,37 +150,68 @@ inline float FastLog2(float x) {
   return static_cast<float>(bits) * (1.0f / (1 << 23)) - 127.0f;
 }
 
-// Texture level of detail: log2 of the larger screen-space uv derivative (texels / pixel).
-float LevelOfDetail(const ScreenTriangle& t, double z, double u, double v) {
-  const double dudx = (t.u_over_z.a - u * t.inv_z.a) * z;
-  const double dvdx = (t.v_over_z.a - v * t.inv_z.a) * z;
-  const double dudy = (t.u_over_z.b - u * t.inv_z.b) * z;
-  const double dvdy = (t.v_over_z.b - v * t.inv_z.b) * z;
-  const double rho2 = std::max(dudx * dudx + dvdx * dvdx, dudy * dudy + dvdy * dvdy);
-  return rho2 > 1 ? 0.5f * FastLog2(static_cast<float>(rho2)) : 0.0f;
+// A ScreenTriangle reduced to what shading needs, in float.
+struct ShadingTriangle {
+  float iz[3], uz[3], vz[3];  // a, b, c of 1/z, u/z, v/z
+  float colour[3];
+  const Texture* texture;
+  uchar object;
+};
+
+ShadingTriangle ForShading(const ScreenTriangle& t, const Mesh& mesh, const TextureBank& bank) {
+  ShadingTriangle s;
+  const Linear* f[3] = {&t.inv_z, &t.u_over_z, &t.v_over_z};
+  float* out[3] = {s.iz, s.uz, s.vz};
+  for (int i = 0; i < 3; ++i) {
+    out[i][0] = static_cast<float>(f[i]->a);
+    out[i][1] = static_cast<float>(f[i]->b);
+    out[i][2] = static_cast<float>(f[i]->c);
+  }
+  for (int k = 0; k < 3; ++k) s.colour[k] = t.colour[k];
+  const Surface& surface = mesh.surfaces[t.surface];
+  s.texture = &bank.at(surface.texture);
+  s.object = static_cast<uchar>(surface.object);
+  return s;
+}
+
+// Texture level of detail: log2 of the larger screen-space uv derivative (texels / pixel),
+// from the exact derivatives of u = (u/z) / (1/z).
+inline float LevelOfDetail(const ShadingTriangle& t, float z, float u, float v) {
+  const float dudx = (t.uz[0] - u * t.iz[0]) * z, dvdx = (t.vz[0] - v * t.iz[0]) * z;
+  const float dudy = (t.uz[1] - u * t.iz[1]) * z, dvdy = (t.vz[1] - v * t.iz[1]) * z;
+  const float rho2 = std::max(dudx * dudx + dvdx * dvdx, dudy * dudy + dvdy * dvdy);
+  return rho2 > 1 ? 0.5f * FastLog2(rho2) : 0.0f;
+}
+
+void ShadeRow(const ShadingTriangle* triangles, const int* tri_row, const float* inv_z_row,
+              int width, int y, cv::Vec3b* image_row, float* depth_row, uchar* mask_row) {
+  const float fy = static_cast<float>(y);
+  for (int x = 0; x < width; ++x) {
+    if (tri_row[x] < 0) continue;
+    const ShadingTriangle& t = triangles[tri_row[x]];
+    const float fx = static_cast<float>(x);
+    const float z = 1.0f / (t.iz[0] * fx + t.iz[1] * fy + t.iz[2]);
+    const float u = (t.uz[0] * fx + t.uz[1] * fy + t.uz[2]) * z;
+    const float v = (t.vz[0] * fx + t.vz[1] * fy + t.vz[2]) * z;
+    const uint32_t texel = SampleTexture(*t.texture, u, v, LevelOfDetail(t, z, u, v));
+    for (int k = 0; k < 3; ++k)
+      image_row[x][k] =
+          cv::saturate_cast<uchar>(static_cast<float>((texel >> (8 * k)) & 0xFF) * t.colour[k]);
+    depth_row[x] = 1.0f / inv_z_row[x];
+    mask_row[x] = t.object;
+  }
 }
 
 void ShadePixels(const Frame& frame, const std::vector<ScreenTriangle>& triangles, const Mesh& mesh,
                  const TextureBank& bank, RenderedView* out) {
+  std::vector<ShadingTriangle> shading;
+  shading.reserve(triangles.size());
+  for (const ScreenTriangle& t : triangles) shading.push_back(ForShading(t, mesh, bank));
   for (int y = 0; y < frame.height; ++y) {
-    cv::Vec3b* image_row = out->image.ptr<cv::Vec3b>(y);
-    float* depth_row = out->depth.ptr<float>(y);
-    uchar* mask_row = out->object_mask.ptr<uchar>(y);
-    for (int x = 0; x < frame.width; ++x) {
-      const size_t i = static_cast<size_t>(y) * frame.width + x;
-      if (frame.triangle[i] < 0) continue;
-      const ScreenTriangle& t = triangles[frame.triangle[i]];
-      const Surface& surface = mesh.surfaces[t.surface];
-      const double z = 1.0 / t.inv_z.At(x, y);
-      const double u = t.u_over_z.At(x, y) * z, v = t.v_over_z.At(x, y) * z;
-      const uint32_t texel = SampleTexture(bank.at(surface.texture), static_cast<float>(u),
-                                           static_cast<float>(v), LevelOfDetail(t, z, u, v));
-      for (int k = 0; k < 3; ++k)
-        image_row[x][k] =
-            cv::saturate_cast<uchar>(static_cast<float>((texel >> (8 * k)) & 0xFF) * t.colour[k]);
-      depth_row[x] = 1.0f / frame.inv_z[i];
-      mask_row[x] = static_cast<uchar>(surface.object);
-    }
+    const size_t offset = static_cast<size_t>(y) * frame.width;
+    ShadeRow(shading.data(), frame.triangle.data() + offset, frame.inv_z.data() + offset,
+             frame.width, y, out->image.ptr<cv::Vec3b>(y), out->depth.ptr<float>(y),
+             out->object_mask.ptr<uchar>(y));
   }
 }
 

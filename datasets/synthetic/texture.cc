@@ -208,24 +208,13 @@ std::vector<cv::Mat> WrapPyramid(const cv::Mat& base) {
   return levels;
 }
 
-// Per-lane blend of two packed BGRA texels, weight w of b in [0, 256]: the B / R and G / A
-// lanes are processed as two pairs of 16-bit lanes.
-inline uint32_t Lerp(uint32_t a, uint32_t b, uint32_t w) {
-  const uint32_t rb = ((a & 0x00FF00FFu) * (256 - w) + (b & 0x00FF00FFu) * w) >> 8;
-  const uint32_t ga = (((a >> 8) & 0x00FF00FFu) * (256 - w) + ((b >> 8) & 0x00FF00FFu) * w) >> 8;
-  return (rb & 0x00FF00FFu) | ((ga & 0x00FF00FFu) << 8);
-}
-
-uint32_t Bilinear(const cv::Mat& level, float x, float y) {
-  const int mask = level.cols - 1;
-  const float fx = std::floor(x), fy = std::floor(y);
-  const int x0 = static_cast<int>(fx) & mask, y0 = static_cast<int>(fy) & mask;
-  const int x1 = (x0 + 1) & mask, y1 = (y0 + 1) & mask;
-  const uint32_t wx = static_cast<uint32_t>((x - fx) * 256),
-                 wy = static_cast<uint32_t>((y - fy) * 256);
-  const uint32_t* r0 = level.ptr<uint32_t>(y0);
-  const uint32_t* r1 = level.ptr<uint32_t>(y1);
-  return Lerp(Lerp(r0[x0], r0[x1], wx), Lerp(r1[x0], r1[x1], wx), wy);
+cv::Mat Tile(const cv::Mat& level) {
+  const int n = level.cols;
+  cv::Mat tiled(1, n * n, CV_32SC1);
+  uint32_t* out = tiled.ptr<uint32_t>();
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) out[internal::TiledIndex(x, y, n)] = level.ptr<uint32_t>(y)[x];
+  return tiled;
 }
 
 }  // namespace
@@ -242,18 +231,9 @@ Texture MakeProceduralTexture(int size, double detail, uint64_t seed) {
   ModulateFineNoise(&image, rng);
   cv::Mat bgra;
   cv::cvtColor(image, bgra, cv::COLOR_BGR2BGRA);
-  return Texture{WrapPyramid(bgra)};
-}
-
-uint32_t SampleTexture(const Texture& texture, float u, float v, float lod) {
-  const int last = static_cast<int>(texture.levels.size()) - 1;
-  lod = std::clamp(lod, 0.0f, static_cast<float>(last));
-  const int l0 = static_cast<int>(lod);
-  const uint32_t frac = static_cast<uint32_t>((lod - l0) * 256);
-  const float s = 1.0f / static_cast<float>(1 << l0);
-  const uint32_t fine = Bilinear(texture.levels[l0], u * s, v * s);
-  if (frac < 8 || l0 == last) return fine;
-  return Lerp(fine, Bilinear(texture.levels[l0 + 1], u * s * 0.5f, v * s * 0.5f), frac);
+  Texture texture{WrapPyramid(bgra), {}};
+  for (const cv::Mat& level : texture.levels) texture.tiled.push_back(Tile(level));
+  return texture;
 }
 
 TextureBank::TextureBank(int count, int size, double detail, uint64_t seed) {

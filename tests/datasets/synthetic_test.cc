@@ -132,7 +132,8 @@ TEST(SyntheticObject, ObjectPixelsMoveWithTheObject) {
 TEST(SyntheticDataset, SameSeedAndIndexGiveIdenticalPairs) {
   for (const char* task : {"scene", "object", "mapfree"}) {
     SCOPED_TRACE(task);
-    const SyntheticOptions o = Small(task);
+    SyntheticOptions o = Small(task);
+    o.texture_bank = 4;
     SyntheticDataset a(o, "train"), b(o, "train"), val(o, "val");
     SyntheticOptions other_seed = o;
     other_seed.seed = 7;
