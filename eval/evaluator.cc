@@ -1,0 +1,286 @@
+#include "eval/evaluator.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/cuda.h>
+#include <torch/torch.h>
+
+#include <chrono>
+#include <opencv2/imgcodecs.hpp>
+
+#include "eval/qualitative.h"
+#include "srpose/core/error.h"
+#include "srpose/core/progress.h"
+
+namespace srpose::eval {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// A stamp that waits for queued GPU work first (no-op on the CPU).
+Clock::time_point Stamp(const torch::Device& device) {
+  if (device.is_cuda()) torch::cuda::synchronize(device.index());
+  return Clock::now();
+}
+
+Eigen::Matrix3d ToMatrix(const torch::Tensor& R) {
+  const auto r = R.to(torch::kCPU, torch::kFloat64).contiguous();
+  Eigen::Matrix3d M;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) M(i, j) = r[i][j].item<double>();
+  }
+  return M;
+}
+
+Eigen::Vector3d ToVector(const torch::Tensor& t) {
+  const auto v = t.to(torch::kCPU, torch::kFloat64).contiguous();
+  return {v[0].item<double>(), v[1].item<double>(), v[2].item<double>()};
+}
+
+PairResult NewResult(const std::string& method, const PairSample& sample) {
+  PairResult r;
+  r.method = method;
+  r.id = sample.id;
+  r.scene = sample.scene;
+  const std::string& name = sample.view1.image_path;
+  // The submission names queries by their last two path components (seq1/frame_XXXXX.jpg).
+  const auto slash = name.rfind('/');
+  const auto prev =
+      slash == std::string::npos || slash == 0 ? std::string::npos : name.rfind('/', slash - 1);
+  r.query_name = prev == std::string::npos ? name : name.substr(prev + 1);
+  return r;
+}
+
+class SrposeMethod : public Method {
+ public:
+  SrposeMethod(SRPose model, std::shared_ptr<const Detector> detector, torch::Device device)
+      : model_(std::move(model)), detector_(std::move(detector)), device_(device) {}
+  std::string name() const override { return "srpose"; }
+  bool is_baseline() const override { return false; }
+
+  PairResult Run(const PairSample& sample, uint64_t, MethodTrace* trace) override {
+    PairResult r = NewResult(name(), sample);
+    torch::NoGradGuard no_grad;
+    const cv::Mat image0 = ViewImage(sample.view0), image1 = ViewImage(sample.view1);
+    const auto t0 = Stamp(device_);
+    const Features f0 = detector_->DetectOne(image0);
+    const Features f1 = detector_->DetectOne(image1);
+    const auto t1 = Stamp(device_);
+    r.keypoints0 = static_cast<int>(f0.size()), r.keypoints1 = static_cast<int>(f1.size());
+    SRPOSE_CHECK(f0.size() > 0 && f1.size() > 0, "pair ", sample.id, ": no keypoints (", f0.size(),
+                 " and ", f1.size(), ")");
+    const PoseInput input = SinglePairInput(f0, f1, sample, device_);
+    const auto t2 = Stamp(device_);
+    const PoseOutput out = model_->forward(input);
+    const auto t3 = Stamp(device_);
+    r.detect_ms = Ms(t0, t1), r.regress_ms = Ms(t2, t3);
+    r.R = ToMatrix(out.rotation[0]);
+    r.t = ToVector(out.translation[0]);
+    if (trace) {
+      const PoseOutput att = model_->forward(input, /*want_attention=*/true);
+      trace->features0 = f0, trace->features1 = f1;
+      trace->attention01 = att.cross_attention01[0].to(torch::kCPU);
+      trace->index0 = att.index0[0].to(torch::kCPU);
+    }
+    return r;
+  }
+
+ private:
+  SRPose model_;
+  std::shared_ptr<const Detector> detector_;
+  torch::Device device_;
+};
+
+class MatcherMethod : public Method {
+ public:
+  MatcherMethod(std::string name, std::shared_ptr<const Detector> detector, MatcherOptions options)
+      : name_(std::move(name)), detector_(std::move(detector)), options_(options) {}
+  std::string name() const override { return name_; }
+  bool is_baseline() const override { return true; }
+
+  PairResult Run(const PairSample& sample, uint64_t seed, MethodTrace* trace) override {
+    PairResult r = NewResult(name_, sample);
+    const cv::Mat image0 = ViewImage(sample.view0), image1 = ViewImage(sample.view1);
+    const auto t0 = Clock::now();
+    const Features f0 = detector_->DetectOne(image0);
+    const Features f1 = detector_->DetectOne(image1);
+    const auto t1 = Clock::now();
+    r.keypoints0 = static_cast<int>(f0.size()), r.keypoints1 = static_cast<int>(f1.size());
+    const auto matches = Match(f0, f1, sample);
+    const auto t2 = Clock::now();
+    r.matches = static_cast<int>(matches.size());
+    const PoseEstimate e = Recover(f0, f1, matches, sample, seed, &r.metric_translation);
+    const auto t3 = Clock::now();
+    r.detect_ms = Ms(t0, t1), r.match_ms = Ms(t1, t2), r.recover_ms = Ms(t2, t3);
+    r.inliers = e.inliers;
+    if (e.ok) {
+      r.R = e.R, r.t = e.t;
+    } else {
+      r.failed = true;
+      r.failure = "too few matches or degenerate (" + std::to_string(matches.size()) + " matches)";
+    }
+    if (trace) trace->features0 = f0, trace->features1 = f1;
+    return r;
+  }
+
+ private:
+  // Mutual NN; for the object task only view-0 keypoints inside the box take part.
+  std::vector<std::pair<int, int>> Match(const Features& f0, const Features& f1,
+                                         const PairSample& sample) const {
+    auto matches = MutualNearestNeighbours(f0.descriptors, f1.descriptors, options_.ratio);
+    if (!sample.bbox0) return matches;
+    const auto k = f0.keypoints.contiguous();
+    const Eigen::Vector4d& b = *sample.bbox0;
+    std::vector<std::pair<int, int>> inside;
+    for (const auto& m : matches) {
+      const float x = k[m.first][0].item<float>(), y = k[m.first][1].item<float>();
+      if (x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3]) inside.push_back(m);
+    }
+    return inside;
+  }
+
+  PoseEstimate Recover(const Features& f0, const Features& f1,
+                       const std::vector<std::pair<int, int>>& matches, const PairSample& sample,
+                       uint64_t seed, bool* metric) const {
+    const auto k0 = f0.keypoints.to(torch::kFloat64).contiguous();
+    const auto k1 = f1.keypoints.to(torch::kFloat64).contiguous();
+    std::vector<Eigen::Vector2d> p0, p1;
+    for (const auto& [i, j] : matches) {
+      p0.emplace_back(k0[i][0].item<double>(), k0[i][1].item<double>());
+      p1.emplace_back(k1[j][0].item<double>(), k1[j][1].item<double>());
+    }
+    const bool depth = options_.depth_procrustes && sample.bbox0 && !sample.view0.depth.empty() &&
+                       !sample.view1.depth.empty();
+    *metric = depth;
+    if (!depth) {
+      EssentialOptions o = options_.essential;
+      o.seed = seed;
+      return EstimateEssentialPose(p0, p1, sample.view0.K, sample.view1.K, o);
+    }
+    std::vector<Eigen::Vector3d> X0, X1;
+    for (size_t m = 0; m < p0.size(); ++m) {
+      Eigen::Vector3d a, b;
+      if (Backproject(sample.view0.depth, sample.view0.K, p0[m], &a) &&
+          Backproject(sample.view1.depth, sample.view1.K, p1[m], &b)) {
+        X0.push_back(a), X1.push_back(b);
+      }
+    }
+    ProcrustesOptions o = options_.procrustes;
+    o.seed = seed;
+    return EstimateProcrustesPose(X0, X1, o);
+  }
+
+  std::string name_;
+  std::shared_ptr<const Detector> detector_;
+  MatcherOptions options_;
+};
+
+// Runs one method on one pair, turning an exception into a failed record.
+PairResult RunSafely(Method& method, const PairSample& sample, uint64_t seed, MethodTrace* trace) {
+  try {
+    return method.Run(sample, seed, trace);
+  } catch (const std::exception& e) {
+    PairResult r = NewResult(method.name(), sample);
+    r.failed = true;
+    r.failure = e.what();
+    r.metric_translation = !method.is_baseline();
+    spdlog::debug("{} on {}: {}", method.name(), sample.id, r.failure);
+    return r;
+  }
+}
+
+}  // namespace
+
+cv::Mat ViewImage(const PairView& view) {
+  if (!view.image.empty()) return view.image;
+  SRPOSE_CHECK(!view.image_path.empty(), "pair view has neither an image nor an image path");
+  return ReadImage(view.image_path);
+}
+
+PoseInput SinglePairInput(const Features& f0, const Features& f1, const PairSample& sample,
+                          torch::Device device) {
+  auto K = [&](const Eigen::Matrix3d& k) {
+    torch::Tensor t = torch::empty({1, 3, 3}, torch::kFloat32);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) t[0][i][j] = static_cast<float>(k(i, j));
+    }
+    return t.to(device);
+  };
+  auto size = [&](const PairView& v) {
+    return torch::tensor({static_cast<float>(v.width), static_cast<float>(v.height)})
+        .view({1, 2})
+        .to(device);
+  };
+  PoseInput in;
+  in.keypoints0 = f0.keypoints.to(device, torch::kFloat32).unsqueeze(0);
+  in.descriptors0 = f0.descriptors.to(device, torch::kFloat32).unsqueeze(0);
+  in.keypoints1 = f1.keypoints.to(device, torch::kFloat32).unsqueeze(0);
+  in.descriptors1 = f1.descriptors.to(device, torch::kFloat32).unsqueeze(0);
+  in.intrinsics0 = K(sample.view0.K);
+  in.intrinsics1 = K(sample.view1.K);
+  in.image_size0 = size(sample.view0);
+  in.image_size1 = size(sample.view1);
+  if (sample.bbox0) {
+    const Eigen::Vector4d& b = *sample.bbox0;
+    in.bbox0 = torch::tensor({static_cast<float>(b[0]), static_cast<float>(b[1]),
+                              static_cast<float>(b[2]), static_cast<float>(b[3])})
+                   .view({1, 4})
+                   .to(device);
+  }
+  return in;
+}
+
+std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
+                                         torch::Device device) {
+  return std::make_unique<SrposeMethod>(std::move(model), std::move(detector), device);
+}
+
+std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,
+                                          std::shared_ptr<const Detector> detector,
+                                          const MatcherOptions& options) {
+  return std::make_unique<MatcherMethod>(name, std::move(detector), options);
+}
+
+metrics::ErrorPath PathFor(const Method& method, const EvalOptions& options) {
+  if (!options.error_path.empty()) return metrics::ParseErrorPath(options.error_path);
+  return method.is_baseline() ? metrics::ErrorPath::kNumpy : metrics::ErrorPath::kLightning;
+}
+
+std::vector<PairResult> Evaluate(const PairDataset& dataset,
+                                 const std::vector<std::unique_ptr<Method>>& methods,
+                                 const EvalSettings& settings) {
+  const EvalOptions& o = settings.options;
+  size_t n = dataset.Size();
+  if (o.limit > 0) n = std::min<size_t>(n, o.limit);
+  SRPOSE_CHECK(n > 0, "eval: the ", o.split, " split has no pairs");
+  SRPOSE_CHECK(!methods.empty(), "eval: no methods");
+  if (o.warmup > 0) {
+    const PairSample first = dataset.Get(0);
+    for (const auto& m : methods) {
+      for (int w = 0; w < o.warmup; ++w) RunSafely(*m, first, o.seed, nullptr);
+    }
+  }
+  std::vector<PairResult> results;
+  ProgressBar bar("eval", static_cast<int64_t>(n), "pairs", settings.progress);
+  for (size_t i = 0; i < n; ++i) {
+    const PairSample sample = dataset.Get(i);
+    const bool picture = static_cast<int>(i) < o.qualitative;
+    std::vector<std::pair<PairResult, MethodTrace>> pair_results;
+    for (const auto& m : methods) {
+      MethodTrace trace;
+      PairResult r = RunSafely(*m, sample, o.seed * 1000003 + i, picture ? &trace : nullptr);
+      ScorePair(sample, settings.benchmark, PathFor(*m, o), m->is_baseline(), &r);
+      pair_results.emplace_back(r, std::move(trace));
+      results.push_back(r);
+    }
+    if (picture) WriteQualitative(settings.out_dir, i, sample, pair_results);
+    bar.Update(1, sample.id);
+  }
+  bar.Finish();
+  return results;
+}
+
+}  // namespace srpose::eval

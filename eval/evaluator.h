@@ -1,0 +1,78 @@
+// The evaluation loop: every method over the same pairs of one split, timed per stage
+// (DATASETS.md 9.7), scored per pair (results.h), with the pictures of report.h.
+//
+// Timing honesty: `warmup` untimed passes over the first pair run before anything is timed;
+// stages are wall-clock with CUDA synchronised at each stamp when the model runs on a GPU;
+// the thread count is recorded. Randomness (RANSAC samplers) is seeded from the options'
+// seed and the pair index.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "datasets/pair.h"
+#include "eval/baselines.h"
+#include "eval/options.h"
+#include "eval/results.h"
+#include "srpose/features/detector.h"
+#include "srpose/model/srpose_model.h"
+
+namespace srpose::eval {
+
+// What a method leaves for the qualitative pictures besides its PairResult.
+struct MethodTrace {
+  Features features0, features1;
+  torch::Tensor attention01;  // SRPose: [M', N] head-averaged last cross attention
+  torch::Tensor index0;       // SRPose: [M'] indices of the view-0 keypoints it used
+};
+
+// One method on one pair. Run fills pose, times and counts; scoring happens outside.
+class Method {
+ public:
+  virtual ~Method() = default;
+  virtual std::string name() const = 0;
+  virtual bool is_baseline() const = 0;
+  // trace (optional) asks for the extra outputs of the qualitative pictures (untimed).
+  virtual PairResult Run(const PairSample& sample, uint64_t seed, MethodTrace* trace) = 0;
+};
+
+// SRPose: the detector on both images (two calls), then the regressor.
+std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
+                                         torch::Device device);
+
+struct MatcherOptions {
+  double ratio = 0.0;
+  EssentialOptions essential;
+  bool depth_procrustes = true;  // object task with depth: metric pose
+  ProcrustesOptions procrustes;
+};
+// Detect, mutual-NN match, then essential RANSAC (or depth + Procrustes).
+std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,
+                                          std::shared_ptr<const Detector> detector,
+                                          const MatcherOptions& options);
+
+// The images of a sample: rendered ones as they are, otherwise read from image_path.
+cv::Mat ViewImage(const PairView& view);
+// B = 1 model input from two feature sets and the sample's K, sizes and box.
+PoseInput SinglePairInput(const Features& f0, const Features& f1, const PairSample& sample,
+                          torch::Device device);
+
+struct EvalSettings {
+  Benchmark benchmark = Benchmark::kPoseAuc;
+  EvalOptions options;
+  std::string out_dir;  // pictures go here (qualitative/ subfolder)
+  bool progress = true;
+};
+
+// Runs every method over the first N pairs (options.limit) and returns one record per
+// (pair, method), pairs in dataset order, methods in the given order within a pair.
+std::vector<PairResult> Evaluate(const PairDataset& dataset,
+                                 const std::vector<std::unique_ptr<Method>>& methods,
+                                 const EvalSettings& settings);
+
+// The error path of a method's row: forced by options.error_path or the paper's choice.
+metrics::ErrorPath PathFor(const Method& method, const EvalOptions& options);
+
+}  // namespace srpose::eval
