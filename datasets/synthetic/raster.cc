@@ -190,14 +190,14 @@ void ShadeRow(const ShadingTriangle* triangles, const int* tri_row, const float*
     if (tri_row[x] < 0) continue;
     const ShadingTriangle& t = triangles[tri_row[x]];
     const float fx = static_cast<float>(x);
-    const float z = 1.0f / (t.iz[0] * fx + t.iz[1] * fy + t.iz[2]);
+    const float z = 1.0f / inv_z_row[x];  // the z-buffer holds this triangle's 1/z
     const float u = (t.uz[0] * fx + t.uz[1] * fy + t.uz[2]) * z;
     const float v = (t.vz[0] * fx + t.vz[1] * fy + t.vz[2]) * z;
     const uint32_t texel = SampleTexture(*t.texture, u, v, LevelOfDetail(t, z, u, v));
     for (int k = 0; k < 3; ++k)
       image_row[x][k] =
           cv::saturate_cast<uchar>(static_cast<float>((texel >> (8 * k)) & 0xFF) * t.colour[k]);
-    depth_row[x] = 1.0f / inv_z_row[x];
+    depth_row[x] = z;
     mask_row[x] = t.object;
   }
 }

@@ -394,7 +394,7 @@ TEST(SyntheticPicture, WritesTheDocsGrid) {
       cv::rectangle(s.view0.image, cv::Point(b[0], b[1]), cv::Point(b[2], b[3]),
                     cv::Scalar(0, 255, 0), 2);
     }
-    rows.push_back(Row({s.view0.image, s.view1.image}, 240));
+    rows.push_back(Row({s.view0.image, s.view1.image}, 200));
   }
   int width = 0;
   for (const cv::Mat& r : rows) width = std::max(width, r.cols);
@@ -404,7 +404,7 @@ TEST(SyntheticPicture, WritesTheDocsGrid) {
   }
   cv::Mat grid;
   cv::vconcat(rows, grid);
-  ASSERT_TRUE(cv::imwrite(path, grid));
+  ASSERT_TRUE(cv::imwrite(path, grid, {cv::IMWRITE_PNG_COMPRESSION, 9}));
 }
 
 }  // namespace
