@@ -7,8 +7,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <opencv2/core.hpp>
-
 #include <optional>
 #include <string>
 #include <utility>
@@ -18,11 +18,13 @@ namespace srpose {
 
 struct PairView {
   std::string image_path;  // absolute, or empty when the image is rendered in memory
+  std::string name;        // path relative to the dataset root (DATASETS.md 1.1 pair_names)
   cv::Mat image;           // decoded 8-bit BGR, filled by loaders that render or on request
   int width = 0;           // original image size (pixels)
   int height = 0;
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // intrinsics of the original image
   cv::Mat depth;           // optional CV_32F metres (0 = unknown), same size as the image
+  std::string depth_path;  // optional depth file on disk (baselines only; not read by loaders)
 };
 
 struct PairSample {
@@ -36,6 +38,9 @@ struct PairSample {
   // frame, metres) for ADD / ADD-S (DATASETS.md 9.4).
   std::optional<Eigen::Vector4d> bbox0;
   std::vector<Eigen::Vector3d> object_points;
+  // Photometric training augmentation applies to both views (DATASETS.md 1.5, 8): set by
+  // the Matterport and map-free loaders in the train split when data.augment is on.
+  bool augment = false;
 };
 
 // LibTorch-style random-access dataset: Get(i) for i < Size(). Pairs are grouped into
@@ -47,6 +52,15 @@ class PairDataset {
   virtual PairSample Get(size_t index) const = 0;
   // [begin, end) index ranges, one per subset, in concatenation order; default: one subset.
   virtual std::vector<std::pair<size_t, size_t>> Subsets() const { return {{0, Size()}}; }
+  // Draws per subset and epoch of the training sampler (DATASETS.md 1.4); 0 = no subset
+  // sampler, the epoch is a plain shuffle of every pair (Matterport, val / test splits).
+  virtual int SamplesPerSubset() const { return 0; }
 };
+
+// Builds the loader named by options.name for split "train", "val" or "test"; throws
+// srpose::Error naming the file and the reason when the layout is incomplete or a file is
+// malformed, and when the split is empty.
+struct DataOptions;
+std::unique_ptr<PairDataset> MakeDataset(const DataOptions& options, const std::string& split);
 
 }  // namespace srpose

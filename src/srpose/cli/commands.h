@@ -5,5 +5,6 @@ namespace srpose::cli {
 
 int RunInfer(int argc, char** argv);
 int RunConfig(int argc, char** argv);
+int RunData(int argc, char** argv);
 
 }  // namespace srpose::cli

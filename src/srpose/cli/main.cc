@@ -23,6 +23,7 @@ const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"infer", "relative pose of two views (features npz)", srpose::cli::RunInfer},
       {"config", "print the resolved config", srpose::cli::RunConfig},
+      {"data", "list or check the pairs of a dataset split", srpose::cli::RunData},
   };
   return commands;
 }

@@ -1,0 +1,71 @@
+#!/usr/bin/python3
+"""Re-exports HO3D v3 meta pickles (Python-2 pickles, DATASETS.md 5.1) as one JSON per sequence.
+
+For every sequence folder <ROOT>/<split>/<SEQ>/ with a meta/ folder of <frame>.pkl files,
+writes <ROOT>/<split>/<SEQ>/meta.json, which srpose's HO3D loader reads:
+{"<frame>": {"camMat": 9 numbers row-major or null, "objRot": 3, "objTrans": 3,
+"objCorners3DRest": 24 (8x3 row-major) or null, "objName": str or null}, ...}.
+Other keys (hand pose, ...) are dropped. Floats are written with repr (exact round trip).
+
+Usage: /usr/bin/python3 scripts/convert_ho3d_meta.py ROOT [--splits train evaluation]
+Needs only numpy.
+"""
+import argparse
+import json
+import os
+import pickle
+import sys
+
+import numpy as np
+
+
+def _flat(value, count, what):
+    if value is None:
+        return None
+    array = np.asarray(value, dtype=np.float64).reshape(-1)
+    if array.shape[0] != count:
+        raise ValueError(f"{what}: expected {count} numbers, got {array.shape[0]}")
+    return [float(x) for x in array]
+
+
+def convert_frame(path):
+    with open(path, "rb") as f:
+        meta = pickle.load(f, encoding="latin1")
+    name = meta.get("objName")
+    return {
+        "camMat": _flat(meta.get("camMat"), 9, f"{path}: camMat"),
+        "objRot": _flat(meta.get("objRot"), 3, f"{path}: objRot"),
+        "objTrans": _flat(meta.get("objTrans"), 3, f"{path}: objTrans"),
+        "objCorners3DRest": _flat(meta.get("objCorners3DRest"), 24, f"{path}: objCorners3DRest"),
+        "objName": None if name is None else str(name),
+    }
+
+
+def main(argv):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("root", help="HO3D v3 folder (with train/, evaluation/)")
+    parser.add_argument("--splits", nargs="+", default=["train", "evaluation"])
+    args = parser.parse_args(argv)
+    count = 0
+    for split in args.splits:
+        split_dir = os.path.join(args.root, split)
+        if not os.path.isdir(split_dir):
+            continue
+        for seq in sorted(os.listdir(split_dir)):
+            meta_dir = os.path.join(split_dir, seq, "meta")
+            if not os.path.isdir(meta_dir):
+                continue
+            frames = {}
+            for name in sorted(n for n in os.listdir(meta_dir) if n.endswith(".pkl")):
+                frames[name[:-4]] = convert_frame(os.path.join(meta_dir, name))
+            target = os.path.join(split_dir, seq, "meta.json")
+            with open(target + ".tmp", "w") as f:
+                json.dump(frames, f)
+            os.replace(target + ".tmp", target)
+            count += 1
+    print(f"converted {count} sequences")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

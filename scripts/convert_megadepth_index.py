@@ -1,0 +1,79 @@
+#!/usr/bin/python3
+"""Re-exports MegaDepth scene-info pickles (LoFTR index, DATASETS.md 3.1) as JSON.
+
+The scene-info ".npz" files of the LoFTR / SRPose index are Python pickles of a dict with
+image_paths, depth_paths, intrinsics, poses and pair_infos. srpose's C++ loader reads the
+JSON written here instead: for every <name>.npz of FOLDER, <name>.json is written next to it
+(or under --out), with the five fields as plain lists (None -> null, matrices row-major,
+pair_infos as [idx0, idx1, overlap]; central_matches is dropped). Floats are written with
+repr, so the values round-trip exactly.
+
+Usage: /usr/bin/python3 scripts/convert_megadepth_index.py FOLDER [FOLDER ...] [--out DIR]
+Needs only numpy.
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def _matrix(value, shape, what):
+    if value is None:
+        return None
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != shape:
+        raise ValueError(f"{what}: expected shape {shape}, got {array.shape}")
+    return [float(x) for x in array.reshape(-1)]
+
+
+def _path(value):
+    return None if value is None else str(value)
+
+
+def convert_one(path):
+    info = np.load(path, allow_pickle=True)
+    if not isinstance(info, dict):
+        # np.load of a pickle returns the object; a real npz returns an NpzFile.
+        info = dict(info)
+    out = {
+        "image_paths": [_path(p) for p in info["image_paths"]],
+        "depth_paths": [_path(p) for p in info["depth_paths"]],
+        "intrinsics": [_matrix(k, (3, 3), f"{path}: intrinsics[{i}]")
+                       for i, k in enumerate(info["intrinsics"])],
+        "poses": [_matrix(p, (4, 4), f"{path}: poses[{i}]") for i, p in enumerate(info["poses"])],
+        "pair_infos": [],
+    }
+    for k, pair in enumerate(info["pair_infos"]):
+        idx = np.asarray(pair[0]).reshape(-1)
+        if idx.shape[0] != 2:
+            raise ValueError(f"{path}: pair_infos[{k}] indices must have 2 entries")
+        out["pair_infos"].append([int(idx[0]), int(idx[1]), float(pair[1])])
+    return out
+
+
+def main(argv):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("folders", nargs="+", help="folders of scene-info .npz pickles")
+    parser.add_argument("--out", help="output folder (default: next to each input)")
+    args = parser.parse_args(argv)
+    count = 0
+    for folder in args.folders:
+        names = sorted(n for n in os.listdir(folder) if n.endswith(".npz"))
+        for name in names:
+            target_dir = args.out or folder
+            os.makedirs(target_dir, exist_ok=True)
+            target = os.path.join(target_dir, name[:-4] + ".json")
+            data = convert_one(os.path.join(folder, name))
+            tmp = target + ".tmp"
+            with open(tmp, "w") as f:
+                json.dump(data, f)
+            os.replace(tmp, target)
+            count += 1
+    print(f"converted {count} scene infos")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

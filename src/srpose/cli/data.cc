@@ -1,0 +1,62 @@
+// srpose data: lists the pairs of a dataset split as JSON lines, optionally checking them.
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <iostream>
+
+#include "datasets/export.h"
+#include "datasets/pair.h"
+#include "srpose/cli/app_config.h"
+#include "srpose/cli/args.h"
+#include "srpose/cli/commands.h"
+#include "srpose/core/error.h"
+#include "srpose/core/file_io.h"
+
+namespace srpose::cli {
+
+namespace {
+
+void WriteListing(const PairDataset& dataset, size_t limit, const std::string& out) {
+  const size_t n = limit == 0 ? dataset.Size() : std::min(limit, dataset.Size());
+  std::string text;
+  for (size_t i = 0; i < n; ++i) text += PairJsonLine(dataset.Get(i)) + "\n";
+  WriteFileAtomic(out, text);
+  spdlog::info("wrote {} pairs to {}", n, out);
+}
+
+void ReportCheck(const DatasetCheck& check) {
+  for (const auto& [scene, count] : check.pairs_per_scene) {
+    std::printf("%s %zu\n", scene.empty() ? "(no scene)" : scene.c_str(), count);
+  }
+  std::printf("checked %zu pairs, %zu good, %zu bad\n", check.pairs,
+              check.pairs - check.problems.size(), check.problems.size());
+  const size_t shown = std::min<size_t>(check.problems.size(), 20);
+  for (size_t i = 0; i < shown; ++i) std::fprintf(stderr, "  %s\n", check.problems[i].c_str());
+  SRPOSE_CHECK(check.problems.empty(), "data --check: ", check.problems.size(), " of ", check.pairs,
+               " pairs are bad; first: ", check.problems.front());
+}
+
+}  // namespace
+
+int RunData(int argc, char** argv) {
+  Args args;
+  args.Flag("config", "YAML config")
+      .Repeated("set", "key=value config overrides")
+      .Flag("split", "train, val or test (default test)")
+      .Flag("limit", "only the first N pairs")
+      .Flag("out", "JSON lines file, one pair per line (written atomically)")
+      .Flag("check", "verify files, poses and intrinsics; print pairs per scene", true);
+  args.Parse(argc, argv, 2);
+  if (!args.Has("out") && !args.Has("check")) throw UsageError("data needs --out FILE or --check");
+  const int limit = args.GetInt("limit", 0);
+  if (limit < 0) throw UsageError("--limit must be >= 0");
+  const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
+  const auto dataset = MakeDataset(config.data, args.Get("split", "test"));
+  spdlog::info("{} {}: {} pairs in {} subsets", config.data.name, args.Get("split", "test"),
+               dataset->Size(), dataset->Subsets().size());
+  if (args.Has("check")) ReportCheck(CheckDataset(*dataset, static_cast<size_t>(limit)));
+  if (args.Has("out")) WriteListing(*dataset, static_cast<size_t>(limit), args.Get("out"));
+  return 0;
+}
+
+}  // namespace srpose::cli
