@@ -12,6 +12,7 @@
 
 #include "datasets/augment.h"
 #include "datasets/synthetic/options.h"
+#include "datasets/synthetic_keypoints_options.h"
 #include "srpose/core/config.h"
 
 namespace srpose {
@@ -173,13 +174,15 @@ struct DataOptions {
   MapFreeOptions mapfree;
   ColmapOptions colmap;
   SyntheticOptions synthetic;
+  SyntheticKeypointOptions keypoints;  // data.name: synthetic_keypoints (features, no images)
   AugmentOptions augmentation;
 
   template <class V>
   void Visit(V& v) {
     v.Choice(
         "name", name,
-        {"synthetic", "scannet", "matterport", "megadepth", "ho3d", "linemod", "mapfree", "colmap"},
+        {"synthetic", "synthetic_keypoints", "scannet", "matterport", "megadepth", "ho3d", "linemod",
+         "mapfree", "colmap"},
         "dataset loader");
     v.Field("root", root, "dataset folder");
     v.Field("index", index, "index folder or file");
@@ -192,6 +195,7 @@ struct DataOptions {
     v.Section("mapfree", mapfree, "map-free options");
     v.Section("colmap", colmap, "COLMAP custom data options");
     v.Section("synthetic", synthetic, "the built-in synthetic renderer");
+    v.Section("keypoints", keypoints, "keypoint-level synthetic pairs");
     v.Section("augmentation", augmentation, "training augmentation probabilities");
   }
   void Check() const {}

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake ninja-build pkg-config git
   libtorch-dev libopencv-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libgtest-dev
-  nlohmann-json3-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy)
+  nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy)
 
 missing=()
 for p in "${PACKAGES[@]}"; do

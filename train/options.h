@@ -1,4 +1,9 @@
 // Options of the training loop (config section `trainer`).
+//
+// The schedule is PyTorch's OneCycleLR (two phases, cosine annealing by default): the LR
+// rises from lr / div_factor to lr over the first pct_start of the steps, then falls to
+// lr / (div_factor * final_div_factor); with cycle_momentum, AdamW's beta1 moves the
+// opposite way between max_momentum and base_momentum.
 #pragma once
 
 #include <string>
@@ -12,6 +17,25 @@ struct TrainerOptions {
   int batch_size = 32;
   double lr = 2e-4;  // max LR of the 1cycle policy
   int64_t seed = 0;
+  double pct_start = 0.3;
+  double div_factor = 25.0;
+  double final_div_factor = 1e4;
+  std::string anneal = "cos";
+  bool cycle_momentum = true;
+  double base_momentum = 0.85;
+  double max_momentum = 0.95;
+  double beta1 = 0.9;  // used when cycle_momentum is off
+  double weight_decay = 0.01;
+  double beta2 = 0.999;
+  double eps = 1e-8;
+  double grad_clip = 0.0;     // max gradient norm; 0 = off
+  int samples_per_subset = 0;  // per-scene draws per epoch; 0 = the dataset's own rule
+  int log_every = 10;          // steps between metrics.csv rows
+  int checkpoint_every = 0;    // epochs between epoch_XXXX.ckpt files; 0 = only last / best
+  int val_pairs = 0;           // validation pairs per epoch; 0 = the whole split
+  int max_steps = 0;           // stop after this many steps in total; 0 = no limit
+  int workers = 2;             // feature loading threads
+  std::string device = "cpu";
 
   template <class V>
   void Visit(V& v) {
@@ -19,12 +43,27 @@ struct TrainerOptions {
     v.Field("batch_size", batch_size, "pairs per step (per process)");
     v.Field("lr", lr, "maximum learning rate of the 1cycle policy");
     v.Field("seed", seed, "seed of every random choice");
+    v.Field("pct_start", pct_start, "fraction of the steps spent raising the LR");
+    v.Field("div_factor", div_factor, "initial LR = lr / div_factor");
+    v.Field("final_div_factor", final_div_factor, "final LR = initial LR / final_div_factor");
+    v.Choice("anneal", anneal, {"cos", "linear"}, "annealing shape");
+    v.Field("cycle_momentum", cycle_momentum, "cycle AdamW beta1 inversely to the LR");
+    v.Field("base_momentum", base_momentum, "beta1 at the LR peak");
+    v.Field("max_momentum", max_momentum, "beta1 at the start and the end");
+    v.Field("beta1", beta1, "AdamW beta1 without momentum cycling");
+    v.Field("weight_decay", weight_decay, "AdamW decoupled weight decay");
+    v.Field("beta2", beta2, "AdamW beta2");
+    v.Field("eps", eps, "AdamW epsilon");
+    v.Field("grad_clip", grad_clip, "max global gradient norm (0: off)");
+    v.Field("samples_per_subset", samples_per_subset, "draws per scene per epoch (0: dataset rule)");
+    v.Field("log_every", log_every, "steps between logged rows");
+    v.Field("checkpoint_every", checkpoint_every, "epochs between kept checkpoints (0: off)");
+    v.Field("val_pairs", val_pairs, "validation pairs per epoch (0: all)");
+    v.Field("max_steps", max_steps, "stop after this many steps (0: no limit)");
+    v.Field("workers", workers, "feature loading threads");
+    v.Field("device", device, "cpu, cuda or cuda:N");
   }
-  void Check() const {
-    CheckKey(epochs >= 1, "epochs", epochs, "must be >= 1");
-    CheckKey(batch_size >= 1, "batch_size", batch_size, "must be >= 1");
-    CheckKey(lr > 0 && lr < 1, "lr", lr, "must be in (0, 1)");
-  }
+  void Check() const;
 };
 
 }  // namespace srpose

@@ -4,15 +4,27 @@
 
 namespace srpose::cli {
 
-AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::string>& overrides,
-                        std::string* resolved_yaml) {
-  ConfigSource source = config_path.empty() ? ConfigSource{} : LoadConfigFile(config_path);
+namespace {
+AppConfig Resolve(ConfigSource source, const std::vector<std::string>& overrides,
+                  std::string* resolved_yaml) {
   ApplyOverrides(&source, overrides);
   AppConfig config = ReadConfig<AppConfig>(source);
   const std::string yaml = WriteConfig(config);
   spdlog::debug("resolved config:\n{}", yaml);
   if (resolved_yaml) *resolved_yaml = yaml;
   return config;
+}
+}  // namespace
+
+AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::string>& overrides,
+                        std::string* resolved_yaml) {
+  return Resolve(config_path.empty() ? ConfigSource{} : LoadConfigFile(config_path), overrides,
+                 resolved_yaml);
+}
+
+AppConfig ResolveConfigText(const std::string& text, const std::string& name,
+                            const std::vector<std::string>& overrides, std::string* resolved_yaml) {
+  return Resolve(LoadConfigText(text, name), overrides, resolved_yaml);
 }
 
 }  // namespace srpose::cli

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "datasets/options.h"
+#include "eval/options.h"
 #include "srpose/core/config.h"
 #include "srpose/features/options.h"
 #include "srpose/model/loss.h"
@@ -20,8 +21,11 @@ struct AppConfig {
   DataOptions data;
   TrainerOptions trainer;
   LossOptions loss;
+  EvalOptions eval;
   // Checkpoint a training run starts from (fine-tuning); `--init` overrides it.
   std::string init;
+  // Folder of the on-disk feature cache shared by training and evaluation.
+  std::string cache_dir = "cache/features";
 
   template <class V>
   void Visit(V& v) {
@@ -30,7 +34,9 @@ struct AppConfig {
     v.Section("data", data, "the pair dataset");
     v.Section("trainer", trainer, "the training loop");
     v.Section("loss", loss, "loss weights");
+    v.Section("eval", eval, "the evaluator and its baselines");
     v.Field("init", init, "checkpoint to start training from");
+    v.Field("cache_dir", cache_dir, "on-disk feature cache folder");
   }
   void Check() const {}
 };
@@ -38,5 +44,8 @@ struct AppConfig {
 // Loads --config (optional) and --set overrides, validates, and logs the resolved YAML.
 AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::string>& overrides,
                         std::string* resolved_yaml);
+// The same from a config saved as text (e.g. in a checkpoint), named `name` in messages.
+AppConfig ResolveConfigText(const std::string& text, const std::string& name,
+                            const std::vector<std::string>& overrides, std::string* resolved_yaml);
 
 }  // namespace srpose::cli

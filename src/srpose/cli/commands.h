@@ -6,5 +6,8 @@ namespace srpose::cli {
 int RunInfer(int argc, char** argv);
 int RunConfig(int argc, char** argv);
 int RunData(int argc, char** argv);
+int RunTrain(int argc, char** argv);
+int RunEval(int argc, char** argv);
+int RunCompare(int argc, char** argv);
 
 }  // namespace srpose::cli

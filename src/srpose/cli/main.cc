@@ -24,6 +24,9 @@ const std::vector<Command>& Commands() {
       {"infer", "relative pose of two views (features npz)", srpose::cli::RunInfer},
       {"config", "print the resolved config", srpose::cli::RunConfig},
       {"data", "list or check the pairs of a dataset split", srpose::cli::RunData},
+      {"train", "train or fine-tune a model (one or many processes)", srpose::cli::RunTrain},
+      {"eval", "evaluate SRPose and the matcher baselines on a split", srpose::cli::RunEval},
+      {"compare", "several eval runs' summaries side by side", srpose::cli::RunCompare},
   };
   return commands;
 }

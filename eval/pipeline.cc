@@ -1,0 +1,109 @@
+#include "eval/pipeline.h"
+
+#include <spdlog/spdlog.h>
+
+#include <opencv2/core/utility.hpp>
+
+#include "eval/evaluator.h"
+#include "eval/report.h"
+#include "srpose/core/error.h"
+#include "srpose/core/file_io.h"
+#include "srpose/core/runtime.h"
+#include "srpose/model/checkpoint.h"
+
+namespace srpose::eval {
+namespace {
+
+DetectorOptions TestDetector(const EvalJob& job, const std::string& name) {
+  DetectorOptions d = job.detector;
+  d.name = name;
+  if (job.options.max_keypoints > 0) d.max_keypoints = job.options.max_keypoints;
+  return d;
+}
+
+// SuperPoint weights: detector.weights if set, else the checkpoint's extractor tensors.
+TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
+  if (!job.detector.weights.empty()) return LoadExtractorWeights(job.detector.weights);
+  SRPOSE_CHECK(checkpoint && !checkpoint->extractor_state.empty(),
+               "eval: SuperPoint needs weights: give --checkpoint with extractor tensors or "
+               "detector.weights");
+  return checkpoint->extractor_state;
+}
+
+MatcherOptions Matcher(const EvalOptions& o, double ratio) {
+  MatcherOptions m;
+  m.ratio = ratio;
+  m.essential.pixel_threshold = o.ransac_pixel_threshold;
+  m.essential.confidence = o.ransac_confidence;
+  m.essential.max_iterations = o.ransac_max_iterations;
+  m.depth_procrustes = o.depth_procrustes;
+  m.procrustes.inlier_m = o.procrustes_inlier_m;
+  return m;
+}
+
+std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
+  std::unique_ptr<Checkpoint> checkpoint;
+  if (!job.checkpoint.empty())
+    checkpoint = std::make_unique<Checkpoint>(LoadCheckpoint(job.checkpoint));
+  const torch::Device device = ParseDevice(job.device);
+  std::vector<std::unique_ptr<Method>> methods;
+  for (const auto& name : job.options.MethodList()) {
+    if (name == "srpose") {
+      SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
+      SRPose model = BuildModel(*checkpoint, job.checkpoint);
+      model->eval();
+      model->to(device);
+      const DetectorOptions d = TestDetector(job, checkpoint->features);
+      const TensorMap weights =
+          d.name == "superpoint" ? SuperPointWeights(job, checkpoint.get()) : TensorMap{};
+      methods.push_back(MakeSrposeMethod(model, MakeDetector(d, weights), device));
+    } else if (name == "sift-ransac") {
+      methods.push_back(MakeMatcherMethod(name, MakeDetector(TestDetector(job, "sift"), {}),
+                                          Matcher(job.options, job.options.sift_ratio)));
+    } else {
+      const TensorMap weights = SuperPointWeights(job, checkpoint.get());
+      methods.push_back(MakeMatcherMethod(name,
+                                          MakeDetector(TestDetector(job, "superpoint"), weights),
+                                          Matcher(job.options, job.options.superpoint_ratio)));
+    }
+  }
+  return methods;
+}
+
+}  // namespace
+
+EvalReport RunEvalJob(const EvalJob& job) {
+  job.options.Check();
+  SetThreads(job.threads);
+  cv::setNumThreads(Threads());
+  EnsureWritableDir(job.out_dir);
+  const auto dataset = MakeDataset(job.data, job.options.split);
+  const auto methods = BuildMethods(job);
+  EvalSettings settings;
+  settings.benchmark = BenchmarkFor(job.data.name, job.data.synthetic.task);
+  settings.options = job.options;
+  settings.out_dir = job.out_dir;
+  settings.progress = job.progress;
+  const auto results = Evaluate(*dataset, methods, settings);
+
+  EvalReport report;
+  report.info.dataset =
+      job.data.name == "synthetic" ? "synthetic-" + job.data.synthetic.task : job.data.name;
+  report.info.split = job.options.split;
+  report.info.checkpoint = job.checkpoint;
+  report.info.device = job.device;
+  report.info.benchmark = settings.benchmark;
+  report.info.threads = Threads();
+  report.info.warmup = job.options.warmup;
+  report.rows = WriteRunFiles(job.out_dir, report.info, results);
+  report.markdown = SummaryMarkdown(report.info, report.rows);
+  report.pictures = WritePrecisionCurves(job.out_dir, results, settings.benchmark);
+  report.pictures.push_back(WriteTimeBreakdown(job.out_dir, report.rows));
+  if (!job.submission.empty()) {
+    WriteSubmission(job.submission, MakeSubmission(results, methods.front()->name()));
+    spdlog::info("wrote the map-free submission {}", job.submission);
+  }
+  return report;
+}
+
+}  // namespace srpose::eval

@@ -1,0 +1,36 @@
+// `srpose eval` as a library call: builds the split, the methods (SRPose from a checkpoint,
+// the matcher baselines), runs them on the same pairs and writes every output file.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "datasets/options.h"
+#include "eval/options.h"
+#include "eval/results.h"
+#include "srpose/features/options.h"
+
+namespace srpose::eval {
+
+struct EvalJob {
+  DataOptions data;
+  DetectorOptions detector;  // SRPose's detector (name from the checkpoint) and baselines'
+  EvalOptions options;
+  std::string checkpoint;  // needed by srpose, and by superpoint-mnn-ransac for weights
+  std::string device = "cpu";
+  std::string out_dir = "runs/eval";
+  std::string submission;  // map-free zip to write ("" = none)
+  int threads = 0;         // <= 0: all cores
+  bool progress = true;
+};
+
+struct EvalReport {
+  RunInfo info;
+  std::vector<MethodSummary> rows;
+  std::string markdown;               // summary.md
+  std::vector<std::string> pictures;  // curves and the time chart
+};
+
+EvalReport RunEvalJob(const EvalJob& job);
+
+}  // namespace srpose::eval

@@ -1,0 +1,164 @@
+// The training loop on keypoint-level synthetic pairs: it learns, it resumes exactly, it
+// stops cleanly, and it refuses to continue on a NaN loss.
+#include "train/trainer.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "srpose/model/checkpoint.h"
+#include "testing/testing.h"
+
+namespace srpose {
+namespace {
+
+namespace fs = std::filesystem;
+
+SyntheticKeypointOptions TinyData(int train_pairs) {
+  SyntheticKeypointOptions d;
+  d.num_keypoints = 48;
+  d.descriptor_dim = 16;
+  d.num_points = 80;
+  d.train_pairs = train_pairs;
+  d.val_pairs = 4;
+  return d;
+}
+
+TrainSetup TinySetup(const FeatureSource* train, const FeatureSource* val, const std::string& dir) {
+  TrainSetup s;
+  s.model.n_layers = 1;
+  s.model.num_heads = 2;
+  s.model.d_model = 32;
+  s.trainer.batch_size = 4;
+  s.trainer.lr = 3e-3;
+  s.trainer.epochs = 20;
+  s.trainer.log_every = 5;
+  s.trainer.workers = 1;
+  s.trainer.seed = 3;
+  s.train = train;
+  s.val = val;
+  s.out_dir = dir;
+  s.config_yaml = "trainer:\n  epochs: 20\n";
+  s.progress = false;
+  return s;
+}
+
+std::vector<double> Column(const std::string& csv_path, const std::string& phase, int column) {
+  std::ifstream in(csv_path);
+  std::string line;
+  std::vector<double> out;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    if (line.rfind(phase + ",", 0) != 0) continue;
+    std::stringstream ss(line);
+    std::string cell;
+    for (int c = 0; c <= column; ++c) std::getline(ss, cell, ',');
+    out.push_back(std::stod(cell));
+  }
+  return out;
+}
+
+TEST(Trainer, OverfitsAHandfulOfPairs) {
+  const std::string dir = testing::TempDir();
+  SyntheticKeypointSource train(TinyData(4), "train");
+  TrainSetup s = TinySetup(&train, nullptr, dir);
+  s.trainer.epochs = 300;  // one step per epoch: 4 pairs, batch 4
+  s.trainer.log_every = 10;
+  const TrainResult r = Train(s);
+  EXPECT_EQ(r.steps, 300);
+  const auto loss = Column(dir + "/metrics.csv", "train", 4);
+  ASSERT_GE(loss.size(), 10u);
+  EXPECT_LT(loss.back(), loss.front() / 10) << "first " << loss.front() << " last " << loss.back();
+  EXPECT_TRUE(fs::exists(dir + "/last.ckpt"));
+  EXPECT_TRUE(fs::exists(dir + "/curves.png"));
+  EXPECT_TRUE(fs::exists(dir + "/config.yaml"));
+}
+
+TEST(Trainer, ResumeIsBitIdentical) {
+  SyntheticKeypointSource train(TinyData(16), "train");
+  SyntheticKeypointSource val(TinyData(16), "val");
+  const std::string a = testing::TempDir() + "/a", b = testing::TempDir() + "/b";
+  TrainSetup full = TinySetup(&train, &val, a);
+  full.trainer.epochs = 3;  // 4 steps per epoch
+  Train(full);
+  TrainSetup first = TinySetup(&train, &val, b);
+  first.trainer.epochs = 3;
+  first.trainer.max_steps = 6;  // stops mid-epoch 1
+  const TrainResult part = Train(first);
+  EXPECT_TRUE(part.interrupted);
+  EXPECT_EQ(part.steps, 6);
+  TrainSetup rest = TinySetup(&train, &val, b);
+  rest.trainer.epochs = 3;
+  rest.resume = b + "/last.ckpt";
+  const TrainResult done = Train(rest);
+  EXPECT_EQ(done.steps, 12);
+  const Checkpoint ca = LoadCheckpoint(a + "/last.ckpt"), cb = LoadCheckpoint(b + "/last.ckpt");
+  ASSERT_EQ(ca.model_state.size(), cb.model_state.size());
+  for (const auto& [key, tensor] : ca.model_state) {
+    EXPECT_TRUE(torch::equal(tensor, cb.model_state.at(key))) << key;
+  }
+  for (const auto& [key, tensor] : ca.train_tensors) {
+    EXPECT_TRUE(torch::equal(tensor, cb.train_tensors.at(key))) << key;
+  }
+  // The resumed run's metrics continue the interrupted one's.
+  EXPECT_EQ(Column(a + "/metrics.csv", "val", 15), Column(b + "/metrics.csv", "val", 15));
+}
+
+TEST(Trainer, StopFlagSavesALoadableCheckpoint) {
+  SyntheticKeypointSource train(TinyData(16), "train");
+  const std::string dir = testing::TempDir();
+  std::atomic<bool> stop{true};
+  TrainSetup s = TinySetup(&train, nullptr, dir);
+  s.stop = &stop;
+  const TrainResult r = Train(s);
+  EXPECT_TRUE(r.interrupted);
+  EXPECT_EQ(r.steps, 1);
+  const Checkpoint ck = LoadCheckpoint(dir + "/last.ckpt");
+  EXPECT_EQ(ck.train_values.at("step"), 1);
+  BuildModel(ck, dir + "/last.ckpt");
+}
+
+// A source whose pair 0 has a NaN ground-truth translation.
+class PoisonedSource : public FeatureSource {
+ public:
+  explicit PoisonedSource(const FeatureSource& inner) : inner_(inner) {}
+  size_t Size() const override { return inner_.Size(); }
+  int descriptor_dim() const override { return inner_.descriptor_dim(); }
+  PairFeatures Get(size_t i) const override {
+    PairFeatures p = inner_.Get(i);
+    if (i == 0) p.t_0to1.x() = std::numeric_limits<double>::quiet_NaN();
+    return p;
+  }
+
+ private:
+  const FeatureSource& inner_;
+};
+
+TEST(Trainer, NanLossStopsWithAMessageAndKeepsTheLastCheckpoint) {
+  SyntheticKeypointSource clean(TinyData(8), "train");
+  const std::string dir = testing::TempDir();
+  TrainSetup s = TinySetup(&clean, nullptr, dir);
+  s.trainer.epochs = 2;
+  Train(s);
+  const Checkpoint before = LoadCheckpoint(dir + "/last.ckpt");
+  PoisonedSource poisoned(clean);
+  TrainSetup bad = TinySetup(&poisoned, nullptr, dir);
+  bad.trainer.epochs = 4;
+  bad.resume = dir + "/last.ckpt";
+  try {
+    Train(bad);
+    FAIL() << "NaN loss not detected";
+  } catch (const DivergedError& e) {
+    EXPECT_NE(std::string(e.what()).find("diverged"), std::string::npos);
+  }
+  const Checkpoint after = LoadCheckpoint(dir + "/last.ckpt");
+  EXPECT_GE(after.train_values.at("step"), before.train_values.at("step"));
+  for (const auto& [key, tensor] : after.model_state) {
+    EXPECT_TRUE(torch::isfinite(tensor).all().item<bool>()) << key;
+  }
+}
+
+}  // namespace
+}  // namespace srpose

@@ -1,0 +1,1 @@
+srpose_library(srpose_train DEPS srpose_datasets srpose_features srpose_model srpose_metrics srpose_viz)

@@ -1,0 +1,52 @@
+// Data-parallel training through LibTorch's c10d: a TCPStore rendezvous at
+// master_addr:master_port (rank 0 hosts it), then Gloo on CPU or NCCL on CUDA. Gradients
+// are averaged with one all-reduce of the flattened gradients per step.
+#pragma once
+
+#include <torch/types.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace c10d {
+class ProcessGroup;
+}
+
+namespace srpose {
+
+struct DistributedOptions {
+  int world_size = 1;
+  int rank = 0;
+  std::string master_addr = "127.0.0.1";
+  int master_port = 29500;
+  int timeout_s = 600;
+  void Check() const;
+};
+
+class Distributed {
+ public:
+  // world_size 1 creates no process group (every call is then a no-op).
+  Distributed(const DistributedOptions& options, const torch::Device& device);
+  ~Distributed();
+  int rank() const { return options_.rank; }
+  int world_size() const { return options_.world_size; }
+  bool is_main() const { return options_.rank == 0; }
+  // Averages the tensors (in place) across ranks.
+  void AllReduceMean(const std::vector<torch::Tensor>& tensors);
+  // Copies rank 0's tensors to every rank (in place).
+  void Broadcast(const std::vector<torch::Tensor>& tensors);
+  void Barrier();
+  std::string backend() const { return backend_; }
+
+ private:
+  DistributedOptions options_;
+  std::string backend_ = "none";
+  c10::intrusive_ptr<c10d::ProcessGroup> group_;
+};
+
+// Runs `argv` again as `nproc` local processes with --rank / --world-size / --master-*
+// appended (a free port is picked), waits for all and returns 0 only if all succeeded.
+int LaunchLocalProcesses(int nproc, int argc, char** argv);
+
+}  // namespace srpose

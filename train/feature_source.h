@@ -1,0 +1,86 @@
+// Where training and validation features come from: per-pair keypoints and descriptors
+// (already detected, usually through the feature cache) with K, sizes and ground truth.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "datasets/collate.h"
+#include "datasets/synthetic_keypoints.h"
+
+namespace srpose {
+
+class FeatureSource {
+ public:
+  virtual ~FeatureSource() = default;
+  virtual size_t Size() const = 0;
+  // Thread-safe; the same index always yields the same features.
+  virtual PairFeatures Get(size_t index) const = 0;
+  virtual std::vector<std::pair<size_t, size_t>> Subsets() const { return {{0, Size()}}; }
+  // Draws per subset per epoch (DATASETS.md 1.4); 0 = one shuffle of every pair.
+  virtual int SamplesPerSubset() const { return 0; }
+  virtual int descriptor_dim() const = 0;
+};
+
+class SyntheticKeypointSource : public FeatureSource {
+ public:
+  SyntheticKeypointSource(SyntheticKeypointOptions options, std::string split);
+  size_t Size() const override;
+  PairFeatures Get(size_t index) const override;
+  int descriptor_dim() const override { return options_.descriptor_dim; }
+
+ private:
+  SyntheticKeypointOptions options_;
+  std::string split_;
+};
+
+// Fetches pairs `indices` with `workers` threads, in order.
+std::vector<PairFeatures> FetchPairs(const FeatureSource& source, const std::vector<size_t>& indices,
+                                     int workers);
+
+}  // namespace srpose
+
+#include "datasets/options.h"
+#include "datasets/pair.h"
+#include "srpose/features/cache.h"
+#include "srpose/features/detector.h"
+
+namespace srpose {
+
+// Pairs of a PairDataset run through a frozen detector. Images on disk go through the
+// on-disk FeatureCache (cache_dir); rendered pairs (no path) are detected once and kept in
+// memory, so later epochs neither render nor detect. Warm() detects every pair up front with `workers` threads and a progress bar.
+class DetectedFeatureSource : public FeatureSource {
+ public:
+  DetectedFeatureSource(std::unique_ptr<PairDataset> dataset, const Detector& detector,
+                        const std::string& cache_dir, int samples_per_subset);
+  size_t Size() const override { return dataset_->Size(); }
+  PairFeatures Get(size_t index) const override;
+  std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
+  int SamplesPerSubset() const override { return samples_per_subset_; }
+  int descriptor_dim() const override { return detector_.descriptor_dim(); }
+  void Warm(int workers, const std::string& label, size_t limit = 0) const;
+  const PairDataset& dataset() const { return *dataset_; }
+
+ private:
+  Features ViewFeatures(const PairView& view, size_t index, int which) const;
+
+  std::unique_ptr<PairDataset> dataset_;
+  const Detector& detector_;
+  mutable FeatureCache cache_;
+  int samples_per_subset_;
+  mutable std::mutex memo_mutex_;
+  mutable std::map<size_t, PairFeatures> memo_;  // rendered pairs (no file to cache)
+};
+
+// The feature source `data` describes for a split: synthetic_keypoints directly, every
+// other dataset through `detector` (which must then be non-null).
+std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const std::string& split,
+                                                 const Detector* detector,
+                                                 const std::string& cache_dir);
+
+}  // namespace srpose

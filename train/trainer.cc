@@ -1,0 +1,461 @@
+#include "train/trainer.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <Eigen/Core>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "datasets/sampler.h"
+#include "srpose/core/file_io.h"
+#include "srpose/core/progress.h"
+#include "srpose/metrics/pose_error.h"
+#include "srpose/metrics/statistics.h"
+#include "srpose/model/checkpoint.h"
+#include "srpose/model/srpose_model.h"
+#include "srpose/viz/plot.h"
+#include "train/one_cycle.h"
+
+namespace srpose {
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* kCsvHeader =
+    "phase,epoch,step,lr,loss,loss_rotation_angle,loss_translation_angle,loss_translation,"
+    "loss_translation_direction,err_rot_deg,err_t_deg,err_t_m,pairs_per_s,val_auc5,val_auc10,"
+    "val_auc20,val_median_rot_deg,val_median_t_deg,val_median_t_m";
+
+std::string StateKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
+
+torch::optim::AdamWOptions& GroupOptions(torch::optim::AdamW& optimizer) {
+  return static_cast<torch::optim::AdamWOptions&>(optimizer.param_groups()[0].options());
+}
+
+// AdamW moments per parameter name, so a checkpoint is independent of tensor addresses.
+void SaveOptimizer(SRPose& model, torch::optim::AdamW& optimizer, Checkpoint* ck) {
+  auto& state = optimizer.state();
+  for (const auto& item : model->named_parameters()) {
+    auto it = state.find(StateKey(item.value()));
+    if (it == state.end()) continue;
+    const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
+    ck->train_tensors["adamw." + item.key() + ".exp_avg"] = s.exp_avg();
+    ck->train_tensors["adamw." + item.key() + ".exp_avg_sq"] = s.exp_avg_sq();
+    ck->train_values["adamw." + item.key() + ".step"] = s.step();
+  }
+}
+
+void LoadOptimizer(SRPose& model, torch::optim::AdamW& optimizer, const Checkpoint& ck,
+                   const std::string& what) {
+  auto& state = optimizer.state();
+  for (const auto& item : model->named_parameters()) {
+    const std::string key = "adamw." + item.key();
+    auto avg = ck.train_tensors.find(key + ".exp_avg");
+    if (avg == ck.train_tensors.end()) continue;  // never stepped
+    auto sq = ck.train_tensors.find(key + ".exp_avg_sq");
+    auto step = ck.train_values.find(key + ".step");
+    SRPOSE_CHECK(sq != ck.train_tensors.end() && step != ck.train_values.end(), what,
+                 ": incomplete optimizer state for ", item.key());
+    SRPOSE_CHECK(avg->second.sizes() == item.value().sizes(), what,
+                 ": optimizer state of ", item.key(), " has the wrong shape");
+    auto s = std::make_unique<torch::optim::AdamWParamState>();
+    s->step(step->second);
+    s->exp_avg(avg->second.to(item.value().device()).clone());
+    s->exp_avg_sq(sq->second.to(item.value().device()).clone());
+    state[StateKey(item.value())] = std::move(s);
+  }
+}
+
+PairBatch ToDevice(PairBatch batch, const torch::Device& device) {
+  auto move = [&](torch::Tensor& t) {
+    if (t.defined()) t = t.to(device);
+  };
+  PoseInput& in = batch.input;
+  for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1, &in.intrinsics0,
+                  &in.intrinsics1, &in.mask0, &in.mask1, &in.image_size0, &in.image_size1, &in.bbox0,
+                  &batch.rotation, &batch.translation}) {
+    move(*t);
+  }
+  return batch;
+}
+
+Eigen::Matrix3d ToEigen3(const torch::Tensor& t) {
+  const auto c = t.to(torch::kCPU, torch::kFloat64).contiguous();
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m(i, j) = c[i][j].item<double>();
+  return m;
+}
+
+Eigen::Vector3d ToEigenVec(const torch::Tensor& t) {
+  const auto c = t.to(torch::kCPU, torch::kFloat64).contiguous();
+  return Eigen::Vector3d(c[0].item<double>(), c[1].item<double>(), c[2].item<double>());
+}
+
+struct Accumulator {
+  double loss = 0, rot = 0, t_angle = 0, t = 0, t_dir = 0, err_rot = 0, err_t_deg = 0, err_t_m = 0;
+  int64_t steps = 0, pairs = 0;
+  std::chrono::steady_clock::time_point since = std::chrono::steady_clock::now();
+
+  void Add(const LossTerms& terms, int64_t batch) {
+    loss += terms.total.item<double>();
+    rot += terms.rotation_angle.item<double>();
+    t_angle += terms.translation_angle.item<double>();
+    t += terms.translation.item<double>();
+    t_dir += terms.translation_direction.item<double>();
+    err_rot += terms.err_rotation.mean().item<double>() * 180.0 / M_PI;
+    err_t_deg += terms.err_t_angle.mean().item<double>() * 180.0 / M_PI;
+    err_t_m += terms.err_translation.mean().item<double>();
+    ++steps;
+    pairs += batch;
+  }
+};
+
+std::string Fmt(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+class Run {
+ public:
+  explicit Run(const TrainSetup& setup)
+      : s_(setup), device_(setup.trainer.device), model_(nullptr),
+        sampler_(setup.train->Subsets(),
+                 setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
+                                                  : setup.train->SamplesPerSubset(),
+                 static_cast<uint64_t>(setup.trainer.seed)) {
+    world_ = s_.distributed ? s_.distributed->world_size() : 1;
+    rank_ = s_.distributed ? s_.distributed->rank() : 0;
+    const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
+    steps_per_epoch_ = std::max<int64_t>(1, static_cast<int64_t>(sampler_.EpochLength()) / global_batch);
+    total_steps_ = steps_per_epoch_ * s_.trainer.epochs;
+  }
+
+  TrainResult Go() {
+    Setup();
+    TrainResult result;
+    ProgressBar bar("train", total_steps_, "steps", s_.progress && IsMain());
+    bar.Update(step_);
+    Accumulator acc;
+    while (step_ < total_steps_) {
+      const int64_t epoch = step_ / steps_per_epoch_;
+      const std::vector<size_t> shard = sampler_.Shard(epoch, rank_, world_);
+      for (int64_t in_epoch = step_ % steps_per_epoch_; in_epoch < steps_per_epoch_; ++in_epoch) {
+        TrainStep(shard, in_epoch, &acc);
+        bar.Update(1, "epoch " + std::to_string(epoch) + " loss " + Fmt(last_loss_) + " | " +
+                          Fmt(acc.pairs / std::max(1e-9, Seconds(acc.since))) + " pairs/s");
+        if (step_ % s_.trainer.log_every == 0 || step_ == total_steps_) LogTrain(epoch, &acc);
+        if (StopRequested()) {
+          LogTrain(epoch, &acc);
+          SaveLast();
+          result.interrupted = true;
+          return Finish(result);
+        }
+      }
+      EndEpoch(epoch);
+    }
+    return Finish(result);
+  }
+
+ private:
+  bool IsMain() const { return rank_ == 0; }
+  static double Seconds(std::chrono::steady_clock::time_point since) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+  }
+  bool StopRequested() const {
+    if (s_.trainer.max_steps > 0 && step_ >= s_.trainer.max_steps) return true;
+    return s_.stop && s_.stop->load();
+  }
+
+  void Setup() {
+    torch::manual_seed(static_cast<uint64_t>(s_.trainer.seed));
+    model_ = SRPose(s_.model, s_.train->descriptor_dim());
+    if (!s_.init.empty() && s_.resume.empty()) {
+      const Checkpoint init = LoadCheckpoint(s_.init);
+      LoadStateDict(*model_, init.model_state, s_.init);
+      spdlog::info("fine-tuning from {}", s_.init);
+    }
+    model_->to(device_);
+    model_->train();
+    torch::optim::AdamWOptions options(s_.trainer.lr);
+    options.betas({s_.trainer.max_momentum, s_.trainer.beta2}).eps(s_.trainer.eps).weight_decay(s_.trainer.weight_decay);
+    optimizer_ = std::make_unique<torch::optim::AdamW>(model_->parameters(), options);
+    if (!s_.resume.empty()) Resume();
+    if (s_.distributed) {
+      torch::NoGradGuard no_grad;
+      s_.distributed->Broadcast(model_->parameters());
+    }
+    if (IsMain()) {
+      EnsureWritableDir(s_.out_dir);
+      WriteFileAtomic(s_.out_dir + "/config.yaml", s_.config_yaml);
+      WriteCsv();
+    }
+    spdlog::info("training: {} pairs per epoch, {} steps per epoch x {} epochs, batch {} x {} process(es), {} parameters",
+                 sampler_.EpochLength(), steps_per_epoch_, s_.trainer.epochs, s_.trainer.batch_size, world_,
+                 NumParameters());
+  }
+
+  int64_t NumParameters() {
+    int64_t n = 0;
+    for (const auto& p : model_->parameters()) n += p.numel();
+    return n;
+  }
+
+  void Resume() {
+    const Checkpoint ck = LoadCheckpoint(s_.resume);
+    LoadStateDict(*model_, ck.model_state, s_.resume);
+    LoadOptimizer(model_, *optimizer_, ck, s_.resume);
+    auto step = ck.train_values.find("step");
+    SRPOSE_CHECK(step != ck.train_values.end(), s_.resume, ": not a training checkpoint (no step)");
+    step_ = step->second;
+    auto best = ck.train_strings.find("best_val_auc20");
+    if (best != ck.train_strings.end()) best_auc20_ = std::stod(best->second);
+    auto rows = ck.train_strings.find("metrics_csv");
+    if (rows != ck.train_strings.end()) {
+      std::istringstream in(rows->second);
+      std::string line;
+      while (std::getline(in, line)) {
+        if (!line.empty()) csv_rows_.push_back(line);
+      }
+    }
+    spdlog::info("resumed {} at step {}", s_.resume, step_);
+  }
+
+  void TrainStep(const std::vector<size_t>& shard, int64_t in_epoch, Accumulator* acc) {
+    std::vector<size_t> indices;
+    const int64_t B = s_.trainer.batch_size;
+    for (int64_t k = 0; k < B; ++k) indices.push_back(shard[(in_epoch * B + k) % shard.size()]);
+    const PairBatch batch = ToDevice(Collate(FetchPairs(*s_.train, indices, s_.trainer.workers)), device_);
+    const OneCycleValues schedule = OneCycle(s_.trainer, step_, total_steps_);
+    auto& group = GroupOptions(*optimizer_);
+    group.lr(schedule.lr);
+    group.betas({schedule.beta1, s_.trainer.beta2});
+    optimizer_->zero_grad();
+    const PoseOutput out = model_->forward(batch.input);
+    const LossTerms terms = PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
+    last_loss_ = terms.total.item<double>();
+    if (!std::isfinite(last_loss_)) {
+      throw DivergedError("training diverged: the loss is " + Fmt(last_loss_) + " at step " +
+                          std::to_string(step_) + "; the last good checkpoint is " + s_.out_dir +
+                          "/last.ckpt (lower trainer.lr or set trainer.grad_clip)");
+    }
+    terms.total.backward();
+    if (s_.distributed) {
+      std::vector<torch::Tensor> grads;
+      for (const auto& p : model_->parameters()) {
+        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+        grads.push_back(p.grad());
+      }
+      s_.distributed->AllReduceMean(grads);
+    }
+    if (s_.trainer.grad_clip > 0) torch::nn::utils::clip_grad_norm_(model_->parameters(), s_.trainer.grad_clip);
+    optimizer_->step();
+    ++step_;
+    lr_ = schedule.lr;
+    acc->Add(terms, B * world_);
+  }
+
+  void LogTrain(int64_t epoch, Accumulator* acc) {
+    if (acc->steps == 0) return;
+    const double n = static_cast<double>(acc->steps);
+    std::ostringstream row;
+    row << "train," << epoch << "," << step_ << "," << Fmt(lr_) << "," << Fmt(acc->loss / n) << ","
+        << Fmt(acc->rot / n) << "," << Fmt(acc->t_angle / n) << "," << Fmt(acc->t / n) << ","
+        << Fmt(acc->t_dir / n) << "," << Fmt(acc->err_rot / n) << "," << Fmt(acc->err_t_deg / n) << ","
+        << Fmt(acc->err_t_m / n) << "," << Fmt(acc->pairs / std::max(1e-9, Seconds(acc->since)))
+        << ",,,,,,";
+    csv_rows_.push_back(row.str());
+    *acc = Accumulator{};
+    if (IsMain()) WriteCsv();
+  }
+
+  ValidationResult Validate() {
+    ValidationResult r;
+    if (!s_.val) return r;
+    torch::NoGradGuard no_grad;
+    model_->eval();
+    const size_t n = s_.trainer.val_pairs > 0 ? std::min<size_t>(s_.trainer.val_pairs, s_.val->Size()) : s_.val->Size();
+    std::vector<double> pose, rot, t_deg, t_m;
+    double loss = 0;
+    int batches = 0;
+    for (size_t begin = 0; begin < n; begin += s_.trainer.batch_size) {
+      std::vector<size_t> indices;
+      for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i) indices.push_back(i);
+      const PairBatch batch = ToDevice(Collate(FetchPairs(*s_.val, indices, s_.trainer.workers)), device_);
+      const PoseOutput out = model_->forward(batch.input);
+      loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss).total.item<double>();
+      ++batches;
+      for (size_t b = 0; b < indices.size(); ++b) {
+        const auto e = metrics::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
+                                           ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
+        pose.push_back(e.pose_deg());
+        rot.push_back(e.rot_deg);
+        t_deg.push_back(e.t_deg);
+        t_m.push_back(metrics::TranslationDistance(ToEigenVec(out.translation[b]), ToEigenVec(batch.translation[b])));
+      }
+    }
+    model_->train();
+    r.pairs = n;
+    r.loss = loss / std::max(1, batches);
+    const auto aucs = metrics::PoseAucs(pose, {5, 10, 20});
+    r.auc5 = aucs[0];
+    r.auc10 = aucs[1];
+    r.auc20 = aucs[2];
+    r.median_rot_deg = metrics::LowerMedian(rot);
+    r.median_t_deg = metrics::LowerMedian(t_deg);
+    r.median_t_m = metrics::LowerMedian(t_m);
+    return r;
+  }
+
+  void EndEpoch(int64_t epoch) {
+    if (IsMain() && s_.val) {
+      const ValidationResult v = Validate();
+      std::ostringstream row;
+      row << "val," << epoch << "," << step_ << "," << Fmt(lr_) << "," << Fmt(v.loss) << ",,,,,,,,,"
+          << Fmt(100 * v.auc5) << "," << Fmt(100 * v.auc10) << "," << Fmt(100 * v.auc20) << ","
+          << Fmt(v.median_rot_deg) << "," << Fmt(v.median_t_deg) << "," << Fmt(v.median_t_m);
+      csv_rows_.push_back(row.str());
+      spdlog::info("epoch {} val: loss {:.4f}, AUC@5/10/20 {:.2f}/{:.2f}/{:.2f}, median rot {:.2f} deg, t {:.2f} deg, {:.3f} m",
+                   epoch, v.loss, 100 * v.auc5, 100 * v.auc10, 100 * v.auc20, v.median_rot_deg, v.median_t_deg,
+                   v.median_t_m);
+      if (v.auc20 > best_auc20_) {
+        best_auc20_ = v.auc20;
+        SaveCheckpointTo(s_.out_dir + "/best.ckpt");
+      }
+    }
+    if (IsMain()) {
+      WriteCsv();
+      SaveLast();
+      if (s_.trainer.checkpoint_every > 0 && (epoch + 1) % s_.trainer.checkpoint_every == 0) {
+        char name[64];
+        std::snprintf(name, sizeof(name), "/epoch_%04lld.ckpt", static_cast<long long>(epoch + 1));
+        SaveCheckpointTo(s_.out_dir + name);
+      }
+    }
+    if (s_.distributed) s_.distributed->Barrier();
+  }
+
+  void SaveLast() {
+    if (IsMain()) SaveCheckpointTo(s_.out_dir + "/last.ckpt");
+  }
+
+  void SaveCheckpointTo(const std::string& path) {
+    Checkpoint ck;
+    ck.model = model_->options();
+    ck.features = s_.features;
+    ck.num_keypoints = s_.num_keypoints;
+    for (const auto& [k, v] : StateDict(*model_)) ck.model_state[k] = v.detach().to(torch::kCPU);
+    ck.config = s_.config_yaml;
+    ck.extractor_state = s_.extractor;
+    SaveOptimizer(model_, *optimizer_, &ck);
+    ck.train_values["step"] = step_;
+    ck.train_values["steps_per_epoch"] = steps_per_epoch_;
+    ck.train_strings["best_val_auc20"] = Fmt(best_auc20_);
+    std::string rows;
+    for (const auto& r : csv_rows_) rows += r + "\n";
+    ck.train_strings["metrics_csv"] = rows;
+    SaveCheckpoint(ck, path);
+    last_checkpoint_ = path;
+  }
+
+  void WriteCsv() {
+    std::string text = std::string(kCsvHeader) + "\n";
+    for (const auto& r : csv_rows_) text += r + "\n";
+    WriteFileAtomic(s_.out_dir + "/metrics.csv", text);
+  }
+
+  // Data parallelism must keep every rank's parameters equal; checked once at the end.
+  void CheckRanksAgree() {
+    if (!s_.distributed) return;
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> flat;
+    for (const auto& p : model_->parameters()) flat.push_back(p.detach().reshape(-1));
+    const auto mine = torch::cat(flat);
+    auto reference = mine.clone();
+    s_.distributed->Broadcast({reference});
+    const double diff = (mine - reference).abs().max().item<double>();
+    spdlog::info("rank {}: max parameter difference to rank 0: {:.3g}", rank_, diff);
+    SRPOSE_CHECK(diff <= 1e-5, "rank ", rank_, " diverged from rank 0 (max difference ", diff, ")");
+  }
+
+  TrainResult Finish(TrainResult result) {
+    CheckRanksAgree();
+    result.steps = step_;
+    result.best_val_auc20 = best_auc20_;
+    result.last_checkpoint = s_.out_dir + "/last.ckpt";
+    if (IsMain()) result.curves_png = WriteCurves();
+    return result;
+  }
+
+  std::string WriteCurves();
+
+  TrainSetup s_;
+  torch::Device device_;
+  SRPose model_;
+  std::unique_ptr<torch::optim::AdamW> optimizer_;
+  EpochSampler sampler_;
+  int world_ = 1, rank_ = 0;
+  int64_t steps_per_epoch_ = 1, total_steps_ = 1, step_ = 0;
+  double lr_ = 0, last_loss_ = 0, best_auc20_ = -1;
+  std::vector<std::string> csv_rows_;
+  std::string last_checkpoint_;
+};
+
+std::vector<std::string> SplitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream in(line);
+  std::string cell;
+  while (std::getline(in, cell, ',')) out.push_back(cell);
+  while (out.size() < 19) out.push_back("");
+  return out;
+}
+
+std::string Run::WriteCurves() {
+  viz::Series loss{"train loss", {}, {}}, val_loss{"val loss", {}, {}}, auc{"val AUC@20 (%)", {}, {}},
+      lr{"learning rate", {}, {}}, rot{"train rot err (deg)", {}, {}}, vrot{"val median rot err (deg)", {}, {}};
+  for (const auto& row : csv_rows_) {
+    const auto c = SplitCsv(row);
+    const double step = std::stod(c[2]);
+    if (c[0] == "train") {
+      loss.xs.push_back(step), loss.ys.push_back(std::stod(c[4]));
+      lr.xs.push_back(step), lr.ys.push_back(std::stod(c[3]));
+      rot.xs.push_back(step), rot.ys.push_back(std::stod(c[9]));
+    } else {
+      val_loss.xs.push_back(step), val_loss.ys.push_back(std::stod(c[4]));
+      auc.xs.push_back(step), auc.ys.push_back(std::stod(c[15]));
+      vrot.xs.push_back(step), vrot.ys.push_back(std::stod(c[16]));
+    }
+  }
+  viz::LinePlot p1{"loss", "step", "loss", {loss, val_loss}};
+  viz::LinePlot p2{"rotation error", "step", "degrees", {rot, vrot}};
+  viz::LinePlot p3{"validation AUC@20", "step", "percent", {auc}};
+  viz::LinePlot p4{"1cycle learning rate", "step", "lr", {lr}};
+  p3.markers = true;
+  cv::Mat top, bottom, all;
+  cv::hconcat(viz::RenderLinePlot(p1), viz::RenderLinePlot(p2), top);
+  cv::hconcat(viz::RenderLinePlot(p3), viz::RenderLinePlot(p4), bottom);
+  cv::vconcat(top, bottom, all);
+  std::vector<uchar> png;
+  cv::imencode(".png", all, png);
+  const std::string path = s_.out_dir + "/curves.png";
+  WriteFileAtomic(path, std::string(png.begin(), png.end()));
+  return path;
+}
+
+}  // namespace
+
+TrainResult Train(const TrainSetup& setup) {
+  SRPOSE_CHECK(setup.train && setup.train->Size() > 0, "training: the train split is empty");
+  SRPOSE_CHECK(!setup.out_dir.empty(), "training: no output folder (--out)");
+  setup.trainer.Check();
+  Run run(setup);
+  return run.Go();
+}
+
+}  // namespace srpose

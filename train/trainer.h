@@ -1,0 +1,62 @@
+// The training loop: AdamW + 1cycle over per-scene epochs of cached features, validation
+// each epoch, atomic checkpoints (last, best by val AUC@20, every K epochs), metrics.csv,
+// exact resume, data-parallel gradients, and a PNG of the curves at the end.
+//
+// Run directory (only rank 0 writes): config.yaml, metrics.csv, last.ckpt, best.ckpt,
+// epoch_XXXX.ckpt, curves.png.
+#pragma once
+
+#include <atomic>
+#include <string>
+
+#include "srpose/model/checkpoint.h"
+#include "srpose/model/loss.h"
+#include "srpose/model/options.h"
+#include "train/distributed.h"
+#include "train/feature_source.h"
+#include "train/options.h"
+
+namespace srpose {
+
+struct TrainSetup {
+  TrainerOptions trainer;
+  ModelOptions model;
+  LossOptions loss;
+  const FeatureSource* train = nullptr;
+  const FeatureSource* val = nullptr;  // may be null: no validation
+  std::string out_dir;
+  std::string config_yaml;            // saved in the run folder and every checkpoint
+  std::string features = "synthetic";  // detector name recorded in checkpoints
+  int64_t num_keypoints = 0;
+  TensorMap extractor;  // detector weights stored in every checkpoint (SuperPoint), may be empty
+  std::string init;    // checkpoint to start from (fine-tuning), or empty
+  std::string resume;  // checkpoint to continue, or empty
+  Distributed* distributed = nullptr;  // null: one process
+  const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and return
+  bool progress = true;
+};
+
+struct TrainResult {
+  int64_t steps = 0;          // total steps done (including resumed ones)
+  bool interrupted = false;   // stopped by `stop` or max_steps before the end
+  double best_val_auc20 = -1;
+  std::string last_checkpoint;
+  std::string curves_png;
+};
+
+// Thrown when the loss becomes NaN or infinite; the last good checkpoint is kept.
+class DivergedError : public Error {
+ public:
+  using Error::Error;
+};
+
+TrainResult Train(const TrainSetup& setup);
+
+// Validation numbers of a model on a feature source (error path (a) of DATASETS.md 9.1).
+struct ValidationResult {
+  double loss = 0, auc5 = 0, auc10 = 0, auc20 = 0;
+  double median_rot_deg = 0, median_t_deg = 0, median_t_m = 0;
+  size_t pairs = 0;
+};
+
+}  // namespace srpose
