@@ -14,7 +14,8 @@ namespace {
 namespace fs = std::filesystem;
 
 struct DataCli : ::testing::Test {
-  std::string root = testing::TempDir() + "/mp3d";
+  std::string dir = testing::TempDir();  // TempDir() empties the folder: call it once
+  std::string root = dir + "/mp3d";
 
   void SetUp() override {
     const std::string prefix = "/Pool1/users/jinlinyi/dataset/mp3d_rpnet_v4_sep20/";
@@ -38,7 +39,7 @@ struct DataCli : ::testing::Test {
 };
 
 TEST_F(DataCli, WritesOneJsonLinePerPair) {
-  const std::string path = testing::TempDir() + "/pairs.jsonl";
+  const std::string path = dir + "/pairs.jsonl";
   std::string out;
   ASSERT_EQ(Run("--split test --out " + path, &out), 0) << out;
   std::ifstream in(path);

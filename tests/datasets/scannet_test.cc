@@ -166,7 +166,7 @@ TEST_F(ScanNetFixture, DepthLiftedPixelLandsOnTheSamePlanePointInView1) {
 }
 
 TEST_F(ScanNetFixture, TestSplitUsesTheOfficialAssetsAndRescalesKToTheStoredImage) {
-  const std::string assets = testing::TempDir() + "/scannet_test_1500";
+  const std::string assets = fs::path(root).parent_path().string() + "/scannet_test_1500";
   const Eigen::Matrix3d R = testing::RandomRotation(&rng);
   AddFrame("test/scene0707_00", 0, R, Eigen::Vector3d(1, 2, 3), 1296, 968);
   AddFrame("test/scene0707_00", 15, R, Eigen::Vector3d(1, 2, 3.5), 1296, 968);
