@@ -5,6 +5,7 @@ namespace srpose::cli {
 
 int RunInfer(int argc, char** argv);
 int RunConfig(int argc, char** argv);
+int RunBench(int argc, char** argv);
 int RunData(int argc, char** argv);
 int RunTrain(int argc, char** argv);
 int RunEval(int argc, char** argv);

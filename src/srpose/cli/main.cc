@@ -23,6 +23,7 @@ const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"infer", "relative pose of two views (features npz)", srpose::cli::RunInfer},
       {"config", "print the resolved config", srpose::cli::RunConfig},
+      {"bench", "time regressor, sgemm, train step, detectors", srpose::cli::RunBench},
       {"data", "list or check the pairs of a dataset split", srpose::cli::RunData},
       {"train", "train or fine-tune a model (one or many processes)", srpose::cli::RunTrain},
       {"eval", "evaluate SRPose and the matcher baselines on a split", srpose::cli::RunEval},

@@ -1,5 +1,6 @@
 #include "srpose/model/bench.h"
 
+#include <time.h>
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
@@ -18,6 +19,12 @@ namespace {
 
 void Synchronize(const torch::Device& device) {
   if (device.is_cuda()) torch::cuda::synchronize(device.index());
+}
+
+double CpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
 double MedianOf(std::vector<double> v) {
@@ -56,16 +63,20 @@ Timing TimeRuns(const std::function<void()>& fn, const TimingOptions& options) {
   Timing t;
   t.peak_reset = ResetPeakRss();
   const int64_t before_kb = ProcStatusKb("VmRSS");
+  std::vector<double> cpu;
   for (int i = 0; i < options.runs; ++i) {
     const auto start = std::chrono::steady_clock::now();
+    const double cpu_start = CpuMs();
     fn();
     Synchronize(options.device);
+    cpu.push_back(CpuMs() - cpu_start);
     t.ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
             .count());
   }
   const int64_t peak_kb = ProcStatusKb("VmHWM");
   t.median_ms = MedianOf(t.ms);
+  t.cpu_median_ms = MedianOf(cpu);
   t.min_ms = *std::min_element(t.ms.begin(), t.ms.end());
   t.max_ms = *std::max_element(t.ms.begin(), t.ms.end());
   t.peak_rss_mb = peak_kb / 1024.0;

@@ -23,6 +23,9 @@ struct TimingOptions {
 struct Timing {
   std::vector<double> ms;  // one per timed run
   double median_ms = 0, min_ms = 0, max_ms = 0;
+  // Process CPU time (all threads, user + system) per run, median: on a shared machine
+  // wall time mostly measures the neighbours, this what the work itself costs.
+  double cpu_median_ms = 0;
   // Resident memory: the process high-water mark over the timed runs (VmHWM, reset through
   // /proc/self/clear_refs before them) and its rise over the resident size just before.
   double peak_rss_mb = 0, peak_delta_mb = 0;

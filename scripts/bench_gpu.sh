@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Builds srpose against a CUDA LibTorch and prints the GPU bench table: the regressor at
+# 1024 and 2048 keypoints per view (6 layers), sgemm 2048 and 8192, a training step.
+# Usage: LIBTORCH=/path/to/libtorch scripts/bench_gpu.sh [build-dir]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+: "${LIBTORCH:?set LIBTORCH to an unpacked CUDA LibTorch (the folder holding share/cmake/Torch)}"
+BUILD=${1:-build-gpu}
+RUNS=${RUNS:-10}
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSRPOSE_BUILD_TESTS=OFF \
+  -DCMAKE_PREFIX_PATH="$LIBTORCH"
+cmake --build "$BUILD" --target srpose -j "$(nproc)"
+BIN="$BUILD/srpose"
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader || true
+
+OUT=$(mktemp)
+trap 'rm -f "$OUT"' EXIT
+row() { "$BIN" bench --device cuda --runs "$RUNS" --json "$@" >>"$OUT"; }
+row --what regressor --keypoints 1024
+row --what regressor --keypoints 2048
+row --what regressor --keypoints 2048 --batch 8
+row --what sgemm --size 2048
+row --what sgemm --size 8192
+row --what train-step --keypoints 1024 --batch 32 --runs 3
+
+python3 - "$OUT" <<'PY'
+import json, sys
+rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
+print(f"{'what':<11} {'kp/size':>8} {'batch':>5} {'median ms':>10} {'min ms':>9} {'GFLOP/s':>9} {'pairs/s':>8}")
+for r in rows:
+    size = r.get("keypoints", r.get("size", ""))
+    print(f"{r['what']:<11} {size:>8} {r.get('batch', ''):>5} {r['median_ms']:>10.2f} "
+          f"{r['min_ms']:>9.2f} {r['gflops']:>9.1f} {r.get('pairs_per_s', 0):>8.1f}")
+PY

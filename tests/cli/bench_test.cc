@@ -1,0 +1,83 @@
+// `srpose bench --json`: one parsable object with the documented fields (timings are
+// reported, never asserted).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "testing/testing.h"
+
+namespace srpose {
+namespace {
+
+nlohmann::json Bench(const std::string& flags) {
+  std::string out;
+  const int status =
+      testing::RunCommand(testing::SrposeBinary() + " bench --json --threads 2 " + flags, &out);
+  EXPECT_EQ(status, 0) << out;
+  // The object is the last line of stdout (warnings, if any, come before it).
+  const auto start = out.rfind("\n{");
+  return nlohmann::json::parse(start == std::string::npos ? out : out.substr(start + 1));
+}
+
+void ExpectTimingFields(const nlohmann::json& j, int runs) {
+  for (const char* key : {"median_ms", "min_ms", "max_ms", "cpu_median_ms", "gflops", "gflop",
+                          "peak_rss_mb", "peak_delta_mb"}) {
+    ASSERT_TRUE(j.contains(key) && j[key].is_number()) << key << " in " << j.dump();
+  }
+  EXPECT_LE(j["min_ms"].get<double>(), j["median_ms"].get<double>());
+  EXPECT_LE(j["median_ms"].get<double>(), j["max_ms"].get<double>());
+  EXPECT_GT(j["min_ms"].get<double>(), 0.0);
+  EXPECT_GT(j["peak_rss_mb"].get<double>(), 0.0);
+  EXPECT_EQ(j["runs_ms"].size(), static_cast<size_t>(runs));
+  EXPECT_EQ(j["threads"].get<int>(), 2);
+  EXPECT_EQ(j["device"].get<std::string>(), "cpu");
+  EXPECT_FALSE(j["blas"].get<std::string>().empty());
+}
+
+TEST(BenchCli, RegressorReportsTimingFlopsAndMemory) {
+  const auto j = Bench("--what regressor --keypoints 64 --layers 1 --runs 3");
+  ExpectTimingFields(j, 3);
+  EXPECT_EQ(j["what"], "regressor");
+  EXPECT_EQ(j["keypoints"], 64);
+  EXPECT_EQ(j["layers"], 1);
+  EXPECT_GT(j["gflops"].get<double>(), 0.0);
+  EXPECT_GT(j["pairs_per_s"].get<double>(), 0.0);
+}
+
+TEST(BenchCli, SgemmReportsItsRate) {
+  const auto j = Bench("--what sgemm --size 128 --runs 2");
+  ExpectTimingFields(j, 2);
+  EXPECT_EQ(j["size"], 128);
+  EXPECT_NEAR(j["gflop"].get<double>(), 2.0 * 128 * 128 * 128 / 1e9, 1e-9);
+}
+
+TEST(BenchCli, TrainStepReportsPairsPerSecond) {
+  const auto j = Bench("--what train-step --keypoints 32 --batch 2 --layers 1 --runs 1");
+  ExpectTimingFields(j, 1);
+  EXPECT_GT(j["pairs_per_s"].get<double>(), 0.0);
+}
+
+TEST(BenchCli, DetectorsAndPipelines) {
+  for (const char* what : {"superpoint", "sift", "pair", "ransac"}) {
+    const auto j = Bench(std::string("--what ") + what + " --keypoints 256 --layers 1 --runs 1");
+    ExpectTimingFields(j, 1);
+    EXPECT_EQ(j["what"], what);
+  }
+}
+
+TEST(BenchCli, TableWithoutJsonAndRefusals) {
+  std::string out;
+  EXPECT_EQ(
+      testing::RunCommand(
+          testing::SrposeBinary() + " bench --what sgemm --size 64 --runs 1 --threads 1", &out),
+      0)
+      << out;
+  EXPECT_NE(out.find("median_ms"), std::string::npos) << out;
+  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --what nothing", &out), 2) << out;
+  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --what sgemm --runs 0", &out), 2)
+      << out;
+}
+
+}  // namespace
+}  // namespace srpose
