@@ -4,6 +4,7 @@
 namespace srpose::cli {
 
 int RunInfer(int argc, char** argv);
+int RunDetect(int argc, char** argv);
 int RunConfig(int argc, char** argv);
 int RunBench(int argc, char** argv);
 int RunData(int argc, char** argv);

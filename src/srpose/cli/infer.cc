@@ -1,18 +1,28 @@
-// srpose infer: the relative pose from given features (--features) of two views.
+// srpose infer: the relative pose of two views, from given features (--features) or from
+// two images and their intrinsics (--image0/--image1/--K0/--K1, through the C++ API).
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <array>
 #include <chrono>
+#include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/cli/detector_flags.h"
 #include "srpose/cli/features_io.h"
 #include "srpose/core/error.h"
+#include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/detector.h"
 #include "srpose/model/checkpoint.h"
+#include "srpose/srpose.h"
+#include "srpose/viz/epipolar.h"
 
 namespace srpose::cli {
 
@@ -23,27 +33,143 @@ nlohmann::json PosesJson(const torch::Tensor& rotation, const torch::Tensor& tra
   for (int64_t b = 0; b < R.size(0); ++b) {
     nlohmann::json rot = nlohmann::json::array();
     for (int i = 0; i < 3; ++i) {
-      rot.push_back({R[b][i][0].item<double>(), R[b][i][1].item<double>(), R[b][i][2].item<double>()});
+      rot.push_back(
+          {R[b][i][0].item<double>(), R[b][i][1].item<double>(), R[b][i][2].item<double>()});
     }
     poses.push_back({{"rotation", rot},
-                     {"translation", {t[b][0].item<double>(), t[b][1].item<double>(), t[b][2].item<double>()}}});
+                     {"translation",
+                      {t[b][0].item<double>(), t[b][1].item<double>(), t[b][2].item<double>()}}});
   }
   return poses;
 }
+
+namespace {
+
+// "a,b,c,d" -> four finite-or-not numbers (NaN is refused later, as data); else usage error.
+std::array<double, 4> ParseFour(const std::string& flag, const std::string& text) {
+  std::array<double, 4> v{};
+  std::istringstream in(text);
+  std::string item;
+  size_t n = 0;
+  bool ok = true;
+  while (ok && std::getline(in, item, ',')) {
+    size_t used = 0;
+    try {
+      if (n < 4) v[n] = std::stod(item, &used);
+    } catch (const std::exception&) {
+    }
+    ok = n < 4 && used > 0 && used == item.size();
+    ++n;
+  }
+  if (!ok || n != 4) {
+    throw UsageError("--" + flag + " " + text + ": expected four comma-separated numbers");
+  }
+  return v;
+}
+
+nlohmann::json PoseResultJson(const PoseResult& r) {
+  nlohmann::json rot = nlohmann::json::array();
+  for (int i = 0; i < 3; ++i) rot.push_back({r.R_0to1(i, 0), r.R_0to1(i, 1), r.R_0to1(i, 2)});
+  const nlohmann::json pose = {{"rotation", rot},
+                               {"translation", {r.t_0to1[0], r.t_0to1[1], r.t_0to1[2]}}};
+  return {{"poses", nlohmann::json::array({pose})},
+          {"valid", r.valid},
+          {"num_keypoints0", r.num_keypoints0},
+          {"num_keypoints1", r.num_keypoints1},
+          {"num_used0", r.num_used0},
+          {"detect_ms", r.detect_ms},
+          {"regress_ms", r.regress_ms}};
+}
+
+void PrintPoseText(const PoseResult& r) {
+  for (int i = 0; i < 3; ++i) {
+    std::printf("%s [% .6f % .6f % .6f]   %s % .6f\n", i == 0 ? "R_0to1" : "      ", r.R_0to1(i, 0),
+                r.R_0to1(i, 1), r.R_0to1(i, 2), i == 0 ? "t_0to1" : "      ", r.t_0to1[i]);
+  }
+  std::printf("keypoints %d / %d (view 0 used: %d)\ndetect_ms %.1f\nregress_ms %.1f\n",
+              r.num_keypoints0, r.num_keypoints1, r.num_used0, r.detect_ms, r.regress_ms);
+}
+
+void WriteViz(const std::string& path, const cv::Mat& image0, const cv::Mat& image1,
+              const cv::Matx33d& K0, const cv::Matx33d& K1, const std::optional<Box>& box0,
+              const PoseResult& r) {
+  viz::EpipolarScene scene;
+  scene.image0 = image0;
+  scene.image1 = image1;
+  scene.K0 = K0;
+  scene.K1 = K1;
+  scene.R_0to1 = r.R_0to1;
+  scene.t_0to1 = r.t_0to1;
+  scene.keypoints0 = r.keypoints0;
+  scene.keypoints1 = r.keypoints1;
+  if (box0) {
+    scene.box0 = cv::Vec4d(box0->x0, box0->y0, box0->x1, box0->y1);
+    scene.used0 = r.used0;
+  }
+  std::vector<uchar> png;
+  SRPOSE_CHECK(cv::imencode(".png", viz::DrawEpipolarLines(scene), png), path,
+               ": cannot encode the picture");
+  WriteFileAtomic(path, std::string(png.begin(), png.end()));
+}
+
+// --image0/--image1: detection and regression through the PoseEstimator.
+int InferImages(const Args& args, const AppConfig& config) {
+  if (!args.Has("image0") || !args.Has("image1")) {
+    throw UsageError(
+        "infer needs --features FEATS.npz, or --image0 A --image1 B --K0 fx,fy,cx,cy "
+        "--K1 fx,fy,cx,cy");
+  }
+  const DetectorOptions detector = DetectorFromFlags(args, config.detector);
+  const auto k0 = ParseFour("K0", args.Require("K0"));
+  const auto k1 = ParseFour("K1", args.Require("K1"));
+  const cv::Matx33d K0 = MakeK(k0[0], k0[1], k0[2], k0[3]);
+  const cv::Matx33d K1 = MakeK(k1[0], k1[1], k1[2], k1[3]);
+  std::optional<Box> box0;
+  if (args.Has("bbox")) {
+    const auto b = ParseFour("bbox", args.Get("bbox"));
+    box0 = Box{b[0], b[1], b[2], b[3]};
+  }
+  const cv::Mat image0 = ReadImage(args.Require("image0"));
+  const cv::Mat image1 = ReadImage(args.Require("image1"));
+  const PoseEstimator estimator(args.Require("checkpoint"), detector);
+  const PoseResult r = estimator.Estimate(image0, K0, image1, K1, box0);
+  SRPOSE_CHECK(r.valid, "no pose for ", args.Get("image0"), " and ", args.Get("image1"), ": ",
+               r.reason);
+  if (args.Has("viz")) WriteViz(args.Get("viz"), image0, image1, K0, K1, box0, r);
+  if (args.Has("json")) {
+    std::cout << PoseResultJson(r).dump() << std::endl;
+  } else {
+    PrintPoseText(r);
+  }
+  return 0;
+}
+
+}  // namespace
 
 int RunInfer(int argc, char** argv) {
   Args args;
   args.Flag("checkpoint", "srpose checkpoint (native or converted)")
       .Flag("features", "npz with keypoints0/1, descriptors0/1, intrinsics0/1 [, bbox0]")
+      .Flag("image0", "first image (instead of --features)")
+      .Flag("image1", "second image")
+      .Flag("K0", "intrinsics of image 0: fx,fy,cx,cy (pixels of the original image)")
+      .Flag("K1", "intrinsics of image 1: fx,fy,cx,cy")
+      .Flag("bbox", "object task: box in image 0, x0,y0,x1,y1 pixels (inclusive)")
+      .Flag("viz", "write a PNG with the epipolar lines of the predicted pose")
       .Flag("json", "print one JSON object on stdout", true)
       .Flag("threads", "intra-op threads (default: all cores)")
       .Flag("device", "cpu, cuda or cuda:N")
       .Flag("config", "YAML config")
       .Repeated("set", "key=value config overrides");
+  DeclareDetectorFlags(&args);
   args.Parse(argc, argv, 2);
-  ResolveConfig(args.Get("config"), args.All("set"), nullptr);
+  const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
   SetThreads(args.GetInt("threads", 0));
   WarnIfReferenceBlas();
+  if (args.Has("features") && (args.Has("image0") || args.Has("image1"))) {
+    throw UsageError("infer takes either --features or --image0/--image1, not both");
+  }
+  if (!args.Has("features")) return InferImages(args, config);
   const torch::Device device = ParseDevice(args.Get("device", "cpu"));
   const std::string checkpoint_path = args.Require("checkpoint");
   const Checkpoint checkpoint = LoadCheckpoint(checkpoint_path);
@@ -51,9 +177,6 @@ int RunInfer(int argc, char** argv) {
   model->eval();
   model->to(device);
 
-  if (!args.Has("features")) {
-    throw UsageError("infer needs --features FEATS.npz (image input arrives with the detectors)");
-  }
   PoseInput input = ReadFeaturesNpz(args.Get("features"));
   for (auto* t : {&input.keypoints0, &input.keypoints1, &input.descriptors0, &input.descriptors1,
                   &input.intrinsics0, &input.intrinsics1, &input.bbox0}) {

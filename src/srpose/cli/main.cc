@@ -21,7 +21,8 @@ struct Command {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
-      {"infer", "relative pose of two views (features npz)", srpose::cli::RunInfer},
+      {"infer", "relative pose of two views (images or features npz)", srpose::cli::RunInfer},
+      {"detect", "keypoints and descriptors of one image into an npz", srpose::cli::RunDetect},
       {"config", "print the resolved config", srpose::cli::RunConfig},
       {"bench", "time regressor, sgemm, train step, detectors", srpose::cli::RunBench},
       {"data", "list or check the pairs of a dataset split", srpose::cli::RunData},

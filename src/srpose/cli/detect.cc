@@ -1,0 +1,88 @@
+// srpose detect: keypoints, scores and descriptors of one image into an npz.
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <chrono>
+#include <cstdio>
+
+#include "srpose/cli/app_config.h"
+#include "srpose/cli/args.h"
+#include "srpose/cli/commands.h"
+#include "srpose/cli/detector_flags.h"
+#include "srpose/core/error.h"
+#include "srpose/core/npz.h"
+#include "srpose/core/runtime.h"
+#include "srpose/features/detector.h"
+
+namespace srpose::cli {
+
+// Applies the detector flags shared by detect and infer on top of the config's section.
+DetectorOptions DetectorFromFlags(const Args& args, DetectorOptions options) {
+  if (args.Has("detector")) options.name = args.Get("detector");
+  if (args.Has("max-keypoints")) options.max_keypoints = args.GetInt("max-keypoints", 0);
+  if (args.Has("resize")) options.resize = args.Get("resize");
+  if (args.Has("device")) options.device = args.Get("device");
+  if (args.Has("threshold")) {
+    try {
+      options.threshold = std::stod(args.Get("threshold"));
+    } catch (const std::exception&) {
+      throw UsageError("--threshold " + args.Get("threshold") + ": expected a number");
+    }
+  }
+  const std::string name = options.name;
+  if (name != "superpoint" && name != "sift" && name != "orb") {
+    throw UsageError("--detector " + name + ": expected superpoint, sift or orb");
+  }
+  try {
+    options.Check();
+  } catch (const ConfigError& e) {
+    throw UsageError(std::string("detector ") + e.what());
+  }
+  return options;
+}
+
+void DeclareDetectorFlags(Args* args) {
+  args->Flag("detector", "superpoint, sift or orb (default: config detector.name)")
+      .Flag("max-keypoints", "keypoints kept per image")
+      .Flag("resize", "WxH to detect on a stretched copy (default 640x480), or none")
+      .Flag("threshold", "minimum detection score (default 0)");
+}
+
+int RunDetect(int argc, char** argv) {
+  Args args;
+  args.Flag("checkpoint", "srpose checkpoint with SuperPoint (extractor) weights")
+      .Flag("image", "image file (gray, BGR, BGRA, 8 or 16 bit)")
+      .Flag("out", "output npz: keypoints [N,2], scores [N], descriptors [N,D]")
+      .Flag("threads", "intra-op threads (default: all cores)")
+      .Flag("device", "cpu, cuda or cuda:N")
+      .Flag("config", "YAML config")
+      .Repeated("set", "key=value config overrides");
+  DeclareDetectorFlags(&args);
+  args.Parse(argc, argv, 2);
+  const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
+  const DetectorOptions options = DetectorFromFlags(args, config.detector);
+  const std::string image_path = args.Require("image");
+  const std::string out_path = args.Require("out");
+  SetThreads(args.GetInt("threads", 0));
+  TensorMap weights;
+  if (options.name == "superpoint") {
+    const std::string source = options.weights.empty() ? args.Get("checkpoint") : options.weights;
+    if (source.empty()) throw UsageError("superpoint needs --checkpoint (or detector.weights)");
+    weights = LoadExtractorWeights(source);
+  }
+  const auto detector = MakeDetector(options, weights);
+  const cv::Mat image = ReadImage(image_path);
+  const auto start = std::chrono::steady_clock::now();
+  const Features f = detector->DetectOne(image);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  WriteNpz(out_path, {{"keypoints", FromTensor(f.keypoints.contiguous())},
+                      {"scores", FromTensor(f.scores.contiguous())},
+                      {"descriptors", FromTensor(f.descriptors.contiguous())}});
+  std::printf("wrote %s: %lld keypoints (%s, %d-d) on %dx%d in %.1f ms\n", out_path.c_str(),
+              static_cast<long long>(f.size()), detector->name().c_str(),
+              detector->descriptor_dim(), image.cols, image.rows, ms);
+  return 0;
+}
+
+}  // namespace srpose::cli

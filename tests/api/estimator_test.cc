@@ -1,0 +1,264 @@
+// PoseEstimator: same pose as `srpose infer --features`, thread safety, the resize rule
+// seen from the model, and every refusal / invalid outcome of bad input.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "srpose/core/npz.h"
+#include "srpose/features/detector.h"
+#include "srpose/model/checkpoint.h"
+#include "srpose/srpose.h"
+#include "testing/testing.h"
+
+namespace srpose {
+namespace {
+
+const cv::Matx33d kK = MakeK(300, 310, 160, 120);  // for the 320 x 240 fixture image
+
+class Estimator : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(testing::TempDir());
+    std::string out;
+    ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
+                                      "/scripts/convert_official_checkpoint.py " +
+                                      testing::ReferencePath("parity_small.ckpt") + " " +
+                                      SceneCheckpoint(),
+                                  &out),
+              0)
+        << out;
+    // The same weights as an object-task checkpoint (the task only changes the prompt).
+    Checkpoint ck = LoadCheckpoint(SceneCheckpoint());
+    ck.model.task = "object";
+    SaveCheckpoint(ck, ObjectCheckpoint());
+    scene_ = new PoseEstimator(SceneCheckpoint(), Options());
+  }
+  static void TearDownTestSuite() { delete scene_; }
+  void SetUp() override { testing::ReseedForTest(); }
+
+  // Detection at 320x240, the fixture's own size, keeps the tests fast on two cores.
+  static DetectorOptions Options() {
+    DetectorOptions o;
+    o.max_keypoints = 256;
+    o.resize = "320x240";
+    return o;
+  }
+  static std::string SceneCheckpoint() { return *dir_ + "/scene.ckpt"; }
+  static std::string ObjectCheckpoint() { return *dir_ + "/object.ckpt"; }
+  static cv::Mat Image0() {
+    return ReadImage(testing::ReferencePath("superpoint_small_input.png"));
+  }
+  // Image 0 rotated by 4 degrees and shifted: a plausible second view.
+  static cv::Mat Image1() {
+    cv::Mat out;
+    const cv::Mat M = cv::getRotationMatrix2D(cv::Point2f(170, 115), 4.0, 1.0);
+    cv::warpAffine(Image0(), out, M, Image0().size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    return out;
+  }
+  static std::string ErrorOf(const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "(no error)";
+  }
+  static std::string* dir_;
+  static PoseEstimator* scene_;
+};
+std::string* Estimator::dir_ = nullptr;
+PoseEstimator* Estimator::scene_ = nullptr;
+
+double PoseDiff(const PoseResult& a, const PoseResult& b) {
+  return std::max(cv::norm(a.R_0to1 - b.R_0to1, cv::NORM_INF),
+                  cv::norm(a.t_0to1 - b.t_0to1, cv::NORM_INF));
+}
+
+ViewFeatures View(const NpzArrays& z, const std::string& suffix) {
+  const auto kp = ToTensor(z.at("keypoints" + suffix), "kp")[0].to(torch::kFloat32).contiguous();
+  const auto d = ToTensor(z.at("descriptors" + suffix), "d")[0].to(torch::kFloat32).contiguous();
+  ViewFeatures v;
+  for (int64_t i = 0; i < kp.size(0); ++i)
+    v.keypoints.emplace_back(kp[i][0].item<float>(), kp[i][1].item<float>());
+  v.descriptors = cv::Mat(d.size(0), d.size(1), CV_32F, d.data_ptr<float>()).clone();
+  return v;
+}
+
+cv::Matx33d KOf(const NpzArrays& z, const std::string& key) {
+  const auto K = ToTensor(z.at(key), key)[0].to(torch::kFloat64).contiguous();
+  cv::Matx33d out;
+  std::copy_n(K.data_ptr<double>(), 9, out.val);
+  return out;
+}
+
+TEST_F(Estimator, GivesTheSamePoseAsInferFeatures) {
+  const std::string npz = testing::ReferencePath("parity_small_io.npz");
+  std::string out;
+  ASSERT_EQ(
+      testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + SceneCheckpoint() +
+                              " --features " + npz + " --json --threads 2",
+                          &out),
+      0)
+      << out;
+  const auto json = nlohmann::json::parse(out.substr(out.find('{')));
+  const NpzArrays z = ReadNpz(npz);
+  const PoseResult r = scene_->EstimateFromFeatures(View(z, "0"), KOf(z, "intrinsics0"),
+                                                    View(z, "1"), KOf(z, "intrinsics1"));
+  ASSERT_TRUE(r.valid) << r.reason;
+  EXPECT_EQ(r.num_keypoints0, 300);
+  EXPECT_EQ(r.num_keypoints1, 260);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_NEAR(r.R_0to1(i, j), json["poses"][0]["rotation"][i][j].get<double>(), 1e-6);
+    }
+    EXPECT_NEAR(r.t_0to1[i], json["poses"][0]["translation"][i].get<double>(), 1e-6);
+  }
+  // And the released code's pose (the fixture), as the CLI parity test checks.
+  const auto R = ToTensor(z.at("rotation"), "rotation").to(torch::kFloat64);
+  EXPECT_NEAR(r.R_0to1(0, 0), R[0][0][0].item<double>(), 1e-4);
+}
+
+TEST_F(Estimator, ConcurrentCallsGiveTheSequentialResult) {
+  const cv::Mat a = Image0(), b = Image1();
+  const PoseResult want = scene_->Estimate(a, kK, b, kK);
+  ASSERT_TRUE(want.valid) << want.reason;
+  std::vector<PoseResult> got(4);
+  std::thread t1([&] {
+    got[0] = scene_->Estimate(a, kK, b, kK);
+    got[1] = scene_->Estimate(b, kK, a, kK);
+  });
+  std::thread t2([&] {
+    got[2] = scene_->Estimate(a, kK, b, kK);
+    got[3] = scene_->Estimate(b, kK, a, kK);
+  });
+  t1.join();
+  t2.join();
+  const PoseResult reverse = scene_->Estimate(b, kK, a, kK);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_TRUE(got[i].valid);
+    EXPECT_LT(PoseDiff(got[i], i % 2 ? reverse : want), 1e-6) << i;
+  }
+  std::printf(
+      "timing: Estimate on a 320x240 pair, 256 keypoints: detect %.1f ms, regress %.1f ms\n",
+      want.detect_ms, want.regress_ms);
+}
+
+TEST_F(Estimator, TheModelSeesOriginalPixelsWithTheOriginalK) {
+  // The resize (320x240 here) stretches a 160x120 image 2x. Feeding the 320x240 copy
+  // itself, with K scaled by 2, must give the same detections (x2) and the same pose: the
+  // model works on K^-1 [x, y, 1] of the original frame, whatever the detection frame.
+  cv::Mat a, b, a2, b2;
+  cv::resize(Image0(), a, cv::Size(160, 120), 0, 0, cv::INTER_AREA);
+  cv::resize(Image1(), b, cv::Size(160, 120), 0, 0, cv::INTER_AREA);
+  cv::resize(a, a2, cv::Size(320, 240), 0, 0, cv::INTER_LINEAR);
+  cv::resize(b, b2, cv::Size(320, 240), 0, 0, cv::INTER_LINEAR);
+  const cv::Matx33d K = MakeK(kK(0, 0) / 2, kK(1, 1) / 2, kK(0, 2) / 2, kK(1, 2) / 2);
+  const cv::Matx33d K2 = kK;
+  const PoseResult small = scene_->Estimate(a, K, b, K);
+  const PoseResult big = scene_->Estimate(a2, K2, b2, K2);
+  ASSERT_TRUE(small.valid && big.valid);
+  ASSERT_EQ(small.keypoints0.size(), big.keypoints0.size());
+  for (size_t i = 0; i < small.keypoints0.size(); ++i) {
+    EXPECT_EQ(small.keypoints0[i] * 2, big.keypoints0[i]);
+  }
+  EXPECT_LT(PoseDiff(small, big), 1e-4);
+  // With an unscaled K the normalised coordinates change, and so does the pose.
+  EXPECT_GT(PoseDiff(small, scene_->Estimate(a2, K, b2, K)), 1e-4);
+}
+
+TEST_F(Estimator, AFlatImageGivesAnInvalidPoseWithAReason) {
+  const cv::Mat flat(240, 320, CV_8UC1, cv::Scalar(127));
+  const PoseResult r = scene_->Estimate(flat, kK, Image0(), kK);
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.reason, "no keypoints in image 0 (flat or textureless?)");
+  EXPECT_EQ(r.num_keypoints0, 0);
+  EXPECT_GT(r.num_keypoints1, 0);
+  EXPECT_TRUE(cv::checkRange(r.R_0to1) && cv::checkRange(r.t_0to1));
+  EXPECT_FALSE(scene_->Estimate(Image0(), kK, flat, kK).valid);
+}
+
+TEST_F(Estimator, RefusesTinyEmptyImagesAndBadIntrinsics) {
+  const cv::Mat a = Image0();
+  EXPECT_NE(ErrorOf([&] {
+              scene_->Estimate(cv::Mat(5, 5, CV_8UC1, cv::Scalar(3)), kK, a, kK);
+            }).find("image 0: image is 5x5; the detectors need at least 8x8 pixels"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { scene_->Estimate(a, kK, cv::Mat(), kK); }).find("image 1: empty image"),
+            std::string::npos);
+  EXPECT_NE(
+      ErrorOf([&] { scene_->Estimate(a, MakeK(0, 300, 160, 120), a, kK); }).find("K0 is singular"),
+      std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              scene_->Estimate(a, kK, a, MakeK(300, 300, NAN, 120));
+            }).find("K1 contains NaN"),
+            std::string::npos);
+  cv::Matx33d bad_row = kK;
+  bad_row(2, 2) = 2;
+  EXPECT_NE(ErrorOf([&] { scene_->Estimate(a, bad_row, a, kK); }).find("K0: last row"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              scene_->Estimate(a, kK, a, kK, Box{0, 0, 10, 10});
+            }).find("box0 given to a scene-task checkpoint"),
+            std::string::npos);
+}
+
+TEST_F(Estimator, ObjectTaskChecksTheBoxAndReportsTheKeptKeypoints) {
+  const PoseEstimator object(ObjectCheckpoint(), Options());
+  const cv::Mat a = Image0(), b = Image1();
+  EXPECT_NE(ErrorOf([&] { object.Estimate(a, kK, b, kK); }).find("needs box0"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              object.Estimate(a, kK, b, kK, Box{200, 10, 100, 50});
+            }).find("inverted"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              object.Estimate(a, kK, b, kK, Box{400, 300, 500, 400});
+            }).find("lies outside image 0 (320x240)"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              object.Estimate(a, kK, b, kK, Box{NAN, 0, 5, 5});
+            }).find("NaN"),
+            std::string::npos);
+  // Keypoints sit on integer pixels (detected on the image as it is): this box holds none.
+  const PoseResult empty = object.Estimate(a, kK, b, kK, Box{100.1, 100.1, 100.4, 100.4});
+  EXPECT_FALSE(empty.valid);
+  EXPECT_EQ(empty.reason, "no keypoint of image 0 lies inside box0");
+
+  const Box left{0.5, 0.5, 160, 239};
+  const PoseResult r = object.Estimate(a, kK, b, kK, left);
+  ASSERT_TRUE(r.valid) << r.reason;
+  int inside = 0;
+  for (size_t i = 1; i < r.keypoints0.size(); ++i) {  // index 0 is zeroed (released quirk)
+    const auto& p = r.keypoints0[i];
+    inside += p.x >= left.x0 && p.x <= left.x1 && p.y >= left.y0 && p.y <= left.y1;
+  }
+  EXPECT_EQ(r.num_used0, inside);
+  EXPECT_LT(r.num_used0, r.num_keypoints0);
+  for (int i : r.used0) EXPECT_LE(r.keypoints0[i].x, left.x1);
+}
+
+TEST_F(Estimator, RefusesADetectorThatDoesNotMatchTheCheckpoint) {
+  DetectorOptions sift = Options();
+  sift.name = "sift";
+  EXPECT_NE(ErrorOf([&] {
+              PoseEstimator(SceneCheckpoint(), sift);
+            }).find("trained on superpoint features, but the detector is sift"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { PoseEstimator(*dir_ + "/missing.ckpt"); }).find("missing.ckpt"),
+            std::string::npos);
+}
+
+TEST_F(Estimator, FeaturesOfTheWrongWidthAreRefused) {
+  ViewFeatures v;
+  v.keypoints = {{1, 2}, {3, 4}};
+  v.descriptors = cv::Mat::ones(2, 128, CV_32F);
+  EXPECT_NE(ErrorOf([&] {
+              scene_->EstimateFromFeatures(v, kK, v, kK);
+            }).find("view 0: descriptors must be 2 x 256 CV_32F"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace srpose

@@ -1,0 +1,180 @@
+// `srpose infer --image0/--image1` and `srpose detect`: output, picture, timings, and one
+// error line for every kind of bad input.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "srpose/core/npz.h"
+#include "srpose/features/detector.h"
+#include "srpose/srpose.h"
+#include "testing/testing.h"
+
+namespace srpose {
+namespace {
+
+class InferImages : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(testing::TempDir());
+    std::string out;
+    ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
+                                      "/scripts/convert_official_checkpoint.py " +
+                                      testing::ReferencePath("parity_small.ckpt") + " " + *dir_ +
+                                      "/parity.ckpt",
+                                  &out),
+              0)
+        << out;
+    const cv::Mat a = ReadImage(testing::ReferencePath("superpoint_small_input.png"));
+    cv::Mat b;
+    cv::warpAffine(a, b, cv::getRotationMatrix2D(cv::Point2f(150, 130), -3.0, 1.0), a.size(),
+                   cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    cv::imwrite(Path("a.png"), a);
+    cv::imwrite(Path("b.png"), b);
+    cv::imwrite(Path("flat.png"), cv::Mat(240, 320, CV_8UC3, cv::Scalar(90, 90, 90)));
+    cv::imwrite(Path("tiny.png"), cv::Mat(1, 1, CV_8UC1, cv::Scalar(5)));
+    std::ofstream(Path("corrupt.png")) << "\x89PNG\r\n\x1a\n truncated";
+  }
+  static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
+  // Runs `srpose infer` on two images with K = 300,310,160,120, detecting at 320x240 (their
+  // own size: fast on two cores), plus `extra` flags.
+  static int Infer(const std::string& a, const std::string& b, const std::string& extra,
+                   std::string* out) {
+    return testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " +
+                                   Path("parity.ckpt") + " --image0 " + a + " --image1 " + b +
+                                   " --K0 300,310,160,120 --K1 300,310,160,120 --threads 2 "
+                                   "--max-keypoints 512 --resize 320x240 " +
+                                   extra,
+                               out);
+  }
+  // Exit status `status` and one "srpose: error: ..." line containing `what`, as the last
+  // line; no pose printed. For status 1 that line is all the output, except that libpng
+  // writes its own warnings for a corrupt PNG before OpenCV gives up (`decoder_noise`).
+  static void ExpectOneErrorLine(int got, const std::string& out, int status,
+                                 const std::string& what, bool decoder_noise = false) {
+    EXPECT_EQ(got, status) << out;
+    const size_t at = out.find("srpose: error: ");
+    ASSERT_NE(at, std::string::npos) << out;
+    EXPECT_EQ(out.find("srpose: error: ", at + 1), std::string::npos) << out;
+    const std::string line = out.substr(at, out.find('\n', at) - at);
+    EXPECT_NE(line.find(what), std::string::npos) << out;
+    EXPECT_EQ(out.find("poses"), std::string::npos) << out;
+    EXPECT_EQ(out.find("R_0to1"), std::string::npos) << out;
+    if (status == 1) {
+      EXPECT_EQ(at == 0, !decoder_noise) << out;
+      EXPECT_EQ(out.substr(at), line + "\n") << out;
+    }
+  }
+  static std::string* dir_;
+};
+std::string* InferImages::dir_ = nullptr;
+
+TEST_F(InferImages, PrintsThePoseCountsAndTimingsAsTheApiComputesThem) {
+  std::string out;
+  const auto start = std::chrono::steady_clock::now();
+  ASSERT_EQ(Infer(Path("a.png"), Path("b.png"), "--json", &out), 0) << out;
+  const double wall_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const auto json = nlohmann::json::parse(out.substr(out.find('{')));
+  ASSERT_EQ(json["poses"].size(), 1u);
+  EXPECT_TRUE(json["valid"].get<bool>());
+  EXPECT_GT(json["num_keypoints0"].get<int>(), 100);
+  EXPECT_LE(json["num_keypoints0"].get<int>(), 512);
+  EXPECT_GE(json["detect_ms"].get<double>(), 0);
+  EXPECT_GE(json["regress_ms"].get<double>(), 0);
+
+  DetectorOptions options;
+  options.max_keypoints = 512;
+  options.resize = "320x240";
+  const PoseEstimator estimator(Path("parity.ckpt"), options);
+  const cv::Matx33d K = MakeK(300, 310, 160, 120);
+  const PoseResult r = estimator.Estimate(ReadImage(Path("a.png")), K, ReadImage(Path("b.png")), K);
+  ASSERT_TRUE(r.valid);
+  EXPECT_EQ(json["num_keypoints0"].get<int>(), r.num_keypoints0);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j)
+      EXPECT_NEAR(json["poses"][0]["rotation"][i][j].get<double>(), r.R_0to1(i, j), 1e-6);
+    EXPECT_NEAR(json["poses"][0]["translation"][i].get<double>(), r.t_0to1[i], 1e-6);
+  }
+  std::printf(
+      "timing: srpose infer on a 320x240 pair (detect at 320x240, 512 keypoints): "
+      "process %.0f ms, detect_ms %.1f, regress_ms %.1f\n",
+      wall_ms, json["detect_ms"].get<double>(), json["regress_ms"].get<double>());
+
+  ASSERT_EQ(Infer(Path("a.png"), Path("b.png"), "", &out), 0) << out;
+  EXPECT_NE(out.find("R_0to1"), std::string::npos) << out;
+  EXPECT_NE(out.find("detect_ms"), std::string::npos) << out;
+}
+
+TEST_F(InferImages, VizWritesBothImagesSideBySide) {
+  std::string out;
+  ASSERT_EQ(Infer(Path("a.png"), Path("b.png"), "--viz " + Path("viz.png"), &out), 0) << out;
+  const cv::Mat viz = cv::imread(Path("viz.png"), cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(viz.empty());
+  EXPECT_EQ(viz.cols, 640);
+  EXPECT_EQ(viz.rows, 240);
+  EXPECT_EQ(viz.channels(), 3);
+}
+
+TEST_F(InferImages, BadInputEndsWithOneClearLine) {
+  std::string out;
+  ExpectOneErrorLine(Infer(Path("none.png"), Path("b.png"), "", &out), out, 1,
+                     "none.png: no such image file");
+  ExpectOneErrorLine(Infer(Path("corrupt.png"), Path("b.png"), "", &out), out, 1,
+                     "corrupt.png: cannot decode image", true);
+  ExpectOneErrorLine(Infer(Path("tiny.png"), Path("b.png"), "", &out), out, 1,
+                     "image 0: image is 1x1");
+  ExpectOneErrorLine(Infer(Path("a.png"), Path("flat.png"), "", &out), out, 1,
+                     "no keypoints in image 1");
+  ExpectOneErrorLine(Infer(Path("a.png"), Path("b.png"), "--bbox 0,0,10,10", &out), out, 1,
+                     "box0 given to a scene-task checkpoint");
+  ExpectOneErrorLine(
+      testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + Path("parity.ckpt") +
+                              " --image0 " + Path("a.png") + " --image1 " + Path("b.png") +
+                              " --K0 0,300,160,120 --K1 300,310,160,120",
+                          &out),
+      out, 1, "K0 is singular");
+  ExpectOneErrorLine(
+      testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + Path("parity.ckpt") +
+                              " --image0 " + Path("a.png") + " --image1 " + Path("b.png") +
+                              " --K0 300,310,160,120 --K1 300,nan,160,120",
+                          &out),
+      out, 1, "K1 contains NaN");
+  ExpectOneErrorLine(
+      testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + Path("parity.ckpt") +
+                              " --image0 " + Path("a.png") + " --image1 " + Path("b.png") +
+                              " --K0 300,310,160 --K1 300,310,160,120",
+                          &out),
+      out, 2, "--K0 300,310,160: expected four comma-separated numbers");
+}
+
+TEST_F(InferImages, DetectWritesTheThreeArraysAndRefusesBadFlags) {
+  std::string out;
+  ASSERT_EQ(
+      testing::RunCommand(testing::SrposeBinary() + " detect --detector sift --image " +
+                              Path("a.png") + " --max-keypoints 100 --out " + Path("sift.npz"),
+                          &out),
+      0)
+      << out;
+  const NpzArrays z = ReadNpz(Path("sift.npz"));
+  EXPECT_EQ(z.size(), 3u);
+  EXPECT_EQ(z.at("descriptors").shape[1], 128);
+  EXPECT_LE(z.at("keypoints").shape[0], 100);
+  ExpectOneErrorLine(testing::RunCommand(testing::SrposeBinary() + " detect --image " +
+                                             Path("a.png") + " --resize 10 --checkpoint " +
+                                             Path("parity.ckpt") + " --out " + Path("x.npz"),
+                                         &out),
+                     out, 2, "resize");
+  ExpectOneErrorLine(testing::RunCommand(testing::SrposeBinary() + " detect --image " +
+                                             Path("a.png") + " --out " + Path("x.npz"),
+                                         &out),
+                     out, 2, "superpoint needs --checkpoint");
+}
+
+}  // namespace
+}  // namespace srpose
