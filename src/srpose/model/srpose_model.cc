@@ -2,6 +2,7 @@
 
 #include <dlfcn.h>
 #include <torch/torch.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -212,6 +213,8 @@ class TaskPool {
     static std::mutex mutex;
     static std::unique_ptr<TaskPool> pool;
     std::lock_guard<std::mutex> lock(mutex);
+    // A forked child has the pool object but not its threads: abandon it there.
+    if (pool && pool->owner_ != ::getpid()) (void)pool.release();
     if (!pool || pool->size() != workers) {
       pool.reset();
       pool = std::make_unique<TaskPool>(workers);
@@ -276,6 +279,7 @@ class TaskPool {
     }
   }
 
+  const pid_t owner_ = ::getpid();
   std::vector<std::thread> threads_;
   std::mutex run_mutex_, mutex_;
   std::condition_variable wake_, done_;
