@@ -39,8 +39,8 @@ function(srpose_test name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_testing GTest::gtest GTest::gtest_main)
   target_precompile_headers(${name} REUSE_FROM srpose_pch)
   srpose_compile_options(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "SRPOSE_SHARED_DIR=${SRPOSE_SHARED_DIR};SRPOSE_BUILD_DIR=${CMAKE_BINARY_DIR};SRPOSE_SOURCE_DIR=${SRPOSE_ROOT}")
+  # Fixture and binary locations are compiled into srpose_testing (tests/CMakeLists.txt).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 # srpose_tests(DEPS ...): one gtest binary per *_test.cc of the calling folder, named

@@ -6,6 +6,10 @@ target_include_directories(srpose_testing PUBLIC ${SRPOSE_ROOT}/tests ${SRPOSE_R
 target_link_libraries(srpose_testing PUBLIC srpose_core GTest::gtest)
 target_precompile_headers(srpose_testing REUSE_FROM srpose_pch)
 srpose_compile_options(srpose_testing)
+target_compile_definitions(srpose_testing PRIVATE
+  SRPOSE_DEFAULT_SHARED_DIR="${SRPOSE_SHARED_DIR}"
+  SRPOSE_DEFAULT_BUILD_DIR="${CMAKE_BINARY_DIR}"
+  SRPOSE_DEFAULT_SOURCE_DIR="${SRPOSE_ROOT}")
 
 foreach(dir core geometry features model metrics viz datasets train eval api cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)

@@ -33,10 +33,14 @@ std::string Train(const std::string& extra, int* status) {
 TEST(TrainCli, TwoProcessesEqualOneProcessOnTheConcatenatedBatch) {
   const std::string dir = testing::TempDir();
   int status = 0;
-  std::string out = Train("trainer.batch_size=2 trainer.epochs=2 --nproc 2 --out " + dir + "/ddp", &status);
+  // The key bias of self attention has an exactly zero gradient (softmax ignores it), so
+  // its gradient is rounding noise that Adam would scale up to +-lr; a larger eps keeps
+  // such noise out of the comparison without changing real updates much.
+  const std::string common = "trainer.eps=1e-4 trainer.epochs=2 ";
+  std::string out = Train(common + "trainer.batch_size=2 --nproc 2 --out " + dir + "/ddp", &status);
   ASSERT_EQ(status, 0) << out;
   EXPECT_NE(out.find("rank 1: max parameter difference to rank 0: 0"), std::string::npos) << out;
-  out = Train("trainer.batch_size=4 trainer.epochs=2 --out " + dir + "/single", &status);
+  out = Train(common + "trainer.batch_size=4 --out " + dir + "/single", &status);
   ASSERT_EQ(status, 0) << out;
   const Checkpoint ddp = LoadCheckpoint(dir + "/ddp/last.ckpt");
   const Checkpoint single = LoadCheckpoint(dir + "/single/last.ckpt");

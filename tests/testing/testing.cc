@@ -20,10 +20,11 @@ std::string Env(const char* name, const std::string& fallback) {
 }
 }  // namespace
 
-std::string SharedDir() { return Env("SRPOSE_SHARED_DIR", "../shared"); }
+// Defaults compiled in by tests/CMakeLists.txt; the environment overrides them.
+std::string SharedDir() { return Env("SRPOSE_SHARED_DIR", SRPOSE_DEFAULT_SHARED_DIR); }
 std::string ReferencePath(const std::string& name) { return SharedDir() + "/reference/" + name; }
-std::string BuildDir() { return Env("SRPOSE_BUILD_DIR", "build"); }
-std::string SourceDir() { return Env("SRPOSE_SOURCE_DIR", "."); }
+std::string BuildDir() { return Env("SRPOSE_BUILD_DIR", SRPOSE_DEFAULT_BUILD_DIR); }
+std::string SourceDir() { return Env("SRPOSE_SOURCE_DIR", SRPOSE_DEFAULT_SOURCE_DIR); }
 std::string SrposeBinary() { return BuildDir() + "/srpose"; }
 
 std::string TempDir() {
