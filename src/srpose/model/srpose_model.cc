@@ -571,8 +571,10 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
 
   torch::Tensor prior;  // S = (cos + 1) / 2 from the raw descriptors
   if (options_.guidance || options_.object_task()) {
-    const auto n0 = desc0 / desc0.norm(2, -1, true);
-    const auto n1 = desc1 / desc1.norm(2, -1, true);
+    // Clamped norms: batch padding and the object prompt's zeroed keypoint have zero
+    // descriptors, which must give S = 1/2 (masked anyway), not NaN.
+    const auto n0 = desc0 / desc0.norm(2, -1, true).clamp_min(1e-12);
+    const auto n1 = desc1 / desc1.norm(2, -1, true).clamp_min(1e-12);
     prior = (torch::matmul(n0, n1.transpose(1, 2)) + 1.0) / 2.0;
   }
 
