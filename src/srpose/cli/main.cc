@@ -10,6 +10,7 @@
 
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
+#include "srpose/core/runtime.h"
 
 namespace {
 
@@ -46,8 +47,11 @@ void PrintError(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  srpose::ReexecWithThreadPolicy(argv);
+  srpose::TuneAllocator();
   spdlog::set_pattern("[%H:%M:%S %^%l%$] %v");
-  if (const char* level = std::getenv("SRPOSE_LOG")) spdlog::set_level(spdlog::level::from_str(level));
+  if (const char* level = std::getenv("SRPOSE_LOG"))
+    spdlog::set_level(spdlog::level::from_str(level));
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
     PrintUsage();
     return argc < 2 ? 2 : 0;

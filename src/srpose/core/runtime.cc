@@ -2,10 +2,13 @@
 
 #include <dlfcn.h>
 #include <link.h>
+#include <malloc.h>
 #include <spdlog/spdlog.h>
 #include <torch/cuda.h>
 #include <torch/utils.h>
+#include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <mutex>
 #include <thread>
@@ -90,6 +93,30 @@ void WarnIfReferenceBlas() {
           blas);
     }
   });
+}
+
+void ReexecWithThreadPolicy(char** argv) {
+  // Passive: OpenMP workers sleep between parallel regions; a short OpenBLAS timeout: its
+  // workers stop spinning soon after a product.
+  static const char* const kPolicy[][2] = {{"OMP_WAIT_POLICY", "PASSIVE"},
+                                           {"OPENBLAS_THREAD_TIMEOUT", "4"}};
+  constexpr const char* kMarker = "SRPOSE_THREAD_POLICY_SET";
+  if (std::getenv(kMarker)) return;
+  bool changed = false;
+  for (const auto& [name, value] : kPolicy) {
+    if (std::getenv(name)) continue;
+    setenv(name, value, 0);
+    changed = true;
+  }
+  setenv(kMarker, "1", 1);
+  if (!changed) return;
+  execv("/proc/self/exe", argv);
+  spdlog::debug("re-exec with the thread policy failed; running with the default one");
+}
+
+void TuneAllocator() {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }
 
 }  // namespace srpose
