@@ -19,7 +19,8 @@ GenericDict StringDict(const c10::TypePtr& value_type) {
 
 GenericDict ToDict(const TensorMap& map) {
   auto dict = StringDict(c10::TensorType::get());
-  for (const auto& [key, tensor] : map) dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
+  for (const auto& [key, tensor] : map)
+    dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
   return dict;
 }
 
@@ -91,8 +92,10 @@ c10::IValue ReadPickle(const std::string& path) {
     // The pickle is stored uncompressed, so the Lightning markers are visible in the bytes.
     if (bytes.find("pytorch-lightning_version") != std::string::npos ||
         bytes.find("lightning.fabric") != std::string::npos) {
-      SRPOSE_FAIL(path, ": this is a released Lightning checkpoint; convert it first with: "
-                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+      SRPOSE_FAIL(path,
+                  ": this is a released Lightning checkpoint; convert it first with: "
+                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                  path, " OUT.ckpt");
     }
     SRPOSE_FAIL(path, ": not a readable srpose checkpoint (", why.substr(0, why.find('\n')), ")");
   }
@@ -105,8 +108,10 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   SRPOSE_CHECK(root.isGenericDict(), path, ": not an srpose checkpoint (top level is not a dict)");
   DictReader top(root.toGenericDict(), path);
   if (!top.Has("format") && top.Has("state_dict")) {
-    SRPOSE_FAIL(path, ": looks like a released Lightning checkpoint; convert it first with: "
-                "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+    SRPOSE_FAIL(path,
+                ": looks like a released Lightning checkpoint; convert it first with: "
+                "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                path, " OUT.ckpt");
   }
   SRPOSE_CHECK(top.Has("format") && top.Str("format") == "srpose", path,
                ": not an srpose checkpoint (no format: srpose entry)");
@@ -123,6 +128,7 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   ck.model.cross_attention = hp.Bool("cross_attention", true);
   ck.model.position_encoding = hp.Bool("position_encoding", true);
   ck.model.intrinsic_calibration = hp.Bool("intrinsic_calibration", true);
+  ck.model.token_position = hp.Bool("token_position", false);
   ck.features = hp.Str("features");
   ck.num_keypoints = hp.Has("num_keypoints") ? hp.Int("num_keypoints") : 1024;
   try {
@@ -159,6 +165,7 @@ void SaveCheckpoint(const Checkpoint& ck, const std::string& path) {
   hp.insert("cross_attention", ck.model.cross_attention);
   hp.insert("position_encoding", ck.model.position_encoding);
   hp.insert("intrinsic_calibration", ck.model.intrinsic_calibration);
+  hp.insert("token_position", ck.model.token_position);
   hp.insert("features", ck.features);
   hp.insert("num_keypoints", ck.num_keypoints);
 

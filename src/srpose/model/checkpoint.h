@@ -22,12 +22,12 @@ namespace srpose {
 using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Checkpoint {
-  ModelOptions model;                // hyper-parameters (descriptor_dim set)
+  ModelOptions model;  // hyper-parameters (descriptor_dim set)
   std::string features = "superpoint";
   int64_t num_keypoints = 1024;
-  TensorMap model_state;             // SRPose parameters, released names without `module.`
-  TensorMap extractor_state;         // SuperPoint weights without `extractor.`, may be empty
-  std::string config;                // resolved YAML of the run that wrote it
+  TensorMap model_state;      // SRPose parameters, released names without `module.`
+  TensorMap extractor_state;  // SuperPoint weights without `extractor.`, may be empty
+  std::string config;         // resolved YAML of the run that wrote it
   // Training state, empty for converted checkpoints.
   TensorMap train_tensors;
   std::map<std::string, int64_t> train_values;

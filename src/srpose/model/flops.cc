@@ -19,6 +19,7 @@ ForwardFlops CountForwardFlops(const ModelOptions& o, int descriptor_dim, int64_
   if (o.guidance || o.object_task()) f.prior = MatmulFlops(m, descriptor_dim, n);
   if (descriptor_dim != o.d_model) f.projection += 2 * (M + N) * D * d;
   if (o.position_encoding) f.projection += 2 * (M + N) * 2 * dh;
+  if (o.token_position) f.projection += 2 * (M + N) * 2 * o.d_model;
   for (int l = 0; l < o.n_layers; ++l) {
     f.linear += SelfLinear(M, d) + SelfLinear(N, d);
     f.attention += SelfAttention(M, d) + SelfAttention(N, d);

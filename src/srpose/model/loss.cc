@@ -22,14 +22,17 @@ LossTerms PoseLoss(const torch::Tensor& R, const torch::Tensor& t, const torch::
   terms.err_rotation = geometry::RotationAngle(R, R_gt);
   terms.err_t_angle = geometry::VectorAngle(t, t_gt);
   terms.err_translation = (t - t_gt).norm(2, -1);
-  terms.rotation_angle = F::huber_loss(terms.err_rotation, torch::zeros_like(terms.err_rotation), huber);
-  terms.translation_angle = F::huber_loss(terms.err_t_angle, torch::zeros_like(terms.err_t_angle), huber);
+  terms.rotation_angle =
+      F::huber_loss(terms.err_rotation, torch::zeros_like(terms.err_rotation), huber);
+  terms.translation_angle =
+      F::huber_loss(terms.err_t_angle, torch::zeros_like(terms.err_t_angle), huber);
   terms.translation = F::huber_loss(t, t_gt, huber);
   const auto unit = F::normalize(t, F::NormalizeFuncOptions().dim(-1));
   const auto unit_gt = F::normalize(t_gt, F::NormalizeFuncOptions().dim(-1));
   terms.translation_direction = F::huber_loss(unit, unit_gt, huber);
-  terms.total = o.rotation_angle * terms.rotation_angle + o.translation_angle * terms.translation_angle +
-                o.translation * terms.translation + o.translation_direction * terms.translation_direction;
+  terms.total = o.rotation_angle * terms.rotation_angle +
+                o.translation_angle * terms.translation_angle + o.translation * terms.translation +
+                o.translation_direction * terms.translation_direction;
   return terms;
 }
 

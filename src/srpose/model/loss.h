@@ -26,7 +26,7 @@ struct LossOptions {
 };
 
 struct LossTerms {
-  torch::Tensor total;  // scalar
+  torch::Tensor total;                                                                  // scalar
   torch::Tensor rotation_angle, translation_angle, translation, translation_direction;  // scalars
   torch::Tensor err_rotation;     // [B] radians (clipped as the loss sees it)
   torch::Tensor err_translation;  // [B] |t - t_gt|

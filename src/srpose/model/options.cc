@@ -9,6 +9,8 @@ void ModelOptions::Check() const {
            "must be a positive multiple of num_heads");
   CheckKey(descriptor_dim >= 0 && descriptor_dim <= 4096, "descriptor_dim", descriptor_dim,
            "must be in [0, 4096] (0: from the detector)");
+  CheckKey(cross_init_logit >= 0 && cross_init_logit <= 100, "cross_init_logit", cross_init_logit,
+           "must be in [0, 100]");
   CheckKey(task == "scene" || task == "object", "task", task, "must be scene or object");
 }
 

@@ -19,6 +19,16 @@ struct ModelOptions {
   bool cross_attention = true;
   bool position_encoding = true;
   bool intrinsic_calibration = true;
+  // Extension (not in the paper, off in every released model): also add Linear(2, d) of
+  // the calibrated keypoint to each input token. The paper's tokens carry position only
+  // through the self-attention scores, which takes long training to exploit; explicit
+  // coordinates let a small model learn geometry within minutes on a CPU.
+  bool token_position = false;
+  // Extension, initialisation only (checkpoints unaffected): cross attention starts with
+  // every score raised by this much before the guidance multiplies it by S, so attention
+  // begins concentrated on descriptor matches instead of uniform. From a uniform start a
+  // small model sat at the trivial pose for 1000+ steps; with 20 it learned within 300.
+  double cross_init_logit = 0;
 
   template <class V>
   void Visit(V& v) {
@@ -32,6 +42,10 @@ struct ModelOptions {
     v.Field("position_encoding", position_encoding, "add the keypoint position encoding");
     v.Field("intrinsic_calibration", intrinsic_calibration,
             "K^-1 keypoints (off: pixels scaled to [-1, 1] by the image size)");
+    v.Field("token_position", token_position,
+            "extension: add Linear(2, d) of the calibrated keypoint to the input tokens");
+    v.Field("cross_init_logit", cross_init_logit,
+            "extension: cross-attention scores start raised by this (0: default init)");
   }
   void Check() const;
   bool object_task() const { return task == "object"; }

@@ -151,9 +151,15 @@ torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor
   return x + ffn->forward(torch::cat({x, message}, -1));
 }
 
-CrossBlockImpl::CrossBlockImpl(int d_model, int num_heads)
+CrossBlockImpl::CrossBlockImpl(int d_model, int num_heads, double init_logit)
     : num_heads_(num_heads), head_dim_(d_model / num_heads) {
   to_qk = register_module("to_qk", nn::Linear(d_model, d_model));
+  if (init_logit > 0) {
+    // A constant bias b adds |b|^2 / sqrt(dh) to every score; multiplied by S it favours
+    // the descriptor matches (S near 1) over the rest (S near 1/2) from the first step.
+    torch::NoGradGuard no_grad;
+    to_qk->bias.fill_(std::sqrt(init_logit / std::sqrt(double(head_dim_))));
+  }
   to_v = register_module("to_v", nn::Linear(d_model, d_model));
   to_out = register_module("to_out", nn::Linear(d_model, d_model));
   ffn = register_module("ffn", MakeFfn(d_model));
@@ -504,7 +510,8 @@ struct SRPoseImpl::Layer : torch::nn::Module {
   Layer(const ModelOptions& o) {
     self_attn = register_module("self_attn", SelfBlock(o.d_model, o.num_heads));
     if (o.cross_attention) {
-      cross_attn = register_module("cross_attn", CrossBlock(o.d_model, o.num_heads));
+      cross_attn =
+          register_module("cross_attn", CrossBlock(o.d_model, o.num_heads, o.cross_init_logit));
     } else {
       second_self = register_module("cross_attn", SelfBlock(o.d_model, o.num_heads));
     }
@@ -521,6 +528,7 @@ SRPoseImpl::SRPoseImpl(const ModelOptions& options, int descriptor_dim)
   options_.descriptor_dim = descriptor_dim;
   const int d = options_.d_model;
   posenc = register_module("posenc", nn::Linear(2, options_.head_dim()));
+  if (options_.token_position) token_posenc = register_module("token_posenc", nn::Linear(2, d));
   if (descriptor_dim != d)
     input_proj = register_module("input_proj", nn::Linear(descriptor_dim, d));
   transformers = register_module("transformers", nn::ModuleList());
@@ -620,6 +628,10 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   }
   auto x0 = input_proj ? input_proj(desc0) : desc0;
   auto x1 = input_proj ? input_proj(desc1) : desc1;
+  if (token_posenc) {
+    x0 = x0 + token_posenc(p0);
+    x1 = x1 + token_posenc(p1);
+  }
   if (UseFusedPath(x0) && UseFusedPath(x1) && (!e0.defined() || UseFusedPath(e0))) {
     ScopedSingleThreadBlas single_thread_blas;
     FusedInference f;

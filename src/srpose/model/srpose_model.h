@@ -2,8 +2,8 @@
 // in, the relative pose T_0to1 = (R, t) out, X1 = R X0 + t (cam1_from_cam0).
 //
 // Parameters are registered under the released checkpoint's names (without `module.`):
-// posenc, input_proj, transformers.<l>.{self_attn,cross_attn}, rotation_regressor,
-// translation_regressor.
+// posenc, input_proj, token_posenc (extension), transformers.<l>.{self_attn,cross_attn},
+// rotation_regressor, translation_regressor.
 #pragma once
 
 #include <torch/nn/module.h>
@@ -59,7 +59,9 @@ TORCH_MODULE(SelfBlock);
 // Guided cross block: scores a0 a1^T (each scaled by dh^-1/4) times the prior S.
 class CrossBlockImpl : public torch::nn::Module {
  public:
-  CrossBlockImpl(int d_model, int num_heads);
+  // init_logit > 0: to_qk's bias starts so that every score gains init_logit (see
+  // ModelOptions::cross_init_logit); 0 keeps LibTorch's default initialisation.
+  CrossBlockImpl(int d_model, int num_heads, double init_logit = 0);
   // prior [B, M, N] or undefined (no guidance); masks [B, M] / [B, N] or undefined.
   std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& x0, const torch::Tensor& x1,
                                                   const torch::Tensor& prior,
@@ -96,7 +98,7 @@ class SRPoseImpl : public torch::nn::Module {
 
   ModelOptions options_;
   int descriptor_dim_;
-  torch::nn::Linear posenc{nullptr}, input_proj{nullptr};
+  torch::nn::Linear posenc{nullptr}, input_proj{nullptr}, token_posenc{nullptr};
   torch::nn::ModuleList transformers{nullptr};
   torch::nn::Sequential rotation_regressor{nullptr}, translation_regressor{nullptr};
 };
