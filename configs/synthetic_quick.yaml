@@ -1,13 +1,21 @@
-# The main job (scripts/quickstart.sh): a small SRPose that learns something useful on the
-# built-in synthetic renderer in a few minutes on a 2-core CPU.
+# The main job (scripts/quickstart.sh), stage 2: a small SRPose fine-tuned on the built-in
+# synthetic renderer, from the keypoint-level pretraining of stage 1
+# (configs/synthetic_quick_pretrain.yaml), in a few minutes on a 2-core CPU.
 #
 # Scene task with different random intrinsics and image sizes per camera; SIFT (OpenCV,
-# no weights needed) with 256 keypoints per image, detected once and cached; a 2-layer,
-# 64-wide model; relative rotations up to 30 degrees as an easy first curriculum stage.
+# no weights needed) with 256 keypoints per image, detected once per run and kept in
+# memory; a 2-layer, 64-wide model; relative rotations up to 30 degrees.
+#
+# Two extensions beyond the paper (README "Training"): the input tokens also carry
+# Linear(2, d) of the calibrated keypoint, and the cross attention starts sharpened on
+# descriptor matches. Without them this model stayed at the trivial pose (median
+# rotation error ~15 degrees) for 1000+ steps.
 model:
   n_layers: 2
   num_heads: 4
   d_model: 64
+  token_position: true
+  cross_init_logit: 20
 detector:
   name: sift
   max_keypoints: 256
@@ -22,11 +30,11 @@ data:
     max_rotation_deg: 30
     max_translation_m: 1.0
 trainer:
-  epochs: 40
-  batch_size: 16
+  epochs: 4
+  batch_size: 8
   lr: 1.0e-3
   pct_start: 0.2
   grad_clip: 1.0
-  log_every: 10
+  log_every: 25
   workers: 2
 cache_dir: cache/features
