@@ -439,8 +439,8 @@ def write_curves_png(path, curves):
     colour per config (the legend with colours and axis limits is in table.md)."""
     auc = {c: {e: v[0] for e, v in pts.items()} for c, pts in curves.items()}
     rot = {c: {e: v[1] for e, v in pts.items()} for c, pts in curves.items()}
-    auc_max = nice_max(max([v for p in auc.values() for v in p.values()] + [1e-9]))
-    rot_max = nice_max(max([v for p in rot.values() for v in p.values()] + [1e-9]))
+    auc_max = nice_max(max([v for p in auc.values() for v in p.values()] + [0.0]))
+    rot_max = nice_max(max([v for p in rot.values() for v in p.values()] + [0.0]))
     canvas = Canvas(840, 360)
     draw_panel(canvas, 40, 20, 340, 280, auc, auc_max)
     draw_panel(canvas, 460, 20, 340, 280, rot, rot_max)

@@ -16,3 +16,11 @@ foreach(dir core geometry features model metrics viz datasets train eval api cli
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# Python scripts (Debian's python3, standard library + numpy), named like the gtest cases
+# (Suite.Case) so that `ctest -R Scripts` selects them.
+add_test(NAME Scripts.Sweep
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/sweep_test.py)
+add_test(NAME Scripts.ReproduceTablesSkipsMissing
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py)
+set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing PROPERTIES TIMEOUT 120)
