@@ -35,6 +35,7 @@ import csv
 import json
 import math
 import os
+import signal
 import statistics
 import struct
 import subprocess
@@ -163,12 +164,44 @@ def eval_command(args, folder, checkpoint):
     return cmd
 
 
+class Interrupted(Exception):
+    """SIGINT / SIGTERM reached the sweep: the run in flight saved last.ckpt and exited 0,
+    so it must not be marked done."""
+
+
+_signals = {"received": None, "child": None}
+
+
+def _on_signal(signum, _frame):
+    """Records the signal and passes it on to the command in flight (`srpose train` saves
+    last.ckpt at the next step and exits 0; a Ctrl-C reaches it through the group too)."""
+    _signals["received"] = signum
+    child = _signals["child"]
+    if child is not None and child.poll() is None:
+        child.send_signal(signum)
+
+
+def install_signal_handlers():
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _on_signal)
+
+
 def run_logged(cmd, log_path, name):
-    """Runs cmd with its output in log_path; a non-zero exit raises naming the run."""
+    """Runs cmd with its output in log_path; a non-zero exit raises naming the run, a
+    signal received meanwhile raises Interrupted (whatever the exit status)."""
+    if _signals["received"] is not None:
+        raise Interrupted(f"interrupted before run {name}")
     with open(log_path, "a") as log:
         log.write("$ " + " ".join(cmd) + "\n")
         log.flush()
-        rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+        child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        _signals["child"] = child
+        try:
+            rc = child.wait()
+        finally:
+            _signals["child"] = None
+    if _signals["received"] is not None:
+        raise Interrupted(f"run {name} interrupted")
     if rc != 0:
         raise SweepError(f"run {name} failed: '{' '.join(cmd)}' exited {rc}\n"
                          f"--- last lines of {log_path} ---\n{tail(log_path, 15)}")
@@ -492,6 +525,7 @@ def main(argv):
     except UsageError as e:
         print(f"sweep: error: {e}", file=sys.stderr)
         return 2
+    install_signal_handlers()
     try:
         if needs_binary(args) and not (os.path.isfile(args.srpose) and os.access(args.srpose, os.X_OK)):
             print(f"sweep: error: --srpose: not an executable: {args.srpose}", file=sys.stderr)
@@ -509,8 +543,8 @@ def main(argv):
     except SweepError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("sweep: interrupted; run the same command again to resume", file=sys.stderr)
+    except (Interrupted, KeyboardInterrupt) as e:
+        print(f"sweep: {e or 'interrupted'}; run the same command again to resume", file=sys.stderr)
         return 130
     print(table)
     print(f"\nwrote {os.path.join(args.out, 'table.md')}, table.json, curves.png")

@@ -7,9 +7,11 @@ lines, resuming, failure reporting and the aggregation without training anything
 """
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -34,6 +36,13 @@ if "bad" in config:
     print("srpose: error: something broke in " + config, file=sys.stderr)
     sys.exit(3)
 os.makedirs(out, exist_ok=True)
+if args[0] == "train" and "slow" in config:  # like srpose: a signal saves last.ckpt, exit 0
+    import signal, time
+    open(os.path.join(out, "last.ckpt"), "w").close()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    open(os.environ["FAKE_LOG"] + ".started", "w").close()
+    time.sleep(60)
+    sys.exit(0)
 if args[0] == "train":
     data = "synthetic_keypoints" if "kp" in config else "synthetic"
     seed = int([s for s in args if s.startswith("trainer.seed=")][0].split("=")[1]) if "--config" in args else 0
@@ -140,6 +149,22 @@ class SweepTest(unittest.TestCase):
         self.assertIn("--resume", calls[0])
         self.assertEqual(calls[0][calls[0].index("--resume") + 1],
                          os.path.join(self.out, "a", "seed1", "train", "last.ckpt"))
+
+    def test_signal_stops_without_marking_the_run_done(self):
+        slow = self.config("slow")
+        p = subprocess.Popen([sys.executable, SWEEP, "--configs", slow, "--srpose", self.fake, "--out", self.out],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        started = self.log + ".started"
+        for _ in range(200):
+            if os.path.exists(started):
+                break
+            time.sleep(0.05)
+        p.send_signal(signal.SIGTERM)  # the sweep alone: it passes the signal on
+        _, err = p.communicate(timeout=30)
+        self.assertEqual(p.returncode, 130, err)
+        self.assertIn("run slow/seed0 interrupted", err)
+        self.assertFalse(os.path.exists(os.path.join(self.out, "slow", "seed0", "train.done")))
+        self.assertTrue(os.path.exists(os.path.join(self.out, "slow", "seed0", "train", "last.ckpt")))
 
     def test_finished_sweep_needs_no_binary(self):
         a = self.config("a")
