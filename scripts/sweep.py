@@ -398,6 +398,24 @@ def val_curves(out, configs, seeds):
 # ---------------------------------------------------------------------------------------
 # curves.png without matplotlib: lines on a white canvas, written as an RGB PNG.
 
+# A 3x5 pixel font (rows top to bottom, 3 bits each) for the labels of curves.png;
+# lower case is drawn as upper case, unknown characters as a blank.
+FONT = {
+    "0": "111101101101111", "1": "010110010010111", "2": "111001111100111", "3": "111001111001111",
+    "4": "101101111001001", "5": "111100111001111", "6": "111100111101111", "7": "111001010010010",
+    "8": "111101111101111", "9": "111101111001111", "A": "010101111101101", "B": "110101110101110",
+    "C": "011100100100011", "D": "110101101101110", "E": "111100110100111", "F": "111100110100100",
+    "G": "011100101101011", "H": "101101111101101", "I": "111010010010111", "J": "001001001101010",
+    "K": "101101110101101", "L": "100100100100111", "M": "101111111101101", "N": "110101101101101",
+    "O": "010101101101010", "P": "110101110100100", "Q": "010101101110011", "R": "110101110101101",
+    "S": "011100010001110", "T": "111010010010010", "U": "101101101101111", "V": "101101101101010",
+    "W": "101101111111101", "X": "101101010101101", "Y": "101101010010010", "Z": "111001010100111",
+    ".": "000000000000010", "-": "000000111000000", "_": "000000000000111", "@": "010101111100011",
+    "%": "101001010100101", "/": "001001010100100", "(": "010100100100010", ")": "010001001001010",
+    ":": "000010000010000", "=": "000111000111000", "+": "000010111010000", " ": "000000000000000",
+}
+
+
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 
@@ -427,6 +445,16 @@ class Canvas:
             for x in range(x0, x1):
                 self.dot(x, y, color, 0)
 
+    def text(self, x, y, string, color=(0, 0, 0), scale=2):
+        """Draws string with its top-left corner at (x, y); returns its width in pixels."""
+        for k, ch in enumerate(string.upper()):
+            bits = FONT.get(ch, FONT[" "])
+            for i, bit in enumerate(bits):
+                if bit == "1":
+                    bx, by = x + (4 * k + i % 3) * scale, y + (i // 3) * scale
+                    self.box(bx, by, bx + scale, by + scale, color)
+        return 4 * scale * len(string)
+
     def png(self):
         raw = b"".join(b"\x00" + bytes(self.px[y * self.w * 3:(y + 1) * self.w * 3])
                        for y in range(self.h))
@@ -439,17 +467,26 @@ class Canvas:
                 + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
 
 
-def draw_panel(canvas, x0, y0, w, h, series, y_max):
-    """Axes with 4 grid lines and one polyline per config (epochs on x, 0..y_max on y)."""
+def draw_panel(canvas, x0, y0, w, h, series, y_max, title):
+    """Axes with 4 grid lines, tick labels, a title and one polyline per config (epochs
+    on x, 0..y_max on y)."""
     grey, black = (220, 220, 220), (0, 0, 0)
-    for k in range(1, 5):
-        canvas.line(x0, y0 + h * k / 5, x0 + w, y0 + h * k / 5, grey, 0)
+    canvas.text(x0, y0 - 16, title)
+    for k in range(0, 6):
+        y = y0 + h - h * k / 5
+        if k:
+            canvas.line(x0, y, x0 + w, y, grey, 0)
+        label = f"{y_max * k / 5:g}"
+        canvas.text(x0 - 6 - 8 * len(label), int(y) - 5, label)
     canvas.line(x0, y0, x0, y0 + h, black, 0)
     canvas.line(x0, y0 + h, x0 + w, y0 + h, black, 0)
     epochs = sorted({e for points in series.values() for e in points})
+    e_max = max(max(epochs), 1) if epochs else 1
+    for e in sorted({0, e_max, e_max // 2}):
+        canvas.text(int(x0 + w * e / e_max) - 4 * len(str(e)), y0 + h + 6, str(e))
+    canvas.text(x0 + w // 2 - 20, y0 + h + 20, "EPOCH")
     if not epochs:
         return
-    e_max = max(max(epochs), 1)
     for i, (_, points) in enumerate(series.items()):
         color = PALETTE[i % len(PALETTE)]
         xy = [(x0 + w * e / e_max, y0 + h - h * min(v, y_max) / y_max) for e, v in sorted(points.items())]
@@ -469,16 +506,19 @@ def nice_max(value):
 
 def write_curves_png(path, curves):
     """Left: validation AUC@20 (%), right: median rotation error (deg), per epoch; one
-    colour per config (the legend with colours and axis limits is in table.md)."""
+    colour per config, legend below (and in table.md)."""
     auc = {c: {e: v[0] for e, v in pts.items()} for c, pts in curves.items()}
     rot = {c: {e: v[1] for e, v in pts.items()} for c, pts in curves.items()}
     auc_max = nice_max(max([v for p in auc.values() for v in p.values()] + [0.0]))
     rot_max = nice_max(max([v for p in rot.values() for v in p.values()] + [0.0]))
-    canvas = Canvas(840, 360)
-    draw_panel(canvas, 40, 20, 340, 280, auc, auc_max)
-    draw_panel(canvas, 460, 20, 340, 280, rot, rot_max)
-    for i, _ in enumerate(curves):  # colour swatches, in table.md's legend order
-        canvas.box(40 + 30 * i, 320, 60 + 30 * i, 340, PALETTE[i % len(PALETTE)])
+    rows = (len(curves) + 1) // 2
+    canvas = Canvas(900, 380 + 20 * rows)
+    draw_panel(canvas, 70, 30, 340, 280, auc, auc_max, "VAL AUC@20 (%)")
+    draw_panel(canvas, 530, 30, 340, 280, rot, rot_max, "VAL MEDIAN ROTATION ERROR (DEG)")
+    for i, name in enumerate(curves):  # legend, two columns
+        x, y = 70 + 460 * (i % 2), 360 + 20 * (i // 2)
+        canvas.box(x, y, x + 24, y + 10, PALETTE[i % len(PALETTE)])
+        canvas.text(x + 32, y, name[:50])
     with open(path + ".tmp", "wb") as f:
         f.write(canvas.png())
     os.replace(path + ".tmp", path)
@@ -490,7 +530,7 @@ def curves_legend(curves, auc_max, rot_max):
     epochs = sorted({e for p in curves.values() for e in p})
     lines = [f"curves.png (mean over seeds of the validation rows of metrics.csv): left AUC@20, "
              f"0..{auc_max:g} %; right median rotation error, 0..{rot_max:g} deg; x: epoch "
-             f"0..{max(epochs) if epochs else 0}. Swatches bottom left, in this order:", ""]
+             f"0..{max(epochs) if epochs else 0}. Colours:", ""]
     for i, c in enumerate(curves):
         last = curves[c][max(curves[c])] if curves[c] else None
         tail_text = f" (last epoch: AUC@20 {last[0]:.2f}, rot {last[1]:.2f} deg)" if last else ""
