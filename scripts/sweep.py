@@ -35,6 +35,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import statistics
 import struct
@@ -212,16 +213,37 @@ def tail(path, n):
         return "".join(f.readlines()[-n:]).rstrip()
 
 
-def resolved_data_name(config_yaml):
-    """data.name of a resolved config.yaml as `srpose train` writes it (2-space blocks)."""
-    in_data = False
+def resolved_value(config_yaml, section, key):
+    """section.key of a resolved config.yaml as `srpose train` writes it (2-space blocks)."""
+    inside = False
     with open(config_yaml) as f:
         for line in f:
             if not line.startswith(" "):
-                in_data = line.startswith("data:")
-            elif in_data and line.startswith("  name:"):
+                inside = line.startswith(section + ":")
+            elif inside and line.startswith("  " + key + ":"):
                 return line.split(":", 1)[1].strip().strip('"')
     return ""
+
+
+def resolved_data_name(config_yaml):
+    return resolved_value(config_yaml, "data", "name")
+
+
+def stopped_early(folder):
+    """Steps done when `srpose train` was stopped by a signal that did not pass through the
+    sweep (e.g. sent to srpose itself), else None. srpose exits 0 then and logs "stopped
+    after N steps", as it also does on reaching trainer.max_steps, which is a finished run."""
+    last = None
+    with open(os.path.join(folder, "train.log"), errors="replace") as f:
+        for line in f:
+            m = re.search(r"\b(stopped|finished) after (\d+) steps", line)
+            if m:
+                last = (m.group(1), int(m.group(2)))
+    if last is None or last[0] == "finished":
+        return None
+    config = os.path.join(folder, "train", "config.yaml")
+    max_steps = int(float(resolved_value(config, "trainer", "max_steps") or 0))
+    return None if max_steps > 0 and last[1] >= max_steps else last[1]
 
 
 def best_checkpoint(train):
@@ -277,6 +299,9 @@ def run_one(args, config, seed):
     else:
         print(f"[sweep] {name}: training", flush=True)
         run_logged(train_command(args, config, seed, folder), os.path.join(folder, "train.log"), name)
+        steps = stopped_early(folder)
+        if steps is not None:
+            raise Interrupted(f"run {name} was stopped by a signal after {steps} steps (last.ckpt saved)")
         open(done, "w").close()
     summary = os.path.join(folder, "eval", "summary.json")
     if os.path.exists(summary):

@@ -46,8 +46,16 @@ if args[0] == "train" and "slow" in config:  # like srpose: a signal saves last.
 if args[0] == "train":
     data = "synthetic_keypoints" if "kp" in config else "synthetic"
     seed = int([s for s in args if s.startswith("trainer.seed=")][0].split("=")[1]) if "--config" in args else 0
+    max_steps = ([int(s.split("=")[1]) for s in args if s.startswith("trainer.max_steps=")] or [0])[0]
     with open(os.path.join(out, "config.yaml"), "w") as f:
-        f.write("model:\n  name: x\ndata:\n  name: %s\n  root: \"\"\ntrainer:\n  seed: %d\n" % (data, seed))
+        f.write("model:\n  name: x\ndata:\n  name: %s\n  root: \"\"\ntrainer:\n  seed: %d\n"
+                "  max_steps: %d\n" % (data, seed, max_steps))
+    if "killed" in config:  # a SIGTERM sent to srpose itself: it saves and exits 0
+        print("[info] stopped after 3 steps; last checkpoint x")
+    elif max_steps:
+        print("[info] stopped after %d steps; last checkpoint x" % max_steps)
+    else:
+        print("[info] finished after 12 steps; last checkpoint x")
     with open(os.path.join(out, "metrics.csv"), "w") as f:
         f.write(os.environ["FAKE_HEADER"])
         f.write("train,0,2,0.1,1,1,1,1,1,1,1,1,1,,,,,,\n")
@@ -165,6 +173,18 @@ class SweepTest(unittest.TestCase):
         self.assertIn("run slow/seed0 interrupted", err)
         self.assertFalse(os.path.exists(os.path.join(self.out, "slow", "seed0", "train.done")))
         self.assertTrue(os.path.exists(os.path.join(self.out, "slow", "seed0", "train", "last.ckpt")))
+
+    def test_training_stopped_by_its_own_signal_is_not_done(self):
+        killed = self.config("killed")
+        r = self.sweep("--configs", killed, "--srpose", self.fake, "--out", self.out)
+        self.assertEqual(r.returncode, 130, r.stderr)
+        self.assertIn("run killed/seed0 was stopped by a signal after 3 steps", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.out, "killed", "seed0", "train.done")))
+        # Reaching trainer.max_steps also logs "stopped", but is a finished run.
+        a = self.config("a")
+        r = self.sweep("--configs", a, "--srpose", self.fake, "--out", self.out, "--set", "trainer.max_steps=5")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertTrue(os.path.exists(os.path.join(self.out, "a", "seed0", "train.done")))
 
     def test_finished_sweep_needs_no_binary(self):
         a = self.config("a")
