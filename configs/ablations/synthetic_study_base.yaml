@@ -4,8 +4,11 @@
 # its own random intrinsics and image size, so intrinsic calibration matters; 128 keypoints
 # per image, 2000 training pairs. The small model of ../synthetic_quick.yaml (2 layers, 64
 # wide) with both CPU extensions (token_position, cross_init_logit 20). Batch 8, lr 1e-3,
-# 4 epochs = 1000 steps: about 5 minutes per run on 2 cores, the full model reaches a
-# validation median rotation error of about 3 degrees (the trivial pose scores ~15).
+# 4 epochs = 1000 steps: about 6 minutes per run on 2 shared cores. This recipe was
+# reported to reach a validation median rotation error of about 3 degrees (the trivial
+# pose scores ~15), but two runs of exactly this file (seeds 0 and 1) stayed at the
+# trivial ~15 degrees (val AUC@20 ~1%): check the full model learns before reading the
+# ablations, e.g. with more steps (--set trainer.epochs=8).
 #
 # `srpose eval` has no synthetic_keypoints loader, so scripts/sweep.py reads the test
 # metrics of these runs from the validation row of the best epoch in metrics.csv.
