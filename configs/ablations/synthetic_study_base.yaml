@@ -7,8 +7,8 @@
 # 4 epochs = 1000 steps: about 6 minutes per run on 2 shared cores. This recipe was
 # reported to reach a validation median rotation error of about 3 degrees (the trivial
 # pose scores ~15), but two runs of exactly this file (seeds 0 and 1) stayed at the
-# trivial ~15 degrees (val AUC@20 ~1%): check the full model learns before reading the
-# ablations, e.g. with more steps (--set trainer.epochs=8).
+# trivial ~15 degrees (val AUC@20 ~1%), and so did one with 256 keypoints (15.7 degrees
+# at step 750): check the full model learns before reading the ablations.
 #
 # `srpose eval` has no synthetic_keypoints loader, so scripts/sweep.py reads the test
 # metrics of these runs from the validation row of the best epoch in metrics.csv.
