@@ -1,5 +1,6 @@
 // SuperPoint: parity with the released implementation through `srpose detect`, the NMS and
-// descriptor-sampling rules of SPEC.md, and the weight converters.
+// descriptor-sampling rules of SPEC.md, the weight converters, and the trainable
+// (end to end) detector's gradients.
 #include "srpose/features/superpoint.h"
 
 #include <gtest/gtest.h>
@@ -11,6 +12,7 @@
 
 #include "srpose/core/npz.h"
 #include "srpose/features/detector.h"
+#include "srpose/features/trainable_superpoint.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -255,6 +257,133 @@ TEST(SuperPointSelect, HonoursBorderThresholdAndTopK) {
   // The 20 best of the interior, nothing better left out.
   const auto interior = s.narrow(0, 4, 40).narrow(1, 4, 56).flatten();
   EXPECT_FLOAT_EQ(scores[19].item<float>(), std::get<0>(interior.topk(20))[19].item<float>());
+}
+
+// Seeded default-initialised weights (the conv init of LibTorch), as the 24 named tensors.
+TensorMap RandomSuperPointWeights() {
+  SuperPointNet net;
+  TensorMap weights;
+  for (const auto& item : net->named_parameters(true)) weights[item.key()] = item.value().detach();
+  return weights;
+}
+
+// A smooth random 64 x 48 gray image (bilinear upsampling of 8 x 6 noise), CV_32F in [0, 1].
+cv::Mat TinyImage() {
+  const auto small = torch::rand({1, 1, 6, 8});
+  const auto image =
+      torch::nn::functional::interpolate(small, torch::nn::functional::InterpolateFuncOptions()
+                                                    .size(std::vector<int64_t>{48, 64})
+                                                    .mode(torch::kBilinear)
+                                                    .align_corners(false))
+          .contiguous();
+  cv::Mat out(48, 64, CV_32F);
+  std::memcpy(out.data, image.data_ptr<float>(), 48 * 64 * sizeof(float));
+  return out;
+}
+
+DetectorOptions TinyOptions(const std::string& trainable) {
+  DetectorOptions o;
+  o.resize = "none";
+  o.max_keypoints = 24;
+  o.trainable = trainable;
+  return o;
+}
+
+// Backpropagates a random linear function of view 0's descriptors; returns the detector.
+std::unique_ptr<TrainableSuperPoint> BackpropThroughDescriptors(const std::string& trainable) {
+  testing::ReseedForTest();
+  const TensorMap weights = RandomSuperPointWeights();
+  auto sp = std::make_unique<TrainableSuperPoint>(TinyOptions(trainable), weights);
+  const cv::Mat a = TinyImage(), b = TinyImage();
+  const auto f = sp->Detect({a, b}, {a.size(), b.size()});
+  EXPECT_GT(f[0].size(), 0);
+  EXPECT_EQ(f[0].descriptors.requires_grad(), trainable != "none");
+  if (trainable != "none")
+    (f[0].descriptors * torch::randn_like(f[0].descriptors)).sum().backward();
+  return sp;
+}
+
+bool HasGradient(const torch::Tensor& p) {
+  return p.grad().defined() && p.grad().abs().sum().item<double>() > 0;
+}
+
+TEST(TrainableSuperPoint, DescriptorHeadGradientsReachConvDaAndConvDbOnly) {
+  const auto sp = BackpropThroughDescriptors("descriptor_head");
+  int trained = 0;
+  for (const auto& item : sp->net()->named_parameters(true)) {
+    const bool head = item.key().rfind("convD", 0) == 0;
+    EXPECT_EQ(item.value().requires_grad(), head) << item.key();
+    EXPECT_EQ(HasGradient(item.value()), head) << item.key();
+    trained += head;
+  }
+  EXPECT_EQ(trained, 4);
+  EXPECT_EQ(sp->TrainableParameters().size(), 4u);
+}
+
+TEST(TrainableSuperPoint, AllTrainsTheEncoderTooButNotTheScoreHead) {
+  const auto sp = BackpropThroughDescriptors("all");
+  for (const auto& item : sp->net()->named_parameters(true)) {
+    const bool scores = item.key().rfind("convP", 0) == 0;
+    EXPECT_EQ(HasGradient(item.value()), !scores) << item.key();
+  }
+  EXPECT_EQ(sp->TrainableParameters().size(), 20u);
+}
+
+TEST(TrainableSuperPoint, NoneTrainsNothingAndMatchesTheFrozenDetector) {
+  const auto sp = BackpropThroughDescriptors("none");
+  EXPECT_TRUE(sp->TrainableParameters().empty());
+  const auto frozen = MakeDetector(TinyOptions("none"), sp->Weights());
+  const cv::Mat image = TinyImage();
+  const Features want = frozen->DetectOne(image);
+  const Features got = sp->Detect({image}, {image.size()}).front();
+  ASSERT_GT(want.size(), 0);
+  EXPECT_TRUE(torch::equal(got.keypoints, want.keypoints));
+  EXPECT_TRUE(torch::equal(got.scores, want.scores));
+  EXPECT_LT(testing::MaxAbsDiff(got.descriptors, want.descriptors), 1e-6);
+}
+
+TEST(TrainableSuperPoint, DescriptorGradientMatchesFiniteDifferencesInDoublePrecision) {
+  testing::ReseedForTest();
+  TrainableSuperPoint sp(TinyOptions("descriptor_head"), RandomSuperPointWeights());
+  sp.net()->to(torch::kFloat64);
+  const cv::Mat gray = TinyImage();
+  const auto image = torch::from_blob(gray.data, {1, 1, gray.rows, gray.cols}, torch::kFloat32)
+                         .to(torch::kFloat64);
+  const auto descriptors = [&] { return sp.DetectTensor(image).front().descriptors; };
+  const auto weight = torch::randn_like(descriptors().detach());
+  const auto loss = [&] { return (descriptors() * weight).sum(); };
+  loss().backward();
+  const double eps = 1e-6;
+  for (const char* name : {"convDb.weight", "convDb.bias", "convDa.weight"}) {
+    auto p = sp.net()->named_parameters(true)[name];
+    const auto flat_grad = p.grad().view({-1});
+    for (int k = 0; k < 5; ++k) {
+      const int64_t i = torch::randint(p.numel(), {1}).item<int64_t>();
+      torch::NoGradGuard no_grad;
+      auto entry = p.view({-1})[i];
+      entry += eps;
+      const double up = loss().item<double>();
+      entry -= 2 * eps;
+      const double down = loss().item<double>();
+      entry += eps;
+      const double numeric = (up - down) / (2 * eps), analytic = flat_grad[i].item<double>();
+      EXPECT_NEAR(analytic, numeric, 1e-6 * std::max(1.0, std::abs(numeric)))
+          << name << "[" << i << "]";
+    }
+  }
+}
+
+TEST(TrainableSuperPoint, RefusesDetectorsWithoutWeights) {
+  DetectorOptions o = TinyOptions("descriptor_head");
+  o.name = "sift";
+  try {
+    o.Check();
+    FAIL() << "sift with trainable accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "trainable");
+    EXPECT_NE(std::string(e.what()).find("needs detector.name superpoint"), std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

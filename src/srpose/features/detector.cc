@@ -1,5 +1,6 @@
 #include "srpose/features/detector.h"
 
+#include <spdlog/spdlog.h>
 #include <torch/serialize.h>
 #include <torch/torch.h>
 
@@ -142,6 +143,18 @@ TensorMap LoadExtractorWeights(const std::string& path) {
   }
   SRPOSE_CHECK(!out.empty(), path, ": has no extractor (SuperPoint) weights");
   return out;
+}
+
+TensorMap ChooseSuperPointWeights(const TensorMap& checkpoint_extractor, bool fine_tuned,
+                                  const std::string& weights_path, const std::string& checkpoint) {
+  if (fine_tuned && !checkpoint_extractor.empty()) {
+    if (!weights_path.empty()) {
+      spdlog::info("{}: using its fine-tuned SuperPoint weights, not detector.weights {}",
+                   checkpoint, weights_path);
+    }
+    return checkpoint_extractor;
+  }
+  return weights_path.empty() ? checkpoint_extractor : LoadExtractorWeights(weights_path);
 }
 
 cv::Mat ReadImage(const std::string& path) {

@@ -66,6 +66,13 @@ std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options,
 // the file when it has none.
 TensorMap LoadExtractorWeights(const std::string& path);
 
+// SuperPoint weights for a detector serving a model checkpoint (`checkpoint` names it):
+// the checkpoint's extractor when it was fine-tuned end to end (detector.trainable), which
+// wins over `weights_path` (a notice says so); else the file `weights_path` when set; else
+// the checkpoint's extractor (may be empty).
+TensorMap ChooseSuperPointWeights(const TensorMap& checkpoint_extractor, bool fine_tuned,
+                                  const std::string& weights_path, const std::string& checkpoint);
+
 // Reads an image file as stored (cv::IMREAD_UNCHANGED: gray, BGR, BGRA, 16-bit kept);
 // throws srpose::Error naming the file when it is missing, empty or not an image.
 cv::Mat ReadImage(const std::string& path);

@@ -20,6 +20,7 @@ std::string DetectorOptions::Fingerprint() const {
   DetectorOptions copy = *this;
   copy.device.clear();
   copy.weights.clear();
+  copy.trainable.clear();
   return WriteConfig(copy);
 }
 
@@ -29,6 +30,8 @@ void DetectorOptions::Check() const {
   CheckKey(nms_radius >= 0 && nms_radius <= 64, "nms_radius", nms_radius, "must be in [0, 64]");
   CheckKey(border >= 0, "border", border, "must be >= 0");
   CheckKey(threshold >= 0 && threshold < 1, "threshold", threshold, "must be in [0, 1)");
+  CheckKey(trainable == "none" || name == "superpoint", "trainable", trainable,
+           "needs detector.name superpoint (" + name + " has no weights to train)");
   ResizeTarget();
 }
 

@@ -1,4 +1,4 @@
-// Options of the frozen sparse detector (config section `detector`).
+// Options of the sparse detector (config section `detector`).
 #pragma once
 
 #include <string>
@@ -21,6 +21,9 @@ struct DetectorOptions {
   // Weights: an srpose checkpoint with extractor tensors; empty = the model checkpoint's.
   std::string weights;
   std::string device = "cpu";
+  // End to end training (srpose train): the SuperPoint weights the pose loss trains.
+  // none keeps the detector frozen, as the paper does, and its features cached.
+  std::string trainable = "none";
 
   template <class V>
   void Visit(V& v) {
@@ -33,6 +36,9 @@ struct DetectorOptions {
     v.Field("root_sift", root_sift, "SIFT: RootSIFT descriptors");
     v.Field("weights", weights, "checkpoint with SuperPoint weights (default: the model's)");
     v.Field("device", device, "cpu, cuda or cuda:N");
+    v.Choice("trainable", trainable, {"none", "descriptor_head", "all"},
+             "train SuperPoint with the pose loss: none (frozen, cached features), "
+             "descriptor_head (convDa, convDb) or all (encoder too; scores stay frozen)");
   }
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
@@ -40,8 +46,8 @@ struct DetectorOptions {
   // superpoint 256, sift 128, orb 256 (its 256 bits unpacked to +-1/16, so that the cosine
   // of two ORB descriptors is 1 - 2 hamming / 256).
   int DescriptorDim() const { return name == "sift" ? 128 : 256; }
-  // The fields that change the detector's output as one string (device and the weights
-  // path left out: a detector adds a hash of the weights themselves); the cache keys on it.
+  // The fields that change the detector's output as one string (device, trainable and the
+  // weights path left out: a detector adds a hash of the weights themselves); the cache keys on it.
   std::string Fingerprint() const;
 };
 

@@ -14,7 +14,7 @@ namespace nn = torch::nn;
 namespace F = torch::nn::functional;
 
 constexpr int kCell = 8;
-constexpr int kDescriptorDim = 256;
+using superpoint::kDescriptorDim;
 
 nn::Conv2d Conv(int in, int out, int kernel) {
   return nn::Conv2d(nn::Conv2dOptions(in, out, kernel).padding(kernel / 2));
@@ -24,25 +24,6 @@ torch::Tensor MaxPool(const torch::Tensor& x, int radius) {
   return F::max_pool2d(x.unsqueeze(1),
                        F::MaxPool2dFuncOptions(2 * radius + 1).stride(1).padding(radius))
       .squeeze(1);
-}
-
-// Copies the 24 named tensors into the net, refusing missing, unexpected or mis-shaped ones.
-void LoadWeights(torch::nn::Module& net, const TensorMap& weights) {
-  torch::NoGradGuard no_grad;
-  const auto params = net.named_parameters(true);
-  for (const auto& item : params) {
-    const auto it = weights.find(item.key());
-    SRPOSE_CHECK(it != weights.end(), "superpoint weights: missing tensor '", item.key(), "'");
-    SRPOSE_CHECK(it->second.sizes() == item.value().sizes(), "superpoint weights: tensor '",
-                 item.key(), "' has shape ", it->second.sizes(), ", expected ",
-                 item.value().sizes());
-    SRPOSE_CHECK(it->second.is_floating_point(), "superpoint weights: tensor '", item.key(),
-                 "' is not floating point");
-    item.value().copy_(it->second);
-  }
-  for (const auto& [key, tensor] : weights) {
-    SRPOSE_CHECK(params.contains(key), "superpoint weights: unexpected tensor '", key, "'");
-  }
 }
 
 }  // namespace
@@ -63,23 +44,53 @@ SuperPointNetImpl::SuperPointNetImpl() {
 }
 
 std::pair<torch::Tensor, torch::Tensor> SuperPointNetImpl::forward(const torch::Tensor& image) {
+  const auto features = Encode(image);
+  return {Scores(features), Describe(features)};
+}
+
+torch::Tensor SuperPointNetImpl::Encode(const torch::Tensor& image) {
   auto x = torch::relu(conv1b(torch::relu(conv1a(image))));
   x = torch::relu(conv2b(torch::relu(conv2a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
   x = torch::relu(conv3b(torch::relu(conv3a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
-  x = torch::relu(conv4b(torch::relu(conv4a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
-  const int64_t B = x.size(0), h = x.size(2), w = x.size(3);
+  return torch::relu(conv4b(torch::relu(conv4a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
+}
+
+torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
+  const int64_t B = features.size(0), h = features.size(2), w = features.size(3);
   // Channel a * 8 + b of cell (i, j) is pixel (8 i + a, 8 j + b).
-  auto scores = torch::softmax(convPb(torch::relu(convPa(x))), 1).narrow(1, 0, kCell * kCell);
-  scores = scores.permute({0, 2, 3, 1})
-               .reshape({B, h, w, kCell, kCell})
-               .permute({0, 1, 3, 2, 4})
-               .reshape({B, h * kCell, w * kCell});
-  auto descriptors = convDb(torch::relu(convDa(x)));
-  descriptors = F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
-  return {scores, descriptors};
+  auto scores =
+      torch::softmax(convPb(torch::relu(convPa(features))), 1).narrow(1, 0, kCell * kCell);
+  return scores.permute({0, 2, 3, 1})
+      .reshape({B, h, w, kCell, kCell})
+      .permute({0, 1, 3, 2, 4})
+      .reshape({B, h * kCell, w * kCell});
+}
+
+torch::Tensor SuperPointNetImpl::Describe(const torch::Tensor& features) {
+  const auto descriptors = convDb(torch::relu(convDa(features)));
+  return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
 
 namespace superpoint {
+
+// Copies the 24 named tensors into the net, refusing missing, unexpected or mis-shaped ones.
+void LoadWeights(torch::nn::Module& net, const TensorMap& weights) {
+  torch::NoGradGuard no_grad;
+  const auto params = net.named_parameters(true);
+  for (const auto& item : params) {
+    const auto it = weights.find(item.key());
+    SRPOSE_CHECK(it != weights.end(), "superpoint weights: missing tensor '", item.key(), "'");
+    SRPOSE_CHECK(it->second.sizes() == item.value().sizes(), "superpoint weights: tensor '",
+                 item.key(), "' has shape ", it->second.sizes(), ", expected ",
+                 item.value().sizes());
+    SRPOSE_CHECK(it->second.is_floating_point(), "superpoint weights: tensor '", item.key(),
+                 "' is not floating point");
+    item.value().copy_(it->second);
+  }
+  for (const auto& [key, tensor] : weights) {
+    SRPOSE_CHECK(params.contains(key), "superpoint weights: unexpected tensor '", key, "'");
+  }
+}
 
 torch::Tensor SimpleNms(const torch::Tensor& scores, int radius) {
   if (radius <= 0) return scores;
@@ -140,7 +151,7 @@ class SuperPointDetector : public Detector {
     SRPOSE_CHECK(!weights.empty(),
                  "superpoint: no weights (the checkpoint has no extractor tensors; set "
                  "detector.weights to a file from scripts/convert_superpoint.py)");
-    LoadWeights(*net_, weights);
+    superpoint::LoadWeights(*net_, weights);
     net_->eval();
     net_->to(device_);
     fingerprint_ = options_.Fingerprint() + "weights: " + features::HashTensors(weights) + "\n";

@@ -23,6 +23,11 @@ class SuperPointNetImpl : public torch::nn::Module {
   // image [B, 1, H, W] in [0, 1] -> dense scores [B, 8 (H / 8), 8 (W / 8)] (softmax
   // probabilities, dustbin dropped) and L2-normalised descriptors [B, 256, H / 8, W / 8].
   std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& image);
+  // The three stages of forward: the VGG encoder (image -> [B, 128, H / 8, W / 8]), the
+  // score head (-> dense scores) and the descriptor head (-> normalised descriptor map).
+  torch::Tensor Encode(const torch::Tensor& image);
+  torch::Tensor Scores(const torch::Tensor& features);
+  torch::Tensor Describe(const torch::Tensor& features);
 
  private:
   torch::nn::Conv2d conv1a{nullptr}, conv1b{nullptr}, conv2a{nullptr}, conv2b{nullptr},
@@ -32,6 +37,11 @@ class SuperPointNetImpl : public torch::nn::Module {
 TORCH_MODULE(SuperPointNet);
 
 namespace superpoint {
+
+constexpr int kDescriptorDim = 256;
+
+// Copies the 24 named tensors into `net`, refusing missing, unexpected or mis-shaped ones.
+void LoadWeights(torch::nn::Module& net, const TensorMap& weights);
 
 // keep = s == maxpool(s), then two rounds of suppression around kept maxima (SPEC.md);
 // scores [B, H, W] -> same shape with non-maxima set to 0.

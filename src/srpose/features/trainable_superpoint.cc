@@ -1,0 +1,110 @@
+#include "srpose/features/trainable_superpoint.h"
+
+#include <torch/torch.h>
+
+#include "srpose/core/error.h"
+#include "srpose/core/runtime.h"
+
+namespace srpose {
+
+bool IsTrainableSuperPointWeight(const std::string& name, const std::string& trainable) {
+  if (trainable == "none" || name.rfind("convP", 0) == 0) return false;
+  return name.rfind("convD", 0) == 0 || trainable == "all";
+}
+
+TrainableSuperPoint::TrainableSuperPoint(const DetectorOptions& options, const TensorMap& weights)
+    : options_(options), device_(ParseDevice(options.device)) {
+  options_.Check();
+  SRPOSE_CHECK(options_.name == "superpoint", "detector.trainable needs SuperPoint, not ",
+               options_.name);
+  SRPOSE_CHECK(!weights.empty(),
+               "superpoint: no weights (set detector.weights to a file from "
+               "scripts/convert_superpoint.py)");
+  LoadWeights(weights);
+  for (auto& item : net_->named_parameters(true)) {
+    item.value().set_requires_grad(IsTrainableSuperPointWeight(item.key(), options_.trainable));
+  }
+  net_->to(device_);
+}
+
+void TrainableSuperPoint::LoadWeights(const TensorMap& weights) {
+  superpoint::LoadWeights(*net_, weights);
+}
+
+TensorMap TrainableSuperPoint::Weights() const {
+  TensorMap out;
+  for (const auto& item : net_->named_parameters(true)) {
+    out[item.key()] = item.value().detach().to(torch::kCPU).clone();
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, torch::Tensor>> TrainableSuperPoint::TrainableParameters()
+    const {
+  std::vector<std::pair<std::string, torch::Tensor>> out;
+  for (const auto& item : net_->named_parameters(true)) {
+    if (item.value().requires_grad()) out.emplace_back(item.key(), item.value());
+  }
+  return out;
+}
+
+std::vector<Features> TrainableSuperPoint::DetectTensor(const torch::Tensor& images) const {
+  SuperPointNetImpl& net = *net_.ptr();
+  torch::Tensor features;
+  {
+    // The encoder keeps its activations for backward only when it trains.
+    torch::AutoGradMode mode(at::GradMode::is_enabled() && options_.trainable == "all");
+    features = net.Encode(images);
+  }
+  torch::Tensor scores;
+  {
+    torch::NoGradGuard no_grad;
+    scores = superpoint::SimpleNms(net.Scores(features.detach()), options_.nms_radius).cpu();
+  }
+  const torch::Tensor maps = net.Describe(features);
+  std::vector<Features> out(images.size(0));
+  for (int64_t b = 0; b < images.size(0); ++b) {
+    auto [keypoints, kept] = superpoint::SelectKeypoints(scores[b], options_);
+    Features& f = out[b];
+    f.descriptors = superpoint::SampleDescriptors(keypoints.to(maps.device()), maps[b]);
+    f.keypoints = keypoints.contiguous();
+    f.scores = kept.contiguous();
+    f.width = static_cast<int>(images.size(3));
+    f.height = static_cast<int>(images.size(2));
+  }
+  return out;
+}
+
+std::vector<Features> TrainableSuperPoint::Detect(const std::vector<cv::Mat>& gray,
+                                                  const std::vector<cv::Size>& originals) const {
+  SRPOSE_CHECK(gray.size() == originals.size(), "superpoint: ", gray.size(), " images but ",
+               originals.size(), " original sizes");
+  std::vector<Features> out(gray.size());
+  std::vector<torch::Tensor> inputs;
+  std::vector<size_t> live;
+  for (size_t i = 0; i < gray.size(); ++i) {
+    SRPOSE_CHECK(
+        gray[i].type() == CV_32FC1 && gray[i].isContinuous() && gray[i].size() == gray[0].size(),
+        "superpoint: image ", i, " must be continuous CV_32F of the batch's size");
+    if (features::IsFlat(gray[i])) {
+      out[i] = features::NoFeatures(superpoint::kDescriptorDim, originals[i]);
+      continue;
+    }
+    inputs.push_back(
+        torch::from_blob(gray[i].data, {1, gray[i].rows, gray[i].cols}, torch::kFloat32));
+    live.push_back(i);
+  }
+  if (live.empty()) return out;
+  std::vector<Features> found = DetectTensor(torch::stack(inputs).to(device_));
+  for (size_t k = 0; k < live.size(); ++k) {
+    Features& f = found[k];
+    const size_t i = live[k];
+    f.keypoints = features::ScaleToOriginal(f.keypoints, gray[i].size(), originals[i]);
+    f.width = originals[i].width;
+    f.height = originals[i].height;
+    out[i] = std::move(f);
+  }
+  return out;
+}
+
+}  // namespace srpose

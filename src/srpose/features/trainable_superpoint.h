@@ -1,0 +1,52 @@
+// SuperPoint inside the training graph (detector.trainable): images go through the net in
+// the batch's forward and the pose loss trains some of its weights.
+//
+// Keypoint selection (score head, NMS, border, threshold, top-k) is not differentiable: it
+// runs without gradients, so the score head (convPa, convPb) never learns and stays frozen.
+// Descriptors are sampled bilinearly (SPEC.md "SuperPoint") from a descriptor map that
+// carries gradients back to convDa / convDb (descriptor_head) and to the encoder (all).
+// Output equals the frozen detector's (MakeSuperPointDetector) for the same weights.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "srpose/features/detector.h"
+#include "srpose/features/superpoint.h"
+
+namespace srpose {
+
+class TrainableSuperPoint {
+ public:
+  // options.trainable picks the trained weights ("none": every weight frozen).
+  TrainableSuperPoint(const DetectorOptions& options, const TensorMap& weights);
+
+  // Gray float images in the detection frame (CV_32F [0, 1], one size) -> features with
+  // keypoints scaled to `originals` (w, h of each original image). Descriptors carry
+  // gradients when grad mode is on and a descriptor weight is trainable. Flat images give
+  // no keypoints, as the frozen detector does.
+  std::vector<Features> Detect(const std::vector<cv::Mat>& gray,
+                               const std::vector<cv::Size>& originals) const;
+  // The same on an image batch [B, 1, H, W] of the net's dtype, keypoints in the
+  // detection frame (the double-precision gradient tests use this).
+  std::vector<Features> DetectTensor(const torch::Tensor& images) const;
+
+  // The weights the optimizer trains, with their names (conv1a.weight, ...).
+  std::vector<std::pair<std::string, torch::Tensor>> TrainableParameters() const;
+  TensorMap Weights() const;                   // all 24 tensors, detached, on the CPU
+  void LoadWeights(const TensorMap& weights);  // strict, as the constructor
+  SuperPointNet& net() { return net_; }
+  const DetectorOptions& options() const { return options_; }
+
+ private:
+  DetectorOptions options_;
+  torch::Device device_;
+  SuperPointNet net_;
+};
+
+// True for parameter `name` (conv1a.weight, ...) under trainable = none / descriptor_head /
+// all: the descriptor head, plus the encoder for all; never the score head.
+bool IsTrainableSuperPointWeight(const std::string& name, const std::string& trainable);
+
+}  // namespace srpose
