@@ -21,13 +21,19 @@ DetectorOptions TestDetector(const EvalJob& job, const std::string& name) {
   return d;
 }
 
-// SuperPoint weights: detector.weights if set, else the checkpoint's extractor tensors.
+// SuperPoint weights: a fine-tuned extractor of the checkpoint, else detector.weights if
+// set, else the checkpoint's extractor tensors.
 TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
-  if (!job.detector.weights.empty()) return LoadExtractorWeights(job.detector.weights);
-  SRPOSE_CHECK(checkpoint && !checkpoint->extractor_state.empty(),
+  const TensorMap weights =
+      checkpoint                     ? ChooseSuperPointWeights(checkpoint->extractor_state,
+                                                               checkpoint->extractor_trainable != "none",
+                                                               job.detector.weights, job.checkpoint)
+      : job.detector.weights.empty() ? TensorMap{}
+                                     : LoadExtractorWeights(job.detector.weights);
+  SRPOSE_CHECK(!weights.empty(),
                "eval: SuperPoint needs weights: give --checkpoint with extractor tensors or "
                "detector.weights");
-  return checkpoint->extractor_state;
+  return weights;
 }
 
 MatcherOptions Matcher(const EvalOptions& o, double ratio) {

@@ -162,9 +162,11 @@ PoseEstimator::PoseEstimator(const std::string& checkpoint, const DetectorOption
   SRPOSE_CHECK(detector.DescriptorDim() == ck.model.descriptor_dim, checkpoint, ": expects ",
                ck.model.descriptor_dim, "-d descriptors, the ", detector.name, " detector gives ",
                detector.DescriptorDim());
-  const TensorMap weights = detector.name != "superpoint" ? TensorMap{}
-                            : detector.weights.empty()    ? ck.extractor_state
-                                                          : LoadExtractorWeights(detector.weights);
+  const TensorMap weights =
+      detector.name != "superpoint"
+          ? TensorMap{}
+          : ChooseSuperPointWeights(ck.extractor_state, ck.extractor_trainable != "none",
+                                    detector.weights, checkpoint);
   SRPOSE_CHECK(detector.name != "superpoint" || !weights.empty(), checkpoint,
                ": has no SuperPoint (extractor) weights; set detector.weights to a file from "
                "scripts/convert_superpoint.py");

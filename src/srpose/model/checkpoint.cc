@@ -19,7 +19,8 @@ GenericDict StringDict(const c10::TypePtr& value_type) {
 
 GenericDict ToDict(const TensorMap& map) {
   auto dict = StringDict(c10::TensorType::get());
-  for (const auto& [key, tensor] : map) dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
+  for (const auto& [key, tensor] : map)
+    dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
   return dict;
 }
 
@@ -91,8 +92,10 @@ c10::IValue ReadPickle(const std::string& path) {
     // The pickle is stored uncompressed, so the Lightning markers are visible in the bytes.
     if (bytes.find("pytorch-lightning_version") != std::string::npos ||
         bytes.find("lightning.fabric") != std::string::npos) {
-      SRPOSE_FAIL(path, ": this is a released Lightning checkpoint; convert it first with: "
-                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+      SRPOSE_FAIL(path,
+                  ": this is a released Lightning checkpoint; convert it first with: "
+                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                  path, " OUT.ckpt");
     }
     SRPOSE_FAIL(path, ": not a readable srpose checkpoint (", why.substr(0, why.find('\n')), ")");
   }
@@ -105,8 +108,10 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   SRPOSE_CHECK(root.isGenericDict(), path, ": not an srpose checkpoint (top level is not a dict)");
   DictReader top(root.toGenericDict(), path);
   if (!top.Has("format") && top.Has("state_dict")) {
-    SRPOSE_FAIL(path, ": looks like a released Lightning checkpoint; convert it first with: "
-                "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+    SRPOSE_FAIL(path,
+                ": looks like a released Lightning checkpoint; convert it first with: "
+                "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                path, " OUT.ckpt");
   }
   SRPOSE_CHECK(top.Has("format") && top.Str("format") == "srpose", path,
                ": not an srpose checkpoint (no format: srpose entry)");
@@ -132,6 +137,8 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   }
   ck.model_state = top.Sub("model").Tensors();
   ck.extractor_state = top.Has("extractor") ? top.Sub("extractor").Tensors() : TensorMap{};
+  ck.extractor_trainable =
+      top.Has("extractor_trainable") ? top.Str("extractor_trainable") : std::string("none");
   ck.config = top.Has("config") ? top.Str("config") : "";
   if (top.Has("train")) {
     const DictReader train = top.Sub("train");
@@ -168,6 +175,7 @@ void SaveCheckpoint(const Checkpoint& ck, const std::string& path) {
   top.insert("hyper_parameters", hp);
   top.insert("model", ToDict(ck.model_state));
   top.insert("extractor", ToDict(ck.extractor_state));
+  top.insert("extractor_trainable", ck.extractor_trainable);
   top.insert("config", ck.config);
   if (!ck.train_tensors.empty() || !ck.train_values.empty() || !ck.train_strings.empty()) {
     auto values = StringDict(c10::IntType::get());

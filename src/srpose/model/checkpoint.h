@@ -5,8 +5,8 @@
 // Format: a torch.save-compatible zip of a dict (torch::pickle_save), so Python reads it
 // with torch.load and `scripts/convert_official_checkpoint.py` writes it:
 //   {"format": "srpose", "version": 1, "hyper_parameters": {...}, "model": {name: tensor},
-//    "extractor": {name: tensor}, "config": str, "train": {"tensors": {...},
-//    "values": {...}, "strings": {...}}}
+//    "extractor": {name: tensor}, "extractor_trainable": str, "config": str, "train": {"tensors":
+//    {...}, "values": {...}, "strings": {...}}}
 // Writes are atomic (temporary file, then rename).
 #pragma once
 
@@ -22,12 +22,15 @@ namespace srpose {
 using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Checkpoint {
-  ModelOptions model;                // hyper-parameters (descriptor_dim set)
+  ModelOptions model;  // hyper-parameters (descriptor_dim set)
   std::string features = "superpoint";
   int64_t num_keypoints = 1024;
-  TensorMap model_state;             // SRPose parameters, released names without `module.`
-  TensorMap extractor_state;         // SuperPoint weights without `extractor.`, may be empty
-  std::string config;                // resolved YAML of the run that wrote it
+  TensorMap model_state;      // SRPose parameters, released names without `module.`
+  TensorMap extractor_state;  // SuperPoint weights without `extractor.`, may be empty
+  // detector.trainable of the run that wrote it: anything but none means extractor_state
+  // was fine-tuned with the pose loss (and then wins over detector.weights at inference).
+  std::string extractor_trainable = "none";
+  std::string config;  // resolved YAML of the run that wrote it
   // Training state, empty for converted checkpoints.
   TensorMap train_tensors;
   std::map<std::string, int64_t> train_values;
