@@ -7,7 +7,8 @@
 
 namespace srpose {
 
-SyntheticKeypointSource::SyntheticKeypointSource(SyntheticKeypointOptions options, std::string split)
+SyntheticKeypointSource::SyntheticKeypointSource(SyntheticKeypointOptions options,
+                                                 std::string split)
     : options_(std::move(options)), split_(std::move(split)) {
   options_.Check();
   options_.PairsIn(split_);
@@ -19,29 +20,44 @@ PairFeatures SyntheticKeypointSource::Get(size_t index) const {
   return MakeSyntheticKeypointPair(options_, split_, index);
 }
 
-std::vector<PairFeatures> FetchPairs(const FeatureSource& source, const std::vector<size_t>& indices,
-                                     int workers) {
-  std::vector<PairFeatures> out(indices.size());
+namespace {
+
+// Runs fn(i) for i < n on `workers` threads (the caller's included); rethrows the first error.
+template <class F>
+void ParallelFor(size_t n, int workers, F fn) {
   std::atomic<size_t> next{0};
   std::exception_ptr error;
   std::mutex error_mutex;
   auto work = [&] {
-    for (size_t i = next++; i < indices.size(); i = next++) {
+    for (size_t i = next++; i < n; i = next++) {
       try {
-        out[i] = source.Get(indices[i]);
+        fn(i);
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mutex);
         if (!error) error = std::current_exception();
       }
     }
   };
-  const int n = std::max(1, std::min<int>(workers, static_cast<int>(indices.size())));
+  const int count = std::max(1, std::min<int>(workers, static_cast<int>(n)));
   std::vector<std::thread> threads;
-  for (int t = 1; t < n; ++t) threads.emplace_back(work);
+  for (int t = 1; t < count; ++t) threads.emplace_back(work);
   work();
   for (auto& t : threads) t.join();
   if (error) std::rethrow_exception(error);
+}
+
+}  // namespace
+
+std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
+                                     const std::vector<size_t>& indices, int workers) {
+  std::vector<PairFeatures> out(indices.size());
+  ParallelFor(indices.size(), workers, [&](size_t i) { out[i] = source.Get(indices[i]); });
   return out;
+}
+
+std::vector<PairFeatures> FeatureSource::GetBatch(const std::vector<size_t>& indices,
+                                                  int workers) const {
+  return FetchPairs(*this, indices, workers);
 }
 
 }  // namespace srpose
@@ -53,12 +69,15 @@ namespace srpose {
 DetectedFeatureSource::DetectedFeatureSource(std::unique_ptr<PairDataset> dataset,
                                              const Detector& detector, const std::string& cache_dir,
                                              int samples_per_subset)
-    : dataset_(std::move(dataset)), detector_(detector), cache_(cache_dir, detector),
+    : dataset_(std::move(dataset)),
+      detector_(detector),
+      cache_(cache_dir, detector),
       samples_per_subset_(samples_per_subset) {}
 
 Features DetectedFeatureSource::ViewFeatures(const PairView& view, size_t index, int which) const {
   if (!view.image_path.empty() && view.image.empty()) return cache_.GetOrCompute(view.image_path);
-  SRPOSE_CHECK(!view.image.empty(), "pair ", index, ": view ", which, " has neither an image nor a path");
+  SRPOSE_CHECK(!view.image.empty(), "pair ", index, ": view ", which,
+               " has neither an image nor a path");
   return detector_.DetectOne(view.image);
 }
 
@@ -73,7 +92,8 @@ PairFeatures DetectedFeatureSource::Get(size_t index) const {
   const Features f1 = ViewFeatures(sample.view1, index, 1);
   SRPOSE_CHECK(f0.keypoints.size(0) > 0 && f1.keypoints.size(0) > 0, "pair ", sample.id,
                ": the detector found no keypoints in view ", f0.keypoints.size(0) == 0 ? 0 : 1);
-  PairFeatures pair = MakePairFeatures(sample, f0.keypoints, f0.descriptors, f1.keypoints, f1.descriptors);
+  PairFeatures pair =
+      MakePairFeatures(sample, f0.keypoints, f0.descriptors, f1.keypoints, f1.descriptors);
   // Rendered pairs have no file to cache on disk: keep them (and skip re-rendering).
   if (sample.view0.image_path.empty() || sample.view1.image_path.empty()) {
     std::lock_guard<std::mutex> lock(memo_mutex_);
@@ -94,6 +114,72 @@ void DetectedFeatureSource::Warm(int workers, const std::string& label, size_t l
   }
 }
 
+EndToEndFeatureSource::EndToEndFeatureSource(std::unique_ptr<PairDataset> dataset,
+                                             const TrainableSuperPoint& detector,
+                                             int samples_per_subset)
+    : dataset_(std::move(dataset)), detector_(detector), samples_per_subset_(samples_per_subset) {}
+
+EndToEndFeatureSource::LoadedPair EndToEndFeatureSource::Load(size_t index) const {
+  LoadedPair pair;
+  pair.sample = dataset_->Get(index);
+  PairView* views[2] = {&pair.sample.view0, &pair.sample.view1};
+  for (int v = 0; v < 2; ++v) {
+    PairView& view = *views[v];
+    SRPOSE_CHECK(!view.image.empty() || !view.image_path.empty(), "pair ", index, ": view ", v,
+                 " has neither an image nor a path");
+    const cv::Mat image = view.image.empty() ? ReadImage(view.image_path) : view.image;
+    features::CheckImage(image, view.image_path.empty()
+                                    ? "pair " + std::to_string(index) + " view " + std::to_string(v)
+                                    : view.image_path);
+    pair.gray[v] = features::ToGrayFloat(
+        features::ResizeForDetector(image, detector_.options().ResizeTarget()));
+    pair.original[v] = image.size();
+    view.image = cv::Mat();
+  }
+  return pair;
+}
+
+std::vector<PairFeatures> EndToEndFeatureSource::GetBatch(const std::vector<size_t>& indices,
+                                                          int workers) const {
+  std::vector<LoadedPair> pairs(indices.size());
+  ParallelFor(indices.size(), workers, [&](size_t i) { pairs[i] = Load(indices[i]); });
+  // One SuperPoint forward per detection size; slot = 2 * pair + view.
+  std::map<std::pair<int, int>, std::vector<size_t>> by_size;
+  for (size_t slot = 0; slot < 2 * pairs.size(); ++slot) {
+    const cv::Mat& gray = pairs[slot / 2].gray[slot % 2];
+    by_size[{gray.cols, gray.rows}].push_back(slot);
+  }
+  std::vector<Features> found(2 * pairs.size());
+  for (const auto& [size, slots] : by_size) {
+    std::vector<cv::Mat> gray;
+    std::vector<cv::Size> originals;
+    for (size_t slot : slots) {
+      gray.push_back(pairs[slot / 2].gray[slot % 2]);
+      originals.push_back(pairs[slot / 2].original[slot % 2]);
+    }
+    std::vector<Features> f = detector_.Detect(gray, originals);
+    for (size_t k = 0; k < slots.size(); ++k) found[slots[k]] = std::move(f[k]);
+  }
+  std::vector<PairFeatures> out;
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const Features &f0 = found[2 * i], &f1 = found[2 * i + 1];
+    SRPOSE_CHECK(f0.size() > 0 && f1.size() > 0, "pair ", pairs[i].sample.id,
+                 ": the detector found no keypoints in view ", f0.size() == 0 ? 0 : 1);
+    out.push_back(MakePairFeatures(pairs[i].sample, f0.keypoints, f0.descriptors, f1.keypoints,
+                                   f1.descriptors));
+  }
+  return out;
+}
+
+std::unique_ptr<FeatureSource> MakeEndToEndSource(const DataOptions& data, const std::string& split,
+                                                  const TrainableSuperPoint& detector) {
+  SRPOSE_CHECK(data.name != "synthetic_keypoints",
+               "detector.trainable needs images; data.name synthetic_keypoints has none");
+  auto dataset = MakeDataset(data, split);
+  const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;
+  return std::make_unique<EndToEndFeatureSource>(std::move(dataset), detector, per_subset);
+}
+
 std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const std::string& split,
                                                  const Detector* detector,
                                                  const std::string& cache_dir) {
@@ -103,7 +189,8 @@ std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const 
   SRPOSE_CHECK(detector, "data.name ", data.name, " needs a detector");
   auto dataset = MakeDataset(data, split);
   const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;
-  return std::make_unique<DetectedFeatureSource>(std::move(dataset), *detector, cache_dir, per_subset);
+  return std::make_unique<DetectedFeatureSource>(std::move(dataset), *detector, cache_dir,
+                                                 per_subset);
 }
 
 }  // namespace srpose

@@ -24,6 +24,8 @@ class FeatureSource {
   // Draws per subset per epoch (DATASETS.md 1.4); 0 = one shuffle of every pair.
   virtual int SamplesPerSubset() const { return 0; }
   virtual int descriptor_dim() const = 0;
+  // Pairs `indices` in order, fetched with `workers` threads (default: Get per pair).
+  virtual std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices, int workers) const;
 };
 
 class SyntheticKeypointSource : public FeatureSource {
@@ -39,8 +41,8 @@ class SyntheticKeypointSource : public FeatureSource {
 };
 
 // Fetches pairs `indices` with `workers` threads, in order.
-std::vector<PairFeatures> FetchPairs(const FeatureSource& source, const std::vector<size_t>& indices,
-                                     int workers);
+std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
+                                     const std::vector<size_t>& indices, int workers);
 
 }  // namespace srpose
 
@@ -48,12 +50,14 @@ std::vector<PairFeatures> FetchPairs(const FeatureSource& source, const std::vec
 #include "datasets/pair.h"
 #include "srpose/features/cache.h"
 #include "srpose/features/detector.h"
+#include "srpose/features/trainable_superpoint.h"
 
 namespace srpose {
 
 // Pairs of a PairDataset run through a frozen detector. Images on disk go through the
 // on-disk FeatureCache (cache_dir); rendered pairs (no path) are detected once and kept in
-// memory, so later epochs neither render nor detect. Warm() detects every pair up front with `workers` threads and a progress bar.
+// memory, so later epochs neither render nor detect. Warm() detects every pair up front with
+// `workers` threads and a progress bar.
 class DetectedFeatureSource : public FeatureSource {
  public:
   DetectedFeatureSource(std::unique_ptr<PairDataset> dataset, const Detector& detector,
@@ -77,10 +81,42 @@ class DetectedFeatureSource : public FeatureSource {
   mutable std::map<size_t, PairFeatures> memo_;  // rendered pairs (no file to cache)
 };
 
+// Pairs of a PairDataset detected inside the training step by a TrainableSuperPoint
+// (detector.trainable): no feature cache; a batch's images are read (or rendered) and go
+// through SuperPoint in one forward per image size, so the descriptors carry gradients to
+// the trained weights while grad mode is on (validation's NoGradGuard turns them off).
+class EndToEndFeatureSource : public FeatureSource {
+ public:
+  EndToEndFeatureSource(std::unique_ptr<PairDataset> dataset, const TrainableSuperPoint& detector,
+                        int samples_per_subset);
+  size_t Size() const override { return dataset_->Size(); }
+  PairFeatures Get(size_t index) const override { return GetBatch({index}, 1).front(); }
+  std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
+                                     int workers) const override;
+  std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
+  int SamplesPerSubset() const override { return samples_per_subset_; }
+  int descriptor_dim() const override { return superpoint::kDescriptorDim; }
+
+ private:
+  struct LoadedPair {
+    PairSample sample;  // images dropped once converted
+    cv::Mat gray[2];    // detection frame, CV_32F
+    cv::Size original[2];
+  };
+  LoadedPair Load(size_t index) const;
+
+  std::unique_ptr<PairDataset> dataset_;
+  const TrainableSuperPoint& detector_;
+  int samples_per_subset_;
+};
+
 // The feature source `data` describes for a split: synthetic_keypoints directly, every
 // other dataset through `detector` (which must then be non-null).
 std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const std::string& split,
                                                  const Detector* detector,
                                                  const std::string& cache_dir);
+// The end-to-end source of a split (any dataset with images, not synthetic_keypoints).
+std::unique_ptr<FeatureSource> MakeEndToEndSource(const DataOptions& data, const std::string& split,
+                                                  const TrainableSuperPoint& detector);
 
 }  // namespace srpose

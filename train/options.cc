@@ -6,11 +6,13 @@ void TrainerOptions::Check() const {
   CheckKey(epochs >= 1, "epochs", epochs, "must be >= 1");
   CheckKey(batch_size >= 1, "batch_size", batch_size, "must be >= 1");
   CheckKey(lr > 0 && lr < 1, "lr", lr, "must be in (0, 1)");
+  CheckKey(detector_lr_scale > 0 && detector_lr_scale <= 100, "detector_lr_scale",
+           detector_lr_scale, "must be in (0, 100]");
   CheckKey(pct_start > 0 && pct_start < 1, "pct_start", pct_start, "must be in (0, 1)");
   CheckKey(div_factor >= 1, "div_factor", div_factor, "must be >= 1");
   CheckKey(final_div_factor >= 1, "final_div_factor", final_div_factor, "must be >= 1");
-  CheckKey(base_momentum > 0 && base_momentum <= max_momentum && max_momentum < 1,
-           "base_momentum", base_momentum, "must satisfy 0 < base_momentum <= max_momentum < 1");
+  CheckKey(base_momentum > 0 && base_momentum <= max_momentum && max_momentum < 1, "base_momentum",
+           base_momentum, "must satisfy 0 < base_momentum <= max_momentum < 1");
   CheckKey(beta1 >= 0 && beta1 < 1, "beta1", beta1, "must be in [0, 1)");
   CheckKey(weight_decay >= 0, "weight_decay", weight_decay, "must be >= 0");
   CheckKey(beta2 > 0 && beta2 < 1, "beta2", beta2, "must be in (0, 1)");

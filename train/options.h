@@ -16,6 +16,8 @@ struct TrainerOptions {
   int epochs = 500;
   int batch_size = 32;
   double lr = 2e-4;  // max LR of the 1cycle policy
+  // Detector weights (detector.trainable) follow the same schedule times this factor.
+  double detector_lr_scale = 0.1;
   int64_t seed = 0;
   double pct_start = 0.3;
   double div_factor = 25.0;
@@ -28,7 +30,7 @@ struct TrainerOptions {
   double weight_decay = 0.01;
   double beta2 = 0.999;
   double eps = 1e-8;
-  double grad_clip = 0.0;     // max gradient norm; 0 = off
+  double grad_clip = 0.0;      // max gradient norm; 0 = off
   int samples_per_subset = 0;  // per-scene draws per epoch; 0 = the dataset's own rule
   int log_every = 10;          // steps between metrics.csv rows
   int checkpoint_every = 0;    // epochs between epoch_XXXX.ckpt files; 0 = only last / best
@@ -42,6 +44,8 @@ struct TrainerOptions {
     v.Field("epochs", epochs, "training epochs");
     v.Field("batch_size", batch_size, "pairs per step (per process)");
     v.Field("lr", lr, "maximum learning rate of the 1cycle policy");
+    v.Field("detector_lr_scale", detector_lr_scale,
+            "LR factor of trainable SuperPoint weights (their own AdamW group)");
     v.Field("seed", seed, "seed of every random choice");
     v.Field("pct_start", pct_start, "fraction of the steps spent raising the LR");
     v.Field("div_factor", div_factor, "initial LR = lr / div_factor");
@@ -55,7 +59,8 @@ struct TrainerOptions {
     v.Field("beta2", beta2, "AdamW beta2");
     v.Field("eps", eps, "AdamW epsilon");
     v.Field("grad_clip", grad_clip, "max global gradient norm (0: off)");
-    v.Field("samples_per_subset", samples_per_subset, "draws per scene per epoch (0: dataset rule)");
+    v.Field("samples_per_subset", samples_per_subset,
+            "draws per scene per epoch (0: dataset rule)");
     v.Field("log_every", log_every, "steps between logged rows");
     v.Field("checkpoint_every", checkpoint_every, "epochs between kept checkpoints (0: off)");
     v.Field("val_pairs", val_pairs, "validation pairs per epoch (0: all)");

@@ -30,43 +30,43 @@ const char* kCsvHeader =
     "loss_translation_direction,err_rot_deg,err_t_deg,err_t_m,pairs_per_s,val_auc5,val_auc10,"
     "val_auc20,val_median_rot_deg,val_median_t_deg,val_median_t_m";
 
-std::string StateKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
-
-torch::optim::AdamWOptions& GroupOptions(torch::optim::AdamW& optimizer) {
-  return static_cast<torch::optim::AdamWOptions&>(optimizer.param_groups()[0].options());
+std::string StateKey(const torch::Tensor& p) {
+  return c10::guts::to_string(p.unsafeGetTensorImpl());
 }
 
+using NamedParameters = std::vector<std::pair<std::string, torch::Tensor>>;
+
 // AdamW moments per parameter name, so a checkpoint is independent of tensor addresses.
-void SaveOptimizer(SRPose& model, torch::optim::AdamW& optimizer, Checkpoint* ck) {
+void SaveOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer, Checkpoint* ck) {
   auto& state = optimizer.state();
-  for (const auto& item : model->named_parameters()) {
-    auto it = state.find(StateKey(item.value()));
+  for (const auto& [name, param] : params) {
+    auto it = state.find(StateKey(param));
     if (it == state.end()) continue;
     const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
-    ck->train_tensors["adamw." + item.key() + ".exp_avg"] = s.exp_avg();
-    ck->train_tensors["adamw." + item.key() + ".exp_avg_sq"] = s.exp_avg_sq();
-    ck->train_values["adamw." + item.key() + ".step"] = s.step();
+    ck->train_tensors["adamw." + name + ".exp_avg"] = s.exp_avg();
+    ck->train_tensors["adamw." + name + ".exp_avg_sq"] = s.exp_avg_sq();
+    ck->train_values["adamw." + name + ".step"] = s.step();
   }
 }
 
-void LoadOptimizer(SRPose& model, torch::optim::AdamW& optimizer, const Checkpoint& ck,
-                   const std::string& what) {
+void LoadOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer,
+                   const Checkpoint& ck, const std::string& what) {
   auto& state = optimizer.state();
-  for (const auto& item : model->named_parameters()) {
-    const std::string key = "adamw." + item.key();
+  for (const auto& [name, param] : params) {
+    const std::string key = "adamw." + name;
     auto avg = ck.train_tensors.find(key + ".exp_avg");
     if (avg == ck.train_tensors.end()) continue;  // never stepped
     auto sq = ck.train_tensors.find(key + ".exp_avg_sq");
     auto step = ck.train_values.find(key + ".step");
     SRPOSE_CHECK(sq != ck.train_tensors.end() && step != ck.train_values.end(), what,
-                 ": incomplete optimizer state for ", item.key());
-    SRPOSE_CHECK(avg->second.sizes() == item.value().sizes(), what,
-                 ": optimizer state of ", item.key(), " has the wrong shape");
+                 ": incomplete optimizer state for ", name);
+    SRPOSE_CHECK(avg->second.sizes() == param.sizes(), what, ": optimizer state of ", name,
+                 " has the wrong shape");
     auto s = std::make_unique<torch::optim::AdamWParamState>();
     s->step(step->second);
-    s->exp_avg(avg->second.to(item.value().device()).clone());
-    s->exp_avg_sq(sq->second.to(item.value().device()).clone());
-    state[StateKey(item.value())] = std::move(s);
+    s->exp_avg(avg->second.to(param.device()).clone());
+    s->exp_avg_sq(sq->second.to(param.device()).clone());
+    state[StateKey(param)] = std::move(s);
   }
 }
 
@@ -75,9 +75,9 @@ PairBatch ToDevice(PairBatch batch, const torch::Device& device) {
     if (t.defined()) t = t.to(device);
   };
   PoseInput& in = batch.input;
-  for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1, &in.intrinsics0,
-                  &in.intrinsics1, &in.mask0, &in.mask1, &in.image_size0, &in.image_size1, &in.bbox0,
-                  &batch.rotation, &batch.translation}) {
+  for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1,
+                  &in.intrinsics0, &in.intrinsics1, &in.mask0, &in.mask1, &in.image_size0,
+                  &in.image_size1, &in.bbox0, &batch.rotation, &batch.translation}) {
     move(*t);
   }
   return batch;
@@ -125,7 +125,9 @@ std::string Fmt(double v) {
 class Run {
  public:
   explicit Run(const TrainSetup& setup)
-      : s_(setup), device_(setup.trainer.device), model_(nullptr),
+      : s_(setup),
+        device_(setup.trainer.device),
+        model_(nullptr),
         sampler_(setup.train->Subsets(),
                  setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
                                                   : setup.train->SamplesPerSubset(),
@@ -133,7 +135,8 @@ class Run {
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
     rank_ = s_.distributed ? s_.distributed->rank() : 0;
     const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
-    steps_per_epoch_ = std::max<int64_t>(1, static_cast<int64_t>(sampler_.EpochLength()) / global_batch);
+    steps_per_epoch_ =
+        std::max<int64_t>(1, static_cast<int64_t>(sampler_.EpochLength()) / global_batch);
     total_steps_ = steps_per_epoch_ * s_.trainer.epochs;
   }
 
@@ -183,34 +186,83 @@ class Run {
     }
     model_->to(device_);
     model_->train();
-    torch::optim::AdamWOptions options(s_.trainer.lr);
-    options.betas({s_.trainer.max_momentum, s_.trainer.beta2}).eps(s_.trainer.eps).weight_decay(s_.trainer.weight_decay);
-    optimizer_ = std::make_unique<torch::optim::AdamW>(model_->parameters(), options);
+    MakeOptimizer();
     if (!s_.resume.empty()) Resume();
     if (s_.distributed) {
       torch::NoGradGuard no_grad;
-      s_.distributed->Broadcast(model_->parameters());
+      s_.distributed->Broadcast(Parameters());
     }
     if (IsMain()) {
       EnsureWritableDir(s_.out_dir);
       WriteFileAtomic(s_.out_dir + "/config.yaml", s_.config_yaml);
       WriteCsv();
     }
-    spdlog::info("training: {} pairs per epoch, {} steps per epoch x {} epochs, batch {} x {} process(es), {} parameters",
-                 sampler_.EpochLength(), steps_per_epoch_, s_.trainer.epochs, s_.trainer.batch_size, world_,
-                 NumParameters());
+    spdlog::info(
+        "training: {} pairs per epoch, {} steps per epoch x {} epochs, batch {} x {} process(es), "
+        "{} parameters",
+        sampler_.EpochLength(), steps_per_epoch_, s_.trainer.epochs, s_.trainer.batch_size, world_,
+        NumParameters());
   }
 
   int64_t NumParameters() {
     int64_t n = 0;
-    for (const auto& p : model_->parameters()) n += p.numel();
+    for (const auto& p : Parameters()) n += p.numel();
     return n;
+  }
+
+  // The model's parameters, then the detector's trainable ones as "extractor.<name>".
+  NamedParameters NamedTrainables() const {
+    NamedParameters out;
+    for (const auto& item : model_->named_parameters()) out.emplace_back(item.key(), item.value());
+    if (s_.detector) {
+      for (const auto& [name, p] : s_.detector->TrainableParameters()) {
+        out.emplace_back("extractor." + name, p);
+      }
+    }
+    return out;
+  }
+
+  std::vector<torch::Tensor> Parameters() const {
+    std::vector<torch::Tensor> out;
+    for (const auto& item : NamedTrainables()) out.push_back(item.second);
+    return out;
+  }
+
+  // Group 0: the model; group 1 (when the detector trains): its weights at a scaled LR.
+  void MakeOptimizer() {
+    torch::optim::AdamWOptions options(s_.trainer.lr);
+    options.betas({s_.trainer.max_momentum, s_.trainer.beta2})
+        .eps(s_.trainer.eps)
+        .weight_decay(s_.trainer.weight_decay);
+    std::vector<torch::optim::OptimizerParamGroup> groups;
+    groups.emplace_back(model_->parameters(),
+                        std::make_unique<torch::optim::AdamWOptions>(options));
+    std::vector<torch::Tensor> detector;
+    if (s_.detector) {
+      for (const auto& item : s_.detector->TrainableParameters()) detector.push_back(item.second);
+    }
+    if (!detector.empty()) {
+      auto scaled = std::make_unique<torch::optim::AdamWOptions>(options);
+      scaled->lr(s_.trainer.lr * s_.trainer.detector_lr_scale);
+      groups.emplace_back(detector, std::move(scaled));
+    }
+    optimizer_ = std::make_unique<torch::optim::AdamW>(std::move(groups), options);
+  }
+
+  void SetSchedule(const OneCycleValues& schedule) {
+    auto& groups = optimizer_->param_groups();
+    for (size_t g = 0; g < groups.size(); ++g) {
+      auto& options = static_cast<torch::optim::AdamWOptions&>(groups[g].options());
+      options.lr(g == 0 ? schedule.lr : schedule.lr * s_.trainer.detector_lr_scale);
+      options.betas({schedule.beta1, s_.trainer.beta2});
+    }
   }
 
   void Resume() {
     const Checkpoint ck = LoadCheckpoint(s_.resume);
     LoadStateDict(*model_, ck.model_state, s_.resume);
-    LoadOptimizer(model_, *optimizer_, ck, s_.resume);
+    if (s_.detector && !ck.extractor_state.empty()) s_.detector->LoadWeights(ck.extractor_state);
+    LoadOptimizer(NamedTrainables(), *optimizer_, ck, s_.resume);
     auto step = ck.train_values.find("step");
     SRPOSE_CHECK(step != ck.train_values.end(), s_.resume, ": not a training checkpoint (no step)");
     step_ = step->second;
@@ -231,14 +283,15 @@ class Run {
     std::vector<size_t> indices;
     const int64_t B = s_.trainer.batch_size;
     for (int64_t k = 0; k < B; ++k) indices.push_back(shard[(in_epoch * B + k) % shard.size()]);
-    const PairBatch batch = ToDevice(Collate(FetchPairs(*s_.train, indices, s_.trainer.workers)), device_);
     const OneCycleValues schedule = OneCycle(s_.trainer, step_, total_steps_);
-    auto& group = GroupOptions(*optimizer_);
-    group.lr(schedule.lr);
-    group.betas({schedule.beta1, s_.trainer.beta2});
+    SetSchedule(schedule);
     optimizer_->zero_grad();
+    // With a trainable detector this runs SuperPoint, so it comes after zero_grad.
+    const PairBatch batch =
+        ToDevice(Collate(s_.train->GetBatch(indices, s_.trainer.workers)), device_);
     const PoseOutput out = model_->forward(batch.input);
-    const LossTerms terms = PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
+    const LossTerms terms =
+        PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
     last_loss_ = terms.total.item<double>();
     if (!std::isfinite(last_loss_)) {
       throw DivergedError("training diverged: the loss is " + Fmt(last_loss_) + " at step " +
@@ -248,13 +301,14 @@ class Run {
     terms.total.backward();
     if (s_.distributed) {
       std::vector<torch::Tensor> grads;
-      for (const auto& p : model_->parameters()) {
+      for (const auto& p : Parameters()) {
         if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
         grads.push_back(p.grad());
       }
       s_.distributed->AllReduceMean(grads);
     }
-    if (s_.trainer.grad_clip > 0) torch::nn::utils::clip_grad_norm_(model_->parameters(), s_.trainer.grad_clip);
+    if (s_.trainer.grad_clip > 0)
+      torch::nn::utils::clip_grad_norm_(Parameters(), s_.trainer.grad_clip);
     optimizer_->step();
     ++step_;
     lr_ = schedule.lr;
@@ -267,9 +321,9 @@ class Run {
     std::ostringstream row;
     row << "train," << epoch << "," << step_ << "," << Fmt(lr_) << "," << Fmt(acc->loss / n) << ","
         << Fmt(acc->rot / n) << "," << Fmt(acc->t_angle / n) << "," << Fmt(acc->t / n) << ","
-        << Fmt(acc->t_dir / n) << "," << Fmt(acc->err_rot / n) << "," << Fmt(acc->err_t_deg / n) << ","
-        << Fmt(acc->err_t_m / n) << "," << Fmt(acc->pairs / std::max(1e-9, Seconds(acc->since)))
-        << ",,,,,,";
+        << Fmt(acc->t_dir / n) << "," << Fmt(acc->err_rot / n) << "," << Fmt(acc->err_t_deg / n)
+        << "," << Fmt(acc->err_t_m / n) << ","
+        << Fmt(acc->pairs / std::max(1e-9, Seconds(acc->since))) << ",,,,,,";
     csv_rows_.push_back(row.str());
     *acc = Accumulator{};
     if (IsMain()) WriteCsv();
@@ -280,24 +334,31 @@ class Run {
     if (!s_.val) return r;
     torch::NoGradGuard no_grad;
     model_->eval();
-    const size_t n = s_.trainer.val_pairs > 0 ? std::min<size_t>(s_.trainer.val_pairs, s_.val->Size()) : s_.val->Size();
+    const size_t n = s_.trainer.val_pairs > 0
+                         ? std::min<size_t>(s_.trainer.val_pairs, s_.val->Size())
+                         : s_.val->Size();
     std::vector<double> pose, rot, t_deg, t_m;
     double loss = 0;
     int batches = 0;
     for (size_t begin = 0; begin < n; begin += s_.trainer.batch_size) {
       std::vector<size_t> indices;
-      for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i) indices.push_back(i);
-      const PairBatch batch = ToDevice(Collate(FetchPairs(*s_.val, indices, s_.trainer.workers)), device_);
+      for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i)
+        indices.push_back(i);
+      const PairBatch batch =
+          ToDevice(Collate(s_.val->GetBatch(indices, s_.trainer.workers)), device_);
       const PoseOutput out = model_->forward(batch.input);
-      loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss).total.item<double>();
+      loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss)
+                  .total.item<double>();
       ++batches;
       for (size_t b = 0; b < indices.size(); ++b) {
-        const auto e = metrics::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
-                                           ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
+        const auto e =
+            metrics::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
+                                ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
         pose.push_back(e.pose_deg());
         rot.push_back(e.rot_deg);
         t_deg.push_back(e.t_deg);
-        t_m.push_back(metrics::TranslationDistance(ToEigenVec(out.translation[b]), ToEigenVec(batch.translation[b])));
+        t_m.push_back(metrics::TranslationDistance(ToEigenVec(out.translation[b]),
+                                                   ToEigenVec(batch.translation[b])));
       }
     }
     model_->train();
@@ -321,9 +382,11 @@ class Run {
           << Fmt(100 * v.auc5) << "," << Fmt(100 * v.auc10) << "," << Fmt(100 * v.auc20) << ","
           << Fmt(v.median_rot_deg) << "," << Fmt(v.median_t_deg) << "," << Fmt(v.median_t_m);
       csv_rows_.push_back(row.str());
-      spdlog::info("epoch {} val: loss {:.4f}, AUC@5/10/20 {:.2f}/{:.2f}/{:.2f}, median rot {:.2f} deg, t {:.2f} deg, {:.3f} m",
-                   epoch, v.loss, 100 * v.auc5, 100 * v.auc10, 100 * v.auc20, v.median_rot_deg, v.median_t_deg,
-                   v.median_t_m);
+      spdlog::info(
+          "epoch {} val: loss {:.4f}, AUC@5/10/20 {:.2f}/{:.2f}/{:.2f}, median rot {:.2f} deg, t "
+          "{:.2f} deg, {:.3f} m",
+          epoch, v.loss, 100 * v.auc5, 100 * v.auc10, 100 * v.auc20, v.median_rot_deg,
+          v.median_t_deg, v.median_t_m);
       if (v.auc20 > best_auc20_) {
         best_auc20_ = v.auc20;
         SaveCheckpointTo(s_.out_dir + "/best.ckpt");
@@ -352,8 +415,9 @@ class Run {
     ck.num_keypoints = s_.num_keypoints;
     for (const auto& [k, v] : StateDict(*model_)) ck.model_state[k] = v.detach().to(torch::kCPU);
     ck.config = s_.config_yaml;
-    ck.extractor_state = s_.extractor;
-    SaveOptimizer(model_, *optimizer_, &ck);
+    ck.extractor_state = s_.detector ? s_.detector->Weights() : s_.extractor;
+    if (s_.detector) ck.extractor_trainable = s_.detector->options().trainable;
+    SaveOptimizer(NamedTrainables(), *optimizer_, &ck);
     ck.train_values["step"] = step_;
     ck.train_values["steps_per_epoch"] = steps_per_epoch_;
     ck.train_strings["best_val_auc20"] = Fmt(best_auc20_);
@@ -375,7 +439,7 @@ class Run {
     if (!s_.distributed) return;
     torch::NoGradGuard no_grad;
     std::vector<torch::Tensor> flat;
-    for (const auto& p : model_->parameters()) flat.push_back(p.detach().reshape(-1));
+    for (const auto& p : Parameters()) flat.push_back(p.detach().reshape(-1));
     const auto mine = torch::cat(flat);
     auto reference = mine.clone();
     s_.distributed->Broadcast({reference});
@@ -417,8 +481,9 @@ std::vector<std::string> SplitCsv(const std::string& line) {
 }
 
 std::string Run::WriteCurves() {
-  viz::Series loss{"train loss", {}, {}}, val_loss{"val loss", {}, {}}, auc{"val AUC@20 (%)", {}, {}},
-      lr{"learning rate", {}, {}}, rot{"train rot err (deg)", {}, {}}, vrot{"val median rot err (deg)", {}, {}};
+  viz::Series loss{"train loss", {}, {}}, val_loss{"val loss", {}, {}},
+      auc{"val AUC@20 (%)", {}, {}}, lr{"learning rate", {}, {}},
+      rot{"train rot err (deg)", {}, {}}, vrot{"val median rot err (deg)", {}, {}};
   for (const auto& row : csv_rows_) {
     const auto c = SplitCsv(row);
     const double step = std::stod(c[2]);

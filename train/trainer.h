@@ -1,4 +1,5 @@
-// The training loop: AdamW + 1cycle over per-scene epochs of cached features, validation
+// The training loop: AdamW + 1cycle over per-scene epochs of cached features (or of images
+// through a trainable SuperPoint, TrainSetup::detector), validation
 // each epoch, atomic checkpoints (last, best by val AUC@20, every K epochs), metrics.csv,
 // exact resume, data-parallel gradients, and a PNG of the curves at the end.
 //
@@ -9,6 +10,7 @@
 #include <atomic>
 #include <string>
 
+#include "srpose/features/trainable_superpoint.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/loss.h"
 #include "srpose/model/options.h"
@@ -25,20 +27,24 @@ struct TrainSetup {
   const FeatureSource* train = nullptr;
   const FeatureSource* val = nullptr;  // may be null: no validation
   std::string out_dir;
-  std::string config_yaml;            // saved in the run folder and every checkpoint
+  std::string config_yaml;             // saved in the run folder and every checkpoint
   std::string features = "synthetic";  // detector name recorded in checkpoints
   int64_t num_keypoints = 0;
   TensorMap extractor;  // detector weights stored in every checkpoint (SuperPoint), may be empty
-  std::string init;    // checkpoint to start from (fine-tuning), or empty
-  std::string resume;  // checkpoint to continue, or empty
-  Distributed* distributed = nullptr;  // null: one process
+  // End to end (detector.trainable): the SuperPoint that `train` / `val` detect with. Its
+  // trainable weights get their own AdamW group (lr x trainer.detector_lr_scale) and are
+  // saved, fine-tuned, as the checkpoints' extractor (restored by resume).
+  TrainableSuperPoint* detector = nullptr;
+  std::string init;                         // checkpoint to start from (fine-tuning), or empty
+  std::string resume;                       // checkpoint to continue, or empty
+  Distributed* distributed = nullptr;       // null: one process
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and return
   bool progress = true;
 };
 
 struct TrainResult {
-  int64_t steps = 0;          // total steps done (including resumed ones)
-  bool interrupted = false;   // stopped by `stop` or max_steps before the end
+  int64_t steps = 0;         // total steps done (including resumed ones)
+  bool interrupted = false;  // stopped by `stop` or max_steps before the end
   double best_val_auc20 = -1;
   std::string last_checkpoint;
   std::string curves_png;
