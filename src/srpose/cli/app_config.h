@@ -30,7 +30,7 @@ struct AppConfig {
   template <class V>
   void Visit(V& v) {
     v.Section("model", model, "the SRPose regressor");
-    v.Section("detector", detector, "the frozen sparse detector");
+    v.Section("detector", detector, "the sparse detector (frozen unless detector.trainable)");
     v.Section("data", data, "the pair dataset");
     v.Section("trainer", trainer, "the training loop");
     v.Section("loss", loss, "loss weights");
@@ -38,7 +38,11 @@ struct AppConfig {
     v.Field("init", init, "checkpoint to start training from");
     v.Field("cache_dir", cache_dir, "on-disk feature cache folder");
   }
-  void Check() const {}
+  void Check() const {
+    CheckKey(detector.trainable == "none" || data.name != "synthetic_keypoints",
+             "detector.trainable", detector.trainable,
+             "needs images to detect on; data.name synthetic_keypoints has none");
+  }
 };
 
 // Loads --config (optional) and --set overrides, validates, and logs the resolved YAML.

@@ -27,7 +27,8 @@ void OnSignal(int) { g_stop = true; }
 
 // runs/<config stem>, so a fine-tuning config can name its parent's run (init:).
 std::string DefaultRunDir(const std::string& config_path) {
-  return "runs/" + (config_path.empty() ? std::string("run") : fs::path(config_path).stem().string());
+  return "runs/" +
+         (config_path.empty() ? std::string("run") : fs::path(config_path).stem().string());
 }
 
 // --resume takes a run folder (its last.ckpt) or a checkpoint file.
@@ -76,13 +77,15 @@ int RunTrain(int argc, char** argv) {
   std::string yaml;
   AppConfig config = LoadRunConfig(args, resume, &yaml);
   if (args.Has("init")) config.init = args.Get("init");
-  SetThreads(args.GetInt("threads", 0) > 0 ? args.GetInt("threads", 0)
-                                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) /
-                                                             dist_options.world_size));
+  SetThreads(args.GetInt("threads", 0) > 0
+                 ? args.GetInt("threads", 0)
+                 : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) /
+                                   dist_options.world_size));
   WarnIfReferenceBlas();
   const torch::Device device = ParseDevice(config.trainer.device);
 
   std::unique_ptr<Detector> detector;
+  std::unique_ptr<TrainableSuperPoint> trainable;
   TensorMap extractor;
   if (config.data.name != "synthetic_keypoints") {
     if (config.detector.name == "superpoint") {
@@ -91,12 +94,24 @@ int RunTrain(int argc, char** argv) {
                    "(scripts/convert_official_checkpoint.py or scripts/convert_superpoint.py)");
       extractor = LoadExtractorWeights(config.detector.weights);
     }
-    detector = MakeDetector(config.detector, extractor);
+    if (config.detector.trainable != "none") {
+      trainable = std::make_unique<TrainableSuperPoint>(config.detector, extractor);
+      spdlog::info(
+          "detector.trainable={}: the feature cache is bypassed; images go through "
+          "SuperPoint in every training step",
+          config.detector.trainable);
+    } else {
+      detector = MakeDetector(config.detector, extractor);
+    }
   }
-  const auto train = MakeFeatureSource(config.data, "train", detector.get(), config.cache_dir);
+  const auto source = [&](const std::string& split) {
+    return trainable ? MakeEndToEndSource(config.data, split, *trainable)
+                     : MakeFeatureSource(config.data, split, detector.get(), config.cache_dir);
+  };
+  const auto train = source("train");
   std::unique_ptr<FeatureSource> val;
   try {
-    val = MakeFeatureSource(config.data, "val", detector.get(), config.cache_dir);
+    val = source("val");
   } catch (const Error& e) {
     spdlog::warn("no validation split ({}); training without validation", e.what());
   }
@@ -109,7 +124,8 @@ int RunTrain(int argc, char** argv) {
   }
   if (config.model.descriptor_dim == 0) config.model.descriptor_dim = train->descriptor_dim();
   SRPOSE_CHECK(config.model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
-               config.model.descriptor_dim, " does not match the detector's ", train->descriptor_dim());
+               config.model.descriptor_dim, " does not match the detector's ",
+               train->descriptor_dim());
 
   Distributed distributed(dist_options, device);
   TrainSetup setup;
@@ -124,9 +140,11 @@ int RunTrain(int argc, char** argv) {
                ": already holds a run (last.ckpt); continue it with --resume ", setup.out_dir,
                " or choose another --out");
   setup.config_yaml = yaml;
-  setup.features = config.data.name == "synthetic_keypoints" ? "synthetic_keypoints" : config.detector.name;
+  setup.features =
+      config.data.name == "synthetic_keypoints" ? "synthetic_keypoints" : config.detector.name;
   setup.num_keypoints = config.detector.max_keypoints;
   setup.extractor = extractor;
+  setup.detector = trainable.get();
   setup.init = config.init;
   setup.resume = resume;
   setup.distributed = dist_options.world_size > 1 ? &distributed : nullptr;
@@ -134,7 +152,8 @@ int RunTrain(int argc, char** argv) {
   setup.progress = !args.Has("no-progress") && distributed.is_main();
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
-  if (distributed.is_main()) spdlog::info("run folder {}; resolved config:\n{}", setup.out_dir, yaml);
+  if (distributed.is_main())
+    spdlog::info("run folder {}; resolved config:\n{}", setup.out_dir, yaml);
 
   const TrainResult result = Train(setup);
   if (distributed.is_main()) {
