@@ -1,13 +1,15 @@
 // Training through the detector (detector.trainable): with nothing trainable it equals the
-// frozen path, the detector's weights step at the scaled learning rate, and resume restores
-// them and their optimizer state exactly.
+// frozen path (to rounding), the detector's weights step at the scaled learning rate, and resume
+// restores them and their optimizer state exactly.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include "datasets/options.h"
 #include "srpose/features/superpoint.h"
 #include "srpose/model/checkpoint.h"
+#include "srpose/model/srpose_model.h"
 #include "testing/testing.h"
+#include "train/one_cycle.h"
 #include "train/trainer.h"
 
 namespace srpose {
@@ -75,25 +77,49 @@ void ExpectEqualTensors(const TensorMap& a, const TensorMap& b) {
   }
 }
 
-TEST(EndToEnd, NoneTrainsExactlyLikeTheFrozenCachedPath) {
+// Largest |a - b| over the tensors of both maps (same keys).
+double MaxDifference(const TensorMap& a, const TensorMap& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double worst = 0;
+  for (const auto& [key, tensor] : a)
+    worst = std::max(worst, testing::MaxAbsDiff(tensor, b.at(key)));
+  return worst;
+}
+
+TEST(EndToEnd, NoneDetectsAndTrainsLikeTheFrozenPath) {
   testing::ReseedForTest();
   const std::string dir = testing::TempDir();
   const auto frozen_detector = MakeDetector(TinyDetector("none"), RandomSuperPointWeights());
   const auto frozen =
       MakeFeatureSource(TinyImages(8), "train", frozen_detector.get(), dir + "/cache");
-  Train(TinySetup(frozen.get(), dir + "/frozen"));
-
   EndToEnd none("none", 8);
-  TrainSetup s = TinySetup(none.source.get(), dir + "/none");
+  // The same keypoints; descriptors equal to rounding (one batched forward here, one
+  // forward per image there).
+  const auto batch = none.source->GetBatch({0, 1, 2, 3}, 2);
+  for (size_t i = 0; i < batch.size(); ++i) {
+    const PairFeatures want = frozen->Get(i);
+    EXPECT_TRUE(torch::equal(batch[i].keypoints0, want.keypoints0)) << i;
+    EXPECT_TRUE(torch::equal(batch[i].keypoints1, want.keypoints1)) << i;
+    EXPECT_LT(testing::MaxAbsDiff(batch[i].descriptors0, want.descriptors0), 1e-6) << i;
+    EXPECT_FALSE(batch[i].descriptors0.requires_grad());
+  }
+  // A larger AdamW eps keeps Adam from scaling rounding-level gradients (exactly zero in
+  // exact arithmetic) up to +-lr, as in the data-parallel test.
+  TrainSetup s = TinySetup(frozen.get(), dir + "/frozen");
+  s.trainer.eps = 1e-4;
+  Train(s);
+  s = TinySetup(none.source.get(), dir + "/none");
+  s.trainer.eps = 1e-4;
   s.detector = &none.detector;
   Train(s);
   const Checkpoint a = LoadCheckpoint(dir + "/frozen/last.ckpt");
   const Checkpoint b = LoadCheckpoint(dir + "/none/last.ckpt");
   EXPECT_EQ(b.train_values.at("step"), 4);
-  ExpectEqualTensors(a.model_state, b.model_state);
-  ExpectEqualTensors(a.train_tensors, b.train_tensors);
+  EXPECT_LT(MaxDifference(a.model_state, b.model_state), 1e-5);
+  EXPECT_LT(MaxDifference(a.train_tensors, b.train_tensors), 1e-5);
   ExpectEqualTensors(RandomSuperPointWeights(), b.extractor_state);
   EXPECT_EQ(b.extractor_trainable, "none");
+  EXPECT_EQ(a.train_tensors.size(), b.train_tensors.size());  // no detector state
 }
 
 double MaxChange(const TensorMap& before, const TensorMap& after, const std::string& prefix) {
@@ -119,9 +145,12 @@ TEST(EndToEnd, DetectorWeightsStepAtTheScaledLearningRate) {
   const Checkpoint ck = LoadCheckpoint(dir + "/last.ckpt");
   EXPECT_EQ(ck.extractor_trainable, "descriptor_head");
   const TensorMap start = RandomSuperPointWeights();
-  const double first_lr = s.trainer.lr / s.trainer.div_factor;
-  EXPECT_NEAR(MaxChange(start, ck.extractor_state, "convDb"), first_lr * 0.25, 1e-3 * first_lr);
-  EXPECT_NEAR(MaxChange(start, ck.extractor_state, "convDa"), first_lr * 0.25, 1e-3 * first_lr);
+  torch::manual_seed(static_cast<uint64_t>(s.trainer.seed));  // the trainer's model init
+  const TensorMap model_start = StateDict(*SRPose(s.model, superpoint::kDescriptorDim));
+  const double lr = OneCycle(s.trainer, 0, 2).lr;  // step 0 of 2 (2 epochs of one step)
+  EXPECT_NEAR(MaxChange(model_start, ck.model_state, ""), lr, 1e-3 * lr);
+  EXPECT_NEAR(MaxChange(start, ck.extractor_state, "convDb"), 0.25 * lr, 1e-3 * lr);
+  EXPECT_NEAR(MaxChange(start, ck.extractor_state, "convDa"), 0.25 * lr, 1e-3 * lr);
   EXPECT_EQ(MaxChange(start, ck.extractor_state, "conv1"), 0);
   EXPECT_EQ(MaxChange(start, ck.extractor_state, "convP"), 0);
   EXPECT_TRUE(ck.train_tensors.count("adamw.extractor.convDb.weight.exp_avg"));
