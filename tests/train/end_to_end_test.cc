@@ -1,5 +1,5 @@
 // Training through the detector (detector.trainable): with nothing trainable it equals the
-// frozen path (to rounding), the detector's weights step at the scaled learning rate, and resume
+// frozen path bit for bit, the detector's weights step at the scaled learning rate, and resume
 // restores them and their optimizer state exactly.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -77,49 +77,31 @@ void ExpectEqualTensors(const TensorMap& a, const TensorMap& b) {
   }
 }
 
-// Largest |a - b| over the tensors of both maps (same keys).
-double MaxDifference(const TensorMap& a, const TensorMap& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double worst = 0;
-  for (const auto& [key, tensor] : a)
-    worst = std::max(worst, testing::MaxAbsDiff(tensor, b.at(key)));
-  return worst;
-}
-
-TEST(EndToEnd, NoneDetectsAndTrainsLikeTheFrozenPath) {
+TEST(EndToEnd, NoneDetectsAndTrainsExactlyLikeTheFrozenPath) {
   testing::ReseedForTest();
   const std::string dir = testing::TempDir();
   const auto frozen_detector = MakeDetector(TinyDetector("none"), RandomSuperPointWeights());
   const auto frozen =
       MakeFeatureSource(TinyImages(8), "train", frozen_detector.get(), dir + "/cache");
   EndToEnd none("none", 8);
-  // The same keypoints; descriptors equal to rounding (one batched forward here, one
-  // forward per image there).
   const auto batch = none.source->GetBatch({0, 1, 2, 3}, 2);
   for (size_t i = 0; i < batch.size(); ++i) {
     const PairFeatures want = frozen->Get(i);
     EXPECT_TRUE(torch::equal(batch[i].keypoints0, want.keypoints0)) << i;
-    EXPECT_TRUE(torch::equal(batch[i].keypoints1, want.keypoints1)) << i;
-    EXPECT_LT(testing::MaxAbsDiff(batch[i].descriptors0, want.descriptors0), 1e-6) << i;
+    EXPECT_TRUE(torch::equal(batch[i].descriptors1, want.descriptors1)) << i;
     EXPECT_FALSE(batch[i].descriptors0.requires_grad());
   }
-  // A larger AdamW eps keeps Adam from scaling rounding-level gradients (exactly zero in
-  // exact arithmetic) up to +-lr, as in the data-parallel test.
-  TrainSetup s = TinySetup(frozen.get(), dir + "/frozen");
-  s.trainer.eps = 1e-4;
-  Train(s);
-  s = TinySetup(none.source.get(), dir + "/none");
-  s.trainer.eps = 1e-4;
+  Train(TinySetup(frozen.get(), dir + "/frozen"));
+  TrainSetup s = TinySetup(none.source.get(), dir + "/none");
   s.detector = &none.detector;
   Train(s);
   const Checkpoint a = LoadCheckpoint(dir + "/frozen/last.ckpt");
   const Checkpoint b = LoadCheckpoint(dir + "/none/last.ckpt");
   EXPECT_EQ(b.train_values.at("step"), 4);
-  EXPECT_LT(MaxDifference(a.model_state, b.model_state), 1e-5);
-  EXPECT_LT(MaxDifference(a.train_tensors, b.train_tensors), 1e-5);
+  ExpectEqualTensors(a.model_state, b.model_state);
+  ExpectEqualTensors(a.train_tensors, b.train_tensors);  // no detector state either
   ExpectEqualTensors(RandomSuperPointWeights(), b.extractor_state);
   EXPECT_EQ(b.extractor_trainable, "none");
-  EXPECT_EQ(a.train_tensors.size(), b.train_tensors.size());  // no detector state
 }
 
 double MaxChange(const TensorMap& before, const TensorMap& after, const std::string& prefix) {

@@ -48,30 +48,36 @@ std::vector<std::pair<std::string, torch::Tensor>> TrainableSuperPoint::Trainabl
   return out;
 }
 
-std::vector<Features> TrainableSuperPoint::DetectTensor(const torch::Tensor& images) const {
+Features TrainableSuperPoint::DetectOne(const torch::Tensor& image) const {
   SuperPointNetImpl& net = *net_.ptr();
   torch::Tensor features;
   {
     // The encoder keeps its activations for backward only when it trains.
     torch::AutoGradMode mode(at::GradMode::is_enabled() && options_.trainable == "all");
-    features = net.Encode(images);
+    features = net.Encode(image);
   }
   torch::Tensor scores;
   {
     torch::NoGradGuard no_grad;
     scores = superpoint::SimpleNms(net.Scores(features.detach()), options_.nms_radius).cpu();
   }
-  const torch::Tensor maps = net.Describe(features);
-  std::vector<Features> out(images.size(0));
-  for (int64_t b = 0; b < images.size(0); ++b) {
-    auto [keypoints, kept] = superpoint::SelectKeypoints(scores[b], options_);
-    Features& f = out[b];
-    f.descriptors = superpoint::SampleDescriptors(keypoints.to(maps.device()), maps[b]);
-    f.keypoints = keypoints.contiguous();
-    f.scores = kept.contiguous();
-    f.width = static_cast<int>(images.size(3));
-    f.height = static_cast<int>(images.size(2));
-  }
+  const torch::Tensor map = net.Describe(features)[0];
+  auto [keypoints, kept] = superpoint::SelectKeypoints(scores[0], options_);
+  Features f;
+  f.descriptors = superpoint::SampleDescriptors(keypoints.to(map.device()), map);
+  f.keypoints = keypoints.contiguous();
+  f.scores = kept.contiguous();
+  f.width = static_cast<int>(image.size(3));
+  f.height = static_cast<int>(image.size(2));
+  return f;
+}
+
+std::vector<Features> TrainableSuperPoint::DetectTensor(const torch::Tensor& images) const {
+  // One image per forward, as the frozen detector runs the training images: the same
+  // results to the bit, and small buffers that the allocator reuses (first touches of
+  // fresh batch-sized buffers are slow on CPU).
+  std::vector<Features> out;
+  for (int64_t b = 0; b < images.size(0); ++b) out.push_back(DetectOne(images.narrow(0, b, 1)));
   return out;
 }
 

@@ -29,7 +29,8 @@ class TrainableSuperPoint {
   std::vector<Features> Detect(const std::vector<cv::Mat>& gray,
                                const std::vector<cv::Size>& originals) const;
   // The same on an image batch [B, 1, H, W] of the net's dtype, keypoints in the
-  // detection frame (the double-precision gradient tests use this).
+  // detection frame (the double-precision gradient tests use this). Each image is its own
+  // forward within the batch's graph.
   std::vector<Features> DetectTensor(const torch::Tensor& images) const;
 
   // The weights the optimizer trains, with their names (conv1a.weight, ...).
@@ -40,6 +41,8 @@ class TrainableSuperPoint {
   const DetectorOptions& options() const { return options_; }
 
  private:
+  Features DetectOne(const torch::Tensor& image) const;  // [1, 1, H, W]
+
   DetectorOptions options_;
   torch::Device device_;
   SuperPointNet net_;
