@@ -223,8 +223,12 @@ TEST(TrainCli, DescriptorHeadRunLowersTheLossAndInferUsesTheFineTunedDetector) {
   const PoseResult before =
       PoseEstimator(dir + "/frozen.ckpt", detector).Estimate(image0, pair.K0m, image1, pair.K1m);
   ASSERT_TRUE(tuned.valid && before.valid);
-  EXPECT_LT(MaxRotationDiff(rotation, tuned.R_0to1), 1e-5);
-  EXPECT_GT(MaxRotationDiff(rotation, before.R_0to1), 1e-4);
+  const double to_tuned = MaxRotationDiff(rotation, tuned.R_0to1);
+  const double to_before = MaxRotationDiff(rotation, before.R_0to1);
+  std::printf("loss %.4f -> %.4f; infer vs fine-tuned detector %.3g, vs original %.3g\n",
+              loss.front(), loss.back(), to_tuned, to_before);
+  EXPECT_LT(to_tuned, 1e-5);
+  EXPECT_GT(to_before, 1e-4);
 }
 
 TEST(TrainCli, TrainableDetectorNeedsSuperPointAndImages) {
