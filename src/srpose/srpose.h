@@ -68,8 +68,9 @@ class PoseEstimator {
  public:
   // Loads the checkpoint (native, or converted from a released one) and builds the
   // detector. The detector must match the checkpoint's features (its `name`, hence its
-  // descriptor width); SuperPoint weights come from detector.weights when set, else from
-  // the checkpoint's extractor tensors. Throws srpose::Error on any mismatch.
+  // descriptor width); SuperPoint weights are the checkpoint's own when it fine-tuned them
+  // (detector.trainable), else detector.weights when set, else the checkpoint's extractor
+  // tensors. Throws srpose::Error on any mismatch.
   explicit PoseEstimator(const std::string& checkpoint,
                          const DetectorOptions& detector = DetectorOptions());
   ~PoseEstimator();
