@@ -138,6 +138,8 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   }
   ck.model_state = top.Sub("model").Tensors();
   ck.extractor_state = top.Has("extractor") ? top.Sub("extractor").Tensors() : TensorMap{};
+  ck.extractor_trainable =
+      top.Has("extractor_trainable") ? top.Str("extractor_trainable") : std::string("none");
   ck.config = top.Has("config") ? top.Str("config") : "";
   if (top.Has("train")) {
     const DictReader train = top.Sub("train");
@@ -175,6 +177,7 @@ void SaveCheckpoint(const Checkpoint& ck, const std::string& path) {
   top.insert("hyper_parameters", hp);
   top.insert("model", ToDict(ck.model_state));
   top.insert("extractor", ToDict(ck.extractor_state));
+  top.insert("extractor_trainable", ck.extractor_trainable);
   top.insert("config", ck.config);
   if (!ck.train_tensors.empty() || !ck.train_values.empty() || !ck.train_strings.empty()) {
     auto values = StringDict(c10::IntType::get());
