@@ -41,11 +41,18 @@ def convert_frame(path):
     }
 
 
+def fail(message):
+    print(f"convert_ho3d_meta: {message}", file=sys.stderr)
+    sys.exit(1)
+
+
 def main(argv):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("root", help="HO3D v3 folder (with train/, evaluation/)")
     parser.add_argument("--splits", nargs="+", default=["train", "evaluation"])
     args = parser.parse_args(argv)
+    if not os.path.isdir(args.root):
+        fail(f"{args.root}: no such folder")
     count = 0
     for split in args.splits:
         split_dir = os.path.join(args.root, split)
@@ -57,11 +64,22 @@ def main(argv):
                 continue
             frames = {}
             for name in sorted(n for n in os.listdir(meta_dir) if n.endswith(".pkl")):
-                frames[name[:-4]] = convert_frame(os.path.join(meta_dir, name))
+                source = os.path.join(meta_dir, name)
+                try:
+                    frames[name[:-4]] = convert_frame(source)
+                except Exception as e:  # any unreadable pickle ends with one line
+                    first = str(e).splitlines()[0] if str(e) else ""
+                    fail(f"{source}: not an HO3D meta pickle ({type(e).__name__}: {first})")
             target = os.path.join(split_dir, seq, "meta.json")
-            with open(target + ".tmp", "w") as f:
-                json.dump(frames, f)
-            os.replace(target + ".tmp", target)
+            tmp = f"{target}.tmp.{os.getpid()}"
+            try:
+                with open(tmp, "w") as f:
+                    json.dump(frames, f)
+                os.replace(tmp, target)
+            except OSError as e:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+                fail(f"{target}: cannot write ({e.strerror})")
             count += 1
     print(f"converted {count} sequences")
     return 0

@@ -53,6 +53,23 @@ def convert_one(path):
     return out
 
 
+def fail(message):
+    print(f"convert_megadepth_index: {message}", file=sys.stderr)
+    sys.exit(1)
+
+
+def write_json_atomic(target, data):
+    tmp = f"{target}.tmp.{os.getpid()}"
+    try:
+        with open(tmp, "w") as f:
+            json.dump(data, f)
+        os.replace(tmp, target)
+    except OSError as e:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        fail(f"{target}: cannot write ({e.strerror})")
+
+
 def main(argv):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("folders", nargs="+", help="folders of scene-info .npz pickles")
@@ -60,16 +77,22 @@ def main(argv):
     args = parser.parse_args(argv)
     count = 0
     for folder in args.folders:
+        if not os.path.isdir(folder):
+            fail(f"{folder}: no such folder")
         names = sorted(n for n in os.listdir(folder) if n.endswith(".npz"))
         for name in names:
             target_dir = args.out or folder
-            os.makedirs(target_dir, exist_ok=True)
-            target = os.path.join(target_dir, name[:-4] + ".json")
-            data = convert_one(os.path.join(folder, name))
-            tmp = target + ".tmp"
-            with open(tmp, "w") as f:
-                json.dump(data, f)
-            os.replace(tmp, target)
+            try:
+                os.makedirs(target_dir, exist_ok=True)
+            except OSError as e:
+                fail(f"{target_dir}: cannot create the output folder ({e.strerror})")
+            source = os.path.join(folder, name)
+            try:
+                data = convert_one(source)
+            except Exception as e:  # any unreadable scene info ends with one line
+                first = str(e).splitlines()[0] if str(e) else ""
+                fail(f"{source}: not a scene-info pickle ({type(e).__name__}: {first})")
+            write_json_atomic(os.path.join(target_dir, name[:-4] + ".json"), data)
             count += 1
     print(f"converted {count} scene infos")
     return 0

@@ -34,22 +34,22 @@ def install_lightning_stand_in():
     sys.modules["lightning.fabric.utilities.data"] = data
 
 
-def convert(source):
+def convert(source, src):
     import torch
 
     if not isinstance(source, dict) or "state_dict" not in source:
-        fail("input has no 'state_dict': not a Lightning checkpoint")
+        fail(f"{src}: has no 'state_dict': not a Lightning checkpoint")
     state = source["state_dict"]
     hparams = dict(source.get("hyper_parameters") or {})
     for key in ("task", "n_layers", "num_heads", "features"):
         if key not in hparams:
-            fail(f"hyper_parameters lack '{key}' (found: {sorted(hparams)})")
+            fail(f"{src}: hyper_parameters lack '{key}' (found: {sorted(hparams)})")
     model = {k[len("module."):]: v.detach().clone().contiguous()
              for k, v in state.items() if k.startswith("module.")}
     extractor = {k[len("extractor."):]: v.detach().clone().contiguous()
                  for k, v in state.items() if k.startswith("extractor.")}
     if "posenc.weight" not in model:
-        fail("state_dict has no 'module.posenc.weight': not an SRPose checkpoint")
+        fail(f"{src}: state_dict has no 'module.posenc.weight': not an SRPose checkpoint")
     d_model = int(model["posenc.weight"].shape[0]) * int(hparams["num_heads"])
     if "input_proj.weight" in model:
         descriptor_dim = int(model["input_proj.weight"].shape[1])
@@ -88,15 +88,18 @@ def main(argv):
         source = torch.load(src, map_location="cpu")
     except Exception as e:  # any unreadable input ends with one line
         fail(f"{src}: cannot read as a torch checkpoint ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})")
-    out = convert(source)
+    try:
+        out = convert(source, src)
+    except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:  # odd content
+        fail(f"{src}: not a convertible SRPose checkpoint ({type(e).__name__}: {e})")
     tmp = f"{dst}.tmp.{os.getpid()}"
     try:
         torch.save(out, tmp)
         os.replace(tmp, dst)
-    except OSError as e:
+    except (OSError, RuntimeError) as e:  # torch.save reports a missing folder as RuntimeError
         if os.path.exists(tmp):
             os.unlink(tmp)
-        fail(f"{dst}: cannot write ({e.strerror})")
+        fail(f"{dst}: cannot write ({getattr(e, 'strerror', None) or str(e).splitlines()[0]})")
     hp = out["hyper_parameters"]
     print(f"wrote {dst}: task {hp['task']}, {hp['n_layers']} layers, {hp['num_heads']} heads, "
           f"features {hp['features']} ({hp['descriptor_dim']}-d), {len(out['model'])} model and "

@@ -91,15 +91,18 @@ def main(argv):
     except Exception as e:  # any unreadable input ends with one line
         first = str(e).splitlines()[0] if str(e) else ""
         fail(f"{src}: cannot read as a torch file ({type(e).__name__}: {first})")
-    out, ignored = convert(state_dict_of(source, src), src)
+    try:
+        out, ignored = convert(state_dict_of(source, src), src)
+    except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:  # odd content
+        fail(f"{src}: not a SuperPoint state dict ({type(e).__name__}: {e})")
     tmp = f"{dst}.tmp.{os.getpid()}"
     try:
         torch.save(out, tmp)
         os.replace(tmp, dst)
-    except OSError as e:
+    except (OSError, RuntimeError) as e:  # torch.save reports a missing folder as RuntimeError
         if os.path.exists(tmp):
             os.unlink(tmp)
-        fail(f"{dst}: cannot write ({e.strerror})")
+        fail(f"{dst}: cannot write ({getattr(e, 'strerror', None) or str(e).splitlines()[0]})")
     note = f" (ignored {len(ignored)} other tensors)" if ignored else ""
     print(f"wrote {dst}: {len(out['extractor'])} SuperPoint tensors{note}")
 
