@@ -13,6 +13,7 @@ option(SRPOSE_BUILD_TESTS "Build the unit tests" ON)
 option(SRPOSE_WERROR "Treat warnings as errors in srpose code" ON)
 option(SRPOSE_NATIVE "Optimise for the build machine (-march=native); off in what ships" OFF)
 set(SRPOSE_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
+option(SRPOSE_FUZZ "libFuzzer binaries of the parsers (clang only; scripts/fuzz.sh)" OFF)
 
 # Torch: Debian's libtorch-dev by default, any LibTorch (CUDA included) via CMAKE_PREFIX_PATH.
 find_package(Torch REQUIRED)

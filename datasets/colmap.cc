@@ -89,10 +89,12 @@ void ReadCamerasText(const std::string& path, ColmapModel* model) {
     SRPOSE_CHECK(f.size() >= 4, path, ": camera line needs ID MODEL WIDTH HEIGHT PARAMS");
     std::vector<double> params;
     for (size_t i = 4; i < f.size(); ++i) params.push_back(data::ParseDouble(f[i], path));
-    const auto id = static_cast<int64_t>(data::ParseDouble(f[0], path));
-    model->cameras[id] = MakeCamera(
-        FindModel(f[1], -1, path), static_cast<int>(data::ParseDouble(f[2], path)),
-        static_cast<int>(data::ParseDouble(f[3], path)), params, path + ": camera " + f[0]);
+    const int64_t id = data::ParseInteger(f[0], path);
+    const int64_t width = data::ParseInteger(f[2], path), height = data::ParseInteger(f[3], path);
+    SRPOSE_CHECK(width > 0 && height > 0 && width < (1 << 20) && height < (1 << 20), path,
+                 ": camera ", f[0], ": image size ", f[2], "x", f[3]);
+    model->cameras[id] = MakeCamera(FindModel(f[1], -1, path), static_cast<int>(width),
+                                    static_cast<int>(height), params, path + ": camera " + f[0]);
   }
 }
 
@@ -101,10 +103,10 @@ ColmapImage ParseImageLine(const std::vector<std::string>& f, const std::string&
   double v[8];
   for (int i = 0; i < 8; ++i) v[i] = data::ParseDouble(f[i + 1], path);
   ColmapImage image;
-  image.id = static_cast<int64_t>(data::ParseDouble(f[0], path));
+  image.id = data::ParseInteger(f[0], path);
   image.cam_from_world.R = data::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
   image.cam_from_world.t = Eigen::Vector3d(v[4], v[5], v[6]);
-  image.camera = static_cast<int64_t>(v[7]);
+  image.camera = data::ParseInteger(f[8], path);
   image.name = f[9];
   for (size_t i = 10; i < f.size(); ++i) image.name += " " + f[i];
   return image;
@@ -125,7 +127,7 @@ void ReadPointsText(const std::string& path, ColmapModel* model) {
                  ": point line needs ID X Y Z R G B ERROR (IMAGE_ID POINT2D_IDX)*");
     std::vector<int64_t> track;
     for (size_t i = 8; i < f.size(); i += 2) {
-      track.push_back(static_cast<int64_t>(data::ParseDouble(f[i], path)));
+      track.push_back(data::ParseInteger(f[i], path));
     }
     model->tracks.push_back(std::move(track));
   }

@@ -165,6 +165,14 @@ double ParseDouble(const std::string& token, const std::string& source) {
   return value;
 }
 
+int64_t ParseInteger(const std::string& token, const std::string& source) {
+  const double value = ParseDouble(token, source);
+  // Whole numbers of a sane size only: a cast of NaN, inf or 1e300 would be undefined.
+  SRPOSE_CHECK(std::abs(value) < 1e15 && value == std::floor(value), source, ": '", token,
+               "' is not an integer");
+  return static_cast<int64_t>(value);
+}
+
 std::vector<double> ReadNumbers(const std::string& path, size_t count) {
   RequireFile(path, "file");
   std::vector<double> values;

@@ -70,6 +70,8 @@ std::vector<std::string> ReadLines(const std::string& path);
 std::vector<std::string> SplitWhitespace(const std::string& line);
 // Parses a finite-or-not double, throwing "<source>: '<token>' is not a number".
 double ParseDouble(const std::string& token, const std::string& source);
+// A whole number below 1e15 in magnitude (ids, sizes), else the same kind of error.
+int64_t ParseInteger(const std::string& token, const std::string& source);
 // All whitespace-separated numbers of a text file; throws unless there are `count` of them.
 std::vector<double> ReadNumbers(const std::string& path, size_t count);
 // First whitespace-separated token of every non-empty line of a list file.

@@ -66,7 +66,7 @@ BopScene ReadBopScene(const std::string& dir) {
              {}};
   SRPOSE_CHECK(s.gt.is_object(), dir, "/scene_gt.json: expected an object keyed by frame");
   for (const auto& item : s.gt.items()) {
-    s.frames.push_back(static_cast<int>(data::ParseDouble(item.key(), dir + "/scene_gt.json")));
+    s.frames.push_back(static_cast<int>(data::ParseInteger(item.key(), dir + "/scene_gt.json")));
   }
   std::sort(s.frames.begin(), s.frames.end());
   return s;
@@ -264,7 +264,9 @@ PairSample LinemodTestDataset::ParseRecord(const nlohmann::json& r, const std::s
   const size_t a = name.find('/'), b = name.find('/', a + 1);
   SRPOSE_CHECK(a != std::string::npos && b != std::string::npos, what, ": pair name '", name,
                "' is not test/<obj>/rgb/<frame>.png");
-  const int object = static_cast<int>(data::ParseDouble(name.substr(a + 1, b - a - 1), what));
+  const int64_t id = data::ParseInteger(name.substr(a + 1, b - a - 1), what);
+  SRPOSE_CHECK(id >= 0 && id < 1000000, what, ": object id ", id, " out of range");
+  const int object = static_cast<int>(id);
   s.scene = "obj" + Pad6(object);
   models_.push_back(ModelPath(root_, object));
   data::RequireFile(models_.back(), what + ": object model");

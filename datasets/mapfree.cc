@@ -8,6 +8,8 @@
 // identity), every val_stride-th query in val. K is rescaled to the (width, height) target
 // by S = [[sx, 0, sx/2 - 0.5], [0, sy, sy/2 - 0.5], [0, 0, 1]]. Scenes are taken in sorted
 // order (the original lists the folder unsorted; only the order differs).
+#include <algorithm>
+#include <cctype>
 #include <cstdio>
 
 #include "datasets/common.h"
@@ -170,8 +172,11 @@ void MapFreeDataset::AddQueryPairs(const MapFreeScene& scene, uint32_t id) {
   for (size_t row = 0; row < scene.query_order.size(); row += stride) {
     const std::string& query = scene.query_order[row];
     SRPOSE_CHECK(scene.frames.at(query).has_K, poses, ": ", query, " has no intrinsics line");
-    SRPOSE_CHECK(query.size() >= 9, poses, ": frame name too short: ", query);
-    const int frame = std::stoi(query.substr(query.size() - 9, 5));
+    // seq1/frame_NNNNN.jpg: the pair id is the frame number.
+    const std::string digits = query.size() >= 9 ? query.substr(query.size() - 9, 5) : "";
+    SRPOSE_CHECK(digits.size() == 5 && std::all_of(digits.begin(), digits.end(), ::isdigit), poses,
+                 ": query name is not seq1/frame_NNNNN.jpg: ", query);
+    const int frame = std::stoi(digits);
     pairs_.push_back({id, kReference, query, scene.name + "/" + std::to_string(frame), true});
   }
 }

@@ -1,5 +1,6 @@
 #include "datasets/object_points.h"
 
+#include <cmath>
 #include <cstring>
 #include <sstream>
 
@@ -58,7 +59,12 @@ PlyHeader ParsePlyHeader(const std::string& bytes, const std::string& path) {
       h.binary = f[1] != "ascii";
     } else if (f[0] == "element" && f.size() == 3) {
       element = f[1];
-      if (element == "vertex") h.vertices = std::stoll(f[2]);
+      if (element == "vertex") {
+        const double n = data::ParseDouble(f[2], path);
+        SRPOSE_CHECK(n >= 0 && n < 1e9 && n == std::floor(n), path, ": bad vertex count '", f[2],
+                     "'");
+        h.vertices = static_cast<int64_t>(n);
+      }
     } else if (f[0] == "property" && element == "vertex") {
       SRPOSE_CHECK(f.size() == 3, path, ": unsupported vertex property '", line, "'");
       h.properties.emplace_back(f[1], f[2]);

@@ -11,7 +11,7 @@ target_compile_definitions(srpose_testing PRIVATE
   SRPOSE_DEFAULT_BUILD_DIR="${CMAKE_BINARY_DIR}"
   SRPOSE_DEFAULT_SOURCE_DIR="${SRPOSE_ROOT}")
 
-foreach(dir core geometry features model metrics viz datasets train eval api cli)
+foreach(dir core geometry features model metrics viz datasets train eval api cli fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -25,6 +25,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Writes a kill -9 interrupted leave "<file>.tmp.<pid>" behind (never read); a run that
+// starts or resumes in the folder clears them.
+void RemoveStaleTemporaries(const std::string& dir) {
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    const std::string name = entry.path().filename().string();
+    const size_t at = name.rfind(".tmp.");
+    if (at == std::string::npos || at + 5 == name.size()) continue;
+    if (name.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;
+    std::error_code ec;
+    fs::remove(entry.path(), ec);
+  }
+}
+
 const char* kCsvHeader =
     "phase,epoch,step,lr,loss,loss_rotation_angle,loss_translation_angle,loss_translation,"
     "loss_translation_direction,err_rot_deg,err_t_deg,err_t_m,pairs_per_s,val_auc5,val_auc10,"
@@ -193,6 +206,7 @@ class Run {
     }
     if (IsMain()) {
       EnsureWritableDir(s_.out_dir);
+      RemoveStaleTemporaries(s_.out_dir);
       WriteFileAtomic(s_.out_dir + "/config.yaml", s_.config_yaml);
       WriteCsv();
     }

@@ -72,6 +72,7 @@ int RunDetect(int argc, char** argv) {
   }
   const auto detector = MakeDetector(options, weights);
   const cv::Mat image = ReadImage(image_path);
+  features::CheckImage(image, image_path);
   const auto start = std::chrono::steady_clock::now();
   const Features f = detector->DetectOne(image);
   const double ms =

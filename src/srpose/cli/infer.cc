@@ -131,6 +131,8 @@ int InferImages(const Args& args, const AppConfig& config) {
   }
   const cv::Mat image0 = ReadImage(args.Require("image0"));
   const cv::Mat image1 = ReadImage(args.Require("image1"));
+  features::CheckImage(image0, args.Get("image0"));  // named by file, not "image 0"
+  features::CheckImage(image1, args.Get("image1"));
   const PoseEstimator estimator(args.Require("checkpoint"), detector);
   const PoseResult r = estimator.Estimate(image0, K0, image1, K1, box0);
   SRPOSE_CHECK(r.valid, "no pose for ", args.Get("image0"), " and ", args.Get("image1"), ": ",

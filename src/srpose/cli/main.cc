@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 #include <functional>
+#include <opencv2/core/utils/logger.hpp>
 #include <string>
 #include <vector>
 
@@ -39,9 +40,10 @@ void PrintUsage() {
   for (const auto& c : Commands()) std::fprintf(stderr, "  %-10s %s\n", c.name, c.help);
 }
 
-// One line on stderr per failure: the first line of the message.
+// One line on stderr per failure: the first line of the message (usage errors append the
+// flag list, which --help prints on its own).
 void PrintError(const std::string& message) {
-  std::fprintf(stderr, "srpose: error: %s\n", message.c_str());
+  std::fprintf(stderr, "srpose: error: %s\n", message.substr(0, message.find('\n')).c_str());
 }
 
 }  // namespace
@@ -50,6 +52,9 @@ int main(int argc, char** argv) {
   srpose::ReexecWithThreadPolicy(argv);
   srpose::TuneAllocator();
   spdlog::set_pattern("[%H:%M:%S %^%l%$] %v");
+  // OpenCV's own warnings (e.g. an image header it refuses) would add lines to stderr;
+  // srpose reports those failures itself.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_ERROR);
   if (const char* level = std::getenv("SRPOSE_LOG"))
     spdlog::set_level(spdlog::level::from_str(level));
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
@@ -66,6 +71,9 @@ int main(int argc, char** argv) {
     } catch (const c10::Error& e) {
       const std::string msg = e.what_without_backtrace();
       PrintError(msg.substr(0, msg.find('\n')));
+      return 1;
+    } catch (const std::bad_alloc&) {
+      PrintError(std::string(argv[1]) + ": out of memory");
       return 1;
     } catch (const std::exception& e) {
       PrintError(e.what());

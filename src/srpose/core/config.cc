@@ -22,12 +22,18 @@ std::string Describe(const YAML::Node& node) {
   return out.c_str();
 }
 
+// The key of a map entry; YAML allows lists or maps as keys, configs do not.
+std::string KeyOf(const YAML::Node& key, const std::string& where) {
+  SRPOSE_CHECK(key.IsScalar(), "config ", where, ": keys must be plain names, got ", Describe(key));
+  return key.Scalar();
+}
+
 // Records the origin of every leaf under `node`.
 void RecordOrigins(const YAML::Node& node, const std::string& prefix, const std::string& file,
                    std::map<std::string, std::string>* origin) {
   if (node.IsMap()) {
     for (const auto& item : node) {
-      RecordOrigins(item.second, Join(prefix, item.first.as<std::string>()), file, origin);
+      RecordOrigins(item.second, Join(prefix, KeyOf(item.first, file)), file, origin);
     }
   } else {
     (*origin)[prefix] = file;
@@ -37,7 +43,7 @@ void RecordOrigins(const YAML::Node& node, const std::string& prefix, const std:
 // Deep-merges `over` into `base` (maps merge key by key, anything else replaces).
 void Merge(YAML::Node base, const YAML::Node& over) {
   for (const auto& item : over) {
-    const std::string key = item.first.as<std::string>();
+    const std::string key = KeyOf(item.first, "merge");
     YAML::Node existing = base[key];
     if (existing.IsMap() && item.second.IsMap()) {
       Merge(existing, item.second);
@@ -77,6 +83,10 @@ void LoadInto(const std::string& path, std::vector<std::string>* chain, ConfigSo
     SRPOSE_CHECK(seen != canonical, "config ", path, ": 'base' cycle (", path,
                  " is already being loaded)");
   }
+  std::error_code ec;
+  // A folder or a device (e.g. a base: /dev/zero) would never yield a config.
+  SRPOSE_CHECK(!fs::exists(path, ec) || fs::is_regular_file(path, ec), "config ", path,
+               ": not a regular file");
   std::ifstream in(path);
   SRPOSE_CHECK(in.good(), "config ", path, ": cannot open the file");
   std::stringstream text;
@@ -91,8 +101,8 @@ void LoadInto(const std::string& path, std::vector<std::string>* chain, ConfigSo
     node.remove("base");
   }
   chain->pop_back();
+  RecordOrigins(node, "", path, &out->origin);  // first: it names the file of a bad key
   Merge(out->root, node);
-  RecordOrigins(node, "", path, &out->origin);
 }
 
 std::vector<std::string> SplitKey(const std::string& key) {
@@ -120,8 +130,8 @@ ConfigSource LoadConfigFile(const std::string& path) {
 ConfigSource LoadConfigText(const std::string& text, const std::string& name) {
   ConfigSource source;
   YAML::Node node = ParseYaml(text, name);
-  Merge(source.root, node);
   RecordOrigins(node, "", name, &source.origin);
+  Merge(source.root, node);
   return source;
 }
 
@@ -174,7 +184,7 @@ void ConfigReader::Fail(const std::string& key, const YAML::Node& value,
 
 void ConfigReader::RefuseUnknown() const {
   for (const auto& item : node_) {
-    const std::string key = item.first.as<std::string>();
+    const std::string key = KeyOf(item.first, prefix_.empty() ? "top level" : prefix_);
     if (seen_.count(key)) continue;
     std::string known;
     for (const auto& k : seen_) known += (known.empty() ? "" : ", ") + k;

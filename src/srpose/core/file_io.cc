@@ -18,6 +18,8 @@ namespace fs = std::filesystem;
 std::string ReadFile(const std::string& path) {
   SRPOSE_CHECK(fs::exists(path), path, ": no such file");
   SRPOSE_CHECK(!fs::is_directory(path), path, ": is a folder, not a file");
+  // Devices and pipes (e.g. /dev/zero) could be read forever.
+  SRPOSE_CHECK(fs::is_regular_file(path), path, ": not a regular file");
   std::ifstream in(path, std::ios::binary);
   SRPOSE_CHECK(in.good(), path, ": cannot open (", std::strerror(errno), ")");
   std::ostringstream out;

@@ -151,8 +151,9 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   const char kind = descr[1];
   SRPOSE_CHECK(order == '<' || order == '>' || order == '|' || order == '=', name, ": bad dtype '",
                descr, "'");
-  SRPOSE_CHECK(descr.size() > 2 && std::all_of(descr.begin() + 2, descr.end(), ::isdigit), name,
-               ": unsupported dtype '", descr, "'");
+  SRPOSE_CHECK(descr.size() > 2 && descr.size() <= 4 &&
+                   std::all_of(descr.begin() + 2, descr.end(), ::isdigit),
+               name, ": unsupported dtype '", descr, "'");
   const int size = std::stoi(descr.substr(2));
   NpyArray array;
   bool found = false;
@@ -165,11 +166,18 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   const std::string fortran = HeaderValue(header, "fortran_order", name);
   SRPOSE_CHECK(fortran == "True" || fortran == "False", name, ": bad fortran_order ", fortran);
   array.shape = ParseShape(HeaderValue(header, "shape", name), name);
+  const size_t data_at = header_at + header_len;
+  // Element count checked against the bytes present before multiplying on, so a hostile
+  // shape can neither overflow nor ask for a huge allocation.
+  uint64_t count = 1;
   for (int64_t d : array.shape) {
     SRPOSE_CHECK(d >= 0 && d < (int64_t{1} << 40), name, ": bad shape ", array.ShapeString());
+    count *= static_cast<uint64_t>(d);
+    SRPOSE_CHECK(count == 0 || count <= (b.size() - data_at) / size, name,
+                 ": truncated npy data (shape ", array.ShapeString(), " ", TypeName(array.type),
+                 " needs more than the ", b.size() - data_at, " bytes present)");
   }
-  const uint64_t bytes = static_cast<uint64_t>(array.numel()) * size;
-  const size_t data_at = header_at + header_len;
+  const uint64_t bytes = count * size;
   SRPOSE_CHECK(b.size() - data_at >= bytes, name, ": truncated npy data (expected ", bytes,
                " bytes for ", array.ShapeString(), " ", TypeName(array.type), ", found ",
                b.size() - data_at, ")");

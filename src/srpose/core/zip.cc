@@ -2,6 +2,8 @@
 
 #include <zlib.h>
 
+#include <algorithm>
+
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 
@@ -26,12 +28,22 @@ void Put32(std::string* b, uint32_t v) {
   Put16(b, static_cast<uint16_t>(v >> 16));
 }
 
+// True when bytes [at, at + n) lie inside b, without overflowing on hostile offsets.
+bool Fits(const std::string& b, uint64_t at, uint64_t n) {
+  return at <= b.size() && n <= b.size() - at;
+}
+
 uint32_t Crc32(const std::string& data) {
   return static_cast<uint32_t>(
       crc32(0L, reinterpret_cast<const Bytef*>(data.data()), static_cast<uInt>(data.size())));
 }
 
+// Deflate expands at most ~1032:1, so a larger claimed size is a lie (and an allocation).
+constexpr uint64_t kMaxDeflateRatio = 1032;
+
 std::string Inflate(const std::string& data, uint64_t size, const std::string& name) {
+  SRPOSE_CHECK(size <= data.size() * kMaxDeflateRatio + 64, name, ": zip member claims ", size,
+               " bytes from ", data.size(), " compressed (corrupt file)");
   std::string out(size, '\0');
   z_stream zs{};
   SRPOSE_CHECK(inflateInit2(&zs, -MAX_WBITS) == Z_OK, name, ": zlib init failed");
@@ -77,12 +89,12 @@ void ReadZip64Extra(const std::string& b, size_t at, size_t len, ZipEntry* e) {
     const uint16_t id = U16(b, pos);
     const uint16_t size = U16(b, pos + 2);
     size_t field = pos + 4;
+    const size_t end = std::min(pos + 4 + size, at + len);  // a field never reads past the extra
     if (id == 0x0001) {
-      if (e->size == 0xffffffffu && field + 8 <= pos + 4 + size)
-        e->size = U64(b, field), field += 8;
-      if (e->compressed == 0xffffffffu && field + 8 <= pos + 4 + size)
+      if (e->size == 0xffffffffu && field + 8 <= end) e->size = U64(b, field), field += 8;
+      if (e->compressed == 0xffffffffu && field + 8 <= end)
         e->compressed = U64(b, field), field += 8;
-      if (e->offset == 0xffffffffu && field + 8 <= pos + 4 + size) e->offset = U64(b, field);
+      if (e->offset == 0xffffffffu && field + 8 <= end) e->offset = U64(b, field);
     }
     pos += 4 + size;
   }
@@ -106,14 +118,14 @@ std::vector<ZipEntry> ReadCentralDirectory(const std::string& b, const std::stri
   if ((count == 0xffff || dir_offset == 0xffffffffu) && eocd >= 20 &&
       U32(b, eocd - 20) == 0x07064b50) {
     const uint64_t z64 = U64(b, eocd - 12);
-    SRPOSE_CHECK(z64 + 56 <= b.size() && U32(b, z64) == 0x06064b50, name, ": bad zip64 record");
+    SRPOSE_CHECK(Fits(b, z64, 56) && U32(b, z64) == 0x06064b50, name, ": bad zip64 record");
     count = U64(b, z64 + 32);
     dir_offset = U64(b, z64 + 48);
   }
   std::vector<ZipEntry> entries;
-  size_t pos = dir_offset;
+  uint64_t pos = dir_offset;
   for (uint64_t i = 0; i < count; ++i) {
-    SRPOSE_CHECK(pos + 46 <= b.size() && U32(b, pos) == 0x02014b50, name,
+    SRPOSE_CHECK(Fits(b, pos, 46) && U32(b, pos) == 0x02014b50, name,
                  ": corrupt zip central directory");
     ZipEntry e;
     e.flags = U16(b, pos + 8);
@@ -125,8 +137,7 @@ std::vector<ZipEntry> ReadCentralDirectory(const std::string& b, const std::stri
     const uint16_t extra_len = U16(b, pos + 30);
     const uint16_t comment_len = U16(b, pos + 32);
     e.offset = U32(b, pos + 42);
-    SRPOSE_CHECK(pos + 46 + name_len + extra_len <= b.size(), name,
-                 ": corrupt zip central directory");
+    SRPOSE_CHECK(Fits(b, pos + 46, name_len + extra_len), name, ": corrupt zip central directory");
     e.name = b.substr(pos + 46, name_len);
     ReadZip64Extra(b, pos + 46 + name_len, extra_len, &e);
     entries.push_back(e);
@@ -138,10 +149,10 @@ std::vector<ZipEntry> ReadCentralDirectory(const std::string& b, const std::stri
 std::string MemberBytes(const std::string& b, const ZipEntry& e, const std::string& name) {
   const std::string where = name + ":" + e.name;
   SRPOSE_CHECK((e.flags & 1) == 0, where, ": encrypted zip members are not supported");
-  SRPOSE_CHECK(e.offset + 30 <= b.size() && U32(b, e.offset) == 0x04034b50, where,
+  SRPOSE_CHECK(Fits(b, e.offset, 30) && U32(b, e.offset) == 0x04034b50, where,
                ": corrupt zip local header (truncated file?)");
   const uint64_t data_at = e.offset + 30 + U16(b, e.offset + 26) + U16(b, e.offset + 28);
-  SRPOSE_CHECK(data_at + e.compressed <= b.size(), where, ": member data truncated");
+  SRPOSE_CHECK(Fits(b, data_at, e.compressed), where, ": member data truncated");
   const std::string raw = b.substr(data_at, e.compressed);
   std::string data;
   if (e.method == 0) {

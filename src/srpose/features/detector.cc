@@ -4,8 +4,11 @@
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <iostream>
+#include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
@@ -148,13 +151,25 @@ cv::Mat ReadImage(const std::string& path) {
   std::error_code ec;
   SRPOSE_CHECK(std::filesystem::is_regular_file(path, ec), path, ": no such image file");
   SRPOSE_CHECK(std::filesystem::file_size(path, ec) > 0, path, ": empty image file");
+  // OpenCV reports a header or data it cannot read on std::cerr; that text becomes the
+  // reason of the one error line instead. std::cerr is global, so decoders take turns.
+  static std::mutex cerr_mutex;
+  std::ostringstream decoder_log;
   cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    SRPOSE_FAIL(path, ": cannot decode image (", e.msg, ")");
+  std::string why;
+  {
+    const std::lock_guard<std::mutex> lock(cerr_mutex);
+    std::streambuf* const cerr = std::cerr.rdbuf(decoder_log.rdbuf());
+    try {
+      image = cv::imread(path, cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception& e) {
+      why = e.err;
+    }
+    std::cerr.rdbuf(cerr);
   }
-  SRPOSE_CHECK(!image.empty(), path, ": cannot decode image (corrupt or unsupported format)");
+  if (why.empty()) why = decoder_log.str().substr(0, decoder_log.str().find('\n'));
+  SRPOSE_CHECK(!image.empty(), path, ": cannot decode image (",
+               why.empty() ? "corrupt or unsupported format" : why, ")");
   return image;
 }
 

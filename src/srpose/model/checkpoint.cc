@@ -5,6 +5,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/model/flops.h"
 
 namespace srpose {
 namespace {
@@ -19,7 +20,8 @@ GenericDict StringDict(const c10::TypePtr& value_type) {
 
 GenericDict ToDict(const TensorMap& map) {
   auto dict = StringDict(c10::TensorType::get());
-  for (const auto& [key, tensor] : map) dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
+  for (const auto& [key, tensor] : map)
+    dict.insert(key, tensor.detach().to(torch::kCPU).contiguous());
   return dict;
 }
 
@@ -47,6 +49,13 @@ class DictReader {
     const auto v = Get(key);
     SRPOSE_CHECK(v.isInt() || v.isBool(), what_, ": '", key, "' must be an integer");
     return v.isBool() ? v.toBool() : v.toInt();
+  }
+  // An int-sized hyper-parameter: a value that does not fit is refused, not truncated.
+  int SmallInt(const std::string& key) const {
+    const int64_t v = Int(key);
+    SRPOSE_CHECK(v >= 0 && v <= (int64_t{1} << 30), what_, ": '", key, "' = ", v,
+                 " is out of range");
+    return static_cast<int>(v);
   }
   bool Bool(const std::string& key, bool fallback) const {
     if (!Has(key)) return fallback;
@@ -91,8 +100,10 @@ c10::IValue ReadPickle(const std::string& path) {
     // The pickle is stored uncompressed, so the Lightning markers are visible in the bytes.
     if (bytes.find("pytorch-lightning_version") != std::string::npos ||
         bytes.find("lightning.fabric") != std::string::npos) {
-      SRPOSE_FAIL(path, ": this is a released Lightning checkpoint; convert it first with: "
-                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+      SRPOSE_FAIL(path,
+                  ": this is a released Lightning checkpoint; convert it first with: "
+                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                  path, " OUT.ckpt");
     }
     SRPOSE_FAIL(path, ": not a readable srpose checkpoint (", why.substr(0, why.find('\n')), ")");
   }
@@ -105,8 +116,10 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   SRPOSE_CHECK(root.isGenericDict(), path, ": not an srpose checkpoint (top level is not a dict)");
   DictReader top(root.toGenericDict(), path);
   if (!top.Has("format") && top.Has("state_dict")) {
-    SRPOSE_FAIL(path, ": looks like a released Lightning checkpoint; convert it first with: "
-                "/usr/bin/python3 scripts/convert_official_checkpoint.py ", path, " OUT.ckpt");
+    SRPOSE_FAIL(path,
+                ": looks like a released Lightning checkpoint; convert it first with: "
+                "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                path, " OUT.ckpt");
   }
   SRPOSE_CHECK(top.Has("format") && top.Str("format") == "srpose", path,
                ": not an srpose checkpoint (no format: srpose entry)");
@@ -115,10 +128,10 @@ Checkpoint LoadCheckpoint(const std::string& path) {
   Checkpoint ck;
   const DictReader hp = top.Sub("hyper_parameters");
   ck.model.task = hp.Str("task");
-  ck.model.n_layers = static_cast<int>(hp.Int("n_layers"));
-  ck.model.num_heads = static_cast<int>(hp.Int("num_heads"));
-  ck.model.d_model = hp.Has("d_model") ? static_cast<int>(hp.Int("d_model")) : 256;
-  ck.model.descriptor_dim = static_cast<int>(hp.Int("descriptor_dim"));
+  ck.model.n_layers = hp.SmallInt("n_layers");
+  ck.model.num_heads = hp.SmallInt("num_heads");
+  ck.model.d_model = hp.Has("d_model") ? hp.SmallInt("d_model") : 256;
+  ck.model.descriptor_dim = hp.SmallInt("descriptor_dim");
   ck.model.guidance = hp.Bool("guidance", true);
   ck.model.cross_attention = hp.Bool("cross_attention", true);
   ck.model.position_encoding = hp.Bool("position_encoding", true);
@@ -223,6 +236,16 @@ void LoadStateDict(torch::nn::Module& module, const TensorMap& state, const std:
 
 namespace srpose {
 SRPose BuildModel(const Checkpoint& checkpoint, const std::string& what) {
+  // Hyper-parameters that describe a far larger model than the weights stored (a damaged
+  // or foreign file) are refused before allocating that model.
+  int64_t stored = 0;
+  for (const auto& item : checkpoint.model_state) stored += item.second.numel();
+  const ForwardFlops flops =
+      CountForwardFlops(checkpoint.model, checkpoint.model.descriptor_dim, 1, 1, 1);
+  const double weights = (flops.projection + flops.linear + flops.heads) / 4;  // 2 tokens x 2
+  SRPOSE_CHECK(weights <= 4.0 * static_cast<double>(stored) + 1e6, what, ": hyper-parameters (",
+               checkpoint.model.n_layers, " layers, d_model ", checkpoint.model.d_model,
+               ") do not match the ", stored, " stored weights");
   SRPose model(checkpoint.model, checkpoint.model.descriptor_dim);
   LoadStateDict(*model, checkpoint.model_state, what);
   return model;

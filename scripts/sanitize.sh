@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Builds the parser, dataset, checkpoint and fuzz-corpus unit tests with clang, ASan and
+# UBSan in build-san/ (shared with scripts/fuzz.sh) and runs them. LibTorch itself is not
+# instrumented; see scripts/sanitizer_env.sh and docs/RELIABILITY.md.
+# Usage: scripts/sanitize.sh [TEST_BINARY ...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/sanitizer_env.sh
+DEFAULT=(core_config_test core_npz_test core_zip_test model_checkpoint_test fuzz_corpus_test
+  datasets_colmap_test datasets_matterport_mapfree_test datasets_scannet_test
+  datasets_megadepth_test datasets_object_loaders_test)
+TESTS=("${@}")
+[ $# -gt 0 ] || TESTS=("${DEFAULT[@]}")
+srpose_sanitized_tree build-san
+ninja -C build-san -j "${SRPOSE_JOBS:-2}" "${TESTS[@]}"
+status=0
+for t in "${TESTS[@]}"; do
+  bin=$(find build-san/tests -name "$t" -type f -perm -u+x | head -n1)
+  if "$bin" --gtest_brief=1 > "build-san/$t.log" 2>&1; then
+    echo "sanitize $t: passed ($(grep -c '^\[       OK \]' "build-san/$t.log" || true) tests shown)"
+  else
+    echo "sanitize $t: FAILED (build-san/$t.log)"
+    tail -n 30 "build-san/$t.log"
+    status=1
+  fi
+done
+exit $status

@@ -1,0 +1,2 @@
+base: base.yaml
+model: {num_heads: 2}
