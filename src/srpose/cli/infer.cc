@@ -186,7 +186,14 @@ int RunInfer(int argc, char** argv) {
   }
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
-  const PoseOutput out = model->forward(input);
+  // The model checks shapes, K and keypoint counts; its message gets the file name.
+  const PoseOutput out = [&] {
+    try {
+      return model->forward(input);
+    } catch (const Error& e) {
+      SRPOSE_FAIL(args.Get("features"), ": ", e.what());
+    }
+  }();
   const double regress_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   SRPOSE_CHECK(torch::isfinite(out.rotation).all().item<bool>() &&

@@ -286,7 +286,7 @@ torch::Tensor ToTensor(const NpyArray& array, const std::string& name) {
     }
   }
   auto tensor = torch::empty(array.shape, torch::TensorOptions().dtype(st));
-  std::memcpy(tensor.data_ptr(), array.data.data(), array.data.size());
+  if (!array.data.empty()) std::memcpy(tensor.data_ptr(), array.data.data(), array.data.size());
   return tensor;
 }
 

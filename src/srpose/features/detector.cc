@@ -2,16 +2,18 @@
 
 #include <torch/serialize.h>
 #include <torch/torch.h>
+#include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/pickle_check.h"
 #include "srpose/features/opencv_detectors.h"
 #include "srpose/features/superpoint.h"
 
@@ -116,9 +118,11 @@ c10::IValue ReadPickle(const std::string& path) {
   const std::string bytes = ReadFile(path);
   SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
   try {
+    CheckTorchPickle(bytes);  // before LibTorch trusts its length fields
     return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
-  } catch (const c10::Error& e) {
-    const std::string why = e.what_without_backtrace();
+  } catch (const std::exception& e) {
+    const auto* torch_error = dynamic_cast<const c10::Error*>(&e);
+    const std::string why = torch_error ? torch_error->what_without_backtrace() : e.what();
     SRPOSE_FAIL(path, ": not an srpose checkpoint (", why.substr(0, why.find('\n')),
                 "); convert superpoint_v1.pth with scripts/convert_superpoint.py and released "
                 "SRPose checkpoints with scripts/convert_official_checkpoint.py");
@@ -151,23 +155,36 @@ cv::Mat ReadImage(const std::string& path) {
   std::error_code ec;
   SRPOSE_CHECK(std::filesystem::is_regular_file(path, ec), path, ": no such image file");
   SRPOSE_CHECK(std::filesystem::file_size(path, ec) > 0, path, ": empty image file");
-  // OpenCV reports a header or data it cannot read on std::cerr; that text becomes the
-  // reason of the one error line instead. std::cerr is global, so decoders take turns.
-  static std::mutex cerr_mutex;
-  std::ostringstream decoder_log;
+  // OpenCV and libpng report what they cannot read on stderr (std::cerr and fprintf); that
+  // text becomes the reason of the one error line instead. stderr is global, so decoders
+  // take turns.
+  static std::mutex stderr_mutex;
   cv::Mat image;
-  std::string why;
+  std::string why, decoder_log;
   {
-    const std::lock_guard<std::mutex> lock(cerr_mutex);
-    std::streambuf* const cerr = std::cerr.rdbuf(decoder_log.rdbuf());
+    const std::lock_guard<std::mutex> lock(stderr_mutex);
+    std::cerr.flush();
+    std::fflush(stderr);
+    FILE* log = std::tmpfile();
+    const int saved = ::dup(2);
+    if (log && saved >= 0) ::dup2(::fileno(log), 2);
     try {
       image = cv::imread(path, cv::IMREAD_UNCHANGED);
     } catch (const cv::Exception& e) {
       why = e.err;
     }
-    std::cerr.rdbuf(cerr);
+    std::cerr.flush();
+    std::fflush(stderr);
+    if (saved >= 0) ::dup2(saved, 2), ::close(saved);
+    if (log) {
+      std::rewind(log);
+      char line[512] = {0};
+      if (std::fgets(line, sizeof line, log)) decoder_log = line;
+      std::fclose(log);
+    }
   }
-  if (why.empty()) why = decoder_log.str().substr(0, decoder_log.str().find('\n'));
+  if (!decoder_log.empty() && decoder_log.back() == '\n') decoder_log.pop_back();
+  if (why.empty()) why = decoder_log;
   SRPOSE_CHECK(!image.empty(), path, ": cannot decode image (",
                why.empty() ? "corrupt or unsupported format" : why, ")");
   return image;

@@ -5,6 +5,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/pickle_check.h"
 #include "srpose/model/flops.h"
 
 namespace srpose {
@@ -90,22 +91,31 @@ class DictReader {
   std::string what_;
 };
 
+[[noreturn]] void Refuse(const std::string& path, const std::string& bytes,
+                         const std::string& why) {
+  // The pickle is stored uncompressed, so the Lightning markers are visible in the bytes.
+  if (bytes.find("pytorch-lightning_version") != std::string::npos ||
+      bytes.find("lightning.fabric") != std::string::npos) {
+    SRPOSE_FAIL(path,
+                ": this is a released Lightning checkpoint; convert it first with: "
+                "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
+                path, " OUT.ckpt");
+  }
+  SRPOSE_FAIL(path, ": not a readable srpose checkpoint (", why.substr(0, why.find('\n')), ")");
+}
+
 c10::IValue ReadPickle(const std::string& path) {
   const std::string bytes = ReadFile(path);
   SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
   try {
+    CheckTorchPickle(bytes);
+  } catch (const Error& e) {
+    Refuse(path, bytes, e.what());
+  }
+  try {
     return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
   } catch (const c10::Error& e) {
-    const std::string why = e.what_without_backtrace();
-    // The pickle is stored uncompressed, so the Lightning markers are visible in the bytes.
-    if (bytes.find("pytorch-lightning_version") != std::string::npos ||
-        bytes.find("lightning.fabric") != std::string::npos) {
-      SRPOSE_FAIL(path,
-                  ": this is a released Lightning checkpoint; convert it first with: "
-                  "/usr/bin/python3 scripts/convert_official_checkpoint.py ",
-                  path, " OUT.ckpt");
-    }
-    SRPOSE_FAIL(path, ": not a readable srpose checkpoint (", why.substr(0, why.find('\n')), ")");
+    Refuse(path, bytes, e.what_without_backtrace());
   }
 }
 
