@@ -17,7 +17,7 @@ status=0
 for t in "${TESTS[@]}"; do
   bin=$(find build-san/tests -name "$t" -type f -perm -u+x | head -n1)
   if "$bin" --gtest_brief=1 > "build-san/$t.log" 2>&1; then
-    echo "sanitize $t: passed ($(grep -c '^\[       OK \]' "build-san/$t.log" || true) tests shown)"
+    echo "sanitize $t: $(grep -o 'PASSED.*' "build-san/$t.log" | tail -n1)"
   else
     echo "sanitize $t: FAILED (build-san/$t.log)"
     tail -n 30 "build-san/$t.log"

@@ -159,8 +159,10 @@ TEST(Linemod, TrainTablesAnglesVisibilityAndSkipRule) {
   nlohmann::json gt, info, camera;
   for (int f = 0; f < 4; ++f) {
     const std::string key = std::to_string(f);
-    gt[key] = {Instance(1, Rz(angle[f]), Eigen::Vector3d(10.0 * f, -20, 700))};
-    info[key] = {Info(visib[f], {100 + f, 50, 40, 60})};
+    // json::array: a one-element brace list is a copy under clang, an array under gcc.
+    gt[key] =
+        nlohmann::json::array({Instance(1, Rz(angle[f]), Eigen::Vector3d(10.0 * f, -20, 700))});
+    info[key] = nlohmann::json::array({Info(visib[f], {100 + f, 50, 40, 60})});
     if (f < 2) {  // object 2 only in frames 0, 1: (2, scene 0) is skipped
       gt[key].push_back(Instance(2, Rz(0), Eigen::Vector3d(0, 0, 800)));
       info[key].push_back(Info(1.0, {1, 1, 5, 5}));
