@@ -13,7 +13,7 @@ source scripts/sanitizer_env.sh
 srpose_sanitized_tree build-san
 ALL=(npz config checkpoint mapfree_poses mapfree_intrinsics colmap_text colmap_binary
   scannet_npz megadepth_json matterport_json ho3d_json linemod_json)
-TARGETS=("${@:-${ALL[@]}}")
+TARGETS=("$@")
 [ $# -gt 0 ] || TARGETS=("${ALL[@]}")
 ninja -C build-san -j "${SRPOSE_JOBS:-2}" "${TARGETS[@]/#/fuzz_}"
 status=0

@@ -4,6 +4,7 @@ SUDO=""
 [ "$(id -u)" -ne 0 ] && SUDO="sudo"
 for p in clang-14 libclang-rt-14-dev; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    $SUDO apt-get update -q || echo "sanitizer_env: apt-get update failed, trying the cached lists"
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "$p"
   fi
 done
