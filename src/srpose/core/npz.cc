@@ -169,13 +169,15 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   const size_t data_at = header_at + header_len;
   // Element count checked against the bytes present before multiplying on, so a hostile
   // shape can neither overflow nor ask for a huge allocation.
-  uint64_t count = 1;
+  const bool empty = std::find(array.shape.begin(), array.shape.end(), 0) != array.shape.end();
+  uint64_t count = empty ? 0 : 1;
   for (int64_t d : array.shape) {
     SRPOSE_CHECK(d >= 0 && d < (int64_t{1} << 40), name, ": bad shape ", array.ShapeString());
+    if (empty) continue;
     count *= static_cast<uint64_t>(d);
-    SRPOSE_CHECK(count == 0 || count <= (b.size() - data_at) / size, name,
-                 ": truncated npy data (shape ", array.ShapeString(), " ", TypeName(array.type),
-                 " needs more than the ", b.size() - data_at, " bytes present)");
+    SRPOSE_CHECK(count <= (b.size() - data_at) / size, name, ": truncated npy data (shape ",
+                 array.ShapeString(), " ", TypeName(array.type), " needs more than the ",
+                 b.size() - data_at, " bytes present)");
   }
   const uint64_t bytes = count * size;
   SRPOSE_CHECK(b.size() - data_at >= bytes, name, ": truncated npy data (expected ", bytes,
