@@ -121,6 +121,7 @@ void Put16(std::string* b, uint16_t v) {
 }  // namespace
 
 int64_t NpyArray::numel() const {
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) return 0;  // no overflow
   return std::accumulate(shape.begin(), shape.end(), int64_t{1}, std::multiplies<int64_t>());
 }
 
@@ -170,15 +171,19 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   // Element count checked against the bytes present before multiplying on, so a hostile
   // shape can neither overflow nor ask for a huge allocation.
   const bool empty = std::find(array.shape.begin(), array.shape.end(), 0) != array.shape.end();
-  uint64_t count = empty ? 0 : 1;
+  // The extents other than zeros multiply to at most the bytes present (or 2^40 for an empty
+  // array), so no element count below can overflow.
+  const uint64_t limit = empty ? uint64_t{1} << 40 : (b.size() - data_at) / size;
+  uint64_t count = 1;
   for (int64_t d : array.shape) {
     SRPOSE_CHECK(d >= 0 && d < (int64_t{1} << 40), name, ": bad shape ", array.ShapeString());
-    if (empty) continue;
+    if (d == 0) continue;
     count *= static_cast<uint64_t>(d);
-    SRPOSE_CHECK(count <= (b.size() - data_at) / size, name, ": truncated npy data (shape ",
-                 array.ShapeString(), " ", TypeName(array.type), " needs more than the ",
-                 b.size() - data_at, " bytes present)");
+    SRPOSE_CHECK(count <= limit, name, ": truncated npy data (shape ", array.ShapeString(), " ",
+                 TypeName(array.type), " needs more than the ", b.size() - data_at,
+                 " bytes present)");
   }
+  if (empty) count = 0;
   const uint64_t bytes = count * size;
   SRPOSE_CHECK(b.size() - data_at >= bytes, name, ": truncated npy data (expected ", bytes,
                " bytes for ", array.ShapeString(), " ", TypeName(array.type), ", found ",
