@@ -121,6 +121,7 @@ void Put16(std::string* b, uint16_t v) {
 }  // namespace
 
 int64_t NpyArray::numel() const {
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) return 0;  // no overflow
   return std::accumulate(shape.begin(), shape.end(), int64_t{1}, std::multiplies<int64_t>());
 }
 
@@ -151,8 +152,9 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   const char kind = descr[1];
   SRPOSE_CHECK(order == '<' || order == '>' || order == '|' || order == '=', name, ": bad dtype '",
                descr, "'");
-  SRPOSE_CHECK(descr.size() > 2 && std::all_of(descr.begin() + 2, descr.end(), ::isdigit), name,
-               ": unsupported dtype '", descr, "'");
+  SRPOSE_CHECK(descr.size() > 2 && descr.size() <= 4 &&
+                   std::all_of(descr.begin() + 2, descr.end(), ::isdigit),
+               name, ": unsupported dtype '", descr, "'");
   const int size = std::stoi(descr.substr(2));
   NpyArray array;
   bool found = false;
@@ -165,11 +167,24 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
   const std::string fortran = HeaderValue(header, "fortran_order", name);
   SRPOSE_CHECK(fortran == "True" || fortran == "False", name, ": bad fortran_order ", fortran);
   array.shape = ParseShape(HeaderValue(header, "shape", name), name);
+  const size_t data_at = header_at + header_len;
+  // Element count checked against the bytes present before multiplying on, so a hostile
+  // shape can neither overflow nor ask for a huge allocation.
+  const bool empty = std::find(array.shape.begin(), array.shape.end(), 0) != array.shape.end();
+  // The extents other than zeros multiply to at most the bytes present (or 2^40 for an empty
+  // array), so no element count below can overflow.
+  const uint64_t limit = empty ? uint64_t{1} << 40 : (b.size() - data_at) / size;
+  uint64_t count = 1;
   for (int64_t d : array.shape) {
     SRPOSE_CHECK(d >= 0 && d < (int64_t{1} << 40), name, ": bad shape ", array.ShapeString());
+    if (d == 0) continue;
+    count *= static_cast<uint64_t>(d);
+    SRPOSE_CHECK(count <= limit, name, ": truncated npy data (shape ", array.ShapeString(), " ",
+                 TypeName(array.type), " needs more than the ", b.size() - data_at,
+                 " bytes present)");
   }
-  const uint64_t bytes = static_cast<uint64_t>(array.numel()) * size;
-  const size_t data_at = header_at + header_len;
+  if (empty) count = 0;
+  const uint64_t bytes = count * size;
   SRPOSE_CHECK(b.size() - data_at >= bytes, name, ": truncated npy data (expected ", bytes,
                " bytes for ", array.ShapeString(), " ", TypeName(array.type), ", found ",
                b.size() - data_at, ")");
@@ -278,7 +293,7 @@ torch::Tensor ToTensor(const NpyArray& array, const std::string& name) {
     }
   }
   auto tensor = torch::empty(array.shape, torch::TensorOptions().dtype(st));
-  std::memcpy(tensor.data_ptr(), array.data.data(), array.data.size());
+  if (!array.data.empty()) std::memcpy(tensor.data_ptr(), array.data.data(), array.data.size());
   return tensor;
 }
 
