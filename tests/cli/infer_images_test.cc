@@ -53,10 +53,10 @@ class InferImages : public ::testing::Test {
                                out);
   }
   // Exit status `status` and one "srpose: error: ..." line containing `what`, as the last
-  // line; no pose printed. For status 1 that line is all the output, except that libpng
-  // writes its own warnings for a corrupt PNG before OpenCV gives up (`decoder_noise`).
+  // line; no pose printed. For status 1 that line is all the output (a decoder's own
+  // warnings are folded into it).
   static void ExpectOneErrorLine(int got, const std::string& out, int status,
-                                 const std::string& what, bool decoder_noise = false) {
+                                 const std::string& what) {
     EXPECT_EQ(got, status) << out;
     const size_t at = out.find("srpose: error: ");
     ASSERT_NE(at, std::string::npos) << out;
@@ -66,7 +66,7 @@ class InferImages : public ::testing::Test {
     EXPECT_EQ(out.find("poses"), std::string::npos) << out;
     EXPECT_EQ(out.find("R_0to1"), std::string::npos) << out;
     if (status == 1) {
-      EXPECT_EQ(at == 0, !decoder_noise) << out;
+      EXPECT_EQ(at, 0u) << out;
       EXPECT_EQ(out.substr(at), line + "\n") << out;
     }
   }
@@ -126,9 +126,9 @@ TEST_F(InferImages, BadInputEndsWithOneClearLine) {
   ExpectOneErrorLine(Infer(Path("none.png"), Path("b.png"), "", &out), out, 1,
                      "none.png: no such image file");
   ExpectOneErrorLine(Infer(Path("corrupt.png"), Path("b.png"), "", &out), out, 1,
-                     "corrupt.png: cannot decode image", true);
+                     "corrupt.png: cannot decode image");
   ExpectOneErrorLine(Infer(Path("tiny.png"), Path("b.png"), "", &out), out, 1,
-                     "image 0: image is 1x1");
+                     "tiny.png: image is 1x1");
   ExpectOneErrorLine(Infer(Path("a.png"), Path("flat.png"), "", &out), out, 1,
                      "no keypoints in image 1");
   ExpectOneErrorLine(Infer(Path("a.png"), Path("b.png"), "--bbox 0,0,10,10", &out), out, 1,
