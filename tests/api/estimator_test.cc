@@ -23,13 +23,7 @@ class Estimator : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::TempDir());
     std::string out;
-    ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
-                                      "/scripts/convert_official_checkpoint.py " +
-                                      testing::ReferencePath("parity_small.ckpt") + " " +
-                                      SceneCheckpoint(),
-                                  &out),
-              0)
-        << out;
+    ASSERT_EQ(testing::ConvertParityCheckpoint(SceneCheckpoint(), &out), 0) << out;
     // The same weights as an object-task checkpoint (the task only changes the prompt).
     Checkpoint ck = LoadCheckpoint(SceneCheckpoint());
     ck.model.task = "object";

@@ -23,13 +23,7 @@ class InferImages : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::TempDir());
     std::string out;
-    ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
-                                      "/scripts/convert_official_checkpoint.py " +
-                                      testing::ReferencePath("parity_small.ckpt") + " " + *dir_ +
-                                      "/parity.ckpt",
-                                  &out),
-              0)
-        << out;
+    ASSERT_EQ(testing::ConvertParityCheckpoint(*dir_ + "/parity.ckpt", &out), 0) << out;
     const cv::Mat a = ReadImage(testing::ReferencePath("superpoint_small_input.png"));
     cv::Mat b;
     cv::warpAffine(a, b, cv::getRotationMatrix2D(cv::Point2f(150, 130), -3.0, 1.0), a.size(),

@@ -17,13 +17,7 @@ class InferCli : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::TempDir());
     std::string out;
-    ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
-                                      "/scripts/convert_official_checkpoint.py " +
-                                      testing::ReferencePath("parity_small.ckpt") + " " + *dir_ +
-                                      "/parity.ckpt",
-                                  &out),
-              0)
-        << out;
+    ASSERT_EQ(testing::ConvertParityCheckpoint(*dir_ + "/parity.ckpt", &out), 0) << out;
   }
   static std::string Infer(const std::string& features, int* status) {
     std::string out;
@@ -47,7 +41,8 @@ TEST_F(InferCli, ReproducesTheReleasedPose) {
   const auto t = ToTensor(z.at("translation"), "translation");
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) {
-      EXPECT_NEAR(json["poses"][0]["rotation"][i][j].get<double>(), R[0][i][j].item<double>(), 1e-4);
+      EXPECT_NEAR(json["poses"][0]["rotation"][i][j].get<double>(), R[0][i][j].item<double>(),
+                  1e-4);
     }
     EXPECT_NEAR(json["poses"][0]["translation"][i].get<double>(), t[0][i].item<double>(), 1e-4);
   }
@@ -56,7 +51,8 @@ TEST_F(InferCli, ReproducesTheReleasedPose) {
 TEST_F(InferCli, BatchedAndUnbatchedInputsAgree) {
   NpzArrays z = ReadNpz(testing::ReferencePath("parity_small_io.npz"));
   NpzArrays unbatched;
-  for (const char* key : {"keypoints0", "keypoints1", "descriptors0", "descriptors1", "intrinsics0", "intrinsics1"}) {
+  for (const char* key :
+       {"keypoints0", "keypoints1", "descriptors0", "descriptors1", "intrinsics0", "intrinsics1"}) {
     unbatched[key] = FromTensor(ToTensor(z.at(key), key)[0]);
   }
   WriteNpz(*dir_ + "/unbatched.npz", unbatched);
@@ -76,21 +72,36 @@ TEST_F(InferCli, RefusesBadFeatureFilesWithOneLine) {
     std::string fragment;
   };
   const std::vector<Case> cases = {
-      {"missing_key", [](NpzArrays* a) { a->erase("descriptors1"); }, "missing array 'descriptors1'"},
-      {"wrong_dtype", [](NpzArrays* a) { (*a)["keypoints0"] = FromTensor(torch::zeros({1, 300, 2}, torch::kInt32)); },
+      {"missing_key", [](NpzArrays* a) { a->erase("descriptors1"); },
+       "missing array 'descriptors1'"},
+      {"wrong_dtype",
+       [](NpzArrays* a) {
+         (*a)["keypoints0"] = FromTensor(torch::zeros({1, 300, 2}, torch::kInt32));
+       },
        "must be float32 or float64"},
-      {"wrong_shape", [](NpzArrays* a) { (*a)["descriptors0"] = FromTensor(torch::zeros({1, 300, 128})); },
+      {"wrong_shape",
+       [](NpzArrays* a) {
+         (*a)["descriptors0"] = FromTensor(torch::zeros({1, 300, 128}));
+       },
        "descriptors0 must be"},
-      {"nan", [](NpzArrays* a) {
+      {"nan",
+       [](NpzArrays* a) {
          auto k = ToTensor(a->at("keypoints1"), "k");
          k[0][5][1] = NAN;
          (*a)["keypoints1"] = FromTensor(k);
-       }, "NaN"},
-      {"singular_K", [](NpzArrays* a) { (*a)["intrinsics0"] = FromTensor(torch::zeros({1, 3, 3})); }, "singular"},
-      {"no_keypoints", [](NpzArrays* a) {
+       },
+       "NaN"},
+      {"singular_K",
+       [](NpzArrays* a) {
+         (*a)["intrinsics0"] = FromTensor(torch::zeros({1, 3, 3}));
+       },
+       "singular"},
+      {"no_keypoints",
+       [](NpzArrays* a) {
          (*a)["keypoints0"] = FromTensor(torch::zeros({1, 0, 2}));
          (*a)["descriptors0"] = FromTensor(torch::zeros({1, 0, 256}));
-       }, "no keypoints"},
+       },
+       "no keypoints"},
   };
   for (const auto& c : cases) {
     NpzArrays edited = z;
@@ -115,11 +126,17 @@ TEST_F(InferCli, RefusesBadFeatureFilesWithOneLine) {
 TEST_F(InferCli, RefusesUnknownFlagsAndConfigKeys) {
   std::string out;
   EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " infer --bogus 1", &out), 2) << out;
-  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " config --set model.n_layerz=2", &out), 1) << out;
+  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " config --set model.n_layerz=2", &out),
+            1)
+      << out;
   EXPECT_NE(out.find("model.n_layerz"), std::string::npos) << out;
-  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " config --set model.n_layers=x", &out), 1) << out;
+  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " config --set model.n_layers=x", &out),
+            1)
+      << out;
   EXPECT_NE(out.find("must be an integer"), std::string::npos) << out;
-  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " config --set model.n_layers=3", &out), 0) << out;
+  EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " config --set model.n_layers=3", &out),
+            0)
+      << out;
   EXPECT_NE(out.find("n_layers: 3"), std::string::npos) << out;
 }
 

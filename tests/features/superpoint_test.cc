@@ -24,13 +24,7 @@ class SuperPointReference : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::TempDir());
     std::string out;
-    ASSERT_EQ(
-        testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
-                                "/scripts/convert_official_checkpoint.py " +
-                                testing::ReferencePath("parity_small.ckpt") + " " + Checkpoint(),
-                            &out),
-        0)
-        << out;
+    ASSERT_EQ(testing::ConvertParityCheckpoint(Checkpoint(), &out), 0) << out;
   }
   void SetUp() override { testing::ReseedForTest(); }
   static std::string Checkpoint() { return *dir_ + "/parity.ckpt"; }

@@ -18,12 +18,7 @@ TEST(Parity, ConvertedReleasedCheckpointReproducesReleasedOutputs) {
   const std::string dir = testing::TempDir();
   const std::string converted = dir + "/parity.ckpt";
   std::string out;
-  ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
-                                    "/scripts/convert_official_checkpoint.py " +
-                                    testing::ReferencePath("parity_small.ckpt") + " " + converted,
-                                &out),
-            0)
-      << out;
+  ASSERT_EQ(testing::ConvertParityCheckpoint(converted, &out), 0) << out;
   const Checkpoint ck = LoadCheckpoint(converted);
   EXPECT_EQ(ck.model.n_layers, 2);
   EXPECT_EQ(ck.model.num_heads, 4);

@@ -27,13 +27,20 @@ std::string BuildDir() { return Env("SRPOSE_BUILD_DIR", SRPOSE_DEFAULT_BUILD_DIR
 std::string SourceDir() { return Env("SRPOSE_SOURCE_DIR", SRPOSE_DEFAULT_SOURCE_DIR); }
 std::string SrposeBinary() { return BuildDir() + "/srpose"; }
 
+int ConvertParityCheckpoint(const std::string& path, std::string* out) {
+  return RunCommand("/usr/bin/python3 " + SourceDir() + "/scripts/convert_official_checkpoint.py " +
+                        ReferencePath("parity_small.ckpt") + " " + path,
+                    out);
+}
+
 std::string TempDir() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "test";
   for (auto& c : name) {
     if (c == '/') c = '_';
   }
-  const fs::path dir = fs::temp_directory_path() / ("srpose_test_" + std::to_string(::getpid())) / name;
+  const fs::path dir =
+      fs::temp_directory_path() / ("srpose_test_" + std::to_string(::getpid())) / name;
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir.string();
@@ -43,13 +50,16 @@ uint64_t ReseedForTest() {
   const uint64_t suite = std::stoull(Env("SRPOSE_TEST_SEED", "0"));
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   const std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "";
-  const uint64_t seed = suite ^ (std::hash<std::string>{}(name) & 0xffffffffull);
+  const uint64_t seed = suite ^ (std::hash<std::string>{}(name)&0xffffffffull);
   torch::manual_seed(seed);
   return seed;
 }
 
 double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
-  return (a.to(torch::kCPU, torch::kFloat64) - b.to(torch::kCPU, torch::kFloat64)).abs().max().item<double>();
+  return (a.to(torch::kCPU, torch::kFloat64) - b.to(torch::kCPU, torch::kFloat64))
+      .abs()
+      .max()
+      .item<double>();
 }
 
 int RunCommand(const std::string& command, std::string* out) {

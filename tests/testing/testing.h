@@ -27,5 +27,9 @@ double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b);
 int RunCommand(const std::string& command, std::string* out);
 // build/srpose
 std::string SrposeBinary();
+// Converts the reference parity_small.ckpt (released format) into the native checkpoint
+// `path` with scripts/convert_official_checkpoint.py; returns its exit status, its output
+// in *out.
+int ConvertParityCheckpoint(const std::string& path, std::string* out);
 
 }  // namespace srpose::testing

@@ -69,8 +69,7 @@ int main(int argc, char** argv) {
       PrintError(e.what());
       return 2;
     } catch (const c10::Error& e) {
-      const std::string msg = e.what_without_backtrace();
-      PrintError(msg.substr(0, msg.find('\n')));
+      PrintError(e.what_without_backtrace());
       return 1;
     } catch (const std::bad_alloc&) {
       PrintError(std::string(argv[1]) + ": out of memory");

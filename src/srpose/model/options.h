@@ -26,8 +26,9 @@ struct ModelOptions {
   bool token_position = false;
   // Extension, initialisation only (checkpoints unaffected): cross attention starts with
   // every score raised by this much before the guidance multiplies it by S, so attention
-  // begins concentrated on descriptor matches instead of uniform. From a uniform start a
-  // small model sat at the trivial pose for 1000+ steps; with 20 it learned within 300.
+  // begins concentrated on descriptor matches instead of uniform. A small model sat at the
+  // trivial pose for 1000 steps without it; with 20 and token_position it reached 2.9
+  // degrees median rotation error in 1000 steps (docs/RESULTS.md; either alone did not).
   double cross_init_logit = 0;
 
   template <class V>
