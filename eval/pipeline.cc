@@ -36,6 +36,17 @@ TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
   return weights;
 }
 
+// The detector SRPose reads: the one it was trained on, or the config's for a model
+// pretrained on keypoint-level synthetic pairs (no detector), if its descriptors fit.
+DetectorOptions SrposeDetector(const EvalJob& job, const Checkpoint& checkpoint) {
+  const bool pretrained = checkpoint.features == "synthetic_keypoints";
+  const DetectorOptions d = TestDetector(job, pretrained ? job.detector.name : checkpoint.features);
+  SRPOSE_CHECK(d.DescriptorDim() == checkpoint.model.descriptor_dim, job.checkpoint, ": expects ",
+               checkpoint.model.descriptor_dim, "-d descriptors, the ", d.name, " detector gives ",
+               d.DescriptorDim());
+  return d;
+}
+
 MatcherOptions Matcher(const EvalOptions& o, double ratio) {
   MatcherOptions m;
   m.ratio = ratio;
@@ -59,7 +70,7 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
       SRPose model = BuildModel(*checkpoint, job.checkpoint);
       model->eval();
       model->to(device);
-      const DetectorOptions d = TestDetector(job, checkpoint->features);
+      const DetectorOptions d = SrposeDetector(job, *checkpoint);
       const TensorMap weights =
           d.name == "superpoint" ? SuperPointWeights(job, checkpoint.get()) : TensorMap{};
       methods.push_back(MakeSrposeMethod(model, MakeDetector(d, weights), device));

@@ -247,5 +247,38 @@ TEST(TrainCli, TrainableDetectorNeedsSuperPointAndImages) {
       << out;
 }
 
+// A model pretrained on keypoint-level pairs has no detector of its own: `srpose eval` on
+// rendered images runs the config's detector when its descriptors are as wide, and names
+// the mismatch otherwise.
+TEST(TrainCli, KeypointPretrainedModelIsEvaluatedWithTheConfigsDetector) {
+  const std::string dir = testing::TempDir();
+  int status = 0;
+  std::string out =
+      Train("data.keypoints.descriptor_dim=128 trainer.epochs=1 trainer.batch_size=8 --out " + dir +
+                "/run",
+            &status);
+  ASSERT_EQ(status, 0) << out;
+  const std::string eval = testing::SrposeBinary() +
+                           " eval --no-progress --threads 1 --checkpoint " + dir +
+                           "/run/last.ckpt --method srpose --set data.name=synthetic " +
+                           "data.synthetic.test_pairs=2 eval.max_keypoints=64 ";
+  ASSERT_EQ(testing::RunCommand(eval + "detector.name=sift --out " + dir + "/sift", &out), 0)
+      << out;
+  std::ifstream results(dir + "/sift/results.jsonl");
+  int rows = 0;
+  for (std::string line; std::getline(results, line); ++rows) {
+    const auto row = nlohmann::json::parse(line);
+    EXPECT_EQ(row.at("method"), "srpose");
+    EXPECT_FALSE(row.at("failed").get<bool>()) << line;
+    EXPECT_GT(row.at("keypoints0").get<int>(), 0) << line;
+    EXPECT_LE(row.at("keypoints0").get<int>(), 64) << line;
+  }
+  EXPECT_EQ(rows, 2);
+  EXPECT_EQ(testing::RunCommand(eval + "detector.name=orb --out " + dir + "/orb", &out), 1) << out;
+  EXPECT_NE(out.find("expects 128-d descriptors, the orb detector gives 256"), std::string::npos)
+      << out;
+  EXPECT_FALSE(fs::exists(dir + "/orb/results.jsonl"));
+}
+
 }  // namespace
 }  // namespace srpose

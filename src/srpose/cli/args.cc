@@ -19,6 +19,7 @@ Args& Args::Repeated(const std::string& name, const std::string& help) {
 void Args::Parse(int argc, char** argv, int first) {
   for (int i = first; i < argc; ++i) {
     std::string arg = argv[i];
+    if (arg == "--help" || arg == "-h") throw HelpRequested(Help());
     if (arg.rfind("--", 0) != 0) {
       positional_.push_back(arg);
       continue;

@@ -1,11 +1,23 @@
 // Command-line flags of one subcommand: declared up front, unknown flags refused.
 #pragma once
 
+#include <exception>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace srpose::cli {
+
+// Thrown by Parse on --help or -h: main prints the flag list on stdout and exits 0.
+class HelpRequested : public std::exception {
+ public:
+  explicit HelpRequested(std::string help) : help_(std::move(help)) {}
+  const char* what() const noexcept override { return help_.c_str(); }
+
+ private:
+  std::string help_;
+};
 
 class Args {
  public:
@@ -13,7 +25,8 @@ class Args {
   Args& Flag(const std::string& name, const std::string& help, bool is_switch = false);
   // Declares a repeatable flag (e.g. --set), values kept in order.
   Args& Repeated(const std::string& name, const std::string& help);
-  // Parses argv[first..]; throws UsageError on an unknown flag or a missing value.
+  // Parses argv[first..]; throws UsageError on an unknown flag or a missing value and
+  // HelpRequested on --help / -h.
   void Parse(int argc, char** argv, int first);
 
   bool Has(const std::string& name) const;

@@ -12,9 +12,8 @@ namespace srpose::cli {
 
 int RunCompare(int argc, char** argv) {
   Args args;
-  args.Flag("help", "usage", true);
   args.Parse(argc, argv, 2);
-  if (args.Has("help") || args.positional().empty()) {
+  if (args.positional().empty()) {
     throw UsageError("usage: srpose compare RUN_DIR... (folders holding summary.json)");
   }
   std::vector<std::string> names;

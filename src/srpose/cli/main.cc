@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
@@ -65,6 +66,9 @@ int main(int argc, char** argv) {
     if (command.name != std::string(argv[1])) continue;
     try {
       return command.run(argc, argv);
+    } catch (const srpose::cli::HelpRequested& e) {
+      std::printf("usage: srpose %s [flags]\n  %s\n%s", command.name, command.help, e.what());
+      return 0;
     } catch (const srpose::UsageError& e) {
       PrintError(e.what());
       return 2;
