@@ -54,6 +54,11 @@ void SyntheticKeypointOptions::Check() const {
   CheckKey(num_keypoints >= 8, "num_keypoints", num_keypoints, "must be >= 8");
   CheckKey(descriptor_dim >= 2, "descriptor_dim", descriptor_dim, "must be >= 2");
   CheckKey(num_points >= 8, "num_points", num_points, "must be >= 8");
+  CheckKey(descriptor_clusters >= 0, "descriptor_clusters", descriptor_clusters, "must be >= 0");
+  CheckKey(std::isfinite(cluster_spread) && cluster_spread > 0, "cluster_spread", cluster_spread,
+           "must be > 0");
+  CheckKey(std::isfinite(descriptor_offset) && descriptor_offset >= 0, "descriptor_offset",
+           descriptor_offset, "must be >= 0");
   CheckKey(outlier_fraction >= 0 && outlier_fraction < 1, "outlier_fraction", outlier_fraction,
            "must be in [0, 1)");
   CheckKey(max_rotation_deg >= 0 && max_rotation_deg <= 180, "max_rotation_deg", max_rotation_deg,
@@ -105,7 +110,20 @@ PairFeatures MakeSyntheticKeypointPair(const SyntheticKeypointOptions& o, const 
   }
   const int D = o.descriptor_dim;
   torch::Generator gen = at::detail::createCPUGenerator(rng());
-  const auto point_desc = UnitRows(torch::randn({o.num_points, D}, gen));
+  // Nothing extra is drawn when the structure options are off, so those pairs stay as before.
+  const auto prototypes = o.descriptor_clusters > 0
+                              ? UnitRows(torch::randn({o.descriptor_clusters, D}, gen))
+                              : torch::Tensor();
+  const auto shared = o.descriptor_offset > 0
+                          ? o.descriptor_offset * UnitRows(torch::randn({1, D}, gen).abs())
+                          : torch::Tensor();
+  auto base_descriptors = [&](int64_t n) {
+    if (!prototypes.defined()) return torch::randn({n, D}, gen);
+    const auto pick = torch::randint(o.descriptor_clusters, {n}, gen);
+    return prototypes.index_select(0, pick) +
+           o.cluster_spread * UnitRows(torch::randn({n, D}, gen));
+  };
+  const auto point_desc = UnitRows(base_descriptors(o.num_points));
   const double desc_sigma = o.descriptor_noise / std::sqrt(double(D));
   std::normal_distribution<double> pix(0, o.pixel_noise);
 
@@ -133,8 +151,9 @@ PairFeatures MakeSyntheticKeypointPair(const SyntheticKeypointOptions& o, const 
     }
     auto desc_in = point_desc.index_select(0, torch::tensor(ids, torch::kLong));
     desc_in = desc_in + desc_sigma * torch::randn(desc_in.sizes(), gen);
-    const auto desc_out = torch::randn({n_out, D}, gen);
+    const auto desc_out = base_descriptors(n_out);
     *descriptors = UnitRows(torch::cat({desc_in, desc_out}));
+    if (shared.defined()) *descriptors = UnitRows(*descriptors + shared);
     *keypoints = torch::tensor(xy).view({o.num_keypoints, 2});
     // Shuffle so inliers are not first.
     const auto perm = torch::randperm(o.num_keypoints, gen);

@@ -15,6 +15,14 @@ struct SyntheticKeypointOptions {
   double outlier_fraction = 0.2;
   double pixel_noise = 0.5;       // standard deviation, pixels
   double descriptor_noise = 0.3;  // per-component std before renormalisation (x 1/sqrt(D))
+  // Descriptor structure of real detectors (off by default: independent Gaussian
+  // directions). With descriptor_clusters = C > 0 every point (and outlier) is a near copy
+  // of one of C prototypes, cluster_spread its own part, as repeated texture makes SIFT
+  // descriptors look alike; descriptor_offset adds a shared component to every descriptor,
+  // as SIFT's non-negative ones share one (cosine of unrelated descriptors ~0.45, not 0).
+  int descriptor_clusters = 0;
+  double cluster_spread = 0.5;
+  double descriptor_offset = 0.0;
   double max_rotation_deg = 30.0;
   double min_translation_m = 0.2;
   double max_translation_m = 1.0;
@@ -33,6 +41,9 @@ struct SyntheticKeypointOptions {
     v.Field("outlier_fraction", outlier_fraction, "fraction of keypoints that are outliers");
     v.Field("pixel_noise", pixel_noise, "keypoint noise std (pixels)");
     v.Field("descriptor_noise", descriptor_noise, "descriptor noise std (relative)");
+    v.Field("descriptor_clusters", descriptor_clusters, "prototypes descriptors copy (0: none)");
+    v.Field("cluster_spread", cluster_spread, "a descriptor's own part beside its prototype");
+    v.Field("descriptor_offset", descriptor_offset, "weight of a component shared by all");
     v.Field("max_rotation_deg", max_rotation_deg, "largest relative rotation (degrees)");
     v.Field("min_translation_m", min_translation_m, "smallest baseline (metres)");
     v.Field("max_translation_m", max_translation_m, "largest baseline (metres)");
