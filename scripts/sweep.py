@@ -4,7 +4,7 @@
 Usage:
   /usr/bin/python3 scripts/sweep.py --configs A.yaml B.yaml ... --out DIR
       [--seeds 0,1,2] [--set key=value ...] [--srpose build/srpose] [--eval-split test]
-      [--methods srpose] [--eval-limit N] [--threads N] [--vary-data-seed]
+      [--methods srpose] [--eval-limit N] [--threads N] [--jobs N] [--vary-data-seed]
 
 Layout under DIR, one folder per config stem and seed:
   <stem>/seed<S>/train/        srpose train --out (config.yaml, metrics.csv, best.ckpt, ...)
@@ -17,6 +17,10 @@ Seeds: S sets trainer.seed (initialisation, epoch sampling, dropout). The data s
 fixed, so every seed trains and is scored on the same pairs and the spread measures the
 training randomness alone; --vary-data-seed also sets data.synthetic.seed and
 data.keypoints.seed to S (new synthetic pairs per seed).
+
+Parallel runs: --jobs N runs N config x seed runs at a time (give each --threads so that
+N x threads fits the cores; a small model trains faster as two 1-thread runs than as one
+2-thread run). The first failure lets the runs in flight finish and starts no new one.
 
 Resuming: a run with train.done is not retrained; a train folder with last.ckpt but no
 train.done (the sweep was interrupted) continues with `srpose train --resume`; an eval
@@ -31,6 +35,7 @@ Only the standard library (numpy is not needed); curves.png is drawn by a small 
 here, since Debian's python3-matplotlib is not part of the setup.
 """
 import argparse
+import concurrent.futures
 import csv
 import json
 import math
@@ -41,6 +46,7 @@ import statistics
 import struct
 import subprocess
 import sys
+import threading
 import zlib
 
 METRICS = [  # (summary.json key, table header)
@@ -89,6 +95,7 @@ def parse_args(argv):
     p.add_argument("--methods", default="srpose", help="comma-separated eval methods")
     p.add_argument("--eval-limit", type=int, default=0, help="evaluate the first N pairs only")
     p.add_argument("--threads", type=int, default=0, help="intra-op threads per command")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time (default 1)")
     p.add_argument("--vary-data-seed", action="store_true",
                    help="also set the synthetic data seeds to the seed")
     p.add_argument("--out", required=True, help="sweep folder")
@@ -115,6 +122,8 @@ def parse_args(argv):
         raise UsageError("--methods: empty")
     if args.eval_limit < 0 or args.threads < 0:
         raise UsageError("--eval-limit and --threads must be >= 0")
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     return args
 
 
@@ -170,16 +179,16 @@ class Interrupted(Exception):
     so it must not be marked done."""
 
 
-_signals = {"received": None, "child": None}
+_signals = {"received": None, "children": set(), "lock": threading.Lock()}
 
 
 def _on_signal(signum, _frame):
-    """Records the signal and passes it on to the command in flight (`srpose train` saves
-    last.ckpt at the next step and exits 0; a Ctrl-C reaches it through the group too)."""
+    """Records the signal and passes it on to the commands in flight (`srpose train` saves
+    last.ckpt at the next step and exits 0; a Ctrl-C reaches them through the group too)."""
     _signals["received"] = signum
-    child = _signals["child"]
-    if child is not None and child.poll() is None:
-        child.send_signal(signum)
+    for child in list(_signals["children"]):
+        if child.poll() is None:
+            child.send_signal(signum)
 
 
 def install_signal_handlers():
@@ -195,12 +204,13 @@ def run_logged(cmd, log_path, name):
     with open(log_path, "a") as log:
         log.write("$ " + " ".join(cmd) + "\n")
         log.flush()
-        child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        _signals["child"] = child
+        with _signals["lock"]:
+            child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+            _signals["children"].add(child)
         try:
             rc = child.wait()
         finally:
-            _signals["child"] = None
+            _signals["children"].discard(child)
     if _signals["received"] is not None:
         raise Interrupted(f"run {name} interrupted")
     if rc != 0:
@@ -322,6 +332,29 @@ def run_one(args, config, seed):
     run_logged(eval_command(args, folder, checkpoint), os.path.join(folder, "eval.log"), name)
     if not os.path.exists(summary):
         raise SweepError(f"run {name}: srpose eval exited 0 but wrote no {summary}")
+
+
+def run_all(args):
+    """Every config x seed, --jobs at a time; re-raises the first failure once the runs in
+    flight have ended (no new run starts after it)."""
+    runs = [(c, s) for c in args.configs for s in args.seeds]
+    if args.jobs == 1:
+        for config, seed in runs:
+            run_one(args, config, seed)
+        return
+    failures = []
+    with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        def guarded(config, seed):
+            if failures or _signals["received"] is not None:
+                return
+            try:
+                run_one(args, config, seed)
+            except (SweepError, Interrupted) as e:
+                failures.append(e)
+        for future in [pool.submit(guarded, c, s) for c, s in runs]:
+            future.result()
+    if failures:
+        raise next((e for e in failures if isinstance(e, Interrupted)), failures[0])
 
 
 def needs_binary(args):
@@ -596,9 +629,7 @@ def main(argv):
             print(f"sweep: error: --srpose: not an executable: {args.srpose}", file=sys.stderr)
             return 2
         os.makedirs(args.out, exist_ok=True)
-        for config in args.configs:
-            for seed in args.seeds:
-                run_one(args, config, seed)
+        run_all(args)
         rows = aggregate(args.out, args.configs, args.seeds, args.methods)
         curves = val_curves(args.out, args.configs, args.seeds)
         table = write_outputs(args.out, rows, curves,

@@ -43,6 +43,18 @@ if args[0] == "train" and "slow" in config:  # like srpose: a signal saves last.
     open(os.environ["FAKE_LOG"] + ".started", "w").close()
     time.sleep(60)
     sys.exit(0)
+if args[0] == "train" and "meet" in config:  # waits until the run of the other seed started
+    import time
+    mine = [s for s in args if s.startswith("trainer.seed=")][0].split("=")[1]
+    open(os.environ["FAKE_LOG"] + ".meet" + mine, "w").close()
+    other = os.environ["FAKE_LOG"] + ".meet" + ("1" if mine == "0" else "0")
+    for _ in range(200):
+        if os.path.exists(other):
+            break
+        time.sleep(0.05)
+    else:
+        print("srpose: error: the other seed never started", file=sys.stderr)
+        sys.exit(4)
 if args[0] == "train":
     data = "synthetic_keypoints" if "kp" in config else "synthetic"
     seed = int([s for s in args if s.startswith("trainer.seed=")][0].split("=")[1]) if "--config" in args else 0
@@ -201,6 +213,29 @@ class SweepTest(unittest.TestCase):
         self.assertIn("something broke", r.stderr)  # the log's tail
         self.assertFalse(os.path.exists(os.path.join(self.out, "c")))  # stopped, not skipped
         self.assertFalse(os.path.exists(os.path.join(self.out, "table.md")))
+
+    def test_jobs_run_concurrently_and_give_the_same_table(self):
+        meet, b = self.config("meet"), self.config("b")
+        r = self.sweep("--configs", meet, b, "--seeds", "0,1", "--jobs", "2", "--srpose", self.fake,
+                       "--out", self.out)
+        self.assertEqual(r.returncode, 0, r.stderr)  # seeds 0 and 1 of "meet" ran at once
+        self.assertEqual(sorted(c[0] for c in self.calls()), ["eval"] * 4 + ["train"] * 4)
+        serial = os.path.join(self.dir, "serial")
+        for seed in ("0", "1"):  # one at a time the "meet" runs would wait for each other
+            open(self.log + ".meet" + seed, "w").close()
+        r = self.sweep("--configs", meet, b, "--seeds", "0,1", "--srpose", self.fake, "--out", serial)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(os.path.join(self.out, "table.json")) as f, open(os.path.join(serial, "table.json")) as g:
+            self.assertEqual(json.load(f)["rows"], json.load(g)["rows"])
+
+    def test_jobs_stop_at_a_failure_naming_it(self):
+        runs = [self.config(n) for n in ("bad", "a", "c", "d")]
+        r = self.sweep("--configs", *runs, "--jobs", "2", "--srpose", self.fake, "--out", self.out)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("run bad/seed0 failed", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.out, "d")))  # never started
+        self.assertFalse(os.path.exists(os.path.join(self.out, "table.md")))
+        self.assertEqual(self.sweep("--configs", *runs, "--jobs", "0", "--out", self.out).returncode, 2)
 
     def test_dataset_without_eval_loader_scores_best_validation_epoch(self):
         kp = self.config("kp_study")
