@@ -1,6 +1,7 @@
-# The main job (scripts/quickstart.sh), stage 2: a small SRPose fine-tuned on the built-in
-# synthetic renderer, from the keypoint-level pretraining of stage 1
-# (configs/synthetic_quick_pretrain.yaml), in a few minutes on a 2-core CPU.
+# The main job (scripts/quickstart.sh), stage 3 of 3: a small SRPose fine-tuned on the
+# built-in synthetic renderer, from the keypoint-level stages 1 (clean pairs,
+# configs/synthetic_quick_pretrain.yaml) and 2 (RootSIFT-like ambiguous pairs,
+# configs/synthetic_quick_sift_like.yaml), in a few minutes on a 2-core CPU.
 #
 # Scene task with different random intrinsics and image sizes per camera; SIFT (OpenCV,
 # no weights needed) with 256 keypoints per image, detected once per run and kept in
@@ -19,6 +20,10 @@ model:
 detector:
   name: sift
   max_keypoints: 256
+  # Unit-norm descriptors, as the keypoint-level stages have: the stage-1 model scored a
+  # median rotation error of 29 deg on these pairs with raw OpenCV SIFT (norm ~512), 14
+  # with RootSIFT.
+  root_sift: true
   resize: 640x480
 data:
   name: synthetic
@@ -30,7 +35,7 @@ data:
     max_rotation_deg: 30
     max_translation_m: 1.0
 trainer:
-  epochs: 4
+  epochs: 8
   batch_size: 8
   lr: 1.0e-3
   pct_start: 0.2

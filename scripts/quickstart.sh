@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on built-in synthetic data, from a fresh Debian bookworm machine:
-# install + build, pretrain on keypoint-level synthetic pairs
-# (configs/synthetic_quick_pretrain.yaml), fine-tune on the synthetic renderer
+# install + build, pretrain on clean keypoint-level synthetic pairs
+# (configs/synthetic_quick_pretrain.yaml), then on keypoint-level pairs as ambiguous as
+# RootSIFT's (configs/synthetic_quick_sift_like.yaml), fine-tune on the synthetic renderer
 # (configs/synthetic_quick.yaml), evaluate on held-out rendered test pairs beside SIFT +
 # RANSAC on the same pairs, and print the table and where the curves are.
 set -euo pipefail
@@ -12,12 +13,14 @@ scripts/setup.sh
 RUN=${SRPOSE_QUICKSTART_RUN:-runs/quickstart-$(date +%Y%m%d-%H%M%S)}
 CONFIG=configs/synthetic_quick.yaml
 build/srpose train --config configs/synthetic_quick_pretrain.yaml --out "$RUN/pretrain" "$@"
-build/srpose train --config "$CONFIG" --init "$RUN/pretrain/last.ckpt" --out "$RUN/train" "$@"
+build/srpose train --config configs/synthetic_quick_sift_like.yaml --init "$RUN/pretrain/last.ckpt" \
+  --out "$RUN/sift_like" "$@"
+build/srpose train --config "$CONFIG" --init "$RUN/sift_like/last.ckpt" --out "$RUN/train" "$@"
 build/srpose eval --config "$CONFIG" --checkpoint "$RUN/train/best.ckpt" \
   --method srpose,sift-ransac --split test --qualitative 4 --out "$RUN/eval"
 
 echo
-echo "training curves:  $RUN/train/curves.png (pretraining: $RUN/pretrain/curves.png)"
+echo "training curves:  $RUN/train/curves.png (keypoint stages: $RUN/{pretrain,sift_like}/curves.png)"
 echo "metrics per step: $RUN/train/metrics.csv"
 echo "evaluation:       $RUN/eval/summary.md (pictures in $RUN/eval)"
 echo "quickstart took $(( $(date +%s) - start )) s"

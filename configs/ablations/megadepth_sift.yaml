@@ -5,4 +5,6 @@ base: ../megadepth.yaml
 init: runs/ablations/scannet_sift/best.ckpt
 detector:
   name: sift
+  # Unit-norm RootSIFT: raw OpenCV SIFT has norm ~512 (docs/RESULTS.md, rendered pairs).
+  root_sift: true
   weights: ""

@@ -3,4 +3,6 @@
 base: ../scannet.yaml
 detector:
   name: sift
+  # Unit-norm RootSIFT: raw OpenCV SIFT has norm ~512 (docs/RESULTS.md, rendered pairs).
+  root_sift: true
   weights: ""
