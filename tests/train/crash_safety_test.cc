@@ -180,5 +180,42 @@ TEST_F(TrainFaults, FullDiskStopsWithOneLineAndKeepsTheLastCheckpoint) {
   EXPECT_FALSE(HasTemporary(*run_));
 }
 
+// The run folder stops being a writable folder mid-run (moved away, a file in its place;
+// as root, permission bits would not stop the writes): the next save fails, the run stops
+// with one error line naming it, and what was saved before is intact (in the moved folder).
+TEST(TrainFaultsMidRun, UnwritableRunFolderStopsWithOneLineAndKeepsWhatWasSaved) {
+  const std::string run = testing::TempDir() + "/run";
+  const pid_t pid =
+      Start(testing::SrposeBinary() + " train" + kTiny + " trainer.epochs=100000 --out " + run,
+            run + ".log");
+  for (int i = 0; i < 1200 && !fs::exists(run + "/last.ckpt"); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(fs::exists(run + "/last.ckpt"));
+  fs::rename(run, run + ".moved");
+  std::ofstream(run) << "not a folder";
+  int status = 0;
+  for (int i = 0; i < 1200 && ::waitpid(pid, &status, WNOHANG) == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (!WIFEXITED(status) && !WIFSIGNALED(status)) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    FAIL() << "the run went on after its folder became unwritable";
+  }
+  std::ifstream in(run + ".log");  // stdout and stderr
+  const std::string log(std::istreambuf_iterator<char>(in), {});
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << log;
+  const size_t error = log.find("srpose: error: ");
+  ASSERT_NE(error, std::string::npos) << log;
+  const std::string line = log.substr(error, log.find('\n', error) - error);
+  EXPECT_NE(line.find(run), std::string::npos) << line;
+  EXPECT_EQ(log.find("srpose: error: ", error + 1), std::string::npos) << log;
+  EXPECT_EQ(log.find("terminate called"), std::string::npos) << log;
+  // A write in flight at the move leaves its temporary in the moved folder; the last
+  // complete checkpoint is there and loads.
+  EXPECT_GT(StepOf(run + ".moved/last.ckpt"), 0);
+}
+
 }  // namespace
 }  // namespace srpose
