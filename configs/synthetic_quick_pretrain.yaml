@@ -1,10 +1,11 @@
-# The main job (scripts/quickstart.sh), stage 1: the same small model pretrained on
+# The main job (scripts/quickstart.sh), stage 1 of 3: the same small model pretrained on
 # keypoint-level synthetic pairs (no rendering, no detector: ~5x faster per pair) of
 # SIFT's descriptor width, made easy (every keypoint a point seen by both cameras, little
 # descriptor noise). The rotation term is weighted up and the translation angles left out
 # so that the model first learns to read rotation from the matches (median rotation error
-# 15 -> 2.9 degrees in 1000 steps in our run); stage 2 then fine-tunes on rendered images
-# with every loss term.
+# 15 -> 2.9 degrees in 1000 steps in our run); stage 2 (synthetic_quick_sift_like.yaml) makes the
+# matches ambiguous like RootSIFT's, stage 3 (synthetic_quick.yaml) fine-tunes on rendered
+# images with every loss term.
 base: synthetic_quick.yaml
 data:
   name: synthetic_keypoints
