@@ -165,7 +165,11 @@ int RunBench(int argc, char** argv) {
     const auto detect = MakeDetector(detector, detector.name == "superpoint"
                                                    ? SuperPointWeights(args.Get("checkpoint"))
                                                    : TensorMap{});
-    const auto [image0, image1] = SyntheticPair(0);
+    // Named members, not a structured binding: lambdas may not capture those before C++20
+    // (clang refuses them).
+    const auto images = SyntheticPair(0);
+    const cv::Mat& image0 = images.first;
+    const cv::Mat& image1 = images.second;
     std::function<void()> fn;
     SRPose model{nullptr};
     if (what == "pair") {
