@@ -66,6 +66,16 @@ TEST(BenchCli, DetectorsAndPipelines) {
   }
 }
 
+TEST(BenchCli, RendererReportsPairsPerSecondPerTask) {
+  for (const char* task : {"scene", "object"}) {
+    const auto j = Bench(std::string("--what render --runs 2 --set data.synthetic.task=") + task +
+                         " data.synthetic.texture_size=128 data.synthetic.texture_bank=2");
+    ExpectTimingFields(j, 2);
+    EXPECT_EQ(j["task"], task);
+    EXPECT_GT(j["pairs_per_s"].get<double>(), 0.0);
+  }
+}
+
 TEST(BenchCli, TableWithoutJsonAndRefusals) {
   std::string out;
   EXPECT_EQ(

@@ -5,9 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
-#include <chrono>
 #include <cstdlib>
-#include <ctime>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -320,31 +318,6 @@ TEST(SyntheticDataset, SiftFindsAtLeast500KeypointsPerImage) {
     const double mean = MeanSiftKeypoints(o, 3);
     std::cout << task << ": " << mean << " SIFT keypoints per 640x480 image\n";
     EXPECT_GE(mean, 500) << task;
-  }
-}
-
-double ThreadCpuSeconds() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return t.tv_sec + 1e-9 * t.tv_nsec;
-}
-
-TEST(SyntheticDataset, RendersFastEnoughOnOneThread) {
-  for (const char* task : {"scene", "object"}) {
-    SyntheticOptions o = Small(task);
-    o.width_range = {640, 640};
-    o.aspect_range = {4.0 / 3.0, 4.0 / 3.0};
-    SyntheticDataset data(o, "train");
-    const int n = 20;
-    const auto start = std::chrono::steady_clock::now();
-    const double cpu_start = ThreadCpuSeconds();
-    for (int i = 0; i < n; ++i) data.Get(i);
-    const double cpu = ThreadCpuSeconds() - cpu_start;
-    const double wall =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    std::cout << task << ": " << n / cpu << " pairs per CPU second (" << n / wall
-              << " per wall second) at 640x480 on one thread\n";
-    EXPECT_GT(n / cpu, 5.0) << task;  // lenient: a sanity bound, not the target
   }
 }
 

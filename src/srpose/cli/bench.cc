@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 #include <tuple>
 
+#include "datasets/pair.h"
 #include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
@@ -25,7 +26,8 @@
 namespace srpose::cli {
 namespace {
 
-constexpr const char* kWhat = "regressor, sgemm, train-step, superpoint, sift, pair, ransac";
+constexpr const char* kWhat =
+    "regressor, sgemm, train-step, superpoint, sift, pair, ransac, render";
 
 // A textured 640 x 480 8-bit image (blurred noise) and a view of it through a small
 // homography, so that detectors find keypoints and matching finds inliers.
@@ -204,6 +206,17 @@ int RunBench(int argc, char** argv) {
     j["keypoints"] = keypoints;
     j["image"] = "640x480";
     if (what == "pair") j["layers"] = model_layers;
+  } else if (what == "render") {
+    // The built-in renderer: one pair of data.synthetic (task, sizes) per run, new pairs
+    // each time, on the calling thread.
+    DataOptions data = config.data;
+    data.name = "synthetic";
+    const auto dataset = MakeDataset(data, "train");
+    size_t next = 0;
+    r.timing = TimeRuns([&] { dataset->Get(next++ % dataset->Size()); }, timing);
+    r.items_per_s = 1e3 / r.timing.median_ms;
+    j["task"] = data.synthetic.task;
+    j["pairs_per_s"] = r.items_per_s;
   } else {
     throw UsageError("--what " + what + ": expected one of " + kWhat);
   }
