@@ -3,7 +3,7 @@
 # UBSan in build-san/ (shared with scripts/fuzz.sh) and runs them. LibTorch itself is not
 # instrumented; see scripts/sanitizer_env.sh and docs/RELIABILITY.md.
 # Usage: scripts/sanitize.sh [TEST_BINARY ...]   the parser tests below, or the binaries named
-#        scripts/sanitize.sh --all                  every ctest test (the whole build; ~1 h on 2 cores)
+#        scripts/sanitize.sh --all                  every ctest test (the whole build; ~40 min on 2 cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/sanitizer_env.sh

@@ -114,6 +114,14 @@ pid_t Start(const std::string& command, const std::string& log) {
   return pid;
 }
 
+// Polls for `path` for up to a minute; true once it exists.
+bool WaitForFile(const std::string& path) {
+  for (int i = 0; i < 1200 && !fs::exists(path); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return fs::exists(path);
+}
+
 int64_t StepOf(const std::string& path) { return LoadCheckpoint(path).train_values.at("step"); }
 
 class TrainFaults : public ::testing::Test {
@@ -124,9 +132,7 @@ class TrainFaults : public ::testing::Test {
     const pid_t pid =
         Start(testing::SrposeBinary() + " train" + kTiny + " trainer.epochs=100000 --out " + *run_,
               *run_ + ".log");
-    for (int i = 0; i < 1200 && !fs::exists(*run_ + "/last.ckpt"); ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
+    WaitForFile(*run_ + "/last.ckpt");
     std::mt19937_64 rng(7);
     std::this_thread::sleep_for(
         std::chrono::milliseconds(std::uniform_int_distribution<int>(500, 1500)(rng)));
@@ -188,17 +194,15 @@ TEST(TrainFaultsMidRun, UnwritableRunFolderStopsWithOneLineAndKeepsWhatWasSaved)
   const pid_t pid =
       Start(testing::SrposeBinary() + " train" + kTiny + " trainer.epochs=100000 --out " + run,
             run + ".log");
-  for (int i = 0; i < 1200 && !fs::exists(run + "/last.ckpt"); ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  ASSERT_TRUE(fs::exists(run + "/last.ckpt"));
+  ASSERT_TRUE(WaitForFile(run + "/last.ckpt"));
   fs::rename(run, run + ".moved");
   std::ofstream(run) << "not a folder";
   int status = 0;
-  for (int i = 0; i < 1200 && ::waitpid(pid, &status, WNOHANG) == 0; ++i) {
+  bool ended = false;  // status stays 0 (which reads as "exited 0") until waitpid reaps
+  for (int i = 0; i < 1200 && !(ended = ::waitpid(pid, &status, WNOHANG) == pid); ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  if (!WIFEXITED(status) && !WIFSIGNALED(status)) {
+  if (!ended) {
     ::kill(pid, SIGKILL);
     ::waitpid(pid, &status, 0);
     FAIL() << "the run went on after its folder became unwritable";
