@@ -7,6 +7,9 @@
 #   /usr/bin/python3 scripts/convert_superpoint.py superpoint_v1.pth checkpoints/superpoint.ckpt
 # or take them from a released SRPose checkpoint converted by
 #   /usr/bin/python3 scripts/convert_official_checkpoint.py released.ckpt checkpoints/released.ckpt
+#
+# A step of batch 32 keeps ~28 GiB of activations for backward; on a smaller device add
+# --set trainer.recompute_layers=true (6.1 GiB, ~25-35% slower: docs/PERFORMANCE.md).
 model:
   n_layers: 6
   num_heads: 4

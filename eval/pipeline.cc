@@ -36,14 +36,14 @@ TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
   return weights;
 }
 
-// The detector SRPose reads: the one it was trained on, or the config's for a model
-// pretrained on keypoint-level synthetic pairs (no detector), if its descriptors fit.
+// The detector SRPose reads: the one it was trained on (the config's detector.name serves
+// the baselines), or the config's for a keypoint-level model (CheckDetectorServesCheckpoint).
 DetectorOptions SrposeDetector(const EvalJob& job, const Checkpoint& checkpoint) {
-  const bool pretrained = checkpoint.features == "synthetic_keypoints";
-  const DetectorOptions d = TestDetector(job, pretrained ? job.detector.name : checkpoint.features);
-  SRPOSE_CHECK(d.DescriptorDim() == checkpoint.model.descriptor_dim, job.checkpoint, ": expects ",
-               checkpoint.model.descriptor_dim, "-d descriptors, the ", d.name, " detector gives ",
-               d.DescriptorDim());
+  const bool keypoint_level = checkpoint.features == kKeypointLevelFeatures;
+  const DetectorOptions d =
+      TestDetector(job, keypoint_level ? job.detector.name : checkpoint.features);
+  CheckDetectorServesCheckpoint(d, checkpoint.features, checkpoint.model.descriptor_dim,
+                                job.checkpoint);
   return d;
 }
 

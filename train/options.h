@@ -37,6 +37,9 @@ struct TrainerOptions {
   int val_pairs = 0;           // validation pairs per epoch; 0 = the whole split
   int max_steps = 0;           // stop after this many steps in total; 0 = no limit
   int workers = 2;             // feature loading threads
+  // Keep only each layer's inputs for backward and rerun the layer there (SRPoseImpl::
+  // set_recompute_layers): the paper's batch 32 x 1024 step then fits a 24 GiB machine.
+  bool recompute_layers = false;
   std::string device = "cpu";
 
   template <class V>
@@ -66,6 +69,8 @@ struct TrainerOptions {
     v.Field("val_pairs", val_pairs, "validation pairs per epoch (0: all)");
     v.Field("max_steps", max_steps, "stop after this many steps (0: no limit)");
     v.Field("workers", workers, "feature loading threads");
+    v.Field("recompute_layers", recompute_layers,
+            "rerun each layer in backward instead of keeping its activations (less memory)");
     v.Field("device", device, "cpu, cuda or cuda:N");
   }
   void Check() const;

@@ -192,6 +192,7 @@ class Run {
   void Setup() {
     torch::manual_seed(static_cast<uint64_t>(s_.trainer.seed));
     model_ = SRPose(s_.model, s_.train->descriptor_dim());
+    model_->set_recompute_layers(s_.trainer.recompute_layers);
     if (!s_.init.empty() && s_.resume.empty()) {
       const Checkpoint init = LoadCheckpoint(s_.init);
       LoadStateDict(*model_, init.model_state, s_.init);

@@ -244,6 +244,30 @@ TEST_F(Estimator, RefusesADetectorThatDoesNotMatchTheCheckpoint) {
             std::string::npos);
 }
 
+// A model trained on keypoint-level synthetic pairs has no detector of its own: the one
+// rule (CheckDetectorServesCheckpoint, shared with `srpose eval`) lets any detector of its
+// descriptor width serve it, and refuses others by width.
+TEST_F(Estimator, AKeypointLevelModelIsServedByAnyDetectorOfItsWidth) {
+  Checkpoint ck = LoadCheckpoint(SceneCheckpoint());
+  ck.features = kKeypointLevelFeatures;
+  ck.extractor_state.clear();  // no detector was trained with it
+  const std::string path = *dir_ + "/keypoint_level.ckpt";
+  SaveCheckpoint(ck, path);
+  DetectorOptions superpoint = Options();
+  superpoint.weights = SceneCheckpoint();
+  const PoseEstimator keypoint_level(path, superpoint);
+  const PoseResult a = keypoint_level.Estimate(Image0(), kK, Image1(), kK);
+  const PoseResult b = scene_->Estimate(Image0(), kK, Image1(), kK);
+  ASSERT_TRUE(a.valid) << a.reason;
+  EXPECT_LT(PoseDiff(a, b), 1e-6) << "same weights, same detector: same pose";
+  DetectorOptions sift = Options();
+  sift.name = "sift";
+  EXPECT_NE(ErrorOf([&] {
+              PoseEstimator(path, sift);
+            }).find("keypoint_level.ckpt: expects 256-d descriptors, the sift detector gives 128"),
+            std::string::npos);
+}
+
 TEST_F(Estimator, FeaturesOfTheWrongWidthAreRefused) {
   ViewFeatures v;
   v.keypoints = {{1, 2}, {3, 4}};

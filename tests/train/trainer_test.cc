@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -104,6 +105,33 @@ TEST(Trainer, ResumeIsBitIdentical) {
   }
   // The resumed run's metrics continue the interrupted one's.
   EXPECT_EQ(Column(a + "/metrics.csv", "val", 15), Column(b + "/metrics.csv", "val", 15));
+}
+
+// trainer.recompute_layers changes what backward keeps, not what it computes.
+TEST(Trainer, RecomputeLayersTrainsTheSameParameters) {
+  SyntheticKeypointSource train(TinyData(8), "train");
+  const std::string a = testing::TempDir() + "/plain", b = testing::TempDir() + "/recompute";
+  TrainSetup plain = TinySetup(&train, nullptr, a);
+  plain.model.n_layers = 2;
+  plain.trainer.epochs = 3;  // 2 steps per epoch
+  TrainSetup recompute = plain;
+  recompute.out_dir = b;
+  recompute.trainer.recompute_layers = true;
+  Train(plain);
+  Train(recompute);
+  const Checkpoint ca = LoadCheckpoint(a + "/last.ckpt"), cb = LoadCheckpoint(b + "/last.ckpt");
+  ASSERT_EQ(ca.model_state.size(), cb.model_state.size());
+  double moved = 0;
+  for (const auto& [key, tensor] : ca.model_state) {
+    EXPECT_LT(testing::MaxAbsDiff(tensor, cb.model_state.at(key)), 1e-5) << key;
+  }
+  // The runs did train: the initial weights (Setup seeds, then builds the model) moved.
+  torch::manual_seed(static_cast<uint64_t>(plain.trainer.seed));
+  SRPose fresh(plain.model, train.descriptor_dim());
+  for (const auto& p : fresh->named_parameters()) {
+    moved = std::max(moved, testing::MaxAbsDiff(p.value(), ca.model_state.at(p.key())));
+  }
+  EXPECT_GT(moved, 1e-3);
 }
 
 TEST(Trainer, StopFlagSavesALoadableCheckpoint) {

@@ -156,12 +156,7 @@ PoseEstimator::PoseEstimator(const std::string& checkpoint, const DetectorOption
     : impl_(std::make_unique<Impl>()) {
   detector.Check();
   const Checkpoint ck = LoadCheckpoint(checkpoint);
-  SRPOSE_CHECK(detector.name == ck.features, checkpoint, ": trained on ", ck.features,
-               " features, but the detector is ", detector.name,
-               " (set detector.name=", ck.features, ")");
-  SRPOSE_CHECK(detector.DescriptorDim() == ck.model.descriptor_dim, checkpoint, ": expects ",
-               ck.model.descriptor_dim, "-d descriptors, the ", detector.name, " detector gives ",
-               detector.DescriptorDim());
+  CheckDetectorServesCheckpoint(detector, ck.features, ck.model.descriptor_dim, checkpoint);
   const TensorMap weights =
       detector.name != "superpoint"
           ? TensorMap{}

@@ -148,8 +148,10 @@ int RunBench(int argc, char** argv) {
   nlohmann::json j = {{"what", what}};
   if (train && timing.runs == 5 && !args.Has("runs")) timing.runs = 3;  // ~a minute a step
   if (what == "regressor" || train) {
-    r = train ? BenchTrainStep(model, descriptor_dim, batch, keypoints, timing)
+    r = train ? BenchTrainStep(model, descriptor_dim, batch, keypoints, timing, /*seed=*/0,
+                               config.trainer.recompute_layers)
               : BenchRegressor(model, descriptor_dim, batch, keypoints, timing);
+    if (train) j["recompute_layers"] = config.trainer.recompute_layers;
     j["keypoints"] = keypoints;
     j["layers"] = model.n_layers;
     j["batch"] = batch;

@@ -141,7 +141,7 @@ int RunTrain(int argc, char** argv) {
                " or choose another --out");
   setup.config_yaml = yaml;
   setup.features =
-      config.data.name == "synthetic_keypoints" ? "synthetic_keypoints" : config.detector.name;
+      config.data.name == "synthetic_keypoints" ? kKeypointLevelFeatures : config.detector.name;
   setup.num_keypoints = config.detector.max_keypoints;
   setup.extractor = extractor;
   setup.detector = trainable.get();

@@ -152,6 +152,16 @@ TensorMap LoadExtractorWeights(const std::string& path) {
   return out;
 }
 
+void CheckDetectorServesCheckpoint(const DetectorOptions& detector,
+                                   const std::string& trained_features, int descriptor_dim,
+                                   const std::string& checkpoint) {
+  SRPOSE_CHECK(trained_features == kKeypointLevelFeatures || detector.name == trained_features,
+               checkpoint, ": trained on ", trained_features, " features, but the detector is ",
+               detector.name, " (set detector.name=", trained_features, ")");
+  SRPOSE_CHECK(detector.DescriptorDim() == descriptor_dim, checkpoint, ": expects ", descriptor_dim,
+               "-d descriptors, the ", detector.name, " detector gives ", detector.DescriptorDim());
+}
+
 TensorMap ChooseSuperPointWeights(const TensorMap& checkpoint_extractor, bool fine_tuned,
                                   const std::string& weights_path, const std::string& checkpoint) {
   if (fine_tuned && !checkpoint_extractor.empty()) {

@@ -73,6 +73,18 @@ TensorMap LoadExtractorWeights(const std::string& path);
 TensorMap ChooseSuperPointWeights(const TensorMap& checkpoint_extractor, bool fine_tuned,
                                   const std::string& weights_path, const std::string& checkpoint);
 
+// Checkpoint::features of a model trained on keypoint-level synthetic pairs: no detector
+// made its features, so any detector of its descriptor width may serve it.
+inline constexpr const char* kKeypointLevelFeatures = "synthetic_keypoints";
+
+// The one rule for serving a model checkpoint (file `checkpoint`, trained on
+// `trained_features` of width `descriptor_dim`) with `detector`: the detector it was
+// trained on, or any detector for a keypoint-level model, and the descriptor widths equal.
+// Throws naming the checkpoint and what to set otherwise.
+void CheckDetectorServesCheckpoint(const DetectorOptions& detector,
+                                   const std::string& trained_features, int descriptor_dim,
+                                   const std::string& checkpoint);
+
 // Reads an image file as stored (cv::IMREAD_UNCHANGED: gray, BGR, BGRA, 16-bit kept);
 // throws srpose::Error naming the file when it is missing, empty or not an image.
 cv::Mat ReadImage(const std::string& path);

@@ -150,10 +150,12 @@ BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed)
 }
 
 BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int64_t batch,
-                           int64_t keypoints, const TimingOptions& timing, uint64_t seed) {
+                           int64_t keypoints, const TimingOptions& timing, uint64_t seed,
+                           bool recompute_layers) {
   torch::manual_seed(seed);
   auto generator = torch::make_generator<torch::CPUGeneratorImpl>(seed);
   SRPose model(options, descriptor_dim);
+  model->set_recompute_layers(recompute_layers);
   model->train();
   model->to(timing.device);
   torch::optim::AdamW optimizer(model->parameters(), torch::optim::AdamWOptions(1e-4));
@@ -174,7 +176,8 @@ BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int6
         optimizer.step();
       },
       timing);
-  // Backward costs about two forwards.
+  // Backward costs about two forwards (plus the rerun forward with recompute_layers, which
+  // is not counted: flops are the step's useful work).
   r.flops = 3 * CountForwardFlops(options, descriptor_dim, batch, keypoints, keypoints).total();
   r.gflops = r.flops / (r.timing.median_ms * 1e6);
   r.items_per_s = batch / (r.timing.median_ms / 1e3);

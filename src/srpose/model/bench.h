@@ -63,7 +63,9 @@ BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed 
 
 // One optimisation step on cached features: zero_grad, forward, PoseLoss, backward, AdamW.
 // Nothing else (no data loading, no logging, no host syncs beyond the loss) is on the path.
+// recompute_layers: SRPoseImpl::set_recompute_layers (trainer.recompute_layers).
 BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int64_t batch,
-                           int64_t keypoints, const TimingOptions& timing, uint64_t seed = 0);
+                           int64_t keypoints, const TimingOptions& timing, uint64_t seed = 0,
+                           bool recompute_layers = false);
 
 }  // namespace srpose

@@ -1,6 +1,8 @@
 #include "srpose/model/srpose_model.h"
 
 #include <dlfcn.h>
+#include <torch/csrc/autograd/function.h>
+#include <torch/csrc/autograd/functions/utils.h>
 #include <torch/torch.h>
 #include <unistd.h>
 
@@ -516,9 +518,93 @@ struct SRPoseImpl::Layer : torch::nn::Module {
       second_self = register_module("cross_attn", SelfBlock(o.d_model, o.num_heads));
     }
   }
+
+  // The plain formulation: x = {x0, x1} in, updated tokens out.
+  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& x0, const torch::Tensor& x1,
+                                                  const torch::Tensor& e0, const torch::Tensor& e1,
+                                                  const torch::Tensor& prior,
+                                                  const torch::Tensor& mask0,
+                                                  const torch::Tensor& mask1,
+                                                  torch::Tensor* attention01) {
+    auto y0 = self_attn(x0, e0, mask0);
+    auto y1 = self_attn(x1, e1, mask1);
+    if (cross_attn) return cross_attn->forward(y0, y1, prior, mask0, mask1, attention01);
+    return {second_self(y0, e0, mask0), second_self(y1, e1, mask1)};
+  }
+
   SelfBlock self_attn{nullptr}, second_self{nullptr};
   CrossBlock cross_attn{nullptr};
 };
+
+namespace {
+
+using torch::autograd::variable_list;
+using SegmentFn = std::function<variable_list(const variable_list&)>;
+
+// Backward of a segment run without autograd: reruns it on its saved inputs with autograd
+// on, back-propagates the incoming gradients through the rerun (which accumulates the
+// parameters' .grad) and returns the inputs' gradients along the segment's edges.
+class RecomputeBackward : public torch::autograd::Node {
+ public:
+  RecomputeBackward(SegmentFn fn, const variable_list& inputs) : fn_(std::move(fn)) {
+    for (const auto& t : inputs) {
+      needs_grad_.push_back(t.defined() && t.requires_grad());
+      inputs_.push_back(t.defined() ? t.detach() : t);
+    }
+  }
+
+  variable_list apply(variable_list&& grads) override {
+    SRPOSE_CHECK(fn_,
+                 "a recomputed layer was back-propagated twice (retain_graph is not supported)");
+    variable_list inputs;
+    for (size_t i = 0; i < inputs_.size(); ++i) {
+      inputs.push_back(needs_grad_[i] ? inputs_[i].detach().requires_grad_(true) : inputs_[i]);
+    }
+    variable_list roots, root_grads;
+    {
+      torch::AutoGradMode grad_on(true);
+      const variable_list outputs = fn_(inputs);
+      for (size_t k = 0; k < outputs.size(); ++k) {
+        if (grads[k].defined() && outputs[k].requires_grad()) {
+          roots.push_back(outputs[k]);
+          root_grads.push_back(grads[k]);
+        }
+      }
+      if (!roots.empty()) torch::autograd::backward(roots, root_grads);
+    }
+    variable_list result;
+    for (size_t i = 0; i < inputs.size(); ++i) {
+      result.push_back(needs_grad_[i] ? inputs[i].grad() : torch::Tensor());
+    }
+    fn_ = nullptr;  // the segment's inputs and graph are released with the node's work done
+    inputs_.clear();
+    return result;
+  }
+
+ private:
+  SegmentFn fn_;
+  variable_list inputs_;
+  std::vector<bool> needs_grad_;
+};
+
+// Runs fn(inputs) without keeping its activations; with autograd on, the outputs' history
+// is one RecomputeBackward node (attached even when no input needs a gradient, since the
+// segment's own parameters do).
+variable_list RunRecomputed(const SegmentFn& fn, const variable_list& inputs) {
+  variable_list outputs;
+  {
+    torch::NoGradGuard no_grad;
+    outputs = fn(inputs);
+  }
+  if (!torch::GradMode::is_enabled()) return outputs;
+  std::shared_ptr<RecomputeBackward> node(new RecomputeBackward(fn, inputs),
+                                          torch::autograd::deleteNode);
+  node->set_next_edges(torch::autograd::collect_next_edges(inputs));
+  for (auto& out : outputs) torch::autograd::set_history(out, node);
+  return outputs;
+}
+
+}  // namespace
 
 SRPoseImpl::SRPoseImpl(const ModelOptions& options, int descriptor_dim)
     : options_(options), descriptor_dim_(descriptor_dim) {
@@ -554,17 +640,23 @@ void SRPoseImpl::RunLayers(torch::Tensor& x0, torch::Tensor& x1, const torch::Te
                            const torch::Tensor& e1, const torch::Tensor& prior,
                            const torch::Tensor& mask0, const torch::Tensor& mask1,
                            bool want_attention, PoseOutput* out) {
+  const bool recompute = recompute_layers_ && torch::GradMode::is_enabled();
   for (size_t l = 0; l < transformers->size(); ++l) {
-    auto& layer = *transformers->ptr<Layer>(l);
-    x0 = layer.self_attn(x0, e0, mask0);
-    x1 = layer.self_attn(x1, e1, mask1);
-    if (layer.cross_attn) {
-      const bool last = l + 1 == transformers->size();
-      std::tie(x0, x1) = layer.cross_attn->forward(
-          x0, x1, prior, mask0, mask1, want_attention && last ? &out->cross_attention01 : nullptr);
+    const auto layer = transformers->ptr<Layer>(l);
+    const bool attention = want_attention && l + 1 == transformers->size();
+    if (recompute && !attention) {
+      // The node holds the layer, so the graph stays valid if the caller drops the model.
+      const variable_list y = RunRecomputed(
+          [layer](const variable_list& v) {
+            const auto [y0, y1] = layer->forward(v[0], v[1], v[2], v[3], v[4], v[5], v[6], nullptr);
+            return variable_list{y0, y1};
+          },
+          {x0, x1, e0, e1, prior, mask0, mask1});
+      x0 = y[0];
+      x1 = y[1];
     } else {
-      x0 = layer.second_self(x0, e0, mask0);
-      x1 = layer.second_self(x1, e1, mask1);
+      std::tie(x0, x1) = layer->forward(x0, x1, e0, e1, prior, mask0, mask1,
+                                        attention ? &out->cross_attention01 : nullptr);
     }
   }
 }

@@ -84,6 +84,15 @@ class SRPoseImpl : public torch::nn::Module {
   // buffer, attention in query tiles across LibTorch's threads, docs/PERFORMANCE.md); any
   // other call runs the plain formulation, which autograd and CUDA use.
   PoseOutput forward(const PoseInput& input, bool want_attention = false);
+  // Training memory (trainer.recompute_layers): with autograd on, each layer keeps only its
+  // inputs for backward, and backward reruns the layer with autograd on before going
+  // through it (PyTorch's reentrant torch.utils.checkpoint). Activations then cost one
+  // layer's worth instead of every layer's, for one more forward of compute
+  // (docs/PERFORMANCE.md). Gradients reach the parameters' .grad from inside the outer
+  // backward, so the outer call must be Tensor::backward / autograd::backward, not
+  // autograd::grad restricted to some inputs.
+  void set_recompute_layers(bool on) { recompute_layers_ = on; }
+  bool recompute_layers() const { return recompute_layers_; }
   const ModelOptions& options() const { return options_; }
   int descriptor_dim() const { return descriptor_dim_; }
 
@@ -98,6 +107,7 @@ class SRPoseImpl : public torch::nn::Module {
 
   ModelOptions options_;
   int descriptor_dim_;
+  bool recompute_layers_ = false;
   torch::nn::Linear posenc{nullptr}, input_proj{nullptr}, token_posenc{nullptr};
   torch::nn::ModuleList transformers{nullptr};
   torch::nn::Sequential rotation_regressor{nullptr}, translation_regressor{nullptr};
