@@ -9,7 +9,7 @@
 #   /usr/bin/python3 scripts/convert_official_checkpoint.py released.ckpt checkpoints/released.ckpt
 #
 # A step of batch 32 keeps ~28 GiB of activations for backward; on a smaller device add
-# --set trainer.recompute_layers=true (6.1 GiB, ~25-35% slower: docs/PERFORMANCE.md).
+# --set trainer.recompute_layers=true (6.1 GiB, one more forward per step: docs/PERFORMANCE.md).
 model:
   n_layers: 6
   num_heads: 4

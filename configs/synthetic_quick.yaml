@@ -1,7 +1,7 @@
 # The main job (scripts/quickstart.sh), stage 3 of 3: a small SRPose fine-tuned on the
 # built-in synthetic renderer, from the keypoint-level stages 1 (clean pairs,
 # configs/synthetic_quick_pretrain.yaml) and 2 (RootSIFT-like ambiguous pairs,
-# configs/synthetic_quick_sift_like.yaml), in a few minutes on a 2-core CPU.
+# configs/synthetic_quick_sift_like.yaml); 6 min of the quickstart's ~22 on a 2-core CPU.
 #
 # Scene task with different random intrinsics and image sizes per camera; SIFT (OpenCV,
 # no weights needed) with 256 keypoints per image, detected once per run and kept in

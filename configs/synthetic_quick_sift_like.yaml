@@ -10,6 +10,10 @@
 # generator (20 pairs; 16 prototypes for repeated texture, a shared component for
 # RootSIFT's non-negative mean, 20% outliers, 300 points for partial overlap); stage 1's
 # clean pairs give 0.50 / 0.995 / 0.62 / 1.0.
+#
+# 3000 steps (12 epochs): at 1000 this stage ended at 8.9 deg median rotation error on its
+# own pairs and the quickstart's test AUC@20 was 2.7%; at 3000, 4.2 deg and 7.3%
+# (docs/RESULTS.md). 3000 steps of stage 3 instead gave 4.5%.
 base: synthetic_quick_pretrain.yaml
 data:
   keypoints:
@@ -20,3 +24,5 @@ data:
     descriptor_clusters: 16
     cluster_spread: 0.55
     descriptor_offset: 1.3
+trainer:
+  epochs: 12
