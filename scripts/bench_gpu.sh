@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds srpose against a CUDA LibTorch and prints the GPU bench table: the regressor at
-# 1024 and 2048 keypoints per view (6 layers), sgemm 2048 and 8192, a training step.
+# 1024 and 2048 keypoints per view (6 layers), sgemm 2048 and 8192, a training step at
+# batch 32 x 1024 with and without trainer.recompute_layers.
 # Usage: LIBTORCH=/path/to/libtorch scripts/bench_gpu.sh [build-dir]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,13 +23,15 @@ row --what regressor --keypoints 2048 --batch 8
 row --what sgemm --size 2048
 row --what sgemm --size 8192
 row --what train-step --keypoints 1024 --batch 32 --runs 3
+row --what train-step --keypoints 1024 --batch 32 --runs 3 --set trainer.recompute_layers=true
 
 python3 - "$OUT" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
-print(f"{'what':<11} {'kp/size':>8} {'batch':>5} {'median ms':>10} {'min ms':>9} {'GFLOP/s':>9} {'pairs/s':>8}")
+print(f"{'what':<14} {'kp/size':>8} {'batch':>5} {'median ms':>10} {'min ms':>9} {'GFLOP/s':>9} {'pairs/s':>8}")
 for r in rows:
     size = r.get("keypoints", r.get("size", ""))
-    print(f"{r['what']:<11} {size:>8} {r.get('batch', ''):>5} {r['median_ms']:>10.2f} "
-          f"{r['min_ms']:>9.2f} {r['gflops']:>9.1f} {r.get('pairs_per_s', 0):>8.1f}")
+    what = r["what"] + (" +rc" if r.get("recompute_layers") else "")
+    print(f"{what:<14} {size:>8} {r.get('batch', ''):>5} {r['median_ms']:>10.2f} "
+          f"{r['min_ms']:>9.2f} {r['gflops']:>9.1f} {r.get('pairs_per_s', 0):>8.3f}")
 PY
