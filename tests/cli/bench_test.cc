@@ -56,6 +56,13 @@ TEST(BenchCli, TrainStepReportsPairsPerSecond) {
   const auto j = Bench("--what train-step --keypoints 32 --batch 2 --layers 1 --runs 1");
   ExpectTimingFields(j, 1);
   EXPECT_GT(j["pairs_per_s"].get<double>(), 0.0);
+  EXPECT_FALSE(j["recompute_layers"].get<bool>());
+  // The memory-saving step (trainer.recompute_layers) is the same command with --set.
+  const auto rc = Bench(
+      "--what train-step --keypoints 32 --batch 2 --layers 2 --runs 1 "
+      "--set trainer.recompute_layers=true");
+  ExpectTimingFields(rc, 1);
+  EXPECT_TRUE(rc["recompute_layers"].get<bool>());
 }
 
 TEST(BenchCli, DetectorsAndPipelines) {
