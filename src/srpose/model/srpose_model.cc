@@ -587,16 +587,15 @@ class RecomputeBackward : public torch::autograd::Node {
   std::vector<bool> needs_grad_;
 };
 
-// Runs fn(inputs) without keeping its activations; with autograd on, the outputs' history
-// is one RecomputeBackward node (attached even when no input needs a gradient, since the
-// segment's own parameters do).
+// Runs fn(inputs) without keeping its activations (called with autograd on); the outputs'
+// history is one RecomputeBackward node (attached even when no input needs a gradient,
+// since the segment's own parameters do).
 variable_list RunRecomputed(const SegmentFn& fn, const variable_list& inputs) {
   variable_list outputs;
   {
     torch::NoGradGuard no_grad;
     outputs = fn(inputs);
   }
-  if (!torch::GradMode::is_enabled()) return outputs;
   std::shared_ptr<RecomputeBackward> node(new RecomputeBackward(fn, inputs),
                                           torch::autograd::deleteNode);
   node->set_next_edges(torch::autograd::collect_next_edges(inputs));

@@ -92,7 +92,6 @@ class SRPoseImpl : public torch::nn::Module {
   // backward, so the outer call must be Tensor::backward / autograd::backward, not
   // autograd::grad restricted to some inputs.
   void set_recompute_layers(bool on) { recompute_layers_ = on; }
-  bool recompute_layers() const { return recompute_layers_; }
   const ModelOptions& options() const { return options_; }
   int descriptor_dim() const { return descriptor_dim_; }
 
