@@ -1,6 +1,5 @@
 # Shared compile settings for srpose targets.
 set(SRPOSE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
-set(SRPOSE_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH "The shared/ folder with SPEC fixtures")
 
 function(srpose_compile_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
@@ -20,15 +19,37 @@ function(srpose_compile_options target)
   endif()
 endfunction()
 
-# srpose_library(NAME [SOURCES ...] DEPS ...): one library per layer, linked bottom-up.
+# Each layer exports only its own headers: its include root (in the build folder) holds one
+# link to the layer's folder, e.g. build/include/srpose_model/srpose/model -> src/srpose/model,
+# so a header of a layer the target does not link is not found and the build fails.
+# Headers are included by their path from src/ (srpose/...) or from the top (datasets/...).
+function(srpose_export_headers name)
+  set(root ${CMAKE_BINARY_DIR}/include/${name})
+  file(RELATIVE_PATH from_src ${SRPOSE_ROOT}/src ${CMAKE_CURRENT_SOURCE_DIR})
+  if(from_src MATCHES "^\\.\\.")
+    file(RELATIVE_PATH from_src ${SRPOSE_ROOT} ${CMAKE_CURRENT_SOURCE_DIR})
+  endif()
+  get_filename_component(parent ${root}/${from_src} DIRECTORY)
+  file(MAKE_DIRECTORY ${parent})
+  file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR} ${root}/${from_src} SYMBOLIC)
+  foreach(extra ${ARGN})  # single headers outside the folder, relative to src/
+    get_filename_component(dir ${root}/${extra} DIRECTORY)
+    file(MAKE_DIRECTORY ${dir})
+    file(CREATE_LINK ${SRPOSE_ROOT}/src/${extra} ${root}/${extra} SYMBOLIC)
+  endforeach()
+  target_include_directories(${name} PUBLIC ${root})
+endfunction()
+
+# srpose_library(NAME [SOURCES ...] DEPS ... [HEADERS ...]): one library per layer, linked
+# bottom-up; HEADERS are extra public headers outside the folder (paths from src/).
 # Without SOURCES, every *.cc of the folder (and its subfolders) is compiled.
 function(srpose_library name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;HEADERS" ${ARGN})
   if(NOT ARG_SOURCES)
     file(GLOB_RECURSE ARG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
   endif()
   add_library(${name} STATIC ${ARG_SOURCES})
-  target_include_directories(${name} PUBLIC ${SRPOSE_ROOT}/src ${SRPOSE_ROOT})
+  srpose_export_headers(${name} ${ARG_HEADERS})
   target_link_libraries(${name} PUBLIC ${ARG_DEPS})
   # torch/torch.h dominates compile time; one precompiled header serves every layer.
   if(TARGET srpose_pch)
@@ -40,7 +61,7 @@ endfunction()
 function(srpose_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_testing GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_test_main GTest::gtest)
   target_precompile_headers(${name} REUSE_FROM srpose_pch)
   srpose_compile_options(${name})
   # Fixture and binary locations are compiled into srpose_testing (tests/CMakeLists.txt).

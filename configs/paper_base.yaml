@@ -1,4 +1,4 @@
-# The paper's architecture and recipe (SPEC.md "Loss and training recipe"): 6 layers,
+# The paper's architecture and recipe (docs/MODEL.md "Loss and training recipe"): 6 layers,
 # 4 heads, width 256, SuperPoint with 1024 keypoints in training (2048 in evaluation:
 # --set detector.max_keypoints=2048), images stretched to 640x480, batch 32, AdamW and
 # 1cycle with pct_start 0.3.

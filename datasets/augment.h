@@ -1,4 +1,4 @@
-// Photometric training augmentation (DATASETS.md 8), OpenCV, seeded.
+// Photometric training augmentation (docs/DATA.md 8), OpenCV, seeded.
 //
 // Each transform is decided independently, in this order, with its probability: motion
 // blur (odd kernel 3..7, a random line through the kernel), colour jitter (brightness,

@@ -1,8 +1,6 @@
-// Batching of per-pair features into the model's PoseInput.
-//
-// Keypoint sets of different sizes are padded with zeros to the batch's largest set, and
-// mask0 / mask1 [B, M] (true = real keypoint) say which rows are real. Intrinsics, image
-// sizes, the view-0 box and the ground truth T_0to1 are stacked as float32.
+// Batching of per-pair features and ground truth for training and validation: the input
+// through model/pose_input.h (padding, masks, K, image sizes, box: the same path as
+// inference), the ground truth T_0to1 stacked as float32.
 #pragma once
 
 #include <torch/types.h>
@@ -12,7 +10,8 @@
 #include <vector>
 
 #include "datasets/pair.h"
-#include "srpose/model/srpose_model.h"
+#include "srpose/geometry/pose.h"
+#include "srpose/model/pose_input.h"
 
 namespace srpose {
 
@@ -24,8 +23,9 @@ struct PairFeatures {
   Eigen::Matrix3d K0 = Eigen::Matrix3d::Identity(), K1 = Eigen::Matrix3d::Identity();
   int width0 = 0, height0 = 0, width1 = 0, height1 = 0;
   std::optional<Eigen::Vector4d> bbox0;
-  Eigen::Matrix3d R_0to1 = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t_0to1 = Eigen::Vector3d::Zero();
+  geometry::Pose T_0to1;  // ground truth, cam1_from_cam0
+
+  RegressorPair ToRegressorPair() const;
 };
 
 // Takes K, image sizes, box and ground truth from the sample, features from the detector.
@@ -39,8 +39,8 @@ struct PairBatch {
   torch::Tensor translation;  // [B, 3] ground-truth t_0to1
 };
 
-// Throws on an empty batch, mismatched descriptor widths or malformed shapes, naming the
-// pair index; a box on some pairs but not all is refused too.
+// Throws as MakePoseInput does (empty batch, malformed or mismatched features, a box on
+// some pairs but not all), naming the pair.
 PairBatch Collate(const std::vector<PairFeatures>& pairs);
 
 }  // namespace srpose

@@ -32,7 +32,7 @@ struct ColmapImage {
   int64_t id = 0;
   std::string name;
   int64_t camera = 0;
-  data::Rigid cam_from_world;
+  geometry::Pose cam_from_world;
 };
 
 struct ColmapModel {
@@ -69,7 +69,7 @@ ColmapCamera MakeCamera(const CameraModel& m, int width, int height, const std::
   const double cx = p[m.focals], cy = p[m.focals + 1];
   c.K << fx, 0, cx, 0, fy, cy, 0, 0, 1;
   for (int i = m.focals + 2; i < m.params; ++i) c.distorted |= p[i] != 0;
-  data::CheckIntrinsics(c.K, what);
+  geometry::CheckIntrinsics(c.K, what);
   SRPOSE_CHECK(width > 0 && height > 0, what, ": image size ", width, "x", height);
   return c;
 }
@@ -104,7 +104,7 @@ ColmapImage ParseImageLine(const std::vector<std::string>& f, const std::string&
   for (int i = 0; i < 8; ++i) v[i] = data::ParseDouble(f[i + 1], path);
   ColmapImage image;
   image.id = data::ParseInteger(f[0], path);
-  image.cam_from_world.R = data::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
+  image.cam_from_world.R = geometry::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
   image.cam_from_world.t = Eigen::Vector3d(v[4], v[5], v[6]);
   image.camera = data::ParseInteger(f[8], path);
   image.name = f[9];
@@ -189,7 +189,7 @@ void ReadImagesBinary(const std::string& path, ColmapModel* model) {
     image.id = in.Read<int32_t>();
     double v[7];
     for (double& x : v) x = in.Read<double>();
-    image.cam_from_world.R = data::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
+    image.cam_from_world.R = geometry::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
     image.cam_from_world.t = Eigen::Vector3d(v[4], v[5], v[6]);
     image.camera = in.Read<int32_t>();
     image.name = in.ReadString();
@@ -237,7 +237,7 @@ ColmapModel ReadModel(const std::string& dir) {
     const std::string what = dir + "/images" + ext + ": image " + std::to_string(image.id);
     SRPOSE_CHECK(model.cameras.count(image.camera), what, " refers to missing camera ",
                  image.camera);
-    data::CheckPose(image.cam_from_world.R, image.cam_from_world.t, what);
+    geometry::CheckPose(image.cam_from_world, what);
   }
   return model;
 }
@@ -331,9 +331,9 @@ PairSample ColmapDataset::Get(size_t index) const {
   sample.id = std::to_string(a.id) + "_" + std::to_string(b.id);
   sample.view0 = View(a);
   sample.view1 = View(b);
-  const data::Rigid T_0to1 = data::RelativePose(a.cam_from_world, b.cam_from_world);
-  sample.R_0to1 = T_0to1.R;
-  sample.t_0to1 = T_0to1.t;
+  const geometry::Pose T_0to1 = geometry::RelativePose(a.cam_from_world, b.cam_from_world);
+  sample.T_0to1.R = T_0to1.R;
+  sample.T_0to1.t = T_0to1.t;
   return sample;
 }
 

@@ -1,8 +1,8 @@
-// Helpers shared by the loaders: paths, text and numpy parsing, pose algebra and checks.
+// Helpers shared by the loaders: paths, text and numpy parsing.
 //
-// Extrinsics are named for their frames: cam_from_world (world-to-camera, X_c = R X_w + t)
-// and world_from_cam (camera-to-world). For two views with cam_from_world E_0, E_1 the
-// relative pose is T_0to1 = E_1 E_0^-1 (cam1_from_cam0, DATASETS.md 1.2).
+// Extrinsics are geometry::Pose values named for their frames: cam_from_world (X_c = R X_w
+// + t) and world_from_cam; for two views T_0to1 = geometry::RelativePose(cam0_from_world,
+// cam1_from_world) (srpose/geometry/pose.h, docs/DATA.md 1.2).
 #pragma once
 
 #include <Eigen/Core>
@@ -16,6 +16,9 @@
 
 #include "datasets/pair.h"
 #include "srpose/core/error.h"
+#include "srpose/geometry/camera.h"
+#include "srpose/geometry/pose.h"
+#include "srpose/geometry/rotation.h"
 
 namespace srpose {
 
@@ -23,34 +26,7 @@ struct NpyArray;
 
 namespace data {
 
-// A rigid transform X_b = R X_a + t.
-struct Rigid {
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();
-};
-
-// Rigid from the top 3x4 of a 4x4 matrix.
-Rigid RigidFromMatrix(const Eigen::Matrix4d& m);
-Rigid Inverse(const Rigid& a);
-// (a * b)(X) = a(b(X)).
-Rigid Compose(const Rigid& a, const Rigid& b);
-// T_0to1 = E_1 E_0^-1 from the two cam_from_world (or object-to-camera) transforms.
-Rigid RelativePose(const Rigid& cam0_from_world, const Rigid& cam1_from_world);
-
-// Hamilton unit quaternion (w, x, y, z) -> rotation matrix, the standard w-first formula.
-// The quaternion is normalised first; the all-zero quaternion maps to the identity.
-Eigen::Matrix3d QuaternionToMatrix(double w, double x, double y, double z);
-// Rodrigues rotation vector (radians) -> rotation matrix.
-Eigen::Matrix3d RodriguesToMatrix(const Eigen::Vector3d& rvec);
-// arccos(clip((tr(R_a^T R_b) - 1) / 2, -1, 1)) in degrees.
-double RotationAngleDeg(const Eigen::Matrix3d& R_a, const Eigen::Matrix3d& R_b);
-
-// True when R is finite, orthonormal to `tol` (max |R^T R - I|) and det(R) > 0.
-bool IsRotation(const Eigen::Matrix3d& R, double tol = 1e-3);
-// Throws naming `source` unless R is a proper rotation and t is finite.
-void CheckPose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::string& source);
-// Throws naming `source` unless K is finite with fx, fy > 0 and last row (0, 0, 1).
-void CheckIntrinsics(const Eigen::Matrix3d& K, const std::string& source);
+// Poses, rotations and intrinsics checks: srpose/geometry (pose.h, rotation.h, camera.h).
 
 // Paths.
 std::string JoinPath(const std::string& a, const std::string& b);

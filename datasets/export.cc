@@ -18,7 +18,7 @@ void CheckView(const PairView& view, const std::string& id) {
   if (!view.image_path.empty()) data::RequireFile(view.image_path, id + ": image");
   SRPOSE_CHECK(view.width > 0 && view.height > 0, id, ": image ", view.image_path, " has size ",
                view.width, "x", view.height);
-  data::CheckIntrinsics(view.K, id + ": " + view.image_path);
+  geometry::CheckIntrinsics(view.K, id + ": " + view.image_path);
 }
 
 }  // namespace
@@ -33,8 +33,8 @@ std::string PairJsonLine(const PairSample& sample) {
       {"size1", {sample.view1.width, sample.view1.height}},
       {"K0", Matrix(sample.view0.K)},
       {"K1", Matrix(sample.view1.K)},
-      {"rotation", Matrix(sample.R_0to1)},
-      {"translation", {sample.t_0to1[0], sample.t_0to1[1], sample.t_0to1[2]}},
+      {"rotation", Matrix(sample.T_0to1.R)},
+      {"translation", {sample.T_0to1.t[0], sample.T_0to1.t[1], sample.T_0to1.t[2]}},
   };
   if (sample.bbox0) {
     const auto& b = *sample.bbox0;
@@ -53,7 +53,7 @@ DatasetCheck CheckDataset(const PairDataset& dataset, size_t limit) {
       const std::string id = "pair " + std::to_string(i) + " (" + sample.id + ")";
       CheckView(sample.view0, id);
       CheckView(sample.view1, id);
-      data::CheckPose(sample.R_0to1, sample.t_0to1, id);
+      geometry::CheckPose(sample.T_0to1, id);
       ++check.pairs_per_scene[sample.scene];
     } catch (const std::exception& e) {
       check.problems.push_back(e.what());

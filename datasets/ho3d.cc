@@ -1,4 +1,4 @@
-// HO3D v3 (DATASETS.md 5).
+// HO3D v3 (docs/DATA.md 5).
 //
 // Train: every <root>/train/<SEQ> (sorted; the original lists the folder unsorted) except
 // ho3d.held_out, with meta.json written by scripts/convert_ho3d_meta.py from meta/*.pkl.
@@ -28,7 +28,7 @@ constexpr int kHeight = 480;
 struct HO3DFrame {
   std::string name;  // frame stem, e.g. "0000"
   Eigen::Matrix3d K;
-  data::Rigid cam_from_object;  // GL axes
+  geometry::Pose cam_from_object;  // GL axes
   Eigen::Vector4d bbox;
 };
 
@@ -96,8 +96,8 @@ HO3DTrainDataset::HO3DTrainDataset(const DataOptions& options)
     const auto id = static_cast<uint32_t>(sequences_.size());
     for (size_t i = 0; i < seq.frames.size(); ++i) {
       for (size_t j = i + 1; j < seq.frames.size(); ++j) {
-        const double angle = data::RotationAngleDeg(seq.frames[i].cam_from_object.R,
-                                                    seq.frames[j].cam_from_object.R);
+        const double angle = geometry::RotationAngleDeg(seq.frames[i].cam_from_object.R,
+                                                        seq.frames[j].cam_from_object.R);
         if (angle < options_.max_angle_deg) {
           pairs_.push_back({id, static_cast<uint32_t>(i), static_cast<uint32_t>(j)});
         }
@@ -124,12 +124,12 @@ HO3DSequence HO3DTrainDataset::ReadSequence(const std::string& dir, const std::s
     HO3DFrame f;
     f.name = frame;
     f.K = data::Matrix3FromRowMajor(data::JsonNumbers(m["camMat"], 9, what + ".camMat").data());
-    data::CheckIntrinsics(f.K, what + ".camMat");
+    geometry::CheckIntrinsics(f.K, what + ".camMat");
     const auto rot = data::JsonNumbers(data::JsonAt(m, "objRot", what), 3, what + ".objRot");
     const auto trans = data::JsonNumbers(data::JsonAt(m, "objTrans", what), 3, what + ".objTrans");
-    f.cam_from_object.R = data::RodriguesToMatrix(Eigen::Vector3d(rot[0], rot[1], rot[2]));
+    f.cam_from_object.R = geometry::AxisAngleToMatrix(Eigen::Vector3d(rot[0], rot[1], rot[2]));
     f.cam_from_object.t = Eigen::Vector3d(trans[0], trans[1], trans[2]);
-    data::CheckPose(f.cam_from_object.R, f.cam_from_object.t, what);
+    geometry::CheckPose(f.cam_from_object, what);
     if (!HO3DMaskBox(data::JoinPath(dir, "seg/" + frame + ".png"), options_.min_mask_pixels,
                      &f.bbox)) {
       continue;
@@ -157,9 +157,9 @@ PairSample HO3DTrainDataset::Get(size_t index) const {
     view->height = kHeight;
     view->K = f->K;
   }
-  const data::Rigid T_0to1 = data::RelativePose(f0.cam_from_object, f1.cam_from_object);
-  sample.R_0to1 = T_0to1.R.cast<float>().cast<double>();
-  sample.t_0to1 = T_0to1.t.cast<float>().cast<double>();
+  const geometry::Pose T_0to1 = geometry::RelativePose(f0.cam_from_object, f1.cam_from_object);
+  sample.T_0to1.R = T_0to1.R.cast<float>().cast<double>();
+  sample.T_0to1.t = T_0to1.t.cast<float>().cast<double>();
   sample.bbox0 = f0.bbox;
   const std::string points = data::JoinPath(root_, "models/" + seq.object + "/points.xyz");
   if (!seq.object.empty() && data::FileExists(points)) {
@@ -204,26 +204,7 @@ HO3DTestDataset::HO3DTestDataset(const DataOptions& options, const std::string& 
 }
 
 PairSample HO3DTestDataset::ParseRecord(const nlohmann::json& r, const std::string& what) const {
-  PairSample s;
-  const auto& names = data::JsonAt(r, "pair_names", what);
-  SRPOSE_CHECK(names.is_array() && names.size() == 2, what, ".pair_names: expected 2 paths");
-  const auto K = data::JsonNumbers(data::JsonAt(r, "intrinsics", what), 18, what + ".intrinsics");
-  const auto box = data::JsonNumbers(data::JsonAt(r, "bboxes", what), 8, what + ".bboxes");
-  PairView* views[2] = {&s.view0, &s.view1};
-  for (int v = 0; v < 2; ++v) {
-    views[v]->name = data::JsonString(names[v], what + ".pair_names");
-    views[v]->image_path = data::JoinPath(root_, views[v]->name);
-    views[v]->width = kWidth;
-    views[v]->height = kHeight;
-    views[v]->K = data::Matrix3FromRowMajor(&K[9 * v]);
-    data::CheckIntrinsics(views[v]->K, what + ".intrinsics");
-  }
-  s.R_0to1 = data::Matrix3FromRowMajor(
-      data::JsonNumbers(data::JsonAt(r, "rotation", what), 9, what + ".rotation").data());
-  const auto t = data::JsonNumbers(data::JsonAt(r, "translation", what), 3, what + ".translation");
-  s.t_0to1 = Eigen::Vector3d(t[0], t[1], t[2]);
-  data::CheckPose(s.R_0to1, s.t_0to1, what);
-  s.bbox0 = Eigen::Vector4d(box[0], box[1], box[2], box[3]);
+  PairSample s = data::ParseObjectTestPair(r, root_, kWidth, kHeight, what);
   const auto& obj = data::JsonAt(r, "objName", what);
   s.scene = data::JsonString(obj.is_array() && !obj.empty() ? obj[0] : obj, what + ".objName");
   return s;

@@ -60,4 +60,29 @@ std::string JsonString(const nlohmann::json& j, const std::string& what) {
   return j.get<std::string>();
 }
 
+PairSample ParseObjectTestPair(const nlohmann::json& r, const std::string& root, int width,
+                               int height, const std::string& what) {
+  PairSample s;
+  const auto& names = JsonAt(r, "pair_names", what);
+  SRPOSE_CHECK(names.is_array() && names.size() == 2, what, ".pair_names: expected 2 paths");
+  const auto K = JsonNumbers(JsonAt(r, "intrinsics", what), 18, what + ".intrinsics");
+  const auto box = JsonNumbers(JsonAt(r, "bboxes", what), 8, what + ".bboxes");
+  PairView* views[2] = {&s.view0, &s.view1};
+  for (int v = 0; v < 2; ++v) {
+    views[v]->name = JsonString(names[v], what + ".pair_names");
+    views[v]->image_path = JoinPath(root, views[v]->name);
+    views[v]->width = width;
+    views[v]->height = height;
+    views[v]->K = Matrix3FromRowMajor(&K[9 * v]);
+    geometry::CheckIntrinsics(views[v]->K, what + ".intrinsics");
+  }
+  s.T_0to1.R =
+      Matrix3FromRowMajor(JsonNumbers(JsonAt(r, "rotation", what), 9, what + ".rotation").data());
+  const auto t = JsonNumbers(JsonAt(r, "translation", what), 3, what + ".translation");
+  s.T_0to1.t = Eigen::Vector3d(t[0], t[1], t[2]);
+  geometry::CheckPose(s.T_0to1, what);
+  s.bbox0 = Eigen::Vector4d(box[0], box[1], box[2], box[3]);
+  return s;
+}
+
 }  // namespace srpose::data

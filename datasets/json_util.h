@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "datasets/pair.h"
+
 namespace srpose::data {
 
 // Throws "<path>: malformed JSON (...)" on a parse error, "<path> not found" when missing.
@@ -18,5 +20,12 @@ double JsonNumber(const nlohmann::json& j, const std::string& what);
 // A flat list of exactly `count` numbers (nested lists are flattened in row-major order).
 std::vector<double> JsonNumbers(const nlohmann::json& j, size_t count, const std::string& what);
 std::string JsonString(const nlohmann::json& j, const std::string& what);
+
+// One pair of the released object test sets (ho3d_test.json, linemod_test.json, docs/DATA.md
+// 5.5, 6.4): pair_names (paths under `root`), intrinsics (2 x 3x3), bboxes (2 x 4; view 0's
+// is the prompt), rotation and translation of T_0to1; images are width x height. K and the
+// pose are checked, naming `what`; id, scene and model points are the caller's.
+PairSample ParseObjectTestPair(const nlohmann::json& record, const std::string& root, int width,
+                               int height, const std::string& what);
 
 }  // namespace srpose::data

@@ -1,4 +1,4 @@
-// Linemod, BOP `lm` layout (DATASETS.md 6).
+// Linemod, BOP `lm` layout (docs/DATA.md 6).
 //
 // Train: for object 1..num_objects and PBR scene 0..num_scenes-1 (missing folders skipped),
 // the frames of <root>/train_pbr/<scene:06d> (ascending) where the object has
@@ -38,7 +38,7 @@ struct LinemodFrame {
   int frame = 0;
   int instance = 0;  // index k of the object in scene_gt (mask_visib/<f>_<k>.png)
   Eigen::Matrix3d K;
-  data::Rigid cam_from_object;
+  geometry::Pose cam_from_object;
   Eigen::Vector4d bbox;
 };
 
@@ -101,7 +101,7 @@ bool ObjectFrames(const BopScene& s, int object, double min_visible, LinemodSubs
         data::JsonNumbers(data::JsonAt(gt, "cam_R_m2c", what), 9, what + ".cam_R_m2c").data());
     const auto t = data::JsonNumbers(data::JsonAt(gt, "cam_t_m2c", what), 3, what + ".cam_t_m2c");
     f.cam_from_object.t = Eigen::Vector3d(t[0], t[1], t[2]) / 1000.0;
-    data::CheckPose(f.cam_from_object.R, f.cam_from_object.t, what);
+    geometry::CheckPose(f.cam_from_object, what);
     const auto b = data::JsonNumbers(data::JsonAt(info, "bbox_visib", info_what), 4,
                                      info_what + ".bbox_visib");
     f.bbox = Eigen::Vector4d(b[0], b[1], b[0] + b[2], b[1] + b[3]);
@@ -110,7 +110,7 @@ bool ObjectFrames(const BopScene& s, int object, double min_visible, LinemodSubs
         data::JsonNumbers(data::JsonAt(data::JsonAt(s.camera, key, cam_what), "cam_K", cam_what), 9,
                           cam_what + ".cam_K")
             .data());
-    data::CheckIntrinsics(f.K, cam_what);
+    geometry::CheckIntrinsics(f.K, cam_what);
     out->frames.push_back(std::move(f));
   }
   return true;
@@ -165,7 +165,7 @@ void LinemodTrainDataset::AddPairs(LinemodSubset subset) {
   const auto& frames = subset.frames;
   for (size_t i = 0; i < frames.size(); ++i) {
     for (size_t j = i + 1; j < frames.size(); ++j) {
-      if (data::RotationAngleDeg(frames[i].cam_from_object.R, frames[j].cam_from_object.R) <
+      if (geometry::RotationAngleDeg(frames[i].cam_from_object.R, frames[j].cam_from_object.R) <
           max_angle_) {
         pairs_.push_back({id, static_cast<uint32_t>(i), static_cast<uint32_t>(j)});
       }
@@ -193,9 +193,9 @@ PairSample LinemodTrainDataset::Get(size_t index) const {
     view->height = kHeight;
     view->K = f->K;
   }
-  const data::Rigid T_0to1 = data::RelativePose(f0.cam_from_object, f1.cam_from_object);
-  sample.R_0to1 = T_0to1.R.cast<float>().cast<double>();
-  sample.t_0to1 = T_0to1.t.cast<float>().cast<double>();
+  const geometry::Pose T_0to1 = geometry::RelativePose(f0.cam_from_object, f1.cam_from_object);
+  sample.T_0to1.R = T_0to1.R.cast<float>().cast<double>();
+  sample.T_0to1.t = T_0to1.t.cast<float>().cast<double>();
   sample.bbox0 = f0.bbox;
   const std::string model = ModelPath(root_, subset.object);
   if (data::FileExists(model)) sample.object_points = points_.Get(model, ReadBopModel);
@@ -239,26 +239,7 @@ LinemodTestDataset::LinemodTestDataset(const DataOptions& options, const std::st
 }
 
 PairSample LinemodTestDataset::ParseRecord(const nlohmann::json& r, const std::string& what) {
-  PairSample s;
-  const auto& names = data::JsonAt(r, "pair_names", what);
-  SRPOSE_CHECK(names.is_array() && names.size() == 2, what, ".pair_names: expected 2 paths");
-  const auto K = data::JsonNumbers(data::JsonAt(r, "intrinsics", what), 18, what + ".intrinsics");
-  const auto box = data::JsonNumbers(data::JsonAt(r, "bboxes", what), 8, what + ".bboxes");
-  PairView* views[2] = {&s.view0, &s.view1};
-  for (int v = 0; v < 2; ++v) {
-    views[v]->name = data::JsonString(names[v], what + ".pair_names");
-    views[v]->image_path = data::JoinPath(root_, views[v]->name);
-    views[v]->width = kWidth;
-    views[v]->height = kHeight;
-    views[v]->K = data::Matrix3FromRowMajor(&K[9 * v]);
-    data::CheckIntrinsics(views[v]->K, what + ".intrinsics");
-  }
-  s.R_0to1 = data::Matrix3FromRowMajor(
-      data::JsonNumbers(data::JsonAt(r, "rotation", what), 9, what + ".rotation").data());
-  const auto t = data::JsonNumbers(data::JsonAt(r, "translation", what), 3, what + ".translation");
-  s.t_0to1 = Eigen::Vector3d(t[0], t[1], t[2]);
-  data::CheckPose(s.R_0to1, s.t_0to1, what);
-  s.bbox0 = Eigen::Vector4d(box[0], box[1], box[2], box[3]);
+  PairSample s = data::ParseObjectTestPair(r, root_, kWidth, kHeight, what);
   // test/<obj:06d>/rgb/<frame>.png: the object id is the second path component.
   const std::string& name = s.view0.name;
   const size_t a = name.find('/'), b = name.find('/', a + 1);

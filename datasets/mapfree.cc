@@ -1,4 +1,4 @@
-// Niantic map-free relocalisation (DATASETS.md 7).
+// Niantic map-free relocalisation (docs/DATA.md 7).
 //
 // <root>/<split>/<scene>/{intrinsics.txt, poses.txt, overlaps.npz (train), seqK/...}.
 // poses.txt holds cam_from_world as (qw qx qy qz tx ty tz), Hamilton. A scene with
@@ -24,7 +24,7 @@ constexpr const char* kReference = "seq0/frame_00000.jpg";
 
 struct MapFreeFrame {
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  data::Rigid cam_from_world;
+  geometry::Pose cam_from_world;
   bool has_K = false, has_pose = false;
 };
 
@@ -114,7 +114,7 @@ MapFreeScene MapFreeDataset::ReadScene(const std::string& dir, const std::string
     for (int i = 0; i < 6; ++i) v[i] = data::ParseDouble(f[i + 1], intrinsics);
     Eigen::Matrix3d K;
     K << v[0], 0, v[2], 0, v[1], v[3], 0, 0, 1;
-    data::CheckIntrinsics(K, intrinsics + ": " + f[0]);
+    geometry::CheckIntrinsics(K, intrinsics + ": " + f[0]);
     MapFreeFrame& frame = scene.frames[f[0]];
     frame.K = RescaleK(K, options_.width / v[4], options_.height / v[5]);
     frame.has_K = true;
@@ -128,9 +128,9 @@ MapFreeScene MapFreeDataset::ReadScene(const std::string& dir, const std::string
     double v[7];
     for (int i = 0; i < 7; ++i) v[i] = data::ParseDouble(f[i + 1], poses);
     MapFreeFrame& frame = scene.frames[f[0]];
-    frame.cam_from_world.R = data::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
+    frame.cam_from_world.R = geometry::QuaternionToMatrix(v[0], v[1], v[2], v[3]);
     frame.cam_from_world.t = Eigen::Vector3d(v[4], v[5], v[6]);
-    data::CheckPose(frame.cam_from_world.R, frame.cam_from_world.t, poses + ": " + f[0]);
+    geometry::CheckPose(frame.cam_from_world, poses + ": " + f[0]);
     frame.has_pose = true;
     if (f[0].rfind("seq1/", 0) == 0) scene.query_order.push_back(f[0]);
   }
@@ -201,12 +201,12 @@ PairSample MapFreeDataset::Get(size_t index) const {
   sample.scene = scene.name;
   sample.view0 = View(scene, p.name0);
   sample.view1 = View(scene, p.name1);
-  const data::Rigid& E0 = scene.frames.at(p.name0).cam_from_world;
-  const data::Rigid& E1 = scene.frames.at(p.name1).cam_from_world;
+  const geometry::Pose& E0 = scene.frames.at(p.name0).cam_from_world;
+  const geometry::Pose& E1 = scene.frames.at(p.name1).cam_from_world;
   // Reference/query scenes: the query's entry is T_0to1 (the reference is the identity).
-  const data::Rigid T_0to1 = p.reference_query ? E1 : data::RelativePose(E0, E1);
-  sample.R_0to1 = T_0to1.R.cast<float>().cast<double>();
-  sample.t_0to1 = T_0to1.t.cast<float>().cast<double>();
+  const geometry::Pose T_0to1 = p.reference_query ? E1 : geometry::RelativePose(E0, E1);
+  sample.T_0to1.R = T_0to1.R.cast<float>().cast<double>();
+  sample.T_0to1.t = T_0to1.t.cast<float>().cast<double>();
   sample.augment = augment_;
   return sample;
 }

@@ -1,4 +1,4 @@
-// Matterport3D, SparsePlanes split (DATASETS.md 4).
+// Matterport3D, SparsePlanes split (docs/DATA.md 4).
 //
 // <index>/cached_set_{train,val,test}.json (index default <root>/mp3d_planercnn_json);
 // images <root>/rgb/<house>/<id>.png, native 640x480. rel_pose (q = (w, x, y, z), p) is
@@ -71,11 +71,11 @@ PairSample MatterportPair(const nlohmann::json& record, const std::string& root,
   }
   const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   SRPOSE_CHECK(std::isfinite(norm) && norm > 0, what, ".rel_pose.rotation: not a quaternion");
-  const Eigen::Matrix3d R_q = data::QuaternionToMatrix(q[0], q[1], q[2], q[3]);
+  const Eigen::Matrix3d R_q = geometry::QuaternionToMatrix(q[0], q[1], q[2], q[3]);
   const Eigen::Vector3d position(p[0], p[1], p[2]);
-  sample.R_0to1 = R_q.transpose().cast<float>().cast<double>();
-  sample.t_0to1 = (-R_q.transpose() * position).cast<float>().cast<double>();
-  data::CheckPose(sample.R_0to1, sample.t_0to1, what + ".rel_pose");
+  sample.T_0to1.R = R_q.transpose().cast<float>().cast<double>();
+  sample.T_0to1.t = (-R_q.transpose() * position).cast<float>().cast<double>();
+  geometry::CheckPose(sample.T_0to1, what + ".rel_pose");
   const std::string house = sample.view0.name.substr(0, sample.view0.name.rfind('/'));
   sample.scene = house.substr(house.find('/') + 1);
   return sample;

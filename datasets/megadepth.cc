@@ -1,4 +1,4 @@
-// MegaDepth with the LoFTR scene infos (DATASETS.md 3).
+// MegaDepth with the LoFTR scene infos (docs/DATA.md 3).
 //
 // The scene infos are Python pickles; scripts/convert_megadepth_index.py re-exports each
 // <name>.npz as <name>.json next to it, and this loader reads the JSON. Train:
@@ -104,9 +104,9 @@ std::vector<MegaDepthImage> ParseImages(const nlohmann::json& j, const std::stri
     images[i].path = path.get<std::string>();
     images[i].K = JsonMatrix(K, 3, what + " intrinsics");
     images[i].cam_from_world = JsonMatrix(pose, 4, what + " pose");
-    data::CheckIntrinsics(images[i].K, what);
-    const data::Rigid E = data::RigidFromMatrix(images[i].cam_from_world);
-    data::CheckPose(E.R, E.t, what);
+    geometry::CheckIntrinsics(images[i].K, what);
+    const geometry::Pose E = geometry::PoseFromMatrix(images[i].cam_from_world);
+    geometry::CheckPose(E, what);
     images[i].valid = true;
   }
   return images;
@@ -168,8 +168,8 @@ PairSample MegaDepthDataset::Get(size_t index) const {
   sample.view1 = View(scene, p.idx1);
   const Eigen::Matrix4d T_0to1 =
       scene.images[p.idx1].cam_from_world * scene.images[p.idx0].cam_from_world.inverse();
-  sample.R_0to1 = T_0to1.topLeftCorner<3, 3>().cast<float>().cast<double>();
-  sample.t_0to1 = T_0to1.topRightCorner<3, 1>().cast<float>().cast<double>();
+  sample.T_0to1.R = T_0to1.topLeftCorner<3, 3>().cast<float>().cast<double>();
+  sample.T_0to1.t = T_0to1.topRightCorner<3, 1>().cast<float>().cast<double>();
   sample.metric = false;
   return sample;
 }

@@ -1,4 +1,4 @@
-// Object model points for ADD / ADD-S (DATASETS.md 9.4), in metres, object frame.
+// Object model points for ADD / ADD-S (docs/DATA.md 9.4), in metres, object frame.
 #pragma once
 
 #include <Eigen/Core>

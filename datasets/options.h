@@ -1,10 +1,10 @@
 // Options of the pair datasets (config section `data`).
 //
-// Paths: `root` is the dataset folder of DATASETS.md (e.g. data/scannet). `index` is the
+// Paths: `root` is the dataset folder of docs/DATA.md (e.g. data/scannet). `index` is the
 // training index folder (default: <root>/index, or the dataset's own default below) and
 // `test_index` the folder of the official val / test assets (assets/<...>_1500 of the
 // SRPose repository). Relative index paths are taken as they are (relative to the working
-// directory). Every per-dataset default is the value DATASETS.md gives.
+// directory). Every per-dataset default is the value docs/DATA.md gives.
 #pragma once
 
 #include <string>
@@ -17,7 +17,7 @@
 
 namespace srpose {
 
-// ScanNet (DATASETS.md 2): train pairs need score > min_overlap_train.
+// ScanNet (docs/DATA.md 2): train pairs need score > min_overlap_train.
 struct ScanNetOptions {
   double min_overlap_train = 0.4;
   double min_overlap_test = 0.0;  // val / test (test.npz has no score: keeps all 1500)
@@ -34,7 +34,7 @@ struct ScanNetOptions {
   }
 };
 
-// MegaDepth (DATASETS.md 3): scene infos converted by scripts/convert_megadepth_index.py.
+// MegaDepth (docs/DATA.md 3): scene infos converted by scripts/convert_megadepth_index.py.
 struct MegaDepthOptions {
   double min_overlap = 0.0;  // keep pairs with overlap > this (test forces 0)
   int samples_per_subset = 200;
@@ -49,7 +49,7 @@ struct MegaDepthOptions {
   }
 };
 
-// HO3D v3 (DATASETS.md 5): meta converted by scripts/convert_ho3d_meta.py.
+// HO3D v3 (docs/DATA.md 5): meta converted by scripts/convert_ho3d_meta.py.
 struct HO3DOptions {
   double max_angle_deg = 45.0;  // train pairs: object rotations differ by less than this
   int min_mask_pixels = 100;    // frames with fewer object pixels in seg/ are dropped
@@ -72,7 +72,7 @@ struct HO3DOptions {
   }
 };
 
-// Linemod / BOP lm (DATASETS.md 6).
+// Linemod / BOP lm (docs/DATA.md 6).
 struct LinemodOptions {
   double max_angle_deg = 45.0;
   double min_visible_fraction = 0.75;
@@ -99,7 +99,7 @@ struct LinemodOptions {
   }
 };
 
-// Niantic map-free (DATASETS.md 7).
+// Niantic map-free (docs/DATA.md 7).
 struct MapFreeOptions {
   double min_overlap = 0.2;  // train: min_overlap < overlap < max_overlap (both strict)
   double max_overlap = 0.7;
@@ -166,7 +166,7 @@ struct DataOptions {
   std::string root;        // dataset folder
   std::string index;       // index folder or file (dataset specific)
   std::string test_index;  // official val / test assets folder (dataset specific)
-  bool augment = true;     // train split, Matterport and map-free only (DATASETS.md 1.5)
+  bool augment = true;     // train split, Matterport and map-free only (docs/DATA.md 1.5)
   ScanNetOptions scannet;
   MegaDepthOptions megadepth;
   HO3DOptions ho3d;
@@ -179,11 +179,10 @@ struct DataOptions {
 
   template <class V>
   void Visit(V& v) {
-    v.Choice(
-        "name", name,
-        {"synthetic", "synthetic_keypoints", "scannet", "matterport", "megadepth", "ho3d", "linemod",
-         "mapfree", "colmap"},
-        "dataset loader");
+    v.Choice("name", name,
+             {"synthetic", "synthetic_keypoints", "scannet", "matterport", "megadepth", "ho3d",
+              "linemod", "mapfree", "colmap"},
+             "dataset loader");
     v.Field("root", root, "dataset folder");
     v.Field("index", index, "index folder or file");
     v.Field("test_index", test_index, "folder of the official val / test pairs");

@@ -1,7 +1,7 @@
 // One training / evaluation pair and the dataset interface every loader implements.
 //
-// Conventions (DATASETS.md 1.2): T_0to1 = (R_0to1, t_0to1) maps camera-0 coordinates to
-// camera-1 coordinates, X1 = R_0to1 X0 + t_0to1 (cam1_from_cam0). K0 / K1 are the
+// Conventions (srpose/geometry/pose.h, docs/DATA.md 1.2): T_0to1 = cam1_from_cam0 maps
+// camera-0 coordinates to camera-1 coordinates, X1 = R X0 + t. K0 / K1 are the
 // intrinsics of the ORIGINAL images (the detector may run on a resized copy and scales
 // its keypoints back). Translation is in metres except on MegaDepth (SfM units).
 #pragma once
@@ -14,11 +14,13 @@
 #include <utility>
 #include <vector>
 
+#include "srpose/geometry/pose.h"
+
 namespace srpose {
 
 struct PairView {
   std::string image_path;  // absolute, or empty when the image is rendered in memory
-  std::string name;        // path relative to the dataset root (DATASETS.md 1.1 pair_names)
+  std::string name;        // path relative to the dataset root (docs/DATA.md 1.1 pair_names)
   cv::Mat image;           // decoded 8-bit BGR, filled by loaders that render or on request
   int width = 0;           // original image size (pixels)
   int height = 0;
@@ -31,20 +33,19 @@ struct PairSample {
   std::string id;     // unique within the split, e.g. "scene0707_00/15_30"
   std::string scene;  // the subset the pair belongs to (per-scene sampling, reports)
   PairView view0, view1;
-  Eigen::Matrix3d R_0to1 = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t_0to1 = Eigen::Vector3d::Zero();
-  bool metric = true;  // false: translation in arbitrary SfM units (MegaDepth)
+  geometry::Pose T_0to1;  // cam1_from_cam0
+  bool metric = true;     // false: translation in arbitrary SfM units (MegaDepth)
   // Object task: box (x0, y0, x1, y1) in view-0 pixels, inclusive; model points (object
-  // frame, metres) for ADD / ADD-S (DATASETS.md 9.4).
+  // frame, metres) for ADD / ADD-S (docs/DATA.md 9.4).
   std::optional<Eigen::Vector4d> bbox0;
   std::vector<Eigen::Vector3d> object_points;
-  // Photometric training augmentation applies to both views (DATASETS.md 1.5, 8): set by
+  // Photometric training augmentation applies to both views (docs/DATA.md 1.5, 8): set by
   // the Matterport and map-free loaders in the train split when data.augment is on.
   bool augment = false;
 };
 
 // LibTorch-style random-access dataset: Get(i) for i < Size(). Pairs are grouped into
-// subsets (scenes) for the per-scene epoch sampler (DATASETS.md 1.4).
+// subsets (scenes) for the per-scene epoch sampler (docs/DATA.md 1.4).
 class PairDataset {
  public:
   virtual ~PairDataset() = default;
@@ -52,7 +53,7 @@ class PairDataset {
   virtual PairSample Get(size_t index) const = 0;
   // [begin, end) index ranges, one per subset, in concatenation order; default: one subset.
   virtual std::vector<std::pair<size_t, size_t>> Subsets() const { return {{0, Size()}}; }
-  // Draws per subset and epoch of the training sampler (DATASETS.md 1.4); 0 = no subset
+  // Draws per subset and epoch of the training sampler (docs/DATA.md 1.4); 0 = no subset
   // sampler, the epoch is a plain shuffle of every pair (Matterport, val / test splits).
   virtual int SamplesPerSubset() const { return 0; }
 };

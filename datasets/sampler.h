@@ -1,4 +1,4 @@
-// The training epoch sampler of DATASETS.md 1.4.
+// The training epoch sampler of docs/DATA.md 1.4.
 //
 // With samples_per_subset N > 0: for every subset [begin, end) in concatenation order, N
 // indices are drawn uniformly WITH replacement from that range; all draws are concatenated

@@ -1,4 +1,4 @@
-// ScanNet with the LoFTR training index and the ScanNet-1500 test set (DATASETS.md 2).
+// ScanNet with the LoFTR training index and the ScanNet-1500 test set (docs/DATA.md 2).
 //
 // Train: <index>/scene_data/train/<npz of the list>, list
 // <index>/scene_data/train_list/scannet_all.txt, <index>/intrinsics.npz (index default
@@ -82,7 +82,7 @@ void ScanNetDataset::ReadIntrinsics(const std::string& path) {
   for (const auto& [scene, array] : ReadNpz(path)) {
     data::CheckShape(array, {3, 3}, path + ":" + scene);
     const Eigen::Matrix3d K = data::Matrix3FromRowMajor(data::NpyDoubles(array, scene).data());
-    data::CheckIntrinsics(K, path + ":" + scene);
+    geometry::CheckIntrinsics(K, path + ":" + scene);
     intrinsics_[scene] = K;
   }
 }
@@ -95,7 +95,7 @@ uint32_t ScanNetDataset::SceneIndex(const std::string& name) {
   return scene_index_[name] = static_cast<uint32_t>(scenes_.size() - 1);
 }
 
-// The score filter skips only 'val' (DATASETS.md 2.5): test filters when a score exists.
+// The score filter skips only 'val' (docs/DATA.md 2.5): test filters when a score exists.
 void ScanNetDataset::ReadPairNpz(const std::string& path, const std::string& split,
                                  double min_overlap) {
   data::RequireFile(path, "scannet pair npz");
@@ -122,17 +122,17 @@ void ScanNetDataset::ReadPairNpz(const std::string& path, const std::string& spl
 
 // cam_from_world = inverse of the checked world_from_cam matrix of a pose file (a general
 // 4x4 inverse in float64, as the original).
-data::Rigid ReadCamFromWorld(const std::string& path) {
+geometry::Pose ReadCamFromWorld(const std::string& path) {
   const std::vector<double> v = data::ReadNumbers(path, 16);
   Eigen::Matrix4d m;
   for (int r = 0; r < 4; ++r) {
     for (int c = 0; c < 4; ++c) m(r, c) = v[4 * r + c];
   }
-  const data::Rigid pose = data::RigidFromMatrix(m);
-  data::CheckPose(pose.R, pose.t, path);
+  const geometry::Pose pose = geometry::PoseFromMatrix(m);
+  geometry::CheckPose(pose, path);
   SRPOSE_CHECK(m.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1)), path,
                ": last row of the pose must be 0 0 0 1");
-  return data::RigidFromMatrix(m.inverse());
+  return geometry::PoseFromMatrix(m.inverse());
 }
 
 PairView ScanNetDataset::View(const std::string& scene, uint32_t frame,
@@ -163,11 +163,11 @@ PairSample ScanNetDataset::Get(size_t index) const {
   const auto pose_path = [&](uint32_t f) {
     return data::JoinPath(image_root_, scene + "/pose/" + std::to_string(f) + ".txt");
   };
-  const data::Rigid cam0_from_world = ReadCamFromWorld(pose_path(p.frame0));
-  const data::Rigid cam1_from_world = ReadCamFromWorld(pose_path(p.frame1));
-  const data::Rigid T_0to1 = data::RelativePose(cam0_from_world, cam1_from_world);
-  sample.R_0to1 = T_0to1.R.cast<float>().cast<double>();
-  sample.t_0to1 = T_0to1.t.cast<float>().cast<double>();
+  const geometry::Pose cam0_from_world = ReadCamFromWorld(pose_path(p.frame0));
+  const geometry::Pose cam1_from_world = ReadCamFromWorld(pose_path(p.frame1));
+  const geometry::Pose T_0to1 = geometry::RelativePose(cam0_from_world, cam1_from_world);
+  sample.T_0to1.R = T_0to1.R.cast<float>().cast<double>();
+  sample.T_0to1.t = T_0to1.t.cast<float>().cast<double>();
   return sample;
 }
 

@@ -78,29 +78,31 @@ int SyntheticKeypointOptions::PairsIn(const std::string& split) const {
   SRPOSE_FAIL("synthetic_keypoints: unknown split '", split, "' (train, val or test)");
 }
 
-PairFeatures MakeSyntheticKeypointPair(const SyntheticKeypointOptions& o, const std::string& split,
-                                       size_t index) {
-  const uint64_t split_id = std::hash<std::string>{}(split);
-  std::seed_seq seq{uint64_t(o.seed), split_id, uint64_t(index)};
-  std::mt19937_64 rng(seq);
-  std::uniform_real_distribution<double> unit(0, 1);
-  const Camera cam0 = RandomCamera(rng), cam1 = RandomCamera(rng);
+namespace {
 
-  // Relative pose: a random axis and angle, camera 1 turned towards the cloud centre.
+// Camera 1 relative to camera 0: a random axis and angle, camera 1's centre `baseline`
+// away, turned towards the cloud centre (t = -R c1, then shifted so the centre stays near
+// camera 1's optical axis).
+geometry::Pose DrawRelativePose(const SyntheticKeypointOptions& o, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> unit(0, 1);
   const double depth_mid = 0.5 * (o.min_depth_m + o.max_depth_m);
   const double angle = o.max_rotation_deg * kPi / 180.0 * unit(rng);
-  const Eigen::Matrix3d R_0to1 = Eigen::AngleAxisd(angle, RandomUnit(rng)).toRotationMatrix();
+  geometry::Pose T;
+  T.R = Eigen::AngleAxisd(angle, RandomUnit(rng)).toRotationMatrix();
   const double baseline =
       o.min_translation_m + (o.max_translation_m - o.min_translation_m) * unit(rng);
   const Eigen::Vector3d centre0(0, 0, depth_mid);
-  // Camera 1's centre c1 (in frame 0) lies `baseline` away from camera 0; t = -R c1, then
-  // shifted so the cloud centre stays near camera 1's optical axis.
   const Eigen::Vector3d c1 = baseline * RandomUnit(rng);
-  Eigen::Vector3d t_0to1 = -R_0to1 * c1;
-  const Eigen::Vector3d centre1 = R_0to1 * centre0 + t_0to1;
-  t_0to1.head<2>() -= 0.8 * centre1.head<2>();
+  T.t = -T.R * c1;
+  const Eigen::Vector3d centre1 = T.R * centre0 + T.t;
+  T.t.head<2>() -= 0.8 * centre1.head<2>();
+  return T;
+}
 
-  // The cloud, inside camera 0's frustum.
+// The cloud, inside camera 0's frustum.
+std::vector<Eigen::Vector3d> DrawCloud(const SyntheticKeypointOptions& o, const Camera& cam0,
+                                       std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> unit(0, 1);
   std::vector<Eigen::Vector3d> points;
   const Eigen::Matrix3d K0inv = cam0.K.inverse();
   while (static_cast<int>(points.size()) < o.num_points) {
@@ -108,70 +110,102 @@ PairFeatures MakeSyntheticKeypointPair(const SyntheticKeypointOptions& o, const 
         K0inv * Eigen::Vector3d(unit(rng) * cam0.width, unit(rng) * cam0.height, 1);
     points.push_back(ray * (o.min_depth_m + (o.max_depth_m - o.min_depth_m) * unit(rng)));
   }
-  const int D = o.descriptor_dim;
-  torch::Generator gen = at::detail::createCPUGenerator(rng());
-  // Nothing extra is drawn when the structure options are off, so those pairs stay as before.
-  const auto prototypes = o.descriptor_clusters > 0
-                              ? UnitRows(torch::randn({o.descriptor_clusters, D}, gen))
-                              : torch::Tensor();
-  const auto shared = o.descriptor_offset > 0
-                          ? o.descriptor_offset * UnitRows(torch::randn({1, D}, gen).abs())
-                          : torch::Tensor();
-  auto base_descriptors = [&](int64_t n) {
-    if (!prototypes.defined()) return torch::randn({n, D}, gen);
-    const auto pick = torch::randint(o.descriptor_clusters, {n}, gen);
-    return prototypes.index_select(0, pick) +
-           o.cluster_spread * UnitRows(torch::randn({n, D}, gen));
-  };
-  const auto point_desc = UnitRows(base_descriptors(o.num_points));
-  const double desc_sigma = o.descriptor_noise / std::sqrt(double(D));
-  std::normal_distribution<double> pix(0, o.pixel_noise);
+  return points;
+}
 
-  auto make_view = [&](const Camera& cam, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                       torch::Tensor* keypoints, torch::Tensor* descriptors) {
-    std::vector<int> order(o.num_points);
-    for (int i = 0; i < o.num_points; ++i) order[i] = i;
-    std::shuffle(order.begin(), order.end(), rng);
-    const int inliers = static_cast<int>(o.num_keypoints * (1 - o.outlier_fraction));
-    std::vector<float> xy;
-    std::vector<int64_t> ids;
-    for (int i : order) {
-      if (static_cast<int>(ids.size()) >= inliers) break;
-      Eigen::Vector2d uv;
-      if (!Project(cam, R * points[i] + t, &uv)) continue;
-      xy.push_back(static_cast<float>(std::clamp(uv.x() + pix(rng), 0.0, cam.width - 1.0)));
-      xy.push_back(static_cast<float>(std::clamp(uv.y() + pix(rng), 0.0, cam.height - 1.0)));
-      ids.push_back(i);
-    }
-    const int64_t n_in = static_cast<int64_t>(ids.size());
-    const int64_t n_out = o.num_keypoints - n_in;
-    for (int64_t k = 0; k < n_out; ++k) {
-      xy.push_back(static_cast<float>(unit(rng) * (cam.width - 1)));
-      xy.push_back(static_cast<float>(unit(rng) * (cam.height - 1)));
-    }
-    auto desc_in = point_desc.index_select(0, torch::tensor(ids, torch::kLong));
-    desc_in = desc_in + desc_sigma * torch::randn(desc_in.sizes(), gen);
-    const auto desc_out = base_descriptors(n_out);
-    *descriptors = UnitRows(torch::cat({desc_in, desc_out}));
-    if (shared.defined()) *descriptors = UnitRows(*descriptors + shared);
-    *keypoints = torch::tensor(xy).view({o.num_keypoints, 2});
-    // Shuffle so inliers are not first.
-    const auto perm = torch::randperm(o.num_keypoints, gen);
-    *keypoints = keypoints->index_select(0, perm);
-    *descriptors = descriptors->index_select(0, perm);
-  };
+// Descriptors of the cloud's points and of outliers: Gaussian, or drawn around shared
+// prototypes, plus a shared offset (data.keypoints.descriptor_clusters / _offset). Nothing
+// extra is drawn when those are off, so those pairs stay as they were.
+class DescriptorDraws {
+ public:
+  DescriptorDraws(const SyntheticKeypointOptions& o, torch::Generator gen) : o_(o), gen_(gen) {
+    const int D = o.descriptor_dim;
+    if (o.descriptor_clusters > 0)
+      prototypes_ = UnitRows(torch::randn({o.descriptor_clusters, D}, gen_));
+    if (o.descriptor_offset > 0)
+      shared_ = o.descriptor_offset * UnitRows(torch::randn({1, D}, gen_).abs());
+    points_ = UnitRows(Base(o.num_points));
+  }
+  torch::Tensor Base(int64_t n) {
+    if (!prototypes_.defined()) return torch::randn({n, o_.descriptor_dim}, gen_);
+    const auto pick = torch::randint(o_.descriptor_clusters, {n}, gen_);
+    return prototypes_.index_select(0, pick) +
+           o_.cluster_spread * UnitRows(torch::randn({n, o_.descriptor_dim}, gen_));
+  }
+  torch::Generator& gen() { return gen_; }
+  const torch::Tensor& points() const { return points_; }
+  const torch::Tensor& shared() const { return shared_; }
+
+ private:
+  const SyntheticKeypointOptions& o_;
+  torch::Generator gen_;
+  torch::Tensor prototypes_, shared_, points_;
+};
+
+// One view: num_keypoints * (1 - outlier_fraction) projections of cloud points (pixel and
+// descriptor noise), the rest uniform outliers, shuffled.
+void DrawView(const SyntheticKeypointOptions& o, const Camera& cam, const geometry::Pose& T,
+              const std::vector<Eigen::Vector3d>& points, DescriptorDraws* d,
+              std::normal_distribution<double>& pix, std::mt19937_64& rng, torch::Tensor* keypoints,
+              torch::Tensor* descriptors) {
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::vector<int> order(o.num_points);
+  for (int i = 0; i < o.num_points; ++i) order[i] = i;
+  std::shuffle(order.begin(), order.end(), rng);
+  const int inliers = static_cast<int>(o.num_keypoints * (1 - o.outlier_fraction));
+  std::vector<float> xy;
+  std::vector<int64_t> ids;
+  for (int i : order) {
+    if (static_cast<int>(ids.size()) >= inliers) break;
+    Eigen::Vector2d uv;
+    if (!Project(cam, T(points[i]), &uv)) continue;
+    xy.push_back(static_cast<float>(std::clamp(uv.x() + pix(rng), 0.0, cam.width - 1.0)));
+    xy.push_back(static_cast<float>(std::clamp(uv.y() + pix(rng), 0.0, cam.height - 1.0)));
+    ids.push_back(i);
+  }
+  const int64_t n_out = o.num_keypoints - static_cast<int64_t>(ids.size());
+  for (int64_t k = 0; k < n_out; ++k) {
+    xy.push_back(static_cast<float>(unit(rng) * (cam.width - 1)));
+    xy.push_back(static_cast<float>(unit(rng) * (cam.height - 1)));
+  }
+  const double desc_sigma = o.descriptor_noise / std::sqrt(double(o.descriptor_dim));
+  auto desc_in = d->points().index_select(0, torch::tensor(ids, torch::kLong));
+  desc_in = desc_in + desc_sigma * torch::randn(desc_in.sizes(), d->gen());
+  const auto desc_out = d->Base(n_out);
+  *descriptors = UnitRows(torch::cat({desc_in, desc_out}));
+  if (d->shared().defined()) *descriptors = UnitRows(*descriptors + d->shared());
+  *keypoints = torch::tensor(xy).view({o.num_keypoints, 2});
+  // Shuffle so inliers are not first.
+  const auto perm = torch::randperm(o.num_keypoints, d->gen());
+  *keypoints = keypoints->index_select(0, perm);
+  *descriptors = descriptors->index_select(0, perm);
+}
+
+}  // namespace
+
+PairFeatures MakeSyntheticKeypointPair(const SyntheticKeypointOptions& o, const std::string& split,
+                                       size_t index) {
+  // The draws below, in this order, define the pair: reordering them changes the data.
+  const uint64_t split_id = std::hash<std::string>{}(split);
+  std::seed_seq seq{uint64_t(o.seed), split_id, uint64_t(index)};
+  std::mt19937_64 rng(seq);
+  const Camera cam0 = RandomCamera(rng), cam1 = RandomCamera(rng);
   PairFeatures pair;
-  make_view(cam0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), &pair.keypoints0,
-            &pair.descriptors0);
-  make_view(cam1, R_0to1, t_0to1, &pair.keypoints1, &pair.descriptors1);
+  pair.T_0to1 = DrawRelativePose(o, rng);
+  const std::vector<Eigen::Vector3d> points = DrawCloud(o, cam0, rng);
+  DescriptorDraws descriptors(o, at::detail::createCPUGenerator(rng()));
+  // One pixel-noise distribution for both views: it keeps a drawn value between calls.
+  std::normal_distribution<double> pix(0, o.pixel_noise);
+  DrawView(o, cam0, geometry::Pose(), points, &descriptors, pix, rng, &pair.keypoints0,
+           &pair.descriptors0);
+  DrawView(o, cam1, pair.T_0to1, points, &descriptors, pix, rng, &pair.keypoints1,
+           &pair.descriptors1);
   pair.K0 = cam0.K;
   pair.K1 = cam1.K;
   pair.width0 = cam0.width;
   pair.height0 = cam0.height;
   pair.width1 = cam1.width;
   pair.height1 = cam1.height;
-  pair.R_0to1 = R_0to1;
-  pair.t_0to1 = t_0to1;
   return pair;
 }
 

@@ -1,4 +1,4 @@
-// Matcher baselines on the same pairs as SRPose (DATASETS.md 9.8): mutual nearest
+// Matcher baselines on the same pairs as SRPose (docs/DATA.md 9.8): mutual nearest
 // neighbours on descriptors, then either
 //  * the essential matrix by RANSAC (OpenCV findEssentialMat) on NORMALISED coordinates
 //    x_n = K^-1 x, with the pixel threshold divided by the mean focal length, and

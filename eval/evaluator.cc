@@ -10,6 +10,7 @@
 #include "eval/qualitative.h"
 #include "srpose/core/error.h"
 #include "srpose/core/progress.h"
+#include "srpose/model/pose_input.h"
 
 namespace srpose::eval {
 namespace {
@@ -202,35 +203,13 @@ cv::Mat ViewImage(const PairView& view) {
 
 PoseInput SinglePairInput(const Features& f0, const Features& f1, const PairSample& sample,
                           torch::Device device) {
-  auto K = [&](const Eigen::Matrix3d& k) {
-    torch::Tensor t = torch::empty({1, 3, 3}, torch::kFloat32);
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) t[0][i][j] = static_cast<float>(k(i, j));
-    }
-    return t.to(device);
-  };
-  auto size = [&](const PairView& v) {
-    return torch::tensor({static_cast<float>(v.width), static_cast<float>(v.height)})
-        .view({1, 2})
-        .to(device);
-  };
-  PoseInput in;
-  in.keypoints0 = f0.keypoints.to(device, torch::kFloat32).unsqueeze(0);
-  in.descriptors0 = f0.descriptors.to(device, torch::kFloat32).unsqueeze(0);
-  in.keypoints1 = f1.keypoints.to(device, torch::kFloat32).unsqueeze(0);
-  in.descriptors1 = f1.descriptors.to(device, torch::kFloat32).unsqueeze(0);
-  in.intrinsics0 = K(sample.view0.K);
-  in.intrinsics1 = K(sample.view1.K);
-  in.image_size0 = size(sample.view0);
-  in.image_size1 = size(sample.view1);
-  if (sample.bbox0) {
-    const Eigen::Vector4d& b = *sample.bbox0;
-    in.bbox0 = torch::tensor({static_cast<float>(b[0]), static_cast<float>(b[1]),
-                              static_cast<float>(b[2]), static_cast<float>(b[3])})
-                   .view({1, 4})
-                   .to(device);
-  }
-  return in;
+  RegressorPair pair;
+  pair.view0 = {f0.keypoints, f0.descriptors, sample.view0.K, sample.view0.width,
+                sample.view0.height};
+  pair.view1 = {f1.keypoints, f1.descriptors, sample.view1.K, sample.view1.width,
+                sample.view1.height};
+  pair.box0 = sample.bbox0;
+  return MakePoseInput({pair}, device);
 }
 
 std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
@@ -244,9 +223,9 @@ std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,
   return std::make_unique<MatcherMethod>(name, std::move(detector), options);
 }
 
-metrics::ErrorPath PathFor(const Method& method, const EvalOptions& options) {
-  if (!options.error_path.empty()) return metrics::ParseErrorPath(options.error_path);
-  return method.is_baseline() ? metrics::ErrorPath::kNumpy : metrics::ErrorPath::kLightning;
+geometry::ErrorPath PathFor(const Method& method, const EvalOptions& options) {
+  if (!options.error_path.empty()) return geometry::ParseErrorPath(options.error_path);
+  return method.is_baseline() ? geometry::ErrorPath::kNumpy : geometry::ErrorPath::kLightning;
 }
 
 std::vector<PairResult> Evaluate(const PairDataset& dataset,

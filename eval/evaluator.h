@@ -1,5 +1,5 @@
 // The evaluation loop: every method over the same pairs of one split, timed per stage
-// (DATASETS.md 9.7), scored per pair (results.h), with the pictures of report.h.
+// (docs/DATA.md 9.7), scored per pair (results.h), with the pictures of report.h.
 //
 // Timing honesty: `warmup` untimed passes over the first pair run before anything is timed;
 // stages are wall-clock with CUDA synchronised at each stamp when the model runs on a GPU;
@@ -73,6 +73,6 @@ std::vector<PairResult> Evaluate(const PairDataset& dataset,
                                  const EvalSettings& settings);
 
 // The error path of a method's row: forced by options.error_path or the paper's choice.
-metrics::ErrorPath PathFor(const Method& method, const EvalOptions& options);
+geometry::ErrorPath PathFor(const Method& method, const EvalOptions& options);
 
 }  // namespace srpose::eval

@@ -13,7 +13,7 @@ struct EvalOptions {
   std::string methods = "srpose";
   std::string split = "test";
   int limit = 0;  // evaluate the first N pairs only (0 = all)
-  // Angular error path (DATASETS.md 9.1): "" = the paper's choice per method (SRPose rows
+  // Angular error path (docs/DATA.md 9.1): "" = the paper's choice per method (SRPose rows
   // "a", baselines "b"); "a" or "b" forces one path for every row.
   std::string error_path;
   // Keypoints per image at test time (MODEL.TEST_NUM_KEYPOINTS = 2048); 0 = detector's.

@@ -6,6 +6,7 @@
 
 #include "eval/evaluator.h"
 #include "eval/report.h"
+#include "srpose/api/serving.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
@@ -36,14 +37,12 @@ TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
   return weights;
 }
 
-// The detector SRPose reads: the one it was trained on (the config's detector.name serves
-// the baselines), or the config's for a keypoint-level model (CheckDetectorServesCheckpoint).
+// The detector SRPose reads: the one the checkpoint records under what the user set
+// (api/serving.h); eval's max_keypoints and device apply to it as to the baselines.
 DetectorOptions SrposeDetector(const EvalJob& job, const Checkpoint& checkpoint) {
-  const bool keypoint_level = checkpoint.features == kKeypointLevelFeatures;
-  const DetectorOptions d =
-      TestDetector(job, keypoint_level ? job.detector.name : checkpoint.features);
-  CheckDetectorServesCheckpoint(d, checkpoint.features, checkpoint.model.descriptor_dim,
-                                job.checkpoint);
+  DetectorOptions d = ServingDetector(checkpoint, job.checkpoint, job.user_config);
+  if (job.options.max_keypoints > 0) d.max_keypoints = job.options.max_keypoints;
+  d.device = job.device;
   return d;
 }
 
@@ -67,13 +66,10 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
   for (const auto& name : job.options.MethodList()) {
     if (name == "srpose") {
       SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
-      SRPose model = BuildModel(*checkpoint, job.checkpoint);
-      model->eval();
-      model->to(device);
-      const DetectorOptions d = SrposeDetector(job, *checkpoint);
-      const TensorMap weights =
-          d.name == "superpoint" ? SuperPointWeights(job, checkpoint.get()) : TensorMap{};
-      methods.push_back(MakeSrposeMethod(model, MakeDetector(d, weights), device));
+      SRPose model = LoadFrozenModel(*checkpoint, job.checkpoint, device);
+      methods.push_back(MakeSrposeMethod(
+          model, MakeServingDetector(SrposeDetector(job, *checkpoint), *checkpoint, job.checkpoint),
+          device));
     } else if (name == "sift-ransac") {
       methods.push_back(MakeMatcherMethod(name, MakeDetector(TestDetector(job, "sift"), {}),
                                           Matcher(job.options, job.options.sift_ratio)));

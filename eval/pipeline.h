@@ -8,13 +8,17 @@
 #include "datasets/options.h"
 #include "eval/options.h"
 #include "eval/results.h"
+#include "srpose/core/config.h"
 #include "srpose/features/options.h"
 
 namespace srpose::eval {
 
 struct EvalJob {
   DataOptions data;
-  DetectorOptions detector;  // SRPose's detector (name from the checkpoint) and baselines'
+  DetectorOptions detector;  // the baselines' detectors (their names set per method)
+  // What the user set explicitly (config files, --set): its `detector` keys are laid over
+  // the detector the checkpoint records to serve SRPose (api/serving.h). Empty: as recorded.
+  ConfigSource user_config;
   EvalOptions options;
   std::string checkpoint;  // needed by srpose, and by superpoint-mnn-ransac for weights
   std::string device = "cpu";

@@ -5,6 +5,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/geometry/rotation.h"
 #include "srpose/viz/plot.h"
 
 namespace srpose::eval {
@@ -140,7 +141,7 @@ Submission MakeSubmission(const std::vector<PairResult>& results, const std::str
     p.frame = r.query_name;
     // A failed pair is submitted as the identity (the benchmark needs every query).
     const bool ok = r.R.allFinite() && r.t.allFinite();
-    p.q_wxyz = ok ? QuaternionWxyz(r.R) : Eigen::Vector4d(1, 0, 0, 0);
+    p.q_wxyz = ok ? geometry::MatrixToQuaternion(r.R) : Eigen::Vector4d(1, 0, 0, 0);
     p.t = ok ? r.t : Eigen::Vector3d::Zero();
     submission[r.scene].push_back(p);
   }

@@ -187,19 +187,20 @@ bool IsMapFreeBenchmark(Benchmark b) {
   return b == Benchmark::kMapFree || b == Benchmark::kSyntheticMapFree;
 }
 
-void ScorePair(const PairSample& sample, Benchmark benchmark, metrics::ErrorPath path,
+void ScorePair(const PairSample& sample, Benchmark benchmark, geometry::ErrorPath path,
                bool nan_is_180, PairResult* r) {
-  r->R_gt = sample.R_0to1;
-  r->t_gt = sample.t_0to1;
-  r->error_path = metrics::ErrorPathName(path);
-  metrics::PoseError e = metrics::ComputePoseError(path, r->R, r->t, r->R_gt, r->t_gt, nan_is_180);
+  r->R_gt = sample.T_0to1.R;
+  r->t_gt = sample.T_0to1.t;
+  r->error_path = geometry::ErrorPathName(path);
+  geometry::PoseError e =
+      geometry::ComputePoseError(path, r->R, r->t, r->R_gt, r->t_gt, nan_is_180);
   const bool finite = r->R.allFinite() && r->t.allFinite();
-  if (!finite && !(nan_is_180 && path == metrics::ErrorPath::kNumpy)) e = {kInf, kInf};
+  if (!finite && !(nan_is_180 && path == geometry::ErrorPath::kNumpy)) e = {kInf, kInf};
   r->err_rot_deg = e.rot_deg, r->err_t_deg = e.t_deg, r->err_pose_deg = e.pose_deg();
   r->err_t_m.reset(), r->add_m.reset(), r->add_s_m.reset(), r->vcre_px.reset();
   r->mapfree_t_m.reset(), r->mapfree_rot_deg.reset(), r->vcre_benchmark_px.reset();
   if (!r->metric_translation) return;  // a unit direction has no metric errors
-  r->err_t_m = finite ? metrics::TranslationDistance(r->t, r->t_gt) : kInf;
+  r->err_t_m = finite ? geometry::TranslationDistance(r->t, r->t_gt) : kInf;
   if (IsObjectBenchmark(benchmark) && !sample.object_points.empty()) {
     r->add_m = finite ? metrics::Add(sample.object_points, r->R, r->t, r->R_gt, r->t_gt) : kInf;
     r->add_s_m = finite ? metrics::AddS(sample.object_points, r->R, r->t, r->R_gt, r->t_gt) : kInf;

@@ -1,7 +1,7 @@
 // Per-pair evaluation records, their scoring, results.jsonl and the summary tables.
 //
 // A record holds the predicted and true T_0to1 (cam1_from_cam0), the errors under the
-// row's error path (DATASETS.md 9.1), the metrics that apply to the benchmark (ADD / ADD-S
+// row's error path (docs/DATA.md 9.1), the metrics that apply to the benchmark (ADD / ADD-S
 // for objects, VCRE and the map-free errors for map-free) and the per-stage times. A
 // failed pair is kept: SRPose failures score +inf, baseline failures 180 deg on path (b)
 // (the released baselines' rule) and +inf elsewhere.
@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "datasets/pair.h"
-#include "srpose/metrics/pose_error.h"
+#include "srpose/geometry/pose_error.h"
 
 namespace srpose::eval {
 
@@ -62,7 +62,7 @@ struct PairResult {
 // Fills the errors of `r` (prediction and GT already set) from the sample: pose errors on
 // `path` (nan_is_180 for baselines), metric translation error, ADD / ADD-S when the sample
 // has object points, VCRE and map-free errors for map-free benchmarks.
-void ScorePair(const PairSample& sample, Benchmark benchmark, metrics::ErrorPath path,
+void ScorePair(const PairSample& sample, Benchmark benchmark, geometry::ErrorPath path,
                bool nan_is_180, PairResult* r);
 
 nlohmann::json ToJson(const PairResult& r);

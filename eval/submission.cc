@@ -32,13 +32,6 @@ SubmissionPose ParseLine(const std::string& line, const std::string& where) {
 
 }  // namespace
 
-Eigen::Vector4d QuaternionWxyz(const Eigen::Matrix3d& R) {
-  Eigen::Quaterniond q(R);
-  q.normalize();
-  Eigen::Vector4d wxyz(q.w(), q.x(), q.y(), q.z());
-  return wxyz[0] < 0 ? Eigen::Vector4d(-wxyz) : wxyz;
-}
-
 std::string SubmissionLine(const SubmissionPose& p) {
   char buf[256];
   std::snprintf(buf, sizeof(buf), "%s %.6f %.6f %.6f %.6f %.6f %.6f %.6f %g", p.frame.c_str(),

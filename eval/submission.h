@@ -1,4 +1,4 @@
-// The map-free benchmark submission (DATASETS.md 7.4): a stored ZIP without folders holding
+// The map-free benchmark submission (docs/DATA.md 7.4): a stored ZIP without folders holding
 // one pose_<scene>.txt per scene, each line
 //   seq1/frame_XXXXX.jpg qw qx qy qz tx ty tz 0
 // (quaternion of the predicted R_0to1, w first, w >= 0; t the predicted t_0to1; six
@@ -22,8 +22,6 @@ struct SubmissionPose {
 
 using Submission = std::map<std::string, std::vector<SubmissionPose>>;  // scene -> poses
 
-// Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix.
-Eigen::Vector4d QuaternionWxyz(const Eigen::Matrix3d& R);
 // One line of pose_<scene>.txt.
 std::string SubmissionLine(const SubmissionPose& pose);
 

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Re-exports HO3D v3 meta pickles (Python-2 pickles, DATASETS.md 5.1) as one JSON per sequence.
+"""Re-exports HO3D v3 meta pickles (Python-2 pickles, docs/DATA.md 5.1) as one JSON per sequence.
 
 For every sequence folder <ROOT>/<split>/<SEQ>/ with a meta/ folder of <frame>.pkl files,
 writes <ROOT>/<split>/<SEQ>/meta.json, which srpose's HO3D loader reads:

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Re-exports MegaDepth scene-info pickles (LoFTR index, DATASETS.md 3.1) as JSON.
+"""Re-exports MegaDepth scene-info pickles (LoFTR index, docs/DATA.md 3.1) as JSON.
 
 The scene-info ".npz" files of the LoFTR / SRPose index are Python pickles of a dict with
 image_paths, depth_paths, intrinsics, poses and pair_infos. srpose's C++ loader reads the

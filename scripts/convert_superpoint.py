@@ -5,14 +5,14 @@ Usage: /usr/bin/python3 scripts/convert_superpoint.py IN.pth OUT.ckpt
 
 IN holds the 24 SuperPoint tensors conv1a.weight ... convDb.bias, as a plain state dict
 (superpoint_v1.pth) or under a "state_dict" / "model" entry; an "extractor." or "module."
-prefix is dropped. Shapes are checked against SPEC.md. OUT is a torch.save zip of
+prefix is dropped. Shapes are checked against docs/MODEL.md. OUT is a torch.save zip of
 {"format": "srpose", "version": 1, "kind": "extractor", "extractor": {...}, "config": ""}
 that `srpose detect --checkpoint OUT` and the `detector.weights` key read.
 """
 import os
 import sys
 
-# name -> (out channels, in channels, kernel), SPEC.md "SuperPoint".
+# name -> (out channels, in channels, kernel), docs/MODEL.md "SuperPoint".
 LAYERS = {
     "conv1a": (64, 1, 3), "conv1b": (64, 64, 3),
     "conv2a": (64, 64, 3), "conv2b": (64, 64, 3),

@@ -3,7 +3,7 @@
 
 Usage: scripts/reproduce_tables.sh DATA_ROOT CKPT_DIR [--out DIR] [--srpose PATH] [--limit N]
 
-DATA_ROOT holds the datasets in the folders of the configs' data.root (DATASETS.md
+DATA_ROOT holds the datasets in the folders of the configs' data.root (docs/DATA.md
 layouts): scannet/, megadepth/, mp3d/, ho3d/, lm/, mapfree/, each with its official
 test assets where the loader looks by default (e.g. scannet/scannet_test_1500).
 CKPT_DIR holds the released Lightning checkpoints; a file belongs to a benchmark when a

@@ -2,12 +2,16 @@ include(GoogleTest)
 
 # Shared test helpers (fixture paths, tensor comparison, per-test reseeding).
 add_library(srpose_testing STATIC testing/testing.cc)
-target_include_directories(srpose_testing PUBLIC ${SRPOSE_ROOT}/tests ${SRPOSE_ROOT}/src)
+target_include_directories(srpose_testing PUBLIC ${SRPOSE_ROOT}/tests)
 target_link_libraries(srpose_testing PUBLIC srpose_core GTest::gtest)
 target_precompile_headers(srpose_testing REUSE_FROM srpose_pch)
 srpose_compile_options(srpose_testing)
+# The main of every gtest binary (reseeds torch before each test).
+add_library(srpose_test_main STATIC testing/main.cc)
+target_link_libraries(srpose_test_main PUBLIC srpose_testing)
+target_precompile_headers(srpose_test_main REUSE_FROM srpose_pch)
+srpose_compile_options(srpose_test_main)
 target_compile_definitions(srpose_testing PRIVATE
-  SRPOSE_DEFAULT_SHARED_DIR="${SRPOSE_SHARED_DIR}"
   SRPOSE_DEFAULT_BUILD_DIR="${CMAKE_BINARY_DIR}"
   SRPOSE_DEFAULT_SOURCE_DIR="${SRPOSE_ROOT}")
 
@@ -23,4 +27,7 @@ add_test(NAME Scripts.Sweep
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/sweep_test.py)
 add_test(NAME Scripts.ReproduceTablesSkipsMissing
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py)
-set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing PROPERTIES TIMEOUT 120)
+add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/layers_test.py)
+set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
+  Scripts.LayersIncludeOnlyWhatTheyLink PROPERTIES TIMEOUT 120)

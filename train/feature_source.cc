@@ -22,41 +22,17 @@ PairFeatures SyntheticKeypointSource::Get(size_t index) const {
 
 namespace {
 
-// Runs fn(i) for i < n on `workers` threads (the caller's included); rethrows the first error.
-template <class F>
-void ParallelFor(size_t n, int workers, F fn) {
-  std::atomic<size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto work = [&] {
-    for (size_t i = next++; i < n; i = next++) {
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  const int count = std::max(1, std::min<int>(workers, static_cast<int>(n)));
-  std::vector<std::thread> threads;
-  for (int t = 1; t < count; ++t) threads.emplace_back(work);
-  work();
-  for (auto& t : threads) t.join();
-  if (error) std::rethrow_exception(error);
-}
-
 }  // namespace
 
 std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
-                                     const std::vector<size_t>& indices, int workers) {
+                                     const std::vector<size_t>& indices, WorkerPool* workers) {
   std::vector<PairFeatures> out(indices.size());
-  ParallelFor(indices.size(), workers, [&](size_t i) { out[i] = source.Get(indices[i]); });
+  ParallelFor(workers, indices.size(), [&](size_t i) { out[i] = source.Get(indices[i]); });
   return out;
 }
 
 std::vector<PairFeatures> FeatureSource::GetBatch(const std::vector<size_t>& indices,
-                                                  int workers) const {
+                                                  WorkerPool* workers) const {
   return FetchPairs(*this, indices, workers);
 }
 
@@ -102,7 +78,7 @@ PairFeatures DetectedFeatureSource::Get(size_t index) const {
   return pair;
 }
 
-void DetectedFeatureSource::Warm(int workers, const std::string& label, size_t limit) const {
+void DetectedFeatureSource::Warm(WorkerPool* workers, const std::string& label, size_t limit) const {
   const size_t n = limit ? std::min(limit, Size()) : Size();
   ProgressBar bar(label, static_cast<int64_t>(n), "pairs");
   const size_t chunk = 16;
@@ -140,9 +116,9 @@ EndToEndFeatureSource::LoadedPair EndToEndFeatureSource::Load(size_t index) cons
 }
 
 std::vector<PairFeatures> EndToEndFeatureSource::GetBatch(const std::vector<size_t>& indices,
-                                                          int workers) const {
+                                                          WorkerPool* workers) const {
   std::vector<LoadedPair> pairs(indices.size());
-  ParallelFor(indices.size(), workers, [&](size_t i) { pairs[i] = Load(indices[i]); });
+  ParallelFor(workers, indices.size(), [&](size_t i) { pairs[i] = Load(indices[i]); });
   // One SuperPoint forward per detection size; slot = 2 * pair + view.
   std::map<std::pair<int, int>, std::vector<size_t>> by_size;
   for (size_t slot = 0; slot < 2 * pairs.size(); ++slot) {

@@ -11,6 +11,7 @@
 
 #include "datasets/collate.h"
 #include "datasets/synthetic_keypoints.h"
+#include "srpose/core/worker_pool.h"
 
 namespace srpose {
 
@@ -21,11 +22,12 @@ class FeatureSource {
   // Thread-safe; the same index always yields the same features.
   virtual PairFeatures Get(size_t index) const = 0;
   virtual std::vector<std::pair<size_t, size_t>> Subsets() const { return {{0, Size()}}; }
-  // Draws per subset per epoch (DATASETS.md 1.4); 0 = one shuffle of every pair.
+  // Draws per subset per epoch (docs/DATA.md 1.4); 0 = one shuffle of every pair.
   virtual int SamplesPerSubset() const { return 0; }
   virtual int descriptor_dim() const = 0;
-  // Pairs `indices` in order, fetched with `workers` threads (default: Get per pair).
-  virtual std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices, int workers) const;
+  // Pairs `indices` in order, fetched on `workers` (default: Get per pair; null: inline).
+  virtual std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
+                                             WorkerPool* workers) const;
 };
 
 class SyntheticKeypointSource : public FeatureSource {
@@ -40,9 +42,9 @@ class SyntheticKeypointSource : public FeatureSource {
   std::string split_;
 };
 
-// Fetches pairs `indices` with `workers` threads, in order.
+// Fetches pairs `indices` on `workers` (null: on the calling thread), in order.
 std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
-                                     const std::vector<size_t>& indices, int workers);
+                                     const std::vector<size_t>& indices, WorkerPool* workers);
 
 }  // namespace srpose
 
@@ -57,7 +59,7 @@ namespace srpose {
 // Pairs of a PairDataset run through a frozen detector. Images on disk go through the
 // on-disk FeatureCache (cache_dir); rendered pairs (no path) are detected once and kept in
 // memory, so later epochs neither render nor detect. Warm() detects every pair up front with
-// `workers` threads and a progress bar.
+// `workers` and a progress bar.
 class DetectedFeatureSource : public FeatureSource {
  public:
   DetectedFeatureSource(std::unique_ptr<PairDataset> dataset, const Detector& detector,
@@ -67,7 +69,7 @@ class DetectedFeatureSource : public FeatureSource {
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
   int SamplesPerSubset() const override { return samples_per_subset_; }
   int descriptor_dim() const override { return detector_.descriptor_dim(); }
-  void Warm(int workers, const std::string& label, size_t limit = 0) const;
+  void Warm(WorkerPool* workers, const std::string& label, size_t limit = 0) const;
   const PairDataset& dataset() const { return *dataset_; }
 
  private:
@@ -92,7 +94,7 @@ class EndToEndFeatureSource : public FeatureSource {
   size_t Size() const override { return dataset_->Size(); }
   PairFeatures Get(size_t index) const override { return GetBatch({index}, 1).front(); }
   std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
-                                     int workers) const override;
+                                     WorkerPool* workers) const override;
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
   int SamplesPerSubset() const override { return samples_per_subset_; }
   int descriptor_dim() const override { return superpoint::kDescriptorDim; }

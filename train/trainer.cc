@@ -13,11 +13,12 @@
 #include "datasets/sampler.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/progress.h"
-#include "srpose/metrics/pose_error.h"
+#include "srpose/geometry/pose_error.h"
 #include "srpose/metrics/statistics.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/srpose_model.h"
 #include "srpose/viz/plot.h"
+#include "train/metrics_log.h"
 #include "train/one_cycle.h"
 
 namespace srpose {
@@ -37,11 +38,6 @@ void RemoveStaleTemporaries(const std::string& dir) {
     fs::remove(entry.path(), ec);
   }
 }
-
-const char* kCsvHeader =
-    "phase,epoch,step,lr,loss,loss_rotation_angle,loss_translation_angle,loss_translation,"
-    "loss_translation_direction,err_rot_deg,err_t_deg,err_t_m,pairs_per_s,val_auc5,val_auc10,"
-    "val_auc20,val_median_rot_deg,val_median_t_deg,val_median_t_m";
 
 std::string StateKey(const torch::Tensor& p) {
   return c10::guts::to_string(p.unsafeGetTensorImpl());
@@ -144,7 +140,8 @@ class Run {
         sampler_(setup.train->Subsets(),
                  setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
                                                   : setup.train->SamplesPerSubset(),
-                 static_cast<uint64_t>(setup.trainer.seed)) {
+                 static_cast<uint64_t>(setup.trainer.seed)),
+        loader_(setup.trainer.workers) {
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
     rank_ = s_.distributed ? s_.distributed->rank() : 0;
     const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
@@ -284,13 +281,7 @@ class Run {
     auto best = ck.train_strings.find("best_val_auc20");
     if (best != ck.train_strings.end()) best_auc20_ = std::stod(best->second);
     auto rows = ck.train_strings.find("metrics_csv");
-    if (rows != ck.train_strings.end()) {
-      std::istringstream in(rows->second);
-      std::string line;
-      while (std::getline(in, line)) {
-        if (!line.empty()) csv_rows_.push_back(line);
-      }
-    }
+    if (rows != ck.train_strings.end()) metrics_ = MetricsLog::FromCsv(rows->second, s_.resume);
     spdlog::info("resumed {} at step {}", s_.resume, step_);
   }
 
@@ -303,7 +294,7 @@ class Run {
     optimizer_->zero_grad();
     // With a trainable detector this runs SuperPoint, so it comes after zero_grad.
     const PairBatch batch =
-        ToDevice(Collate(s_.train->GetBatch(indices, s_.trainer.workers)), device_);
+        ToDevice(Collate(s_.train->GetBatch(indices, &loader_)), device_);
     const PoseOutput out = model_->forward(batch.input);
     const LossTerms terms =
         PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
@@ -333,13 +324,17 @@ class Run {
   void LogTrain(int64_t epoch, Accumulator* acc) {
     if (acc->steps == 0) return;
     const double n = static_cast<double>(acc->steps);
-    std::ostringstream row;
-    row << "train," << epoch << "," << step_ << "," << Fmt(lr_) << "," << Fmt(acc->loss / n) << ","
-        << Fmt(acc->rot / n) << "," << Fmt(acc->t_angle / n) << "," << Fmt(acc->t / n) << ","
-        << Fmt(acc->t_dir / n) << "," << Fmt(acc->err_rot / n) << "," << Fmt(acc->err_t_deg / n)
-        << "," << Fmt(acc->err_t_m / n) << ","
-        << Fmt(acc->pairs / std::max(1e-9, Seconds(acc->since))) << ",,,,,,";
-    csv_rows_.push_back(row.str());
+    MetricsRow row;
+    row.epoch = epoch, row.step = step_, row.lr = lr_, row.loss = acc->loss / n;
+    row.loss_rotation_angle = acc->rot / n;
+    row.loss_translation_angle = acc->t_angle / n;
+    row.loss_translation = acc->t / n;
+    row.loss_translation_direction = acc->t_dir / n;
+    row.err_rot_deg = acc->err_rot / n;
+    row.err_t_deg = acc->err_t_deg / n;
+    row.err_t_m = acc->err_t_m / n;
+    row.pairs_per_s = acc->pairs / std::max(1e-9, Seconds(acc->since));
+    metrics_.Add(row);
     *acc = Accumulator{};
     if (IsMain()) WriteCsv();
   }
@@ -360,19 +355,19 @@ class Run {
       for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i)
         indices.push_back(i);
       const PairBatch batch =
-          ToDevice(Collate(s_.val->GetBatch(indices, s_.trainer.workers)), device_);
+          ToDevice(Collate(s_.val->GetBatch(indices, &loader_)), device_);
       const PoseOutput out = model_->forward(batch.input);
       loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss)
                   .total.item<double>();
       ++batches;
       for (size_t b = 0; b < indices.size(); ++b) {
         const auto e =
-            metrics::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
+            geometry::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
                                 ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
         pose.push_back(e.pose_deg());
         rot.push_back(e.rot_deg);
         t_deg.push_back(e.t_deg);
-        t_m.push_back(metrics::TranslationDistance(ToEigenVec(out.translation[b]),
+        t_m.push_back(geometry::TranslationDistance(ToEigenVec(out.translation[b]),
                                                    ToEigenVec(batch.translation[b])));
       }
     }
@@ -392,11 +387,13 @@ class Run {
   void EndEpoch(int64_t epoch) {
     if (IsMain() && s_.val) {
       const ValidationResult v = Validate();
-      std::ostringstream row;
-      row << "val," << epoch << "," << step_ << "," << Fmt(lr_) << "," << Fmt(v.loss) << ",,,,,,,,,"
-          << Fmt(100 * v.auc5) << "," << Fmt(100 * v.auc10) << "," << Fmt(100 * v.auc20) << ","
-          << Fmt(v.median_rot_deg) << "," << Fmt(v.median_t_deg) << "," << Fmt(v.median_t_m);
-      csv_rows_.push_back(row.str());
+      MetricsRow row;
+      row.phase = "val", row.epoch = epoch, row.step = step_, row.lr = lr_, row.loss = v.loss;
+      row.val_auc5 = 100 * v.auc5, row.val_auc10 = 100 * v.auc10, row.val_auc20 = 100 * v.auc20;
+      row.val_median_rot_deg = v.median_rot_deg;
+      row.val_median_t_deg = v.median_t_deg;
+      row.val_median_t_m = v.median_t_m;
+      metrics_.Add(row);
       spdlog::info(
           "epoch {} val: loss {:.4f}, AUC@5/10/20 {:.2f}/{:.2f}/{:.2f}, median rot {:.2f} deg, t "
           "{:.2f} deg, {:.3f} m",
@@ -430,23 +427,20 @@ class Run {
     ck.num_keypoints = s_.num_keypoints;
     for (const auto& [k, v] : StateDict(*model_)) ck.model_state[k] = v.detach().to(torch::kCPU);
     ck.config = s_.config_yaml;
+    ck.detector = s_.detector_yaml;
     ck.extractor_state = s_.detector ? s_.detector->Weights() : s_.extractor;
     if (s_.detector) ck.extractor_trainable = s_.detector->options().trainable;
     SaveOptimizer(NamedTrainables(), *optimizer_, &ck);
     ck.train_values["step"] = step_;
     ck.train_values["steps_per_epoch"] = steps_per_epoch_;
     ck.train_strings["best_val_auc20"] = Fmt(best_auc20_);
-    std::string rows;
-    for (const auto& r : csv_rows_) rows += r + "\n";
-    ck.train_strings["metrics_csv"] = rows;
+    ck.train_strings["metrics_csv"] = metrics_.Csv();
     SaveCheckpoint(ck, path);
     last_checkpoint_ = path;
   }
 
   void WriteCsv() {
-    std::string text = std::string(kCsvHeader) + "\n";
-    for (const auto& r : csv_rows_) text += r + "\n";
-    WriteFileAtomic(s_.out_dir + "/metrics.csv", text);
+    WriteFileAtomic(s_.out_dir + "/metrics.csv", metrics_.Csv());
   }
 
   // Data parallelism must keep every rank's parameters equal; checked once at the end.
@@ -482,34 +476,25 @@ class Run {
   int world_ = 1, rank_ = 0;
   int64_t steps_per_epoch_ = 1, total_steps_ = 1, step_ = 0;
   double lr_ = 0, last_loss_ = 0, best_auc20_ = -1;
-  std::vector<std::string> csv_rows_;
+  MetricsLog metrics_;
+  WorkerPool loader_;  // fetches the pairs of a batch (trainer.workers)
   std::string last_checkpoint_;
 };
-
-std::vector<std::string> SplitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::stringstream in(line);
-  std::string cell;
-  while (std::getline(in, cell, ',')) out.push_back(cell);
-  while (out.size() < 19) out.push_back("");
-  return out;
-}
 
 std::string Run::WriteCurves() {
   viz::Series loss{"train loss", {}, {}}, val_loss{"val loss", {}, {}},
       auc{"val AUC@20 (%)", {}, {}}, lr{"learning rate", {}, {}},
       rot{"train rot err (deg)", {}, {}}, vrot{"val median rot err (deg)", {}, {}};
-  for (const auto& row : csv_rows_) {
-    const auto c = SplitCsv(row);
-    const double step = std::stod(c[2]);
-    if (c[0] == "train") {
-      loss.xs.push_back(step), loss.ys.push_back(std::stod(c[4]));
-      lr.xs.push_back(step), lr.ys.push_back(std::stod(c[3]));
-      rot.xs.push_back(step), rot.ys.push_back(std::stod(c[9]));
+  const auto add = [](viz::Series* series, double x, double y) {
+    series->xs.push_back(x), series->ys.push_back(y);
+  };
+  for (const MetricsRow& r : metrics_.rows()) {
+    const double step = static_cast<double>(r.step);
+    if (r.phase == "train") {
+      add(&loss, step, r.loss), add(&lr, step, r.lr), add(&rot, step, r.err_rot_deg);
     } else {
-      val_loss.xs.push_back(step), val_loss.ys.push_back(std::stod(c[4]));
-      auc.xs.push_back(step), auc.ys.push_back(std::stod(c[15]));
-      vrot.xs.push_back(step), vrot.ys.push_back(std::stod(c[16]));
+      add(&val_loss, step, r.loss), add(&auc, step, r.val_auc20);
+      add(&vrot, step, r.val_median_rot_deg);
     }
   }
   viz::LinePlot p1{"loss", "step", "loss", {loss, val_loss}};

@@ -28,6 +28,7 @@ struct TrainSetup {
   const FeatureSource* val = nullptr;  // may be null: no validation
   std::string out_dir;
   std::string config_yaml;             // saved in the run folder and every checkpoint
+  std::string detector_yaml;           // the detector options recorded in checkpoints
   std::string features = "synthetic";  // detector name recorded in checkpoints
   int64_t num_keypoints = 0;
   TensorMap extractor;  // detector weights stored in every checkpoint (SuperPoint), may be empty
@@ -58,7 +59,7 @@ class DivergedError : public Error {
 
 TrainResult Train(const TrainSetup& setup);
 
-// Validation numbers of a model on a feature source (error path (a) of DATASETS.md 9.1).
+// Validation numbers of a model on a feature source (error path (a) of docs/DATA.md 9.1).
 struct ValidationResult {
   double loss = 0, auc5 = 0, auc10 = 0, auc20 = 0;
   double median_rot_deg = 0, median_t_deg = 0, median_t_m = 0;

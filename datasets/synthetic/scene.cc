@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "srpose/core/error.h"
+#include "srpose/geometry/rotation.h"
 
 namespace srpose::synthetic {
 namespace {
@@ -161,7 +162,7 @@ bool SampleSecond(const Room& room, const SyntheticOptions& o, const Eigen::Vect
     if (c1.z() < 0.4 || c1.z() > room.size.z() - 0.3 || !ViewOk(room, c1, target, 0.8)) continue;
     *camera1 = Aim(intrinsics1, c1, target, rng);
     const Eigen::Matrix3d R_0to1 = camera1->R_cam_from_world * camera0.R_cam_from_world.transpose();
-    if (RotationAngleDeg(R_0to1) <= o.max_rotation_deg) return true;
+    if (geometry::RotationAngleDeg(R_0to1) <= o.max_rotation_deg) return true;
   }
   return false;
 }
@@ -222,10 +223,6 @@ void LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double
   camera->t_cam_from_world = -camera->R_cam_from_world * center;
 }
 
-double RotationAngleDeg(const Eigen::Matrix3d& R) {
-  return std::acos(std::clamp((R.trace() - 1) / 2, -1.0, 1.0)) / kDeg;
-}
-
 void SampleScenePair(const Room& room, const SyntheticOptions& options, Rng& rng,
                      PinholeCamera* camera0, PinholeCamera* camera1) {
   for (int attempt = 0; attempt < 50; ++attempt) {
@@ -262,7 +259,8 @@ void SampleQuerySequence(const Room& room, const SyntheticOptions& options, int 
       LookAt(c, target + ja + s * (jb - ja), ra + s * (rb - ra), &(*queries)[q]);
       const Eigen::Matrix3d R_0to1 =
           (*queries)[q].R_cam_from_world * reference->R_cam_from_world.transpose();
-      ok = ViewOk(room, c, target, 0.8) && RotationAngleDeg(R_0to1) <= options.max_rotation_deg;
+      ok = ViewOk(room, c, target, 0.8) &&
+           geometry::RotationAngleDeg(R_0to1) <= options.max_rotation_deg;
     }
     if (ok) return;
   }

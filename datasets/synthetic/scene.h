@@ -44,8 +44,6 @@ PinholeCamera RandomIntrinsics(const SyntheticOptions& options, Rng& rng);
 // through it), rolled by `roll` radians about the optical axis.
 void LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double roll,
             PinholeCamera* camera);
-// Angle of a rotation matrix (degrees).
-double RotationAngleDeg(const Eigen::Matrix3d& R);
 
 // Scene task: two cameras in `room` looking at a common target, |c1 - c0| within the
 // translation limits and angle(R_0to1) <= max_rotation_deg. Throws if none is found.

@@ -31,8 +31,8 @@ PairView MakeView(const sy::PinholeCamera& camera, sy::RenderedView* rendered) {
 // T_0to1 = E_1 E_0^-1 for cam_from_X poses E_i = (R_i, t_i).
 void SetRelativePose(const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
                      const Eigen::Matrix3d& R1, const Eigen::Vector3d& t1, PairSample* sample) {
-  sample->R_0to1 = R1 * R0.transpose();
-  sample->t_0to1 = t1 - sample->R_0to1 * t0;
+  sample->T_0to1.R = R1 * R0.transpose();
+  sample->T_0to1.t = t1 - sample->T_0to1.R * t0;
 }
 
 sy::RenderStyle ViewStyle(const sy::RenderStyle& light, const SyntheticOptions& options,

@@ -36,6 +36,8 @@
 
 namespace srpose {
 
+struct Checkpoint;
+
 // K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]].
 cv::Matx33d MakeK(double fx, double fy, double cx, double cy);
 
@@ -47,7 +49,9 @@ struct Box {
 struct ViewFeatures {
   std::vector<cv::Point2f> keypoints;  // (x, y) pixels of the original image
   cv::Mat descriptors;                 // [N, D] CV_32F, D = the checkpoint's descriptor width
-  cv::Size image_size;                 // optional (0 x 0: unknown); bounds the box check
+  // Optional (0 x 0: unknown); bounds the box check, and is required by checkpoints trained
+  // without intrinsic calibration (model.intrinsic_calibration off).
+  cv::Size image_size;
 };
 
 struct PoseResult {
@@ -67,12 +71,17 @@ struct PoseResult {
 class PoseEstimator {
  public:
   // Loads the checkpoint (native, or converted from a released one) and builds the
-  // detector. The detector must match the checkpoint's features (its `name`, hence its
-  // descriptor width); SuperPoint weights are the checkpoint's own when it fine-tuned them
-  // (detector.trainable), else detector.weights when set, else the checkpoint's extractor
-  // tensors. Throws srpose::Error on any mismatch.
+  // detector it records (the detector options of the run that trained it; for a converted
+  // checkpoint the defaults of its `features`), or `detector` when given. The detector must
+  // match the checkpoint's features (its `name`, hence its descriptor width); SuperPoint
+  // weights are the checkpoint's own when it fine-tuned them (detector.trainable), else
+  // detector.weights when set, else the checkpoint's extractor tensors. Throws
+  // srpose::Error on any mismatch.
   explicit PoseEstimator(const std::string& checkpoint,
-                         const DetectorOptions& detector = DetectorOptions());
+                         const std::optional<DetectorOptions>& detector = std::nullopt);
+  // The same from a checkpoint already read (srpose/model/checkpoint.h); `path` names it.
+  PoseEstimator(const Checkpoint& checkpoint, const std::string& path,
+                const std::optional<DetectorOptions>& detector);
   ~PoseEstimator();
   PoseEstimator(PoseEstimator&&) noexcept;
   PoseEstimator& operator=(PoseEstimator&&) noexcept;

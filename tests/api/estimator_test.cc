@@ -31,7 +31,6 @@ class Estimator : public ::testing::Test {
     scene_ = new PoseEstimator(SceneCheckpoint(), Options());
   }
   static void TearDownTestSuite() { delete scene_; }
-  void SetUp() override { testing::ReseedForTest(); }
 
   // Detection at 320x240, the fixture's own size, keeps the tests fast on two cores.
   static DetectorOptions Options() {
@@ -42,9 +41,7 @@ class Estimator : public ::testing::Test {
   }
   static std::string SceneCheckpoint() { return *dir_ + "/scene.ckpt"; }
   static std::string ObjectCheckpoint() { return *dir_ + "/object.ckpt"; }
-  static cv::Mat Image0() {
-    return ReadImage(testing::ReferencePath("superpoint_small_input.png"));
-  }
+  static cv::Mat Image0() { return ReadImage(testing::DataPath("superpoint_small_input.png")); }
   // Image 0 rotated by 4 degrees and shifted: a plausible second view.
   static cv::Mat Image1() {
     cv::Mat out;
@@ -89,7 +86,7 @@ cv::Matx33d KOf(const NpzArrays& z, const std::string& key) {
 }
 
 TEST_F(Estimator, GivesTheSamePoseAsInferFeatures) {
-  const std::string npz = testing::ReferencePath("parity_small_io.npz");
+  const std::string npz = testing::DataPath("parity_small_io.npz");
   std::string out;
   ASSERT_EQ(
       testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + SceneCheckpoint() +

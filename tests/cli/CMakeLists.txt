@@ -1,1 +1,1 @@
-srpose_tests(DEPS srpose_cli)
+srpose_tests(DEPS srpose_cli srpose_api)

@@ -24,7 +24,7 @@ class InferImages : public ::testing::Test {
     dir_ = new std::string(testing::TempDir());
     std::string out;
     ASSERT_EQ(testing::ConvertParityCheckpoint(*dir_ + "/parity.ckpt", &out), 0) << out;
-    const cv::Mat a = ReadImage(testing::ReferencePath("superpoint_small_input.png"));
+    const cv::Mat a = ReadImage(testing::DataPath("superpoint_small_input.png"));
     cv::Mat b;
     cv::warpAffine(a, b, cv::getRotationMatrix2D(cv::Point2f(150, 130), -3.0, 1.0), a.size(),
                    cv::INTER_LINEAR, cv::BORDER_REFLECT);

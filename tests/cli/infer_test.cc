@@ -32,11 +32,11 @@ std::string* InferCli::dir_ = nullptr;
 
 TEST_F(InferCli, ReproducesTheReleasedPose) {
   int status = 0;
-  const std::string out = Infer(testing::ReferencePath("parity_small_io.npz"), &status);
+  const std::string out = Infer(testing::DataPath("parity_small_io.npz"), &status);
   ASSERT_EQ(status, 0) << out;
   const auto json = nlohmann::json::parse(out.substr(out.find('{')));
   ASSERT_EQ(json["poses"].size(), 1u);
-  const NpzArrays z = ReadNpz(testing::ReferencePath("parity_small_io.npz"));
+  const NpzArrays z = ReadNpz(testing::DataPath("parity_small_io.npz"));
   const auto R = ToTensor(z.at("rotation"), "rotation");
   const auto t = ToTensor(z.at("translation"), "translation");
   for (int i = 0; i < 3; ++i) {
@@ -49,7 +49,7 @@ TEST_F(InferCli, ReproducesTheReleasedPose) {
 }
 
 TEST_F(InferCli, BatchedAndUnbatchedInputsAgree) {
-  NpzArrays z = ReadNpz(testing::ReferencePath("parity_small_io.npz"));
+  NpzArrays z = ReadNpz(testing::DataPath("parity_small_io.npz"));
   NpzArrays unbatched;
   for (const char* key :
        {"keypoints0", "keypoints1", "descriptors0", "descriptors1", "intrinsics0", "intrinsics1"}) {
@@ -58,14 +58,14 @@ TEST_F(InferCli, BatchedAndUnbatchedInputsAgree) {
   WriteNpz(*dir_ + "/unbatched.npz", unbatched);
   int s1 = 0, s2 = 0;
   const auto a = nlohmann::json::parse(Infer(*dir_ + "/unbatched.npz", &s1));
-  const auto b = nlohmann::json::parse(Infer(testing::ReferencePath("parity_small_io.npz"), &s2));
+  const auto b = nlohmann::json::parse(Infer(testing::DataPath("parity_small_io.npz"), &s2));
   ASSERT_EQ(s1, 0);
   ASSERT_EQ(s2, 0);
   EXPECT_EQ(a["poses"], b["poses"]);
 }
 
 TEST_F(InferCli, RefusesBadFeatureFilesWithOneLine) {
-  NpzArrays z = ReadNpz(testing::ReferencePath("parity_small_io.npz"));
+  NpzArrays z = ReadNpz(testing::DataPath("parity_small_io.npz"));
   struct Case {
     std::string name;
     std::function<void(NpzArrays*)> edit;

@@ -22,7 +22,6 @@ void ExpectErrorContains(const std::function<void()>& f, const std::string& frag
 }
 
 TEST(Npz, RoundTripsEveryDtypeStoredAndDeflated) {
-  testing::ReseedForTest();
   NpzArrays arrays;
   arrays["f32"] = FromTensor(torch::randn({3, 4}));
   arrays["f64"] = FromTensor(torch::randn({2, 2, 2}, torch::kFloat64));
@@ -52,11 +51,12 @@ TEST(Npz, RoundTripsEveryDtypeStoredAndDeflated) {
 TEST(Npz, ReadsNumpyWrittenFilesIncludingFortranBigEndianAndCompressed) {
   const auto dir = testing::TempDir();
   const std::string script = dir + "/make.py";
-  std::ofstream(script) << "import numpy as np, sys\n"
-                           "a = np.arange(24, dtype=np.float32).reshape(2, 3, 4)\n"
-                           "np.savez_compressed(sys.argv[1] + '/c.npz', a=a,\n"
-                           "  f=np.asfortranarray(a), be=a.astype('>f8'), u16=np.arange(5, dtype=np.uint16) * 1000,\n"
-                           "  u32=np.array([4000000000], dtype=np.uint32))\n";
+  std::ofstream(script)
+      << "import numpy as np, sys\n"
+         "a = np.arange(24, dtype=np.float32).reshape(2, 3, 4)\n"
+         "np.savez_compressed(sys.argv[1] + '/c.npz', a=a,\n"
+         "  f=np.asfortranarray(a), be=a.astype('>f8'), u16=np.arange(5, dtype=np.uint16) * 1000,\n"
+         "  u32=np.array([4000000000], dtype=np.uint32))\n";
   std::string out;
   ASSERT_EQ(testing::RunCommand("/usr/bin/python3 " + script + " " + dir, &out), 0) << out;
   const NpzArrays arrays = ReadNpz(dir + "/c.npz");
@@ -64,8 +64,8 @@ TEST(Npz, ReadsNumpyWrittenFilesIncludingFortranBigEndianAndCompressed) {
   EXPECT_TRUE(torch::equal(ToTensor(arrays.at("a"), "a"), expected));
   EXPECT_TRUE(torch::equal(ToTensor(arrays.at("f"), "f"), expected));
   EXPECT_TRUE(torch::equal(ToTensor(arrays.at("be"), "be"), expected.to(torch::kFloat64)));
-  EXPECT_TRUE(torch::equal(ToTensor(arrays.at("u16"), "u16"),
-                           torch::arange(5, torch::kInt32) * 1000));
+  EXPECT_TRUE(
+      torch::equal(ToTensor(arrays.at("u16"), "u16"), torch::arange(5, torch::kInt32) * 1000));
   EXPECT_EQ(ToTensor(arrays.at("u32"), "u32").item<int64_t>(), 4000000000LL);
 }
 
@@ -90,7 +90,8 @@ TEST(Npz, RefusesTruncatedAndCorruptFiles) {
   const std::string bytes = SerializeNpz(arrays, false);
   ExpectErrorContains([&] { ParseNpz(bytes.substr(0, bytes.size() / 2), "t.npz"); }, "t.npz");
   ExpectErrorContains([&] { ParseNpz("", "e.npz"); }, "e.npz");
-  ExpectErrorContains([&] { ParseNpz("not a zip at all, just text.........", "x.npz"); }, "not an npz");
+  ExpectErrorContains([&] { ParseNpz("not a zip at all, just text.........", "x.npz"); },
+                      "not an npz");
   std::string flipped = bytes;
   flipped[200] ^= 0x5a;  // inside the array data
   ExpectErrorContains([&] { ParseNpz(flipped, "c.npz"); }, "CRC");

@@ -17,7 +17,7 @@ PairFeatures Pair(int m, int n, int d, float base) {
   p.K0(0, 0) = 500 + base;
   p.K1(1, 2) = 240 + base;
   p.width0 = 640, p.height0 = 480, p.width1 = 320, p.height1 = 240;
-  p.t_0to1 = Eigen::Vector3d(base, 0, 1);
+  p.T_0to1.t = Eigen::Vector3d(base, 0, 1);
   return p;
 }
 
@@ -73,13 +73,13 @@ TEST(Collate, TakesTheSampleFields) {
   s.view0.K(0, 0) = 7;
   s.view1.width = 11;
   s.bbox0 = Eigen::Vector4d(1, 2, 3, 4);
-  s.t_0to1 = Eigen::Vector3d(1, 2, 3);
+  s.T_0to1.t = Eigen::Vector3d(1, 2, 3);
   const PairFeatures f = MakePairFeatures(s, torch::zeros({1, 2}), torch::zeros({1, 4}),
                                           torch::zeros({2, 2}), torch::zeros({2, 4}));
   EXPECT_EQ(f.K0(0, 0), 7);
   EXPECT_EQ(f.width1, 11);
   EXPECT_TRUE(f.bbox0.has_value());
-  EXPECT_EQ(f.t_0to1.z(), 3);
+  EXPECT_EQ(f.T_0to1.t.z(), 3);
 }
 
 }  // namespace

@@ -24,7 +24,7 @@ struct Image {
 
 struct ColmapFixture : ::testing::Test {
   std::string root = testing::TempDir() + "/project";
-  std::mt19937_64 rng{testing::ReseedForTest()};
+  std::mt19937_64 rng{testing::TestSeed()};
   std::vector<Image> images;
   std::vector<std::vector<int>> tracks;
 
@@ -120,8 +120,8 @@ struct ColmapFixture : ::testing::Test {
     const Image& j = images[b - 1];
     // X_j = R_j R_i^T (X_i - t_i) + t_j.
     const Eigen::Matrix3d Ri = i.q.toRotationMatrix(), Rj = j.q.toRotationMatrix();
-    EXPECT_LT((s.R_0to1 - Rj * Ri.transpose()).cwiseAbs().maxCoeff(), 1e-9);
-    EXPECT_LT((s.t_0to1 - (j.t - Rj * Ri.transpose() * i.t)).norm(), 1e-9);
+    EXPECT_LT((s.T_0to1.R - Rj * Ri.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT((s.T_0to1.t - (j.t - Rj * Ri.transpose() * i.t)).norm(), 1e-9);
     EXPECT_EQ(s.view0.image_path, root + "/images/" + i.name);
     EXPECT_EQ(s.view1.image_path, root + "/images/" + j.name);
   }

@@ -57,10 +57,10 @@ TEST(Matterport, InvertsTheRelPoseLiterally) {
   EXPECT_DOUBLE_EQ(a.view0.K(0, 2), 320);
   EXPECT_DOUBLE_EQ(a.view0.K(1, 2), 240);
   const Eigen::Matrix3d Ra = EigenQuat(0.9, 0.1, -0.3, 0.2);
-  EXPECT_LT((a.R_0to1 - Ra.transpose()).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((a.t_0to1 + Ra.transpose() * Eigen::Vector3d(0.5, -1.0, 2.0)).norm(), 1e-6);
+  EXPECT_LT((a.T_0to1.R - Ra.transpose()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((a.T_0to1.t + Ra.transpose() * Eigen::Vector3d(0.5, -1.0, 2.0)).norm(), 1e-6);
   const Eigen::Matrix3d Rb = EigenQuat(2.0, -0.4, -0.2, 0.6);
-  EXPECT_LT((b.R_0to1 - Rb.transpose()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((b.T_0to1.R - Rb.transpose()).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_TRUE(a.augment);
   o.augment = false;
   EXPECT_FALSE(MakeDataset(o, "train")->Get(0).augment);
@@ -101,7 +101,7 @@ TEST(Matterport, RefusesMalformedFiles) {
 
 struct MapFreeFixture : ::testing::Test {
   std::string root = testing::TempDir() + "/mapfree";
-  std::mt19937_64 rng{testing::ReseedForTest()};
+  std::mt19937_64 rng{testing::TestSeed()};
 
   // Writes poses.txt lines "name qw qx qy qz tx ty tz" and intrinsics.txt.
   static std::string PoseLine(const std::string& name, const Eigen::Quaterniond& q,
@@ -150,10 +150,10 @@ TEST_F(MapFreeFixture, TrainPairsFromOverlapsWithRelativePoses) {
   EXPECT_EQ(a.view1.image_path, scene + "/seq0/frame_00001.jpg");
   EXPECT_EQ(b.view1.name, "s00000/seq1/frame_00002.jpg");
   EXPECT_TRUE(a.augment);
-  // q_01 = q_1 q_0^-1, t_01 = t_1 - q_01 t_0 (quaternion algebra, DATASETS.md 7.2).
+  // q_01 = q_1 q_0^-1, t_01 = t_1 - q_01 t_0 (quaternion algebra, docs/DATA.md 7.2).
   const Eigen::Quaterniond q01 = q[2] * q[0].inverse();
-  EXPECT_LT((b.R_0to1 - q01.toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((b.t_0to1 - (t[2] - q01 * t[0])).norm(), 1e-6);
+  EXPECT_LT((b.T_0to1.R - q01.toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((b.T_0to1.t - (t[2] - q01 * t[0])).norm(), 1e-6);
   // Native 540x720: S is the identity.
   EXPECT_NEAR(a.view0.K(0, 0), 590.1, 1e-12);
   EXPECT_NEAR(a.view0.K(1, 2), 359.5, 1e-12);
@@ -185,8 +185,8 @@ TEST_F(MapFreeFixture, ValKeepsEveryFifthQueryAndRescalesK) {
   EXPECT_EQ(s.view0.image_path, scene + "/seq0/frame_00000.jpg");
   EXPECT_EQ(s.view1.image_path, scene + "/seq1/frame_00015.jpg");
   EXPECT_FALSE(s.augment);
-  EXPECT_LT((s.R_0to1 - q[5].toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((s.t_0to1 - t[5]).norm(), 1e-6);
+  EXPECT_LT((s.T_0to1.R - q[5].toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((s.T_0to1.t - t[5]).norm(), 1e-6);
   // s = 0.5: fx' = 0.5 fx, cx' = 0.5 cx + 0.5 / 2 - 0.5.
   EXPECT_NEAR(s.view1.K(0, 0), 300, 1e-12);
   EXPECT_NEAR(s.view1.K(0, 2), 270 * 0.5 - 0.25, 1e-12);
@@ -203,8 +203,8 @@ TEST_F(MapFreeFixture, ValKeepsEveryFifthQueryAndRescalesK) {
                      "seq1/frame_00002.jpg 600 600 270 360 540 720\n");
   const auto test = MakeDataset(Options(), "test");
   ASSERT_EQ(test->Size(), 2u);
-  EXPECT_TRUE(test->Get(1).R_0to1.isIdentity(0));
-  EXPECT_TRUE(test->Get(1).t_0to1.isZero(0));
+  EXPECT_TRUE(test->Get(1).T_0to1.R.isIdentity(0));
+  EXPECT_TRUE(test->Get(1).T_0to1.t.isZero(0));
 }
 
 TEST_F(MapFreeFixture, RefusesBadPosesAndMissingFiles) {

@@ -31,7 +31,7 @@ std::string PyMatrix(const Eigen::MatrixXd& m) {
 struct MegaDepthFixture : ::testing::Test {
   std::string dir = testing::TempDir();
   std::string root = dir + "/megadepth";
-  std::mt19937_64 rng{testing::ReseedForTest()};
+  std::mt19937_64 rng{testing::TestSeed()};
   Eigen::Matrix4d P[3];  // cam_from_world of images 0, 1, 3
   Eigen::Matrix3d K[3];
   int sizes[3][2] = {{800, 600}, {600, 800}, {1024, 683}};
@@ -112,8 +112,8 @@ TEST_F(MegaDepthFixture, ConvertedSceneInfoGivesPosesAndOriginalIntrinsics) {
   EXPECT_EQ(b.view0.image_path, root + "/train/Undistorted_SfM/0015/images/im2.jpg");
   const Eigen::Matrix3d R3 = P[2].topLeftCorner<3, 3>(), R1 = P[1].topLeftCorner<3, 3>();
   const Eigen::Vector3d t3 = P[2].topRightCorner<3, 1>(), t1 = P[1].topRightCorner<3, 1>();
-  EXPECT_LT((b.R_0to1 - R1 * R3.transpose()).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((b.t_0to1 - (t1 - R1 * R3.transpose() * t3)).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((b.T_0to1.R - R1 * R3.transpose()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((b.T_0to1.t - (t1 - R1 * R3.transpose() * t3)).cwiseAbs().maxCoeff(), 1e-6);
 }
 
 // Keypoints found on the 640x480 stretched copy, scaled back by (W/640, H/480), lifted with
@@ -127,7 +127,7 @@ TEST_F(MegaDepthFixture, ScaledBackKeypointsAreConsistentWithOriginalK) {
     for (double x = 25; x < 640; x += 90) {
       const Eigen::Vector3d pixel(x * s.view0.width / 640.0, y * s.view0.height / 480.0, 1);
       const Eigen::Vector3d X0 = 4.0 * (s.view0.K.inverse() * pixel);
-      const Eigen::Vector3d X1 = s.R_0to1 * X0 + s.t_0to1;
+      const Eigen::Vector3d X1 = s.T_0to1.R * X0 + s.T_0to1.t;
       // The same world point through the independent cam_from_world matrices.
       const Eigen::Vector4d Xw = P[0].inverse() * X0.homogeneous();
       const Eigen::Vector3d X1_direct = (P[1] * Xw).head<3>();

@@ -103,8 +103,8 @@ TEST_F(HO3DFixture, TrainPairsKeepGlPosesAndMaskBoxes) {
   EXPECT_NEAR(a.view1.K(0, 0), 614.6, 1e-12);
   EXPECT_NEAR(a.view1.K(1, 2), 241.3, 1e-12);
   const Eigen::Matrix3d R1 = CvRodrigues(rvec[1]), R2 = CvRodrigues(rvec[2]);
-  EXPECT_LT((b.R_0to1 - R2 * R1.transpose()).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((b.t_0to1 - (tvec[2] - R2 * R1.transpose() * tvec[1])).norm(), 1e-6);
+  EXPECT_LT((b.T_0to1.R - R2 * R1.transpose()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((b.T_0to1.t - (tvec[2] - R2 * R1.transpose() * tvec[1])).norm(), 1e-6);
   // Mask 320x240: scale 2; (c_min, r_min, c_max, r_max) of frame 1 = (11, 20, 60, 90).
   ASSERT_TRUE(b.bbox0.has_value());
   EXPECT_EQ(*b.bbox0, Eigen::Vector4d(22, 40, 120, 180));
@@ -128,7 +128,7 @@ TEST_F(HO3DFixture, TestJsonNeedsModelPoints) {
   testing::WriteText(root + "/models/003_cracker_box/points.xyz", "0.1 0.2 0.3\n-0.1 0 0.05\n");
   const PairSample s = MakeDataset(o, "test")->Get(0);
   EXPECT_EQ(s.view1.image_path, root + "/train/MC1/rgb/0005.jpg");
-  EXPECT_EQ(s.R_0to1(1, 2), -1);
+  EXPECT_EQ(s.T_0to1.R(1, 2), -1);
   EXPECT_EQ(*s.bbox0, Eigen::Vector4d(10, 20, 30, 40));
   ASSERT_EQ(s.object_points.size(), 2u);
   EXPECT_EQ(s.object_points[1], Eigen::Vector3d(-0.1, 0, 0.05));
@@ -190,11 +190,11 @@ TEST(Linemod, TrainTablesAnglesVisibilityAndSkipRule) {
   EXPECT_EQ(s.view1.image_path, scene + "/rgb/000001.jpg");
   EXPECT_NEAR(s.view0.K(1, 1), 573.6, 1e-12);
   EXPECT_EQ(*s.bbox0, Eigen::Vector4d(100, 50, 140, 110));
-  EXPECT_LT((s.R_0to1 - Rz(10)).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((s.T_0to1.R - Rz(10)).cwiseAbs().maxCoeff(), 1e-6);
   // t = t_1 - R t_0 in metres.
   const Eigen::Vector3d t =
       Eigen::Vector3d(0.010, -0.020, 0.7) - Rz(10) * Eigen::Vector3d(0, -0.02, 0.7);
-  EXPECT_LT((s.t_0to1 - t).norm(), 1e-6);
+  EXPECT_LT((s.T_0to1.t - t).norm(), 1e-6);
   ASSERT_EQ(s.object_points.size(), 2u);
   EXPECT_LT((s.object_points[1] - Eigen::Vector3d(-0.005, 0, 0.0025)).norm(), 1e-9);
 

@@ -25,7 +25,7 @@ Eigen::Matrix3d IndexK() {
 
 struct ScanNetFixture : ::testing::Test {
   std::string root;
-  std::mt19937_64 rng{testing::ReseedForTest()};
+  std::mt19937_64 rng{testing::TestSeed()};
   // world_from_cam of frames 0, 15, 30 (rotation, centre).
   std::map<int, std::pair<Eigen::Matrix3d, Eigen::Vector3d>> world_from_cam;
 
@@ -86,8 +86,8 @@ struct ScanNetFixture : ::testing::Test {
   void ExpectPose(const PairSample& s, int f0, int f1) const {
     const auto& [R0, c0] = world_from_cam.at(f0);
     const auto& [R1, c1] = world_from_cam.at(f1);
-    EXPECT_LT((s.R_0to1 - R1.transpose() * R0).cwiseAbs().maxCoeff(), 1e-6);
-    EXPECT_LT((s.t_0to1 - R1.transpose() * (c0 - c1)).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LT((s.T_0to1.R - R1.transpose() * R0).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LT((s.T_0to1.t - R1.transpose() * (c0 - c1)).cwiseAbs().maxCoeff(), 1e-6);
   }
 };
 
@@ -151,7 +151,7 @@ TEST_F(ScanNetFixture, DepthLiftedPixelLandsOnTheSamePlanePointInView1) {
     for (int u = 30; u < 640; u += 131) {
       const double z0 = read0.at<uint16_t>(v, u) / 1000.0;
       const Eigen::Vector3d X0 = z0 * (s.view0.K.inverse() * Eigen::Vector3d(u, v, 1));
-      const Eigen::Vector3d X1 = s.R_0to1 * X0 + s.t_0to1;
+      const Eigen::Vector3d X1 = s.T_0to1.R * X0 + s.T_0to1.t;
       const Eigen::Vector3d p = s.view1.K * X1;
       const double u1 = p.x() / p.z(), v1 = p.y() / p.z();
       if (u1 < 0 || v1 < 0 || u1 > 639 || v1 > 479) continue;
@@ -189,8 +189,8 @@ TEST_F(ScanNetFixture, TestSplitUsesTheOfficialAssetsAndRescalesKToTheStoredImag
   const Eigen::Vector3d p640 = IndexK() * X, p = s.view0.K * X;
   EXPECT_NEAR(p.x() / p.z(), p640.x() / p640.z() * 1296.0 / 640.0, 1e-9);
   EXPECT_NEAR(p.y() / p.z(), p640.y() / p640.z() * 968.0 / 480.0, 1e-9);
-  EXPECT_LT((s.R_0to1 - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((s.t_0to1 - R.transpose() * Eigen::Vector3d(0, 0, -0.5)).norm(), 1e-6);
+  EXPECT_LT((s.T_0to1.R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((s.T_0to1.t - R.transpose() * Eigen::Vector3d(0, 0, -0.5)).norm(), 1e-6);
   EXPECT_EQ(dataset->SamplesPerSubset(), 0);
 }
 

@@ -38,7 +38,7 @@ TEST(SyntheticKeypoints, PairsAreAPureFunctionOfSeedSplitAndIndex) {
              b = MakeSyntheticKeypointPair(o, "train", 3);
   EXPECT_TRUE(torch::equal(a.keypoints0, b.keypoints0));
   EXPECT_TRUE(torch::equal(a.descriptors1, b.descriptors1));
-  EXPECT_TRUE(a.R_0to1.isApprox(b.R_0to1));
+  EXPECT_TRUE(a.T_0to1.R.isApprox(b.T_0to1.R));
   const auto c = MakeSyntheticKeypointPair(o, "val", 3);
   EXPECT_FALSE(torch::equal(a.keypoints0, c.keypoints0));
 }
@@ -48,9 +48,10 @@ TEST(SyntheticKeypoints, ExactMatchesSatisfyTheEpipolarConstraint) {
   const auto o = Exact();
   for (size_t index = 0; index < 5; ++index) {
     const auto p = MakeSyntheticKeypointPair(o, "train", index);
-    ASSERT_NEAR((p.R_0to1.transpose() * p.R_0to1 - Eigen::Matrix3d::Identity()).norm(), 0, 1e-9);
+    ASSERT_NEAR((p.T_0to1.R.transpose() * p.T_0to1.R - Eigen::Matrix3d::Identity()).norm(), 0,
+                1e-9);
     EXPECT_NE(p.width0, p.width1);  // every camera draws its own image size
-    const Eigen::Matrix3d E = Skew(p.t_0to1) * p.R_0to1;
+    const Eigen::Matrix3d E = Skew(p.T_0to1.t) * p.T_0to1.R;
     const auto cos = Cosines(p);
     const auto best = cos.max(1);
     const auto value = std::get<0>(best), column = std::get<1>(best);

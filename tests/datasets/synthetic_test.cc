@@ -90,7 +90,7 @@ TEST(SyntheticScene, DepthReprojectsThroughT0to1) {
   for (size_t i : {0, 5, 11}) {
     const SyntheticPair pair = data.Render(i);
     const PairSample& s = pair.sample;
-    const Reprojection r = Reproject(pair, s.R_0to1, s.t_0to1, 0);
+    const Reprojection r = Reproject(pair, s.T_0to1.R, s.T_0to1.t, 0);
     SCOPED_TRACE(s.id);
     ASSERT_GT(r.samples, 10000);
     EXPECT_GT(r.in_view, r.samples / 5) << "too little overlap";
@@ -99,7 +99,7 @@ TEST(SyntheticScene, DepthReprojectsThroughT0to1) {
     EXPECT_LT(r.colour_error, 20);
     // The inverse pose must fail the same check (the check has power).
     const Reprojection wrong =
-        Reproject(pair, s.R_0to1.transpose(), -s.R_0to1.transpose() * s.t_0to1, 0);
+        Reproject(pair, s.T_0to1.R.transpose(), -s.T_0to1.R.transpose() * s.T_0to1.t, 0);
     EXPECT_LT(wrong.consistent, wrong.in_view / 3 + 1);
   }
 }
@@ -112,7 +112,7 @@ TEST(SyntheticObject, ObjectPixelsMoveWithTheObject) {
     const SyntheticPair pair = data.Render(i);
     const PairSample& s = pair.sample;
     SCOPED_TRACE(s.id);
-    const Reprojection object = Reproject(pair, s.R_0to1, s.t_0to1, 1);
+    const Reprojection object = Reproject(pair, s.T_0to1.R, s.T_0to1.t, 1);
     ASSERT_GT(object.samples, 50) << "object too small in view 0";
     EXPECT_EQ(object.in_view, object.samples);  // the object stays inside the image
     EXPECT_GT(object.consistent, object.samples / 3);
@@ -140,11 +140,11 @@ TEST(SyntheticDataset, SameSeedAndIndexGiveIdenticalPairs) {
     EXPECT_EQ(cv::norm(x.view0.image, y.view0.image, cv::NORM_INF), 0);
     EXPECT_EQ(cv::norm(x.view1.image, y.view1.image, cv::NORM_INF), 0);
     EXPECT_EQ(cv::norm(x.view1.depth, y.view1.depth, cv::NORM_INF), 0);
-    EXPECT_EQ(x.R_0to1, y.R_0to1);
-    EXPECT_EQ(x.t_0to1, y.t_0to1);
+    EXPECT_EQ(x.T_0to1.R, y.T_0to1.R);
+    EXPECT_EQ(x.T_0to1.t, y.T_0to1.t);
     EXPECT_EQ(x.id, y.id);
     for (const PairSample& z : {val.Get(9), c.Get(9)}) {
-      EXPECT_GT((z.t_0to1 - x.t_0to1).norm(), 1e-6);
+      EXPECT_GT((z.T_0to1.t - x.T_0to1.t).norm(), 1e-6);
       const bool same_size = z.view0.image.size() == x.view0.image.size();
       EXPECT_TRUE(!same_size || cv::norm(z.view0.image, x.view0.image, cv::NORM_L1) > 0);
     }
@@ -173,14 +173,14 @@ TEST(SyntheticScene, CamerasDifferAndPosesRespectTheLimits) {
   for (size_t i = 0; i < 12; ++i) {
     const PairSample s = data.Get(i);
     SCOPED_TRACE(s.id);
-    const Eigen::Matrix3d& R = s.R_0to1;
+    const Eigen::Matrix3d& R = s.T_0to1.R;
     EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).norm(), 1e-9);
     EXPECT_NEAR(R.determinant(), 1.0, 1e-9);
     const double angle = AngleDeg(R);
     largest_angle = std::max(largest_angle, angle);
     EXPECT_LE(angle, 25.0 + 1e-6);
-    EXPECT_LE(s.t_0to1.norm(), 1.5 + 1e-9);  // |t_0to1| = |c1 - c0|
-    EXPECT_GE(s.t_0to1.norm(), o.min_translation_m - 1e-9);
+    EXPECT_LE(s.T_0to1.t.norm(), 1.5 + 1e-9);  // |t_0to1| = |c1 - c0|
+    EXPECT_GE(s.T_0to1.t.norm(), o.min_translation_m - 1e-9);
     EXPECT_GT((s.view0.K - s.view1.K).norm(), 1.0);
     different_sizes += s.view0.width != s.view1.width || s.view0.height != s.view1.height;
     for (const PairView* v : {&s.view0, &s.view1}) {
@@ -206,8 +206,8 @@ TEST(SyntheticObject, MotionRespectsTheRotationLimit) {
   SyntheticDataset data(o, "train");
   for (size_t i = 0; i < 8; ++i) {
     const PairSample s = data.Get(i);
-    EXPECT_LE(AngleDeg(s.R_0to1), 30.0 + 1e-6);
-    EXPECT_NEAR(s.R_0to1.determinant(), 1.0, 1e-9);
+    EXPECT_LE(AngleDeg(s.T_0to1.R), 30.0 + 1e-6);
+    EXPECT_NEAR(s.T_0to1.R.determinant(), 1.0, 1e-9);
   }
 }
 
@@ -247,8 +247,8 @@ TEST(SyntheticObject, ModelPointsProjectInsideTheBoxAndMatchTheMask) {
     const Eigen::Matrix3d& R0 = pair.R_cam_from_object[0];
     const Eigen::Vector3d& t0 = pair.t_cam_from_object[0];
     // T_0to1 = E_1 E_0^-1.
-    EXPECT_LT((pair.R_cam_from_object[1] - s.R_0to1 * R0).norm(), 1e-9);
-    EXPECT_LT((pair.t_cam_from_object[1] - (s.R_0to1 * t0 + s.t_0to1)).norm(), 1e-9);
+    EXPECT_LT((pair.R_cam_from_object[1] - s.T_0to1.R * R0).norm(), 1e-9);
+    EXPECT_LT((pair.t_cam_from_object[1] - (s.T_0to1.R * t0 + s.T_0to1.t)).norm(), 1e-9);
     const Eigen::Vector4d& box = *s.bbox0;
     for (const Eigen::Vector3d& p : s.object_points) {
       const Eigen::Vector3d x = s.view0.K * (R0 * p + t0);
@@ -290,9 +290,9 @@ TEST(SyntheticMapfree, ReferenceIsViewZeroOfEveryPairOfAScene) {
   EXPECT_EQ(cv::norm(a.view0.image, b.view0.image, cv::NORM_INF), 0);
   EXPECT_EQ(a.view0.K, b.view0.K);
   EXPECT_EQ(a.view1.K, b.view1.K);  // the query sequence shares its camera
-  EXPECT_GT((a.t_0to1 - b.t_0to1).norm(), 1e-3);
-  EXPECT_LE(AngleDeg(a.R_0to1), o.max_rotation_deg + 1e-6);
-  EXPECT_LE(b.t_0to1.norm(), o.max_translation_m + 1e-9);
+  EXPECT_GT((a.T_0to1.t - b.T_0to1.t).norm(), 1e-3);
+  EXPECT_LE(AngleDeg(a.T_0to1.R), o.max_rotation_deg + 1e-6);
+  EXPECT_LE(b.T_0to1.t.norm(), o.max_translation_m + 1e-9);
 }
 
 double MeanSiftKeypoints(const SyntheticOptions& o, int pairs) {
@@ -338,46 +338,6 @@ TEST(SyntheticOptions, CheckRefusesBadValues) {
   o.texture_size = 300;
   EXPECT_THROW(o.Check(), ConfigError);
   EXPECT_THROW(SyntheticDataset(SyntheticOptions(), "training"), Error);
-}
-
-// Writes docs/images/synthetic_pairs.png when SRPOSE_SYNTHETIC_PICTURE names the output.
-cv::Mat Row(const std::vector<cv::Mat>& images, int height) {
-  std::vector<cv::Mat> scaled;
-  for (const cv::Mat& m : images) {
-    cv::Mat s;
-    cv::resize(m, s, cv::Size(m.cols * height / m.rows, height), 0, 0, cv::INTER_AREA);
-    scaled.push_back(s);
-    scaled.push_back(cv::Mat(height, 6, CV_8UC3, cv::Scalar(255, 255, 255)));
-  }
-  cv::Mat row;
-  cv::hconcat(scaled, row);
-  return row;
-}
-
-TEST(SyntheticPicture, WritesTheDocsGrid) {
-  const char* path = std::getenv("SRPOSE_SYNTHETIC_PICTURE");
-  if (!path) GTEST_SKIP() << "set SRPOSE_SYNTHETIC_PICTURE=docs/images/synthetic_pairs.png";
-  std::vector<cv::Mat> rows;
-  for (const char* task : {"scene", "scene", "object", "mapfree"}) {
-    SyntheticDataset data(Small(task), "val");
-    const size_t index = rows.size() == 1 ? 9 : 1;
-    PairSample s = data.Get(index);
-    if (s.bbox0) {
-      const Eigen::Vector4d& b = *s.bbox0;
-      cv::rectangle(s.view0.image, cv::Point(b[0], b[1]), cv::Point(b[2], b[3]),
-                    cv::Scalar(0, 255, 0), 2);
-    }
-    rows.push_back(Row({s.view0.image, s.view1.image}, 200));
-  }
-  int width = 0;
-  for (const cv::Mat& r : rows) width = std::max(width, r.cols);
-  for (cv::Mat& r : rows) {
-    cv::copyMakeBorder(r, r, 0, 6, 0, width - r.cols, cv::BORDER_CONSTANT,
-                       cv::Scalar(255, 255, 255));
-  }
-  cv::Mat grid;
-  cv::vconcat(rows, grid);
-  ASSERT_TRUE(cv::imwrite(path, grid, {cv::IMWRITE_PNG_COMPRESSION, 9}));
 }
 
 }  // namespace

@@ -7,7 +7,7 @@
 #include <algorithm>
 #include <random>
 
-#include "srpose/metrics/pose_error.h"
+#include "srpose/geometry/pose_error.h"
 #include "testing/testing.h"
 
 namespace srpose::eval {
@@ -49,7 +49,6 @@ SyntheticPair MakePair(std::mt19937_64* rng, int n, double noise_px) {
 }
 
 TEST(MutualNearestNeighbours, FindsPermutedDescriptorsAndDropsAmbiguousOnes) {
-  testing::ReseedForTest();
   const auto d0 = torch::nn::functional::normalize(
       torch::randn({50, 32}), torch::nn::functional::NormalizeFuncOptions().dim(1));
   const auto perm = torch::randperm(50);
@@ -70,7 +69,7 @@ TEST(MutualNearestNeighbours, FindsPermutedDescriptorsAndDropsAmbiguousOnes) {
 }
 
 TEST(EssentialPose, RecoversAKnownPoseWithOutliers) {
-  std::mt19937_64 rng(testing::ReseedForTest());
+  std::mt19937_64 rng(testing::TestSeed());
   SyntheticPair p = MakePair(&rng, 300, 0.3);
   std::uniform_real_distribution<double> px(0, 600);
   for (int i = 0; i < 60; ++i) p.x1[i] = Eigen::Vector2d(px(rng), px(rng) * 0.8);  // 20% outliers
@@ -78,7 +77,7 @@ TEST(EssentialPose, RecoversAKnownPoseWithOutliers) {
   options.seed = 7;
   const PoseEstimate e = EstimateEssentialPose(p.x0, p.x1, p.K0, p.K1, options);
   ASSERT_TRUE(e.ok);
-  const auto err = metrics::PoseErrorB(e.R, e.t, p.R, p.t);
+  const auto err = geometry::PoseErrorB(e.R, e.t, p.R, p.t);
   EXPECT_LT(err.rot_deg, 2.0);
   EXPECT_LT(err.t_deg, 2.0);
   EXPECT_NEAR(e.t.norm(), 1.0, 1e-6);  // unit direction only
@@ -93,13 +92,13 @@ TEST(EssentialPose, RecoversAKnownPoseWithOutliers) {
 }
 
 TEST(EssentialPose, TooFewPointsFail) {
-  std::mt19937_64 rng(testing::ReseedForTest());
+  std::mt19937_64 rng(testing::TestSeed());
   const SyntheticPair p = MakePair(&rng, 4, 0.0);
   EXPECT_FALSE(EstimateEssentialPose(p.x0, p.x1, p.K0, p.K1, {}).ok);
 }
 
 TEST(ProcrustesPose, MetricPoseFromDepthWithOutliers) {
-  std::mt19937_64 rng(testing::ReseedForTest());
+  std::mt19937_64 rng(testing::TestSeed());
   const SyntheticPair p = MakePair(&rng, 100, 0.0);
   std::vector<Eigen::Vector3d> X1;
   std::normal_distribution<double> noise(0, 0.001);
@@ -111,7 +110,7 @@ TEST(ProcrustesPose, MetricPoseFromDepthWithOutliers) {
   const PoseEstimate e = EstimateProcrustesPose(p.X0, X1, options);
   ASSERT_TRUE(e.ok);
   EXPECT_EQ(e.inliers, 70);
-  EXPECT_LT(metrics::PoseErrorB(e.R, e.t, p.R, p.t).rot_deg, 0.2);
+  EXPECT_LT(geometry::PoseErrorB(e.R, e.t, p.R, p.t).rot_deg, 0.2);
   EXPECT_LT((e.t - p.t).norm(), 0.005);  // metric, not a direction
   EXPECT_NEAR(e.R.determinant(), 1.0, 1e-9);
 }

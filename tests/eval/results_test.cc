@@ -34,8 +34,8 @@ PairSample Sample(int i) {
   s.view0.height = s.view1.height = 720;
   s.view0.K << 400, 0, 270, 0, 400, 360, 0, 0, 1;
   s.view1.K = s.view0.K;
-  s.R_0to1 = Rz(10 * i);
-  s.t_0to1 = Eigen::Vector3d(0.5, 0.1 * i, 0.2);
+  s.T_0to1.R = Rz(10 * i);
+  s.T_0to1.t = Eigen::Vector3d(0.5, 0.1 * i, 0.2);
   return s;
 }
 
@@ -62,9 +62,9 @@ class FakeMethod : public Method {
     SRPOSE_CHECK(i != 3, "no keypoints");
     PairResult r;
     r.method = name_, r.id = s.id, r.scene = s.scene, r.query_name = "seq1/x.jpg";
-    r.R = Rz(i) * s.R_0to1;
-    r.t = baseline_ ? s.t_0to1.normalized()
-                    : Eigen::Vector3d(s.t_0to1 + Eigen::Vector3d(0.01 * i, 0, 0));
+    r.R = Rz(i) * s.T_0to1.R;
+    r.t = baseline_ ? s.T_0to1.t.normalized()
+                    : Eigen::Vector3d(s.T_0to1.t + Eigen::Vector3d(0.01 * i, 0, 0));
     r.metric_translation = !baseline_;
     r.detect_ms = 1.0 + i, r.regress_ms = 2.0;
     return r;
@@ -78,9 +78,9 @@ class FakeMethod : public Method {
 TEST(ScorePair, ErrorsOnThePathsAndTheFailureRules) {
   const PairSample s = Sample(2);
   PairResult r;
-  r.R = Rz(12) * s.R_0to1;  // 12 degrees off
-  r.t = s.t_0to1;
-  ScorePair(s, Benchmark::kPoseAuc, metrics::ErrorPath::kNumpy, false, &r);
+  r.R = Rz(12) * s.T_0to1.R;  // 12 degrees off
+  r.t = s.T_0to1.t;
+  ScorePair(s, Benchmark::kPoseAuc, geometry::ErrorPath::kNumpy, false, &r);
   EXPECT_NEAR(r.err_rot_deg, 12.0, 1e-9);
   EXPECT_NEAR(r.err_t_deg, 0.0, 1e-5);
   EXPECT_NEAR(r.err_pose_deg, 12.0, 1e-9);
@@ -88,12 +88,12 @@ TEST(ScorePair, ErrorsOnThePathsAndTheFailureRules) {
   EXPECT_FALSE(r.vcre_px.has_value());
   // Failed SRPose pair: +inf; failed baseline on path (b): 180 on both errors.
   PairResult failed;
-  ScorePair(s, Benchmark::kPoseAuc, metrics::ErrorPath::kLightning, false, &failed);
+  ScorePair(s, Benchmark::kPoseAuc, geometry::ErrorPath::kLightning, false, &failed);
   EXPECT_EQ(failed.err_pose_deg, kInf);
   EXPECT_EQ(*failed.err_t_m, kInf);
   PairResult baseline;
   baseline.metric_translation = false;
-  ScorePair(s, Benchmark::kPoseAuc, metrics::ErrorPath::kNumpy, true, &baseline);
+  ScorePair(s, Benchmark::kPoseAuc, geometry::ErrorPath::kNumpy, true, &baseline);
   EXPECT_EQ(baseline.err_rot_deg, 180.0);
   EXPECT_EQ(baseline.err_t_deg, 180.0);
   EXPECT_FALSE(baseline.err_t_m.has_value());  // a direction has no metric error
@@ -102,9 +102,9 @@ TEST(ScorePair, ErrorsOnThePathsAndTheFailureRules) {
 TEST(ScorePair, MapFreeAndObjectMetricsApplyWhereTheyBelong) {
   PairSample s = Sample(1);
   PairResult r;
-  r.R = s.R_0to1;
-  r.t = s.t_0to1 + Eigen::Vector3d(0, 0, 0.1);
-  ScorePair(s, Benchmark::kMapFree, metrics::ErrorPath::kLightning, false, &r);
+  r.R = s.T_0to1.R;
+  r.t = s.T_0to1.t + Eigen::Vector3d(0, 0, 0.1);
+  ScorePair(s, Benchmark::kMapFree, geometry::ErrorPath::kLightning, false, &r);
   ASSERT_TRUE(r.vcre_px && r.mapfree_t_m && r.mapfree_rot_deg && r.vcre_benchmark_px);
   // Camera centres c = -R^T t differ by R^T (0, 0, 0.1): 0.1 m.
   EXPECT_NEAR(*r.mapfree_t_m, 0.1, 1e-12);
@@ -112,7 +112,7 @@ TEST(ScorePair, MapFreeAndObjectMetricsApplyWhereTheyBelong) {
   EXPECT_FALSE(r.add_m.has_value());
   s.object_points = {{0.01, 0, 0}, {0, 0.02, 0}};
   s.bbox0 = Eigen::Vector4d(0, 0, 10, 10);
-  ScorePair(s, Benchmark::kObject, metrics::ErrorPath::kLightning, false, &r);
+  ScorePair(s, Benchmark::kObject, geometry::ErrorPath::kLightning, false, &r);
   EXPECT_NEAR(*r.add_m, 0.1, 1e-12);  // a pure translation offset
   EXPECT_FALSE(r.vcre_px.has_value());
 }
@@ -169,10 +169,10 @@ TEST(Summary, RecomputedFromResultsJsonlGivesTheSameNumbers) {
   std::vector<PairResult> rescored;
   for (PairResult r : loaded) {
     PairSample s;
-    s.R_0to1 = r.R_gt, s.t_0to1 = r.t_gt;
+    s.T_0to1.R = r.R_gt, s.T_0to1.t = r.t_gt;
     s.view1 = Sample(0).view1;
     const bool baseline = r.method != "srpose";
-    ScorePair(s, info.benchmark, metrics::ParseErrorPath(r.error_path), baseline, &r);
+    ScorePair(s, info.benchmark, geometry::ParseErrorPath(r.error_path), baseline, &r);
     rescored.push_back(r);
   }
   const auto summary = nlohmann::json::parse(ReadFile(dir + "/summary.json"));

@@ -6,6 +6,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/zip.h"
+#include "srpose/geometry/rotation.h"
 #include "testing/testing.h"
 
 namespace srpose::eval {
@@ -17,11 +18,11 @@ TEST(Submission, QuaternionIsWFirstWithNonNegativeW) {
   // Rz(90): q = (cos 45, 0, 0, sin 45); Rz(270) = Rz(-90): w = cos(135) < 0 flips the sign,
   // giving (cos 45, 0, 0, -sin 45).
   const double h = std::sqrt(0.5);
-  const auto q =
-      QuaternionWxyz(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix());
+  const auto q = geometry::MatrixToQuaternion(
+      Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix());
   EXPECT_TRUE(q.isApprox(Eigen::Vector4d(h, 0, 0, h), 1e-12));
-  const auto r =
-      QuaternionWxyz(Eigen::AngleAxisd(1.5 * kPi, Eigen::Vector3d::UnitZ()).toRotationMatrix());
+  const auto r = geometry::MatrixToQuaternion(
+      Eigen::AngleAxisd(1.5 * kPi, Eigen::Vector3d::UnitZ()).toRotationMatrix());
   EXPECT_TRUE(r.isApprox(Eigen::Vector4d(h, 0, 0, -h), 1e-12));
 }
 
@@ -49,7 +50,7 @@ TEST(Submission, RoundTripsThroughOurReader) {
           Eigen::AngleAxisd(0.1 * (f + 1), Eigen::Vector3d(1, scene, 2).normalized())
               .toRotationMatrix();
       s["s0000" + std::to_string(scene)].push_back(
-          {"seq1/frame_0000" + std::to_string(f) + ".jpg", QuaternionWxyz(R),
+          {"seq1/frame_0000" + std::to_string(f) + ".jpg", geometry::MatrixToQuaternion(R),
            Eigen::Vector3d(0.1 * f, -0.2, 0.05 * scene), 0});
     }
   }

@@ -48,10 +48,9 @@ bool SameFeatures(const Features& a, const Features& b) {
 class FeatureCacheTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    testing::ReseedForTest();
     dir_ = testing::TempDir();
     image_ = dir_ + "/image.png";
-    fs::copy_file(testing::ReferencePath("superpoint_small_input.png"), image_);
+    fs::copy_file(testing::DataPath("superpoint_small_input.png"), image_);
   }
   // A loader that counts how often the cache had to decode the image.
   FeatureCache::ImageLoader CountingLoader() {
@@ -156,26 +155,15 @@ TEST_F(FeatureCacheTest, ConcurrentLookupsAgree) {
   EXPECT_TRUE(SameFeatures(a, cache.GetOrCompute(image_)));
 }
 
-TEST_F(FeatureCacheTest, HitsSaveTheDetectionTime) {
-  // 640x480 detection with 2048 keypoints, as in evaluation; the log line is the number
-  // the README quotes.
-  cv::Mat big;
-  cv::resize(ReadImage(image_), big, cv::Size(640, 480));
-  const std::string path = dir_ + "/big.png";
-  cv::imwrite(path, big);
-  const auto detector = MakeSuperPoint(2048, "640x480");
+TEST_F(FeatureCacheTest, RepeatedLookupsAreHitsEqualToTheMiss) {
+  // (What a hit saves is measured by `srpose bench --what cache`, not asserted here.)
+  const auto detector = MakeSuperPoint(512, "none");
   FeatureCache cache(dir_ + "/cache", *detector);
-  const int runs = 5;
-  cache.GetOrCompute(path);  // miss
-  for (int i = 0; i < runs; ++i) cache.GetOrCompute(path);
+  const Features miss = cache.GetOrCompute(image_);
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(SameFeatures(cache.GetOrCompute(image_), miss));
   const FeatureCacheStats s = cache.stats();
-  const double hit_ms = s.load_ms / s.hits;
-  std::printf(
-      "cache: miss (decode + detect + store) %.1f ms, hit %.2f ms, saves %.1f ms per "
-      "image (%.0fx)\n",
-      s.compute_ms, hit_ms, s.compute_ms - hit_ms, s.compute_ms / hit_ms);
-  EXPECT_EQ(s.hits, runs);
-  EXPECT_LT(hit_ms, s.compute_ms);
+  EXPECT_EQ(s.hits, 3);
+  EXPECT_EQ(s.misses, 1);
 }
 
 }  // namespace

@@ -22,7 +22,7 @@ namespace {
 
 // A 200x150 crop of the 320x240 fixture: enough texture, and cheap on two cores.
 cv::Mat ReferenceImage() {
-  return ReadImage(testing::ReferencePath("superpoint_small_input.png"))(cv::Rect(60, 45, 200, 150))
+  return ReadImage(testing::DataPath("superpoint_small_input.png"))(cv::Rect(60, 45, 200, 150))
       .clone();
 }
 
@@ -55,7 +55,6 @@ std::string ErrorOf(const std::function<void()>& f) {
 
 class EveryDetector : public ::testing::TestWithParam<std::string> {
  protected:
-  void SetUp() override { testing::ReseedForTest(); }
 };
 
 TEST_P(EveryDetector, DetectingOnAResizedCopyEqualsResizingFirstThenScalingBack) {
@@ -266,27 +265,6 @@ TEST(ReadImage, RefusesMissingEmptyAndCorruptFiles) {
   std::ofstream(dir + "/bad.png") << "\x89PNG\r\n garbage";
   EXPECT_NE(ErrorOf([&] { ReadImage(dir + "/bad.png"); }).find("cannot decode image"),
             std::string::npos);
-}
-
-TEST(DetectorTiming, MillisecondsPer640x480Image) {
-  SetThreads(2);
-  cv::Mat image;
-  cv::resize(ReferenceImage(), image, cv::Size(640, 480), 0, 0, cv::INTER_LINEAR);
-  for (const std::string name : {"superpoint", "sift", "orb"}) {
-    const auto detector = Make(name, "640x480", 2048);
-    detector->DetectOne(ReferenceImage());  // warm-up (allocations, oneDNN primitives)
-    const int runs = name == "superpoint" ? 1 : 3;
-    const auto start = std::chrono::steady_clock::now();
-    int64_t n = 0;
-    for (int i = 0; i < runs; ++i) n = detector->DetectOne(image).size();
-    const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-            .count() /
-        runs;
-    std::printf("timing: %s %.1f ms per 640x480 image at %d threads (%lld keypoints)\n",
-                name.c_str(), ms, Threads(), static_cast<long long>(n));
-    EXPECT_GT(n, 0);
-  }
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
 // SuperPoint: parity with the released implementation through `srpose detect`, the NMS and
-// descriptor-sampling rules of SPEC.md, the weight converters, and the trainable
+// descriptor-sampling rules of docs/MODEL.md, the weight converters, and the trainable
 // (end to end) detector's gradients.
 #include "srpose/features/superpoint.h"
 
@@ -26,7 +26,6 @@ class SuperPointReference : public ::testing::Test {
     std::string out;
     ASSERT_EQ(testing::ConvertParityCheckpoint(Checkpoint(), &out), 0) << out;
   }
-  void SetUp() override { testing::ReseedForTest(); }
   static std::string Checkpoint() { return *dir_ + "/parity.ckpt"; }
   static std::string* dir_;
 };
@@ -78,7 +77,7 @@ TEST_F(SuperPointReference, DetectCliReproducesTheReleasedDetector) {
   std::string out;
   ASSERT_EQ(
       testing::RunCommand(testing::SrposeBinary() + " detect --checkpoint " + Checkpoint() +
-                              " --image " + testing::ReferencePath("superpoint_small_input.png") +
+                              " --image " + testing::DataPath("superpoint_small_input.png") +
                               " --resize none --max-keypoints 512 --threshold 0 --threads 2"
                               " --out " +
                               out_path,
@@ -86,7 +85,7 @@ TEST_F(SuperPointReference, DetectCliReproducesTheReleasedDetector) {
       0)
       << out;
   const NpzArrays got = ReadNpz(out_path);
-  const NpzArrays want = ReadNpz(testing::ReferencePath("superpoint_small_io.npz"));
+  const NpzArrays want = ReadNpz(testing::DataPath("superpoint_small_io.npz"));
   ASSERT_EQ(got.size(), 3u);
   EXPECT_EQ(got.at("descriptors").shape, (std::vector<int64_t>{512, 256}));
   ExpectSameFeatures(got, want, 1e-5, 1e-4);
@@ -94,7 +93,7 @@ TEST_F(SuperPointReference, DetectCliReproducesTheReleasedDetector) {
 
 TEST_F(SuperPointReference, FloatImageGivesTheSameFeaturesAsThePng) {
   // The fixture's `image` is png / 255 as float: the float path must agree with the 8-bit one.
-  const NpzArrays ref = ReadNpz(testing::ReferencePath("superpoint_small_io.npz"));
+  const NpzArrays ref = ReadNpz(testing::DataPath("superpoint_small_io.npz"));
   const auto image = ToTensor(ref.at("image"), "image").to(torch::kFloat32).contiguous();
   const int64_t H = image.size(-2), W = image.size(-1);
   cv::Mat as_float(H, W, CV_32F);
@@ -166,7 +165,7 @@ TEST(LoadExtractorWeights, RefusesFilesWithoutWeights) {
     LoadExtractorWeights(dir + "/junk.ckpt");
     FAIL() << "no error";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("junk.ckpt: not an srpose checkpoint"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("junk.ckpt: not a readable srpose checkpoint"), std::string::npos)
         << e.what();
   }
   EXPECT_THROW(LoadExtractorWeights(dir + "/missing.ckpt"), Error);
@@ -191,7 +190,6 @@ TEST(SuperPointNms, KeepsTheLargerOfTwoCloseMaximaAndBothOfTwoFarOnes) {
 TEST(SuperPointNms, NoKeptPointHasALargerKeptPointWithinTheRadius) {
   // Round 0 keeps window maxima; later rounds only add points outside the radius of kept
   // ones that are maxima of the remaining scores: so kept points never crowd a larger one.
-  testing::ReseedForTest();
   auto s = torch::rand({1, 40, 40});
   const auto kept = superpoint::SimpleNms(s, 2);
   EXPECT_GT(kept.gt(0).sum().item<int64_t>(), 0);
@@ -216,7 +214,6 @@ TEST(SuperPointNms, NoKeptPointHasALargerKeptPointWithinTheRadius) {
 TEST(SuperPointSampling, CellCornersSampleTheFirstAndLastCells) {
   // With the released normalisation (x - 4 + 0.5) / (8 w - 4 - 0.5), pixel 3.5 maps to
   // the first descriptor cell and pixel 8 w - 1 to the last one, exactly.
-  testing::ReseedForTest();
   const int64_t h = 5, w = 7;
   const auto map = torch::randn({256, h, w});
   const auto keypoints = torch::tensor({3.5f, 3.5f, 8.0f * w - 1, 8.0f * h - 1}).view({2, 2});
@@ -228,7 +225,6 @@ TEST(SuperPointSampling, CellCornersSampleTheFirstAndLastCells) {
 }
 
 TEST(SuperPointSelect, HonoursBorderThresholdAndTopK) {
-  testing::ReseedForTest();
   auto s = torch::rand({48, 64}) * 0.5;
   DetectorOptions options;
   options.border = 4;
@@ -285,7 +281,6 @@ DetectorOptions TinyOptions(const std::string& trainable) {
 
 // Backpropagates a random linear function of view 0's descriptors; returns the detector.
 std::unique_ptr<TrainableSuperPoint> BackpropThroughDescriptors(const std::string& trainable) {
-  testing::ReseedForTest();
   const TensorMap weights = RandomSuperPointWeights();
   auto sp = std::make_unique<TrainableSuperPoint>(TinyOptions(trainable), weights);
   const cv::Mat a = TinyImage(), b = TinyImage();
@@ -337,7 +332,6 @@ TEST(TrainableSuperPoint, NoneTrainsNothingAndMatchesTheFrozenDetector) {
 }
 
 TEST(TrainableSuperPoint, DescriptorGradientMatchesFiniteDifferencesInDoublePrecision) {
-  testing::ReseedForTest();
   TrainableSuperPoint sp(TinyOptions("descriptor_head"), RandomSuperPointWeights());
   sp.net()->to(torch::kFloat64);
   const cv::Mat gray = TinyImage();

@@ -1,8 +1,7 @@
 # Fuzz entry points (fuzz_targets.cc), the corpus replay test (every compiler) and, with
 # -DSRPOSE_FUZZ=ON and clang, one libFuzzer binary per target (scripts/fuzz.sh).
 add_library(srpose_fuzz_targets STATIC fuzz_targets.cc)
-target_include_directories(srpose_fuzz_targets PUBLIC ${SRPOSE_ROOT}/tests ${SRPOSE_ROOT}/src
-                                                      ${SRPOSE_ROOT})
+target_include_directories(srpose_fuzz_targets PUBLIC ${SRPOSE_ROOT}/tests)
 target_link_libraries(srpose_fuzz_targets PUBLIC srpose_datasets srpose_model)
 target_precompile_headers(srpose_fuzz_targets REUSE_FROM srpose_pch)
 srpose_compile_options(srpose_fuzz_targets)

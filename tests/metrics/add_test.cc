@@ -59,7 +59,7 @@ TEST(AddS, SymmetricObjectHasZeroAddS) {
 }
 
 TEST(AddS, KdTreeMatchesBruteForce) {
-  std::mt19937_64 rng(testing::ReseedForTest());
+  std::mt19937_64 rng(testing::TestSeed());
   std::normal_distribution<double> normal(0.0, 0.05);
   Points3 cloud(2000);
   for (auto& p : cloud) p = Eigen::Vector3d(normal(rng), normal(rng), 2 * normal(rng));

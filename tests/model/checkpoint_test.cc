@@ -35,7 +35,6 @@ Checkpoint MakeCheckpoint(SRPose& model) {
 }
 
 TEST(Checkpoint, RoundTripGivesTheSameModelAndState) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   const auto dir = testing::TempDir();
   const Checkpoint ck = MakeCheckpoint(model);
@@ -56,7 +55,6 @@ TEST(Checkpoint, RoundTripGivesTheSameModelAndState) {
 }
 
 TEST(Checkpoint, PythonReadsIt) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   const auto dir = testing::TempDir();
   SaveCheckpoint(MakeCheckpoint(model), dir + "/a.ckpt");
@@ -71,7 +69,6 @@ TEST(Checkpoint, PythonReadsIt) {
 }
 
 TEST(Checkpoint, RefusesMissingUnexpectedAndMisShapedTensors) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   Checkpoint ck = MakeCheckpoint(model);
   Checkpoint missing = ck;
@@ -90,7 +87,6 @@ TEST(Checkpoint, RefusesMissingUnexpectedAndMisShapedTensors) {
 }
 
 TEST(Checkpoint, RefusesFilesThatAreNotCheckpoints) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   const auto dir = testing::TempDir();
   SaveCheckpoint(MakeCheckpoint(model), dir + "/a.ckpt");
@@ -112,7 +108,7 @@ TEST(Checkpoint, RefusesFilesThatAreNotCheckpoints) {
 }
 
 TEST(Checkpoint, ReleasedLightningFileAsksForTheConverter) {
-  ExpectLoadError([&] { LoadCheckpoint(testing::ReferencePath("parity_small.ckpt")); },
+  ExpectLoadError([&] { LoadCheckpoint(testing::DataPath("parity_small.ckpt")); },
                   "convert_official_checkpoint.py");
 }
 

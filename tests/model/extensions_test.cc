@@ -43,7 +43,6 @@ double MatchedFraction(SRPose& model, const MatchedInput& m, double* max_weight)
 }
 
 TEST(ModelExtensions, CrossInitLogitStartsAttentionOnDescriptorMatches) {
-  testing::ReseedForTest();
   const MatchedInput m = Matched(64, 16);
   ModelOptions plain = testing::SmallOptions();
   plain.n_layers = 1;
@@ -58,7 +57,6 @@ TEST(ModelExtensions, CrossInitLogitStartsAttentionOnDescriptorMatches) {
 }
 
 TEST(ModelExtensions, TokenPositionAddsAParameterAndChangesThePose) {
-  testing::ReseedForTest();
   ModelOptions o = testing::SmallOptions();
   SRPose paper(o, 16);
   o.token_position = true;
@@ -82,7 +80,6 @@ TEST(ModelExtensions, TokenPositionAddsAParameterAndChangesThePose) {
 }
 
 TEST(ModelExtensions, FusedPathAndCheckpointCarryBoth) {
-  testing::ReseedForTest();
   ModelOptions o = testing::SmallOptions();
   o.token_position = true;
   o.cross_init_logit = 20;

@@ -1,5 +1,5 @@
 // The fused CPU inference path of SRPose::forward against a plain, unoptimised reference of
-// SPEC.md's math written here (per batch element, per head, float64), and against the
+// docs/MODEL.md's math written here (per batch element, per head, float64), and against the
 // autograd path of the same model.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -180,7 +180,6 @@ struct Case {
 class FusedForward : public ::testing::TestWithParam<Case> {};
 
 TEST_P(FusedForward, MatchesPlainReferenceAndAutogradPath) {
-  testing::ReseedForTest();
   const Case c = GetParam();
   const ModelOptions o = Options(c.d, c.heads, c.layers);
   SRPose model(o, c.d);
@@ -206,7 +205,6 @@ INSTANTIATE_TEST_SUITE_P(Sizes, FusedForward,
                                            Case{256, 4, 2, 1, 257, 7, true}));
 
 TEST(FusedForward, SecondSelfBlockAblationAndNoPositionEncodingMatchTheAutogradPath) {
-  testing::ReseedForTest();
   ModelOptions o = Options(32, 4, 2);
   o.cross_attention = false;
   o.position_encoding = false;
@@ -221,7 +219,6 @@ TEST(FusedForward, SecondSelfBlockAblationAndNoPositionEncodingMatchTheAutogradP
 }
 
 TEST(FusedForward, ObjectTaskMatchesTheAutogradPath) {
-  testing::ReseedForTest();
   ModelOptions o = testing::SmallOptions("object");
   SRPose model(o, 32);
   Perturb(model);
@@ -236,7 +233,6 @@ TEST(FusedForward, ObjectTaskMatchesTheAutogradPath) {
 }
 
 TEST(FusedForward, RowWithoutValidKeysStaysFinite) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 32);
   model->eval();
   PoseInput in = testing::RandomInput(2, 20, 30, 32);

@@ -1,4 +1,4 @@
-// Invariants of the SRPose forward pass (SPEC.md): keypoint permutation, the IC scaling
+// Invariants of the SRPose forward pass (docs/MODEL.md): keypoint permutation, the IC scaling
 // property, batch padding, the object prompt, the 6D rotation and loss gradients.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -21,7 +21,6 @@ PoseOutput Forward(SRPose& model, const PoseInput& in) {
 }
 
 TEST(ModelInvariants, PermutingKeypointsKeepsThePose) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   PoseInput in = testing::RandomInput(2, 50, 40, 16);
   const PoseOutput ref = Forward(model, in);
@@ -37,7 +36,6 @@ TEST(ModelInvariants, PermutingKeypointsKeepsThePose) {
 }
 
 TEST(ModelInvariants, ScalingKeypointsWithKKeepsThePose) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   PoseInput in = testing::RandomInput(1, 30, 35, 16);
   const PoseOutput ref = Forward(model, in);
@@ -58,7 +56,6 @@ TEST(ModelInvariants, ScalingKeypointsWithKKeepsThePose) {
 }
 
 TEST(ModelInvariants, PaddedBatchEqualsEachPairAlone) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   const PoseInput a = testing::RandomInput(1, 30, 25, 16);
   const PoseInput b = testing::RandomInput(1, 20, 40, 16);
@@ -84,7 +81,6 @@ TEST(ModelInvariants, PaddedBatchEqualsEachPairAlone) {
 }
 
 TEST(ModelInvariants, ObjectBatchWithDifferentInBoxCountsEqualsEachAlone) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions("object"), 16);
   PoseInput in = testing::RandomInput(2, 60, 50, 16);
   in.bbox0 = torch::tensor({{100.0f, 100.0f, 400.0f, 350.0f}, {0.0f, 0.0f, 200.0f, 150.0f}});
@@ -116,7 +112,6 @@ TEST(ModelInvariants, ObjectBatchWithDifferentInBoxCountsEqualsEachAlone) {
 }
 
 TEST(ModelInvariants, SixDRotationIsOrthonormalWithDetOne) {
-  testing::ReseedForTest();
   const auto r6 = torch::randn({1000, 6}, torch::kFloat64) * 3;
   const auto R = geometry::Rotation6dToMatrix(r6);
   const auto I = torch::eye(3, torch::kFloat64).expand({1000, 3, 3});
@@ -128,7 +123,6 @@ TEST(ModelInvariants, SixDRotationIsOrthonormalWithDetOne) {
 }
 
 TEST(ModelInvariants, AblationsChangeTheComputationAndStayFinite) {
-  testing::ReseedForTest();
   PoseInput in = testing::RandomInput(1, 20, 20, 16);
   in.image_size0 = torch::tensor({{640.0f, 480.0f}});
   in.image_size1 = torch::tensor({{640.0f, 480.0f}});
@@ -155,7 +149,6 @@ TEST(ModelInvariants, AblationsChangeTheComputationAndStayFinite) {
 }
 
 TEST(ModelInvariants, RefusesBadInputs) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   PoseInput in = testing::RandomInput(1, 10, 10, 16);
   PoseInput nan = in;
@@ -180,7 +173,6 @@ TEST(ModelInvariants, RefusesBadInputs) {
 }
 
 TEST(Loss, GradientsMatchFiniteDifferences) {
-  testing::ReseedForTest();
   ModelOptions o = testing::SmallOptions();
   o.d_model = 8;
   o.num_heads = 2;
@@ -225,7 +217,6 @@ TEST(Loss, GradientsMatchFiniteDifferences) {
 }
 
 TEST(Loss, ZeroAtGroundTruthAndWeightsApply) {
-  testing::ReseedForTest();
   const auto R = geometry::Rotation6dToMatrix(torch::randn({4, 6}, torch::kFloat64));
   const auto t = torch::randn({4, 3}, torch::kFloat64);
   const LossTerms zero = PoseLoss(R, t, R, t, LossOptions{});

@@ -1,5 +1,5 @@
-// Parity with the released implementation: reference/parity_small.ckpt converted by our
-// script and run in C++ reproduces reference/parity_small_io.npz.
+// Parity with the released implementation: tests/data/parity_small.ckpt converted by our
+// script and run in C++ reproduces tests/data/parity_small_io.npz.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -27,7 +27,7 @@ TEST(Parity, ConvertedReleasedCheckpointReproducesReleasedOutputs) {
   EXPECT_EQ(ck.extractor_state.size(), 24u);
   SRPose model = BuildModel(ck, converted);
   model->eval();
-  const NpzArrays z = ReadNpz(testing::ReferencePath("parity_small_io.npz"));
+  const NpzArrays z = ReadNpz(testing::DataPath("parity_small_io.npz"));
   PoseInput in;
   in.keypoints0 = Load(z, "keypoints0");
   in.keypoints1 = Load(z, "keypoints1");

@@ -73,7 +73,6 @@ void ExpectSameGradients(ModelOptions options, const PoseInput& input) {
 }
 
 TEST(RecomputeLayers, SceneGradientsEqualThePlainBackward) {
-  testing::ReseedForTest();
   ModelOptions o = testing::SmallOptions();
   o.token_position = true;
   PoseInput in = testing::RandomInput(2, 24, 20, 16);
@@ -83,7 +82,6 @@ TEST(RecomputeLayers, SceneGradientsEqualThePlainBackward) {
 }
 
 TEST(RecomputeLayers, ObjectTaskAndAblationGradientsEqualThePlainBackward) {
-  testing::ReseedForTest();
   PoseInput in = testing::RandomInput(2, 24, 20, 16);
   in.bbox0 = torch::tensor({{100.0, 80.0, 500.0, 400.0}, {0.0, 0.0, 320.0, 480.0}});
   ExpectSameGradients(testing::SmallOptions("object"), in);
@@ -114,7 +112,6 @@ int Total(const std::map<std::string, int>& count) {
 }
 
 TEST(RecomputeLayers, TheGraphHoldsOneNodePerLayerInsteadOfItsOperations) {
-  testing::ReseedForTest();
   ModelOptions o = testing::SmallOptions();
   o.n_layers = 3;
   SRPose model(o, 16);
@@ -135,7 +132,6 @@ TEST(RecomputeLayers, TheGraphHoldsOneNodePerLayerInsteadOfItsOperations) {
 }
 
 TEST(RecomputeLayers, InferenceIsUnchangedAndASecondBackwardIsRefused) {
-  testing::ReseedForTest();
   SRPose model(testing::SmallOptions(), 16);
   const PoseInput in = testing::RandomInput(1, 16, 12, 16);
   const PoseOutput plain = model->forward(in);

@@ -7,7 +7,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <functional>
 
 namespace srpose::testing {
 
@@ -21,15 +20,15 @@ std::string Env(const char* name, const std::string& fallback) {
 }  // namespace
 
 // Defaults compiled in by tests/CMakeLists.txt; the environment overrides them.
-std::string SharedDir() { return Env("SRPOSE_SHARED_DIR", SRPOSE_DEFAULT_SHARED_DIR); }
-std::string ReferencePath(const std::string& name) { return SharedDir() + "/reference/" + name; }
+std::string DataDir() { return Env("SRPOSE_TEST_DATA_DIR", SourceDir() + "/tests/data"); }
+std::string DataPath(const std::string& name) { return DataDir() + "/" + name; }
 std::string BuildDir() { return Env("SRPOSE_BUILD_DIR", SRPOSE_DEFAULT_BUILD_DIR); }
 std::string SourceDir() { return Env("SRPOSE_SOURCE_DIR", SRPOSE_DEFAULT_SOURCE_DIR); }
 std::string SrposeBinary() { return BuildDir() + "/srpose"; }
 
 int ConvertParityCheckpoint(const std::string& path, std::string* out) {
   return RunCommand("/usr/bin/python3 " + SourceDir() + "/scripts/convert_official_checkpoint.py " +
-                        ReferencePath("parity_small.ckpt") + " " + path,
+                        DataPath("parity_small.ckpt") + " " + path,
                     out);
 }
 
@@ -46,14 +45,16 @@ std::string TempDir() {
   return dir.string();
 }
 
-uint64_t ReseedForTest() {
+uint64_t TestSeed() {
   const uint64_t suite = std::stoull(Env("SRPOSE_TEST_SEED", "0"));
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   const std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "";
-  const uint64_t seed = suite ^ (std::hash<std::string>{}(name)&0xffffffffull);
-  torch::manual_seed(seed);
-  return seed;
+  uint64_t hash = 0xcbf29ce484222325ull;  // FNV-1a 64
+  for (const unsigned char c : name) hash = (hash ^ c) * 0x100000001b3ull;
+  return suite ^ hash;
 }
+
+void ReseedTorch() { torch::manual_seed(TestSeed()); }
 
 double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
   return (a.to(torch::kCPU, torch::kFloat64) - b.to(torch::kCPU, torch::kFloat64))

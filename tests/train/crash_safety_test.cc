@@ -60,7 +60,7 @@ TEST(CrashSafety, KillDuringCheckpointWritesKeepsTheLastOneLoadable) {
   const auto save_us = std::chrono::duration_cast<std::chrono::microseconds>(
                            std::chrono::steady_clock::now() - start)
                            .count();
-  std::mt19937_64 rng(testing::ReseedForTest());
+  std::mt19937_64 rng(testing::TestSeed());
   std::uniform_int_distribution<int64_t> delay_us(0, 3 * save_us);
   int64_t last_step = 0;
   int mid_write = 0;

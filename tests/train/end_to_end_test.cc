@@ -78,13 +78,13 @@ void ExpectEqualTensors(const TensorMap& a, const TensorMap& b) {
 }
 
 TEST(EndToEnd, NoneDetectsAndTrainsExactlyLikeTheFrozenPath) {
-  testing::ReseedForTest();
   const std::string dir = testing::TempDir();
   const auto frozen_detector = MakeDetector(TinyDetector("none"), RandomSuperPointWeights());
   const auto frozen =
       MakeFeatureSource(TinyImages(8), "train", frozen_detector.get(), dir + "/cache");
   EndToEnd none("none", 8);
-  const auto batch = none.source->GetBatch({0, 1, 2, 3}, 2);
+  WorkerPool workers(2);
+  const auto batch = none.source->GetBatch({0, 1, 2, 3}, &workers);
   for (size_t i = 0; i < batch.size(); ++i) {
     const PairFeatures want = frozen->Get(i);
     EXPECT_TRUE(torch::equal(batch[i].keypoints0, want.keypoints0)) << i;
@@ -115,7 +115,6 @@ double MaxChange(const TensorMap& before, const TensorMap& after, const std::str
 }
 
 TEST(EndToEnd, DetectorWeightsStepAtTheScaledLearningRate) {
-  testing::ReseedForTest();
   const std::string dir = testing::TempDir();
   EndToEnd head("descriptor_head", 4);
   TrainSetup s = TinySetup(head.source.get(), dir);
@@ -140,7 +139,6 @@ TEST(EndToEnd, DetectorWeightsStepAtTheScaledLearningRate) {
 }
 
 TEST(EndToEnd, ResumeRestoresTheDetectorAndItsOptimizerState) {
-  testing::ReseedForTest();
   const std::string dir = testing::TempDir();
   {
     EndToEnd all("all", 8);

@@ -156,7 +156,7 @@ class PoisonedSource : public FeatureSource {
   int descriptor_dim() const override { return inner_.descriptor_dim(); }
   PairFeatures Get(size_t i) const override {
     PairFeatures p = inner_.Get(i);
-    if (i == 0) p.t_0to1.x() = std::numeric_limits<double>::quiet_NaN();
+    if (i == 0) p.T_0to1.t.x() = std::numeric_limits<double>::quiet_NaN();
     return p;
   }
 

@@ -19,7 +19,7 @@ cv::Matx33d RotationAbout(const cv::Vec3d& axis_angle) {
 }
 
 TEST(FundamentalFromPose, ProjectionsOfOnePointSatisfyTheEpipolarConstraint) {
-  std::mt19937_64 rng(testing::ReseedForTest());
+  std::mt19937_64 rng(testing::TestSeed());
   std::uniform_real_distribution<double> u(-1, 1);
   const cv::Matx33d K0(500, 0, 320, 0, 510, 240, 0, 0, 1), K1(450, 0, 300, 0, 455, 250, 0, 0, 1);
   const cv::Matx33d R_0to1 = RotationAbout({0.1, -0.2, 0.05});

@@ -6,9 +6,12 @@
 #include <chrono>
 #include <cmath>
 
+#include "srpose/api/serving.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
+#include "srpose/geometry/camera.h"
 #include "srpose/model/checkpoint.h"
+#include "srpose/model/pose_input.h"
 #include "srpose/srpose.h"
 
 namespace srpose {
@@ -17,19 +20,6 @@ namespace {
 double MsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
       .count();
-}
-
-void CheckIntrinsics(const cv::Matx33d& K, const char* name) {
-  bool finite = true;
-  for (int i = 0; i < 9; ++i) finite = finite && std::isfinite(K.val[i]);
-  SRPOSE_CHECK(finite, name, " contains NaN or infinite values (fx ", K(0, 0), ", fy ", K(1, 1),
-               ", cx ", K(0, 2), ", cy ", K(1, 2), ")");
-  SRPOSE_CHECK(K(2, 0) == 0 && K(2, 1) == 0 && K(2, 2) == 1, name,
-               ": last row must be (0, 0, 1), got (", K(2, 0), ", ", K(2, 1), ", ", K(2, 2), ")");
-  SRPOSE_CHECK(K(1, 0) == 0 && K(0, 0) > 0 && K(1, 1) > 0, name,
-               " is singular or not an intrinsic matrix: need fx > 0, fy > 0 and K[1][0] = 0 "
-               "(got fx ",
-               K(0, 0), ", fy ", K(1, 1), ", K[1][0] ", K(1, 0), ")");
 }
 
 void CheckBox(const Box& b, const cv::Size& image_size) {
@@ -45,10 +35,16 @@ void CheckBox(const Box& b, const cv::Size& image_size) {
       image_size.width, "x", image_size.height, ")");
 }
 
-torch::Tensor KTensor(const cv::Matx33d& K) {
-  auto t = torch::empty({1, 3, 3}, torch::kFloat64);
-  std::copy(K.val, K.val + 9, t.data_ptr<double>());
-  return t.to(torch::kFloat32);
+Eigen::Matrix3d ToEigen(const cv::Matx33d& K) {
+  Eigen::Matrix3d m;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) m(r, c) = K(r, c);
+  }
+  return m;
+}
+
+RegressorView View(const Features& f, const cv::Matx33d& K) {
+  return {f.keypoints, f.descriptors, ToEigen(K), f.width, f.height};
 }
 
 std::vector<cv::Point2f> Points(const torch::Tensor& keypoints) {
@@ -97,8 +93,8 @@ struct PoseEstimator::Impl {
                      const cv::Matx33d& K1, const std::optional<Box>& box0) const;
   void CheckCall(const cv::Matx33d& K0, const cv::Matx33d& K1, const std::optional<Box>& box0,
                  const cv::Size& size0) const {
-    CheckIntrinsics(K0, "K0");
-    CheckIntrinsics(K1, "K1");
+    geometry::CheckIntrinsics(ToEigen(K0), "K0");
+    geometry::CheckIntrinsics(ToEigen(K1), "K1");
     SRPOSE_CHECK(!object_task || box0, "this is an object-task checkpoint: it needs box0");
     SRPOSE_CHECK(object_task || !box0,
                  "box0 given to a scene-task checkpoint (only object checkpoints take a box)");
@@ -120,18 +116,12 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
       return r;
     }
   }
-  PoseInput in;
-  in.keypoints0 = f0.keypoints.unsqueeze(0).to(device);
-  in.keypoints1 = f1.keypoints.unsqueeze(0).to(device);
-  in.descriptors0 = f0.descriptors.unsqueeze(0).to(device);
-  in.descriptors1 = f1.descriptors.unsqueeze(0).to(device);
-  in.intrinsics0 = KTensor(K0).to(device);
-  in.intrinsics1 = KTensor(K1).to(device);
-  if (box0) {
-    in.bbox0 = torch::tensor({box0->x0, box0->y0, box0->x1, box0->y1}, torch::kFloat32)
-                   .view({1, 4})
-                   .to(device);
-  }
+  RegressorPair pair{View(f0, K0), View(f1, K1), std::nullopt};
+  if (box0) pair.box0 = Eigen::Vector4d(box0->x0, box0->y0, box0->x1, box0->y1);
+  SRPOSE_CHECK(model->options().intrinsic_calibration || (f0.width > 0 && f1.width > 0),
+               "this checkpoint was trained without intrinsic calibration: it needs the image "
+               "sizes (ViewFeatures::image_size of both views)");
+  const PoseInput in = MakePoseInput({pair}, device);
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
   const PoseOutput out = model.ptr()->forward(in);
@@ -152,28 +142,20 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
   return r;
 }
 
-PoseEstimator::PoseEstimator(const std::string& checkpoint, const DetectorOptions& detector)
+PoseEstimator::PoseEstimator(const std::string& checkpoint,
+                             const std::optional<DetectorOptions>& detector)
+    : PoseEstimator(LoadCheckpoint(checkpoint), checkpoint, detector) {}
+
+PoseEstimator::PoseEstimator(const Checkpoint& ck, const std::string& path,
+                             const std::optional<DetectorOptions>& detector)
     : impl_(std::make_unique<Impl>()) {
-  detector.Check();
-  const Checkpoint ck = LoadCheckpoint(checkpoint);
-  CheckDetectorServesCheckpoint(detector, ck.features, ck.model.descriptor_dim, checkpoint);
-  const TensorMap weights =
-      detector.name != "superpoint"
-          ? TensorMap{}
-          : ChooseSuperPointWeights(ck.extractor_state, ck.extractor_trainable != "none",
-                                    detector.weights, checkpoint);
-  SRPOSE_CHECK(detector.name != "superpoint" || !weights.empty(), checkpoint,
-               ": has no SuperPoint (extractor) weights; set detector.weights to a file from "
-               "scripts/convert_superpoint.py");
-  impl_->detector_options = detector;
-  impl_->detector = MakeDetector(detector, weights);
+  const DetectorOptions options = detector ? *detector : RecordedDetector(ck, path);
+  impl_->detector = MakeServingDetector(options, ck, path);
+  impl_->detector_options = options;
   impl_->object_task = ck.model.object_task();
   impl_->descriptor_dim = ck.model.descriptor_dim;
-  impl_->device = ParseDevice(detector.device);
-  impl_->model = BuildModel(ck, checkpoint);
-  impl_->model->eval();
-  for (auto& p : impl_->model->parameters()) p.set_requires_grad(false);
-  impl_->model->to(impl_->device);
+  impl_->device = ParseDevice(options.device);
+  impl_->model = LoadFrozenModel(ck, path, impl_->device);
 }
 
 PoseEstimator::~PoseEstimator() = default;

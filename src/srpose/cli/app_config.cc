@@ -2,6 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include "srpose/cli/args.h"
+#include "srpose/core/runtime.h"
+
 namespace srpose::cli {
 
 namespace {
@@ -25,6 +28,25 @@ AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::s
 AppConfig ResolveConfigText(const std::string& text, const std::string& name,
                             const std::vector<std::string>& overrides, std::string* resolved_yaml) {
   return Resolve(LoadConfigText(text, name), overrides, resolved_yaml);
+}
+
+void DeclareCommonFlags(Args* args) {
+  args->Flag("config", "YAML config")
+      .Repeated("set", "key=value config overrides")
+      .Flag("threads", "intra-op threads (default: all cores)")
+      .Flag("device", "cpu, cuda or cuda:N");
+}
+
+CommonFlags ReadCommonFlags(const Args& args) {
+  CommonFlags flags;
+  if (args.Has("config")) flags.user = LoadConfigFile(args.Get("config"));
+  ApplyOverrides(&flags.user, args.All("set"));
+  flags.config = Resolve(flags.user, {}, &flags.resolved_yaml);
+  flags.threads = args.GetInt("threads", 0);
+  flags.device = args.Get("device");
+  SetThreads(flags.threads);
+  WarnIfReferenceBlas();
+  return flags;
 }
 
 }  // namespace srpose::cli

@@ -52,4 +52,20 @@ AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::s
 AppConfig ResolveConfigText(const std::string& text, const std::string& name,
                             const std::vector<std::string>& overrides, std::string* resolved_yaml);
 
+class Args;
+
+// --config, --set, --threads and --device: the flags every job-running subcommand shares.
+void DeclareCommonFlags(Args* args);
+
+struct CommonFlags {
+  AppConfig config;           // resolved: defaults, then the config files, then --set
+  std::string resolved_yaml;  // `config` as YAML
+  ConfigSource user;          // what the user set (files and --set), without defaults
+  int threads = 0;            // --threads; 0 = all cores
+  std::string device;         // --device; empty when not given
+};
+
+// Reads the shared flags, resolves and validates the config and sets the thread count.
+CommonFlags ReadCommonFlags(const Args& args);
+
 }  // namespace srpose::cli

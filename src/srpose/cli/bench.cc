@@ -4,30 +4,35 @@
 #include "srpose/model/bench.h"
 
 #include <torch/torch.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <opencv2/calib3d.hpp>
-#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <tuple>
+#include <vector>
 
 #include "datasets/pair.h"
+#include "eval/baselines.h"
 #include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
+#include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/cache.h"
 #include "srpose/features/detector.h"
+#include "srpose/geometry/camera.h"
+#include "srpose/model/pose_input.h"
 
 namespace srpose::cli {
 namespace {
-
-constexpr const char* kWhat =
-    "regressor, sgemm, train-step, superpoint, sift, pair, ransac, render";
 
 // A textured 640 x 480 8-bit image (blurred noise) and a view of it through a small
 // homography, so that detectors find keypoints and matching finds inliers.
@@ -42,7 +47,8 @@ std::pair<cv::Mat, cv::Mat> SyntheticPair(uint64_t seed) {
   return {image0, image1};
 }
 
-// SuperPoint weights of the SPEC shapes, random (timing only), unless --checkpoint is given.
+// SuperPoint weights of the released shapes (docs/MODEL.md), random (timing only), unless
+// --checkpoint is given.
 TensorMap SuperPointWeights(const std::string& checkpoint) {
   if (!checkpoint.empty()) return LoadExtractorWeights(checkpoint);
   const std::vector<std::tuple<const char*, int64_t, int64_t, int64_t>> convs = {
@@ -60,30 +66,167 @@ TensorMap SuperPointWeights(const std::string& checkpoint) {
   return w;
 }
 
-// SIFT on both images, ratio-test matches, essential matrix by RANSAC and the pose.
+// The sift-ransac baseline's path on a pair: mutual nearest neighbours with the ratio test,
+// essential matrix by RANSAC and the pose (eval/baselines.h).
 void RansacPair(const Detector& sift, const cv::Mat& image0, const cv::Mat& image1) {
   const auto f = sift.Detect({image0, image1});
-  const auto desc = [](const Features& x) {
-    const auto d = x.descriptors.contiguous();
-    return cv::Mat(static_cast<int>(d.size(0)), static_cast<int>(d.size(1)), CV_32F,
-                   d.data_ptr<float>())
-        .clone();
-  };
-  std::vector<std::vector<cv::DMatch>> knn;
-  cv::BFMatcher(cv::NORM_L2).knnMatch(desc(f[0]), desc(f[1]), knn, 2);
-  std::vector<cv::Point2f> p0, p1;
+  const auto matches = eval::MutualNearestNeighbours(f[0].descriptors, f[1].descriptors, 0.8);
+  SRPOSE_CHECK(matches.size() >= 5, "bench ransac: only ", matches.size(),
+               " matches on the synthetic pair");
+  std::vector<Eigen::Vector2d> p0, p1;
   const auto k0 = f[0].keypoints.accessor<float, 2>(), k1 = f[1].keypoints.accessor<float, 2>();
-  for (const auto& m : knn) {
-    if (m.size() == 2 && m[0].distance < 0.8f * m[1].distance) {
-      p0.emplace_back(k0[m[0].queryIdx][0], k0[m[0].queryIdx][1]);
-      p1.emplace_back(k1[m[0].trainIdx][0], k1[m[0].trainIdx][1]);
-    }
+  for (const auto& [i, j] : matches) {
+    p0.emplace_back(k0[i][0], k0[i][1]);
+    p1.emplace_back(k1[j][0], k1[j][1]);
   }
-  SRPOSE_CHECK(p0.size() >= 5, "bench ransac: only ", p0.size(), " matches on the synthetic pair");
-  const cv::Matx33d K(500, 0, 320, 0, 500, 240, 0, 0, 1);
-  cv::Mat inliers, R, t;
-  const cv::Mat E = cv::findEssentialMat(p0, p1, K, cv::RANSAC, 0.999, 1.0, inliers);
-  if (E.rows == 3) cv::recoverPose(E, p0, p1, K, R, t, inliers);
+  const Eigen::Matrix3d K = geometry::MakeK(500, 500, 320, 240);
+  eval::EstimateEssentialPose(p0, p1, K, K, eval::EssentialOptions());
+}
+
+// What one bench kind needs: the parsed flags, the config and the JSON it fills.
+struct BenchContext {
+  const Args& args;
+  const AppConfig& config;
+  TimingOptions timing;
+  ModelOptions model;
+  int64_t keypoints = 0;
+  int64_t batch = 0;
+  nlohmann::json* json = nullptr;
+};
+
+BenchResult RunRegressor(BenchContext& c) {
+  const int dim = c.model.descriptor_dim > 0 ? c.model.descriptor_dim : 256;
+  BenchResult r = BenchRegressor(c.model, dim, c.batch, c.keypoints, c.timing);
+  (*c.json)["batch"] = c.batch;
+  (*c.json)["pairs_per_s"] = r.items_per_s;
+  return r;
+}
+
+BenchResult RunTrainStepKind(BenchContext& c) {
+  const int dim = c.model.descriptor_dim > 0 ? c.model.descriptor_dim : 256;
+  const bool recompute = c.config.trainer.recompute_layers;
+  BenchResult r = BenchTrainStep(c.model, dim, c.batch, c.keypoints, c.timing, 0, recompute);
+  (*c.json)["recompute_layers"] = recompute;
+  (*c.json)["batch"] = c.batch;
+  (*c.json)["pairs_per_s"] = r.items_per_s;
+  return r;
+}
+
+BenchResult RunSgemm(BenchContext& c) {
+  const int64_t size = c.args.GetInt("size", 2048);
+  if (size < 1) throw UsageError("--size must be >= 1");
+  (*c.json)["size"] = size;
+  return BenchSgemm(size, c.timing);
+}
+
+std::unique_ptr<Detector> BenchDetector(const BenchContext& c, const std::string& name) {
+  DetectorOptions detector = c.config.detector;
+  detector.name = name;
+  detector.max_keypoints = static_cast<int>(c.keypoints);
+  detector.device = c.timing.device.str();
+  (*c.json)["image"] = "640x480";
+  return MakeDetector(
+      detector, name == "superpoint" ? SuperPointWeights(c.args.Get("checkpoint")) : TensorMap{});
+}
+
+BenchResult TimeFn(const std::function<void()>& fn, const TimingOptions& timing) {
+  BenchResult r;
+  r.timing = TimeRuns(fn, timing);
+  r.items_per_s = 1e3 / r.timing.median_ms;
+  return r;
+}
+
+// One image through a detector.
+BenchResult RunDetector(BenchContext& c, const std::string& name) {
+  const auto detector = BenchDetector(c, name);
+  const cv::Mat image = SyntheticPair(0).first;
+  return TimeFn([&] { detector->Detect({image}); }, c.timing);
+}
+
+// Two SuperPoint images to a pose: detection, model input, regression.
+BenchResult RunPair(BenchContext& c) {
+  const auto detector = BenchDetector(c, "superpoint");
+  ModelOptions options = c.model;
+  options.descriptor_dim = detector->descriptor_dim();
+  SRPose model(options, options.descriptor_dim);
+  model->eval();
+  model->to(c.timing.device);
+  const auto images = SyntheticPair(0);
+  const Eigen::Matrix3d K = geometry::MakeK(500, 500, 320, 240);
+  (*c.json)["layers"] = options.n_layers;
+  return TimeFn(
+      [&] {
+        torch::NoGradGuard no_grad;
+        const auto f = detector->Detect({images.first, images.second});
+        const RegressorPair pair{{f[0].keypoints, f[0].descriptors, K, 640, 480},
+                                 {f[1].keypoints, f[1].descriptors, K, 640, 480}};
+        model->forward(MakePoseInput({pair}, c.timing.device));
+      },
+      c.timing);
+}
+
+BenchResult RunRansac(BenchContext& c) {
+  const auto detector = BenchDetector(c, "sift");
+  const auto images = SyntheticPair(0);
+  return TimeFn([&] { RansacPair(*detector, images.first, images.second); }, c.timing);
+}
+
+// The built-in renderer: one pair of data.synthetic (task, sizes) per run, new pairs each
+// time, on the calling thread.
+BenchResult RunRender(BenchContext& c) {
+  DataOptions data = c.config.data;
+  data.name = "synthetic";
+  const auto dataset = MakeDataset(data, "train");
+  size_t next = 0;
+  BenchResult r = TimeFn([&] { dataset->Get(next++ % dataset->Size()); }, c.timing);
+  (*c.json)["task"] = data.synthetic.task;
+  (*c.json)["pairs_per_s"] = r.items_per_s;
+  return r;
+}
+
+// The feature cache: a hit (read back from disk) against the miss that computed it.
+BenchResult RunCache(BenchContext& c) {
+  const auto detector = BenchDetector(c, c.config.detector.name);
+  const std::string dir = (std::filesystem::temp_directory_path() /
+                           ("srpose_bench_cache_" + std::to_string(::getpid())))
+                              .string();
+  std::filesystem::create_directories(dir);
+  const std::string image = dir + "/image.png";
+  SRPOSE_CHECK(cv::imwrite(image, SyntheticPair(0).first), image, ": cannot write");
+  FeatureCache cache(dir + "/cache", *detector);
+  cache.GetOrCompute(image);  // the miss
+  BenchResult r = TimeFn([&] { cache.GetOrCompute(image); }, c.timing);
+  (*c.json)["miss_ms"] = cache.stats().compute_ms;
+  (*c.json)["detector"] = detector->name();
+  std::filesystem::remove_all(dir);
+  return r;
+}
+
+struct BenchKind {
+  const char* name;
+  std::function<BenchResult(BenchContext&)> run;
+};
+
+const std::vector<BenchKind>& Kinds() {
+  static const std::vector<BenchKind> kinds = {
+      {"regressor", RunRegressor},
+      {"sgemm", RunSgemm},
+      {"train-step", RunTrainStepKind},
+      {"superpoint", [](BenchContext& c) { return RunDetector(c, "superpoint"); }},
+      {"sift", [](BenchContext& c) { return RunDetector(c, "sift"); }},
+      {"orb", [](BenchContext& c) { return RunDetector(c, "orb"); }},
+      {"pair", RunPair},
+      {"ransac", RunRansac},
+      {"render", RunRender},
+      {"cache", RunCache},
+  };
+  return kinds;
+}
+
+std::string KindNames() {
+  std::string names;
+  for (const auto& k : Kinds()) names += (names.empty() ? "" : ", ") + std::string(k.name);
+  return names;
 }
 
 void PrintTable(const nlohmann::json& r) {
@@ -102,140 +245,68 @@ void PrintTable(const nlohmann::json& r) {
 
 }  // namespace
 
+void AddTiming(const BenchResult& r, const TimingOptions& timing, nlohmann::json* j) {
+  (*j)["device"] = timing.device.str();
+  (*j)["threads"] = Threads();
+  (*j)["blas"] = BlasLibrary();
+  (*j)["runs"] = timing.runs;
+  (*j)["median_ms"] = r.timing.median_ms;
+  (*j)["min_ms"] = r.timing.min_ms;
+  (*j)["max_ms"] = r.timing.max_ms;
+  (*j)["runs_ms"] = r.timing.ms;
+  (*j)["cpu_median_ms"] = r.timing.cpu_median_ms;
+  (*j)["gflop"] = r.flops / 1e9;
+  (*j)["gflops"] = r.gflops;
+  (*j)["peak_rss_mb"] = r.timing.peak_rss_mb;
+  (*j)["peak_delta_mb"] = r.timing.peak_delta_mb;
+  (*j)["peak_reset"] = r.timing.peak_reset;
+}
+
+TimingOptions TimingFromFlags(const Args& args, const CommonFlags& flags, bool train) {
+  TimingOptions timing;
+  timing.device = ParseDevice(flags.device.empty() ? "cpu" : flags.device);
+  timing.runs = args.GetInt("runs", train ? 3 : 5);  // a train step takes ~a minute
+  timing.warmup = args.GetInt("warmup", 1);
+  if (timing.runs < 1) throw UsageError("--runs must be >= 1");
+  if (timing.warmup < 0) throw UsageError("--warmup must be >= 0");
+  return timing;
+}
+
+}  // namespace
+
 int RunBench(int argc, char** argv) {
   Args args;
-  args.Flag("what", std::string("what to time: ") + kWhat)
+  args.Flag("what", "what to time: " + KindNames())
       .Flag("keypoints", "keypoints per view / image (default 2048; train-step 1024)")
       .Flag("layers", "model layers (default 6, or the config's model.n_layers)")
       .Flag("batch", "pairs per forward (regressor: 1, train-step: 32)")
       .Flag("size", "sgemm: the matrices are size x size (default 2048)")
-      .Flag("threads", "intra-op threads (default: all cores)")
       .Flag("runs", "timed runs (default 5)")
       .Flag("warmup", "untimed runs before them (default 1)")
-      .Flag("device", "cpu, cuda or cuda:N")
       .Flag("checkpoint",
             "superpoint / pair: SuperPoint weights from this checkpoint (default random)")
-      .Flag("json", "print one JSON object on stdout", true)
-      .Flag("config", "YAML config (section model)")
-      .Repeated("set", "key=value config overrides");
+      .Flag("json", "print one JSON object on stdout", true);
+  DeclareCommonFlags(&args);
   args.Parse(argc, argv, 2);
   const std::string what = args.Require("what");
-  AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
-  SetThreads(args.GetInt("threads", 0));
-  WarnIfReferenceBlas();
-  TimingOptions timing;
-  timing.device = ParseDevice(args.Get("device", "cpu"));
-  timing.runs = args.GetInt("runs", 5);
-  timing.warmup = args.GetInt("warmup", 1);
-  if (timing.runs < 1) throw UsageError("--runs must be >= 1");
-  if (timing.warmup < 0) throw UsageError("--warmup must be >= 0");
-  ModelOptions model = config.model;
-  if (args.Has("layers")) model.n_layers = args.GetInt("layers", model.n_layers);
-  model.Check();
-  const int descriptor_dim = model.descriptor_dim > 0 ? model.descriptor_dim : 256;
-  const int model_layers = model.n_layers;
-  const auto model_options_for = [&](int dim) {
-    ModelOptions o = model;
-    o.descriptor_dim = dim;
-    return o;
-  };
+  const auto kind = std::find_if(Kinds().begin(), Kinds().end(),
+                                 [&](const BenchKind& k) { return what == k.name; });
+  if (kind == Kinds().end())
+    throw UsageError("--what " + what + ": expected one of " + KindNames());
+  const CommonFlags flags = ReadCommonFlags(args);
   const bool train = what == "train-step";
-  const int64_t keypoints = args.GetInt("keypoints", train ? 1024 : 2048);
-  const int64_t batch = args.GetInt("batch", train ? 32 : 1);
-  if (keypoints < 1 || batch < 1) throw UsageError("--keypoints and --batch must be >= 1");
-
-  BenchResult r;
   nlohmann::json j = {{"what", what}};
-  if (train && timing.runs == 5 && !args.Has("runs")) timing.runs = 3;  // ~a minute a step
-  if (what == "regressor" || train) {
-    r = train ? BenchTrainStep(model, descriptor_dim, batch, keypoints, timing, /*seed=*/0,
-                               config.trainer.recompute_layers)
-              : BenchRegressor(model, descriptor_dim, batch, keypoints, timing);
-    if (train) j["recompute_layers"] = config.trainer.recompute_layers;
-    j["keypoints"] = keypoints;
-    j["layers"] = model.n_layers;
-    j["batch"] = batch;
-    j["pairs_per_s"] = r.items_per_s;
-  } else if (what == "sgemm") {
-    const int64_t size = args.GetInt("size", 2048);
-    if (size < 1) throw UsageError("--size must be >= 1");
-    r = BenchSgemm(size, timing);
-    j["size"] = size;
-  } else if (what == "superpoint" || what == "sift" || what == "pair" || what == "ransac") {
-    DetectorOptions detector = config.detector;
-    detector.name = what == "sift" || what == "ransac" ? "sift" : "superpoint";
-    detector.max_keypoints = static_cast<int>(keypoints);
-    detector.device = timing.device.str();
-    const auto detect = MakeDetector(detector, detector.name == "superpoint"
-                                                   ? SuperPointWeights(args.Get("checkpoint"))
-                                                   : TensorMap{});
-    // Named members, not a structured binding: lambdas may not capture those before C++20
-    // (clang refuses them).
-    const auto images = SyntheticPair(0);
-    const cv::Mat& image0 = images.first;
-    const cv::Mat& image1 = images.second;
-    std::function<void()> fn;
-    SRPose model{nullptr};
-    if (what == "pair") {
-      model = SRPose(model_options_for(detector.DescriptorDim()), detector.DescriptorDim());
-      model->eval();
-      model->to(timing.device);
-    }
-    const torch::Tensor K =
-        torch::tensor({500.0f, 0.0f, 320.0f, 0.0f, 500.0f, 240.0f, 0.0f, 0.0f, 1.0f})
-            .view({1, 3, 3})
-            .to(timing.device);
-    if (what == "pair") {
-      fn = [&] {
-        torch::NoGradGuard no_grad;
-        const auto f = detect->Detect({image0, image1});
-        PoseInput in;
-        in.keypoints0 = f[0].keypoints.unsqueeze(0).to(timing.device);
-        in.descriptors0 = f[0].descriptors.unsqueeze(0).to(timing.device);
-        in.keypoints1 = f[1].keypoints.unsqueeze(0).to(timing.device);
-        in.descriptors1 = f[1].descriptors.unsqueeze(0).to(timing.device);
-        in.intrinsics0 = K;
-        in.intrinsics1 = K;
-        model->forward(in);
-      };
-    } else if (what == "ransac") {
-      fn = [&] { RansacPair(*detect, image0, image1); };
-    } else {
-      fn = [&] { detect->Detect({image0}); };
-    }
-    r.timing = TimeRuns(fn, timing);
-    r.items_per_s = 1e3 / r.timing.median_ms;
-    j["keypoints"] = keypoints;
-    j["image"] = "640x480";
-    if (what == "pair") j["layers"] = model_layers;
-  } else if (what == "render") {
-    // The built-in renderer: one pair of data.synthetic (task, sizes) per run, new pairs
-    // each time, on the calling thread.
-    DataOptions data = config.data;
-    data.name = "synthetic";
-    const auto dataset = MakeDataset(data, "train");
-    size_t next = 0;
-    r.timing = TimeRuns([&] { dataset->Get(next++ % dataset->Size()); }, timing);
-    r.items_per_s = 1e3 / r.timing.median_ms;
-    j["task"] = data.synthetic.task;
-    j["pairs_per_s"] = r.items_per_s;
-  } else {
-    throw UsageError("--what " + what + ": expected one of " + kWhat);
-  }
-  j["device"] = timing.device.str();
-  j["threads"] = Threads();
-  j["blas"] = BlasLibrary();
-  j["runs"] = timing.runs;
-  j["median_ms"] = r.timing.median_ms;
-  j["min_ms"] = r.timing.min_ms;
-  j["max_ms"] = r.timing.max_ms;
-  j["runs_ms"] = r.timing.ms;
-  j["cpu_median_ms"] = r.timing.cpu_median_ms;
-  j["gflop"] = r.flops / 1e9;
-  j["gflops"] = r.gflops;
-  j["peak_rss_mb"] = r.timing.peak_rss_mb;
-  j["peak_delta_mb"] = r.timing.peak_delta_mb;
-  j["peak_reset"] = r.timing.peak_reset;
+  BenchContext c{args, flags.config, TimingFromFlags(args, flags, train), flags.config.model};
+  if (args.Has("layers")) c.model.n_layers = args.GetInt("layers", c.model.n_layers);
+  c.model.Check();
+  c.keypoints = args.GetInt("keypoints", train ? 1024 : 2048);
+  c.batch = args.GetInt("batch", train ? 32 : 1);
+  if (c.keypoints < 1 || c.batch < 1) throw UsageError("--keypoints and --batch must be >= 1");
+  c.json = &j;
+  if (what != "sgemm" && what != "render" && what != "cache") j["keypoints"] = c.keypoints;
+  if (what == "regressor" || train) j["layers"] = c.model.n_layers;
+  const BenchResult r = kind->run(c);
+  AddTiming(r, c.timing, &j);
   if (args.Has("json")) {
     std::cout << j.dump() << std::endl;
   } else {

@@ -3,14 +3,19 @@
 
 #include <cstdio>
 #include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "datasets/export.h"
 #include "datasets/pair.h"
+#include "eval/evaluator.h"
 #include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/features/detector.h"
+#include "srpose/viz/grid.h"
 
 namespace srpose::cli {
 
@@ -36,6 +41,26 @@ void ReportCheck(const DatasetCheck& check) {
                " pairs are bad; first: ", check.problems.front());
 }
 
+// The first `count` pairs as a contact sheet (the view-0 box drawn on object pairs).
+void WriteGrid(const PairDataset& dataset, size_t count, const std::string& out) {
+  std::vector<std::pair<cv::Mat, cv::Mat>> pairs;
+  for (size_t i = 0; i < std::min(count, dataset.Size()); ++i) {
+    PairSample s = dataset.Get(i);
+    cv::Mat image0 = eval::ViewImage(s.view0).clone(), image1 = eval::ViewImage(s.view1);
+    if (s.bbox0) {
+      const Eigen::Vector4d& b = *s.bbox0;
+      cv::rectangle(image0, cv::Point(b[0], b[1]), cv::Point(b[2], b[3]), cv::Scalar(0, 255, 0), 2);
+    }
+    pairs.emplace_back(image0, image1);
+  }
+  std::vector<uchar> png;
+  SRPOSE_CHECK(
+      cv::imencode(".png", viz::PairGrid(pairs, 200), png, {cv::IMWRITE_PNG_COMPRESSION, 9}), out,
+      ": cannot encode the picture");
+  WriteFileAtomic(out, std::string(png.begin(), png.end()));
+  spdlog::info("wrote {} pairs to {}", pairs.size(), out);
+}
+
 }  // namespace
 
 int RunData(int argc, char** argv) {
@@ -45,9 +70,12 @@ int RunData(int argc, char** argv) {
       .Flag("split", "train, val or test (default test)")
       .Flag("limit", "only the first N pairs")
       .Flag("out", "JSON lines file, one pair per line (written atomically)")
-      .Flag("check", "verify files, poses and intrinsics; print pairs per scene", true);
+      .Flag("check", "verify files, poses and intrinsics; print pairs per scene", true)
+      .Flag("grid", "PNG of the first pairs (--limit, default 4), one row each");
   args.Parse(argc, argv, 2);
-  if (!args.Has("out") && !args.Has("check")) throw UsageError("data needs --out FILE or --check");
+  if (!args.Has("out") && !args.Has("check") && !args.Has("grid")) {
+    throw UsageError("data needs --out FILE, --check or --grid FILE.png");
+  }
   const int limit = args.GetInt("limit", 0);
   if (limit < 0) throw UsageError("--limit must be >= 0");
   const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
@@ -56,6 +84,7 @@ int RunData(int argc, char** argv) {
                dataset->Size(), dataset->Subsets().size());
   if (args.Has("check")) ReportCheck(CheckDataset(*dataset, static_cast<size_t>(limit)));
   if (args.Has("out")) WriteListing(*dataset, static_cast<size_t>(limit), args.Get("out"));
+  if (args.Has("grid")) WriteGrid(*dataset, limit > 0 ? limit : 4, args.Get("grid"));
   return 0;
 }
 

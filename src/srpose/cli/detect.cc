@@ -52,18 +52,14 @@ int RunDetect(int argc, char** argv) {
   Args args;
   args.Flag("checkpoint", "srpose checkpoint with SuperPoint (extractor) weights")
       .Flag("image", "image file (gray, BGR, BGRA, 8 or 16 bit)")
-      .Flag("out", "output npz: keypoints [N,2], scores [N], descriptors [N,D]")
-      .Flag("threads", "intra-op threads (default: all cores)")
-      .Flag("device", "cpu, cuda or cuda:N")
-      .Flag("config", "YAML config")
-      .Repeated("set", "key=value config overrides");
+      .Flag("out", "output npz: keypoints [N,2], scores [N], descriptors [N,D]");
+  DeclareCommonFlags(&args);
   DeclareDetectorFlags(&args);
   args.Parse(argc, argv, 2);
-  const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
-  const DetectorOptions options = DetectorFromFlags(args, config.detector);
+  const CommonFlags flags = ReadCommonFlags(args);
+  const DetectorOptions options = DetectorFromFlags(args, flags.config.detector);
   const std::string image_path = args.Require("image");
   const std::string out_path = args.Require("out");
-  SetThreads(args.GetInt("threads", 0));
   TensorMap weights;
   if (options.name == "superpoint") {
     const std::string source = options.weights.empty() ? args.Get("checkpoint") : options.weights;

@@ -30,9 +30,7 @@ EvalOptions EvalFromFlags(const Args& args, EvalOptions o) {
 
 int RunEval(int argc, char** argv) {
   Args args;
-  args.Flag("config", "YAML config (data, detector, eval sections)")
-      .Repeated("set", "key=value config overrides")
-      .Flag("checkpoint", "srpose checkpoint (method srpose; SuperPoint weights for baselines)")
+  args.Flag("checkpoint", "srpose checkpoint (method srpose; SuperPoint weights for baselines)")
       .Flag("method", "comma-separated: srpose, sift-ransac, superpoint-mnn-ransac")
       .Flag("split", "train, val or test (default test)")
       .Flag("limit", "first N pairs only")
@@ -42,21 +40,22 @@ int RunEval(int argc, char** argv) {
       .Flag("submission", "write the map-free submission zip here")
       .Flag("qualitative", "qualitative pictures of the first K pairs")
       .Flag("warmup", "untimed passes over the first pair (default 1)")
-      .Flag("threads", "intra-op threads (default: all cores)")
-      .Flag("device", "cpu, cuda or cuda:N")
       .Flag("no-progress", "no progress bar", true);
+  DeclareCommonFlags(&args);
   args.Parse(argc, argv, 2);
-  const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
+  const CommonFlags flags = ReadCommonFlags(args);
+  const AppConfig& config = flags.config;
   eval::EvalJob job;
+  job.user_config = flags.user;
   job.data = config.data;
   job.detector = config.detector;
   job.options = EvalFromFlags(args, config.eval);
   job.checkpoint = args.Get("checkpoint");
-  job.device = args.Get("device", "cpu");
+  job.device = flags.device.empty() ? "cpu" : flags.device;
   job.detector.device = job.device;
   job.out_dir = args.Get("out", "runs/eval");
   job.submission = args.Get("submission");
-  job.threads = args.GetInt("threads", 0);
+  job.threads = flags.threads;
   job.progress = !args.Has("no-progress");
   const eval::EvalReport report = eval::RunEvalJob(job);
   std::cout << report.markdown << "\nWrote " << job.out_dir

@@ -1,14 +1,17 @@
-// Reading model inputs from a features npz (the names of reference/parity_small_io.npz).
+// Reading model inputs from a features npz (the names of tests/data/parity_small_io.npz).
 #pragma once
 
 #include <string>
+#include <vector>
 
-#include "srpose/model/srpose_model.h"
+#include "srpose/model/pose_input.h"
 
 namespace srpose::cli {
 
 // keypoints0/1 [B,M,2] or [M,2], descriptors0/1, intrinsics0/1 [B,3,3] or [3,3], optional
-// bbox0 [B,4] or [4]; float32 or float64. Anything else is refused naming the array.
-PoseInput ReadFeaturesNpz(const std::string& path);
+// bbox0 [B,4] or [4] and image_size0/1 [B,2] or [2] (w, h of the original images, which
+// checkpoints trained without intrinsic calibration need); float32 or float64. Arrays with
+// one row serve every pair. Anything else is refused naming the file and the array.
+std::vector<RegressorPair> ReadFeaturesNpz(const std::string& path);
 
 }  // namespace srpose::cli

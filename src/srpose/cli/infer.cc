@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "srpose/api/serving.h"
 #include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
@@ -21,6 +22,7 @@
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
 #include "srpose/model/checkpoint.h"
+#include "srpose/model/pose_input.h"
 #include "srpose/srpose.h"
 #include "srpose/viz/epipolar.h"
 
@@ -112,14 +114,18 @@ void WriteViz(const std::string& path, const cv::Mat& image0, const cv::Mat& ima
   WriteFileAtomic(path, std::string(png.begin(), png.end()));
 }
 
-// --image0/--image1: detection and regression through the PoseEstimator.
-int InferImages(const Args& args, const AppConfig& config) {
+// --image0/--image1: detection and regression through the PoseEstimator, with the detector
+// the checkpoint records under what the config, --set and the detector flags say.
+int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
   if (!args.Has("image0") || !args.Has("image1")) {
     throw UsageError(
         "infer needs --features FEATS.npz, or --image0 A --image1 B --K0 fx,fy,cx,cy "
         "--K1 fx,fy,cx,cy");
   }
-  const DetectorOptions detector = DetectorFromFlags(args, config.detector);
+  const std::string path = args.Require("checkpoint");
+  DetectorOptions detector = ServingDetector(checkpoint, path, flags.user);
+  if (!flags.device.empty()) detector.device = flags.device;
+  detector = DetectorFromFlags(args, detector);
   const auto k0 = ParseFour("K0", args.Require("K0"));
   const auto k1 = ParseFour("K1", args.Require("K1"));
   const cv::Matx33d K0 = MakeK(k0[0], k0[1], k0[2], k0[3]);
@@ -133,7 +139,7 @@ int InferImages(const Args& args, const AppConfig& config) {
   const cv::Mat image1 = ReadImage(args.Require("image1"));
   features::CheckImage(image0, args.Get("image0"));  // named by file, not "image 0"
   features::CheckImage(image1, args.Get("image1"));
-  const PoseEstimator estimator(args.Require("checkpoint"), detector);
+  const PoseEstimator estimator(checkpoint, path, detector);
   const PoseResult r = estimator.Estimate(image0, K0, image1, K1, box0);
   SRPOSE_CHECK(r.valid, "no pose for ", args.Get("image0"), " and ", args.Get("image1"), ": ",
                r.reason);
@@ -146,50 +152,16 @@ int InferImages(const Args& args, const AppConfig& config) {
   return 0;
 }
 
-}  // namespace
-
-int RunInfer(int argc, char** argv) {
-  Args args;
-  args.Flag("checkpoint", "srpose checkpoint (native or converted)")
-      .Flag("features", "npz with keypoints0/1, descriptors0/1, intrinsics0/1 [, bbox0]")
-      .Flag("image0", "first image (instead of --features)")
-      .Flag("image1", "second image")
-      .Flag("K0", "intrinsics of image 0: fx,fy,cx,cy (pixels of the original image)")
-      .Flag("K1", "intrinsics of image 1: fx,fy,cx,cy")
-      .Flag("bbox", "object task: box in image 0, x0,y0,x1,y1 pixels (inclusive)")
-      .Flag("viz", "write a PNG with the epipolar lines of the predicted pose")
-      .Flag("json", "print one JSON object on stdout", true)
-      .Flag("threads", "intra-op threads (default: all cores)")
-      .Flag("device", "cpu, cuda or cuda:N")
-      .Flag("config", "YAML config")
-      .Repeated("set", "key=value config overrides");
-  DeclareDetectorFlags(&args);
-  args.Parse(argc, argv, 2);
-  const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
-  SetThreads(args.GetInt("threads", 0));
-  WarnIfReferenceBlas();
-  if (args.Has("features") && (args.Has("image0") || args.Has("image1"))) {
-    throw UsageError("infer takes either --features or --image0/--image1, not both");
-  }
-  if (!args.Has("features")) return InferImages(args, config);
-  const torch::Device device = ParseDevice(args.Get("device", "cpu"));
-  const std::string checkpoint_path = args.Require("checkpoint");
-  const Checkpoint checkpoint = LoadCheckpoint(checkpoint_path);
-  SRPose model = BuildModel(checkpoint, checkpoint_path);
-  model->eval();
-  model->to(device);
-
-  PoseInput input = ReadFeaturesNpz(args.Get("features"));
-  for (auto* t : {&input.keypoints0, &input.keypoints1, &input.descriptors0, &input.descriptors1,
-                  &input.intrinsics0, &input.intrinsics1, &input.bbox0}) {
-    if (t->defined()) *t = t->to(device);
-  }
+// --features: the regressor alone on given features (one or more pairs).
+int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
+  const torch::Device device = ParseDevice(flags.device.empty() ? "cpu" : flags.device);
+  SRPose model = LoadFrozenModel(checkpoint, args.Require("checkpoint"), device);
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
   // The model checks shapes, K and keypoint counts; its message gets the file name.
   const PoseOutput out = [&] {
     try {
-      return model->forward(input);
+      return model->forward(MakePoseInput(ReadFeaturesNpz(args.Get("features")), device));
     } catch (const Error& e) {
       SRPOSE_FAIL(args.Get("features"), ": ", e.what());
     }
@@ -201,12 +173,35 @@ int RunInfer(int argc, char** argv) {
                "the model produced a non-finite pose");
   nlohmann::json result = {{"poses", PosesJson(out.rotation, out.translation)},
                            {"regress_ms", regress_ms}};
-  if (args.Has("json")) {
-    std::cout << result.dump() << std::endl;
-  } else {
-    std::cout << result.dump(2) << std::endl;
-  }
+  std::cout << (args.Has("json") ? result.dump() : result.dump(2)) << std::endl;
   return 0;
+}
+
+}  // namespace
+
+int RunInfer(int argc, char** argv) {
+  Args args;
+  args.Flag("checkpoint", "srpose checkpoint (native or converted)")
+      .Flag("features",
+            "npz with keypoints0/1, descriptors0/1, intrinsics0/1 [, bbox0, image_size0/1]")
+      .Flag("image0", "first image (instead of --features)")
+      .Flag("image1", "second image")
+      .Flag("K0", "intrinsics of image 0: fx,fy,cx,cy (pixels of the original image)")
+      .Flag("K1", "intrinsics of image 1: fx,fy,cx,cy")
+      .Flag("bbox", "object task: box in image 0, x0,y0,x1,y1 pixels (inclusive)")
+      .Flag("viz", "write a PNG with the epipolar lines of the predicted pose")
+      .Flag("json", "print one JSON object on stdout", true);
+  DeclareCommonFlags(&args);
+  DeclareDetectorFlags(&args);
+  args.Parse(argc, argv, 2);
+  const CommonFlags flags = ReadCommonFlags(args);
+  if (args.Has("features") && (args.Has("image0") || args.Has("image1"))) {
+    throw UsageError("infer takes either --features or --image0/--image1, not both");
+  }
+  const std::string path = args.Require("checkpoint");
+  const Checkpoint checkpoint = LoadCheckpoint(path);
+  return args.Has("features") ? InferFeatures(args, flags, checkpoint)
+                              : InferImages(args, flags, checkpoint);
 }
 
 }  // namespace srpose::cli

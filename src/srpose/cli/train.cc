@@ -11,8 +11,7 @@
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
-#include "srpose/features/detector.h"
-#include "train/trainer.h"
+#include "train/job.h"
 
 namespace srpose::cli {
 namespace {
@@ -46,6 +45,23 @@ AppConfig LoadRunConfig(const Args& args, const std::string& resume_ckpt, std::s
   return ResolveConfig(args.Get("config"), args.All("set"), yaml);
 }
 
+DistributedOptions DistributedFromFlags(const Args& args) {
+  DistributedOptions d;
+  d.world_size = args.GetInt("world-size", 1);
+  d.rank = args.GetInt("rank", 0);
+  d.master_addr = args.Get("master-addr", "127.0.0.1");
+  d.master_port = args.GetInt("master-port", 29500);
+  d.Check();
+  return d;
+}
+
+void ReportResult(const TrainResult& result, const std::string& out_dir) {
+  spdlog::info("{} after {} steps; last checkpoint {}; best val AUC@20 {:.2f}%; curves {}",
+               result.interrupted ? "stopped" : "finished", result.steps, result.last_checkpoint,
+               100 * std::max(0.0, result.best_val_auc20), result.curves_png);
+  if (result.interrupted) spdlog::info("continue with: srpose train --resume {}", out_dir);
+}
+
 }  // namespace
 
 int RunTrain(int argc, char** argv) {
@@ -66,102 +82,30 @@ int RunTrain(int argc, char** argv) {
   const int nproc = args.GetInt("nproc", 1);
   if (nproc > 1 && !args.Has("rank")) return LaunchLocalProcesses(nproc, argc, argv);
 
-  DistributedOptions dist_options;
-  dist_options.world_size = args.GetInt("world-size", 1);
-  dist_options.rank = args.GetInt("rank", 0);
-  dist_options.master_addr = args.Get("master-addr", "127.0.0.1");
-  dist_options.master_port = args.GetInt("master-port", 29500);
-  dist_options.Check();
-
-  const std::string resume = args.Has("resume") ? ResumeCheckpoint(args.Get("resume")) : "";
-  std::string yaml;
-  AppConfig config = LoadRunConfig(args, resume, &yaml);
-  if (args.Has("init")) config.init = args.Get("init");
+  TrainJob job;
+  job.distributed = DistributedFromFlags(args);
+  job.resume = args.Has("resume") ? ResumeCheckpoint(args.Get("resume")) : "";
+  AppConfig config = LoadRunConfig(args, job.resume, &job.config_yaml);
   SetThreads(args.GetInt("threads", 0) > 0
                  ? args.GetInt("threads", 0)
                  : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) /
-                                   dist_options.world_size));
+                                   job.distributed.world_size));
   WarnIfReferenceBlas();
-  const torch::Device device = ParseDevice(config.trainer.device);
-
-  std::unique_ptr<Detector> detector;
-  std::unique_ptr<TrainableSuperPoint> trainable;
-  TensorMap extractor;
-  if (config.data.name != "synthetic_keypoints") {
-    if (config.detector.name == "superpoint") {
-      SRPOSE_CHECK(!config.detector.weights.empty(),
-                   "detector.weights: SuperPoint needs a checkpoint with extractor weights "
-                   "(scripts/convert_official_checkpoint.py or scripts/convert_superpoint.py)");
-      extractor = LoadExtractorWeights(config.detector.weights);
-    }
-    if (config.detector.trainable != "none") {
-      trainable = std::make_unique<TrainableSuperPoint>(config.detector, extractor);
-      spdlog::info(
-          "detector.trainable={}: the feature cache is bypassed; images go through "
-          "SuperPoint in every training step",
-          config.detector.trainable);
-    } else {
-      detector = MakeDetector(config.detector, extractor);
-    }
-  }
-  const auto source = [&](const std::string& split) {
-    return trainable ? MakeEndToEndSource(config.data, split, *trainable)
-                     : MakeFeatureSource(config.data, split, detector.get(), config.cache_dir);
-  };
-  const auto train = source("train");
-  std::unique_ptr<FeatureSource> val;
-  try {
-    val = source("val");
-  } catch (const Error& e) {
-    spdlog::warn("no validation split ({}); training without validation", e.what());
-  }
-  if (const auto* detected = dynamic_cast<const DetectedFeatureSource*>(train.get())) {
-    detected->Warm(config.trainer.workers, "features (train)");
-  }
-  if (const auto* detected = dynamic_cast<const DetectedFeatureSource*>(val.get())) {
-    detected->Warm(config.trainer.workers, "features (val)",
-                   static_cast<size_t>(config.trainer.val_pairs));
-  }
-  if (config.model.descriptor_dim == 0) config.model.descriptor_dim = train->descriptor_dim();
-  SRPOSE_CHECK(config.model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
-               config.model.descriptor_dim, " does not match the detector's ",
-               train->descriptor_dim());
-
-  Distributed distributed(dist_options, device);
-  TrainSetup setup;
-  setup.trainer = config.trainer;
-  setup.model = config.model;
-  setup.loss = config.loss;
-  setup.train = train.get();
-  setup.val = val.get();
-  setup.out_dir = args.Get("out", resume.empty() ? DefaultRunDir(args.Get("config"))
-                                                 : fs::path(resume).parent_path().string());
-  SRPOSE_CHECK(!resume.empty() || !fs::exists(fs::path(setup.out_dir) / "last.ckpt"), setup.out_dir,
-               ": already holds a run (last.ckpt); continue it with --resume ", setup.out_dir,
-               " or choose another --out");
-  setup.config_yaml = yaml;
-  setup.features =
-      config.data.name == "synthetic_keypoints" ? kKeypointLevelFeatures : config.detector.name;
-  setup.num_keypoints = config.detector.max_keypoints;
-  setup.extractor = extractor;
-  setup.detector = trainable.get();
-  setup.init = config.init;
-  setup.resume = resume;
-  setup.distributed = dist_options.world_size > 1 ? &distributed : nullptr;
-  setup.stop = &g_stop;
-  setup.progress = !args.Has("no-progress") && distributed.is_main();
+  job.model = config.model;
+  job.detector = config.detector;
+  job.data = config.data;
+  job.trainer = config.trainer;
+  job.loss = config.loss;
+  job.init = args.Get("init", config.init);
+  job.cache_dir = config.cache_dir;
+  job.out_dir = args.Get("out", job.resume.empty() ? DefaultRunDir(args.Get("config"))
+                                                   : fs::path(job.resume).parent_path().string());
+  job.stop = &g_stop;
+  job.progress = !args.Has("no-progress");
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
-  if (distributed.is_main())
-    spdlog::info("run folder {}; resolved config:\n{}", setup.out_dir, yaml);
-
-  const TrainResult result = Train(setup);
-  if (distributed.is_main()) {
-    spdlog::info("{} after {} steps; last checkpoint {}; best val AUC@20 {:.2f}%; curves {}",
-                 result.interrupted ? "stopped" : "finished", result.steps, result.last_checkpoint,
-                 100 * std::max(0.0, result.best_val_auc20), result.curves_png);
-    if (result.interrupted) spdlog::info("continue with: srpose train --resume {}", setup.out_dir);
-  }
+  const TrainResult result = RunTrainJob(job);
+  if (job.distributed.rank == 0) ReportResult(result, job.out_dir);
   return 0;
 }
 

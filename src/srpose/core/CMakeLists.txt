@@ -5,5 +5,6 @@ target_precompile_headers(srpose_pch PUBLIC <torch/torch.h> <vector> <string> <m
 srpose_compile_options(srpose_pch)
 
 srpose_library(srpose_core
-  SOURCES config.cc npz.cc zip.cc file_io.cc runtime.cc progress.cc pickle_check.cc
+  SOURCES config.cc npz.cc zip.cc file_io.cc runtime.cc progress.cc pickle_check.cc checkpoint_file.cc
+    worker_pool.cc
   DEPS torch yaml-cpp spdlog::spdlog ZLIB::ZLIB Threads::Threads)

@@ -53,6 +53,10 @@ ConfigSource LoadConfigText(const std::string& text, const std::string& name);
 // Applies "a.b=value" overrides; value is parsed as a YAML scalar or flow sequence.
 void ApplyOverrides(ConfigSource* source, const std::vector<std::string>& overrides);
 
+// Lays the leaves of `top` under `section` over `base` (origins kept): what a user set
+// explicitly wins over another source of defaults (e.g. what a checkpoint recorded).
+void MergeSection(ConfigSource* base, const ConfigSource& top, const std::string& section);
+
 // Runs `check` and re-throws a ConfigError with the section prefix and the origin file.
 void CheckWithContext(const std::string& prefix, const ConfigSource* source,
                       const std::function<void()>& check);
@@ -133,7 +137,6 @@ class ConfigWriter {
   YAML::Emitter* out_;
 };
 
-
 // Reads a whole config (top-level struct with Visit + Check) from a merged source.
 template <class C>
 C ReadConfig(const ConfigSource& source) {
@@ -152,6 +155,28 @@ std::string WriteConfig(const C& config) {
   out << YAML::BeginMap;
   ConfigWriter writer(&out);
   copy.Visit(writer);
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+// One section `key` of a merged source into its options struct (read, refused unknown
+// keys, checked; defaults when absent).
+template <class S>
+S ReadConfigSection(const ConfigSource& source, const char* key) {
+  S section;
+  ConfigReader reader(source.root, "", &source);
+  reader.Section(key, section);
+  return section;
+}
+
+// "key:\n  field: value\n..." for one options struct, readable by ReadConfigSection.
+template <class S>
+std::string WriteConfigSection(const char* key, const S& section) {
+  S copy = section;
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  ConfigWriter writer(&out);
+  writer.Section(key, copy);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
 }

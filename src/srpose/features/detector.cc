@@ -1,7 +1,6 @@
 #include "srpose/features/detector.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/serialize.h>
 #include <torch/torch.h>
 #include <unistd.h>
 
@@ -12,9 +11,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "srpose/core/checkpoint_file.h"
+#include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
-#include "srpose/core/pickle_check.h"
 #include "srpose/features/opencv_detectors.h"
 #include "srpose/features/superpoint.h"
 
@@ -113,41 +113,10 @@ std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options,
   throw ConfigError("name", "unknown detector '" + options.name + "'");
 }
 
-namespace {
-
-c10::IValue ReadPickle(const std::string& path) {
-  const std::string bytes = ReadFile(path);
-  SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
-  try {
-    CheckTorchPickle(bytes);  // before LibTorch trusts its length fields
-    return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
-  } catch (const std::exception& e) {
-    const auto* torch_error = dynamic_cast<const c10::Error*>(&e);
-    const std::string why = torch_error ? torch_error->what_without_backtrace() : e.what();
-    SRPOSE_FAIL(path, ": not an srpose checkpoint (", why.substr(0, why.find('\n')),
-                "); convert superpoint_v1.pth with scripts/convert_superpoint.py and released "
-                "SRPose checkpoints with scripts/convert_official_checkpoint.py");
-  }
-}
-
-}  // namespace
-
 TensorMap LoadExtractorWeights(const std::string& path) {
-  const c10::IValue root = ReadPickle(path);
-  SRPOSE_CHECK(root.isGenericDict(), path, ": not an srpose checkpoint (top level is not a dict)");
-  const auto top = root.toGenericDict();
-  SRPOSE_CHECK(top.contains("format") && top.at("format").isString() &&
-                   top.at("format").toStringRef() == "srpose",
-               path, ": not an srpose checkpoint (no format: srpose entry); convert it with ",
-               "scripts/convert_superpoint.py or scripts/convert_official_checkpoint.py");
-  SRPOSE_CHECK(top.contains("extractor") && top.at("extractor").isGenericDict(), path,
-               ": has no extractor (SuperPoint) weights");
-  TensorMap out;
-  for (const auto& item : top.at("extractor").toGenericDict()) {
-    SRPOSE_CHECK(item.key().isString() && item.value().isTensor(), path,
-                 ": extractor entries must be named tensors");
-    out[item.key().toStringRef()] = item.value().toTensor();
-  }
+  const CheckpointDict top = ReadCheckpointFile(path);
+  SRPOSE_CHECK(top.Has("extractor"), path, ": has no extractor (SuperPoint) weights");
+  const TensorMap out = top.Sub("extractor").Tensors();
   SRPOSE_CHECK(!out.empty(), path, ": has no extractor (SuperPoint) weights");
   return out;
 }

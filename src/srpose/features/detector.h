@@ -4,10 +4,10 @@
 // A detector may run on a resized copy (DetectorOptions::resize, default 640x480, stretched
 // without keeping the aspect ratio as the paper does, cv::resize INTER_LINEAR on the image
 // as given); keypoints are then scaled back by (W_orig / W_resized, H_orig / H_resized) with
-// no half-pixel correction (DATASETS.md 3.2). An image already at the target size is used
+// no half-pixel correction (docs/DATA.md 3.2). An image already at the target size is used
 // as it is.
 //
-// Image conversion (SPEC.md "SuperPoint"): 8-bit values / 255, 16-bit / 65535, float as
+// Image conversion (docs/MODEL.md "SuperPoint"): 8-bit values / 255, 16-bit / 65535, float as
 // given; colour is BGR (BGRA: alpha dropped) and grey = 0.299 R + 0.587 G + 0.114 B in
 // float32. SIFT and ORB see that grey image rounded back to 8 bits.
 //
@@ -24,12 +24,10 @@
 #include <string>
 #include <vector>
 
+#include "srpose/core/checkpoint_file.h"
 #include "srpose/features/options.h"
 
 namespace srpose {
-
-// Named tensors (also declared by model/checkpoint.h, same type).
-using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Features {
   torch::Tensor keypoints;    // [N, 2] float32 (x, y) pixels of the original image

@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "srpose/core/config.h"
+
 namespace srpose {
 
 std::pair<int, int> DetectorOptions::ResizeTarget() const {

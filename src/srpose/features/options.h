@@ -2,8 +2,7 @@
 #pragma once
 
 #include <string>
-
-#include "srpose/core/config.h"
+#include <utility>
 
 namespace srpose {
 

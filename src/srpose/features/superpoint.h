@@ -1,4 +1,4 @@
-// SuperPoint (DeTone et al. 2018) as SRPose runs it (SPEC.md "SuperPoint"): a VGG encoder
+// SuperPoint (DeTone et al. 2018) as SRPose runs it (docs/MODEL.md "SuperPoint"): a VGG encoder
 // of 3x3 convs with three 2x max-pools, a 65-way score head (64 cell pixels + dustbin)
 // and a 256-d descriptor head at 1/8 resolution; NMS by max-pooling, border removal, a
 // score threshold, top-k, and bilinear descriptor sampling at the keypoints.
@@ -43,7 +43,7 @@ constexpr int kDescriptorDim = 256;
 // Copies the 24 named tensors into `net`, refusing missing, unexpected or mis-shaped ones.
 void LoadWeights(torch::nn::Module& net, const TensorMap& weights);
 
-// keep = s == maxpool(s), then two rounds of suppression around kept maxima (SPEC.md);
+// keep = s == maxpool(s), then two rounds of suppression around kept maxima (docs/MODEL.md);
 // scores [B, H, W] -> same shape with non-maxima set to 0.
 torch::Tensor SimpleNms(const torch::Tensor& scores, int radius);
 // Keypoints [N, 2] (x, y) of one score map [H, W]: NMS'ed scores > threshold, outside

@@ -3,7 +3,7 @@
 //
 // Keypoint selection (score head, NMS, border, threshold, top-k) is not differentiable: it
 // runs without gradients, so the score head (convPa, convPb) never learns and stays frozen.
-// Descriptors are sampled bilinearly (SPEC.md "SuperPoint") from a descriptor map that
+// Descriptors are sampled bilinearly (docs/MODEL.md "SuperPoint") from a descriptor map that
 // carries gradients back to convDa / convDb (descriptor_head) and to the encoder (all).
 // Output equals the frozen detector's (MakeSuperPointDetector) for the same weights.
 #pragma once

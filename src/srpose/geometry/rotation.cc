@@ -2,6 +2,10 @@
 
 #include <torch/torch.h>
 
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
 namespace srpose::geometry {
 
 torch::Tensor Rotation6dToMatrix(const torch::Tensor& r6) {
@@ -23,6 +27,47 @@ torch::Tensor RotationAngle(const torch::Tensor& R, const torch::Tensor& R_gt, d
 torch::Tensor VectorAngle(const torch::Tensor& a, const torch::Tensor& b, double clip) {
   const auto cos = torch::cosine_similarity(a, b, -1, 1e-8);
   return torch::acos(cos.clamp(-clip, clip));
+}
+
+Eigen::Matrix3d QuaternionToMatrix(double w, double x, double y, double z) {
+  const double n = std::sqrt(w * w + x * x + y * y + z * z);
+  if (n == 0) return Eigen::Matrix3d::Identity();
+  return Eigen::Quaterniond(w / n, x / n, y / n, z / n).toRotationMatrix();
+}
+
+Eigen::Vector4d MatrixToQuaternion(const Eigen::Matrix3d& R) {
+  Eigen::Quaterniond q(R);
+  q.normalize();  // a predicted R is orthonormal only up to rounding
+  const double sign = q.w() < 0 ? -1.0 : 1.0;
+  return sign * Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
+}
+
+Eigen::Matrix3d AxisAngleToMatrix(const Eigen::Vector3d& rvec) {
+  const double angle = rvec.norm();
+  if (angle < 1e-12) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, rvec / angle).toRotationMatrix();
+}
+
+Eigen::Vector3d MatrixToAxisAngle(const Eigen::Matrix3d& R) {
+  const Eigen::AngleAxisd aa(R);
+  if (aa.angle() < 1e-12) return Eigen::Vector3d::Zero();
+  return aa.angle() * aa.axis();
+}
+
+double RotationAngleDeg(const Eigen::Matrix3d& R_a, const Eigen::Matrix3d& R_b) {
+  return RotationAngleDeg(R_a.transpose() * R_b);
+}
+
+double RotationAngleDeg(const Eigen::Matrix3d& R) {
+  return std::acos(std::clamp((R.trace() - 1) / 2, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+double OrthogonalityError(const Eigen::Matrix3d& R) {
+  return (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+}
+
+bool IsRotation(const Eigen::Matrix3d& R, double tol) {
+  return R.allFinite() && OrthogonalityError(R) <= tol && R.determinant() > 0;
 }
 
 }  // namespace srpose::geometry

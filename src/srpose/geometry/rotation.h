@@ -1,10 +1,14 @@
-// Rotation utilities on batched LibTorch tensors.
+// Rotations: conversions between representations and angles between rotations.
 //
-// Pose convention (all of srpose): T_0to1 = (R, t) maps a point from camera-0 coordinates
-// to camera-1 coordinates, X1 = R * X0 + t; this is cam1_from_cam0.
+// Matrices act on column vectors (x' = R x). Quaternions are Hamilton, stored (w, x, y,
+// z); axis-angle vectors (Rodrigues) are the unit axis times the angle in radians. The
+// torch functions work on batches ([B, ...]) and are differentiable; the Eigen ones serve
+// loaders, metrics and baselines. Pose convention: srpose/geometry/pose.h.
 #pragma once
 
 #include <torch/types.h>
+
+#include <Eigen/Core>
 
 namespace srpose::geometry {
 
@@ -20,5 +24,24 @@ torch::Tensor RotationAngle(const torch::Tensor& R, const torch::Tensor& R_gt,
                             double clip = kCosClip);
 // Angle between vectors, radians, [B] (norms clamped at 1e-8 as F.cosine_similarity).
 torch::Tensor VectorAngle(const torch::Tensor& a, const torch::Tensor& b, double clip = kCosClip);
+
+// Unit quaternion (w, x, y, z) -> matrix, normalised first; the zero quaternion maps to
+// the identity.
+Eigen::Matrix3d QuaternionToMatrix(double w, double x, double y, double z);
+// Matrix -> unit quaternion (w, x, y, z) with w >= 0 (q and -q are the same rotation).
+Eigen::Vector4d MatrixToQuaternion(const Eigen::Matrix3d& R);
+// Axis-angle (Rodrigues) vector <-> matrix; angles below 1e-12 give the identity / zero.
+Eigen::Matrix3d AxisAngleToMatrix(const Eigen::Vector3d& rvec);
+Eigen::Vector3d MatrixToAxisAngle(const Eigen::Matrix3d& R);
+
+// Angle of R_a^T R_b in degrees, arccos(clip((tr - 1) / 2, -1, 1)), in [0, 180].
+double RotationAngleDeg(const Eigen::Matrix3d& R_a, const Eigen::Matrix3d& R_b);
+// Angle of R itself (from the identity), degrees.
+double RotationAngleDeg(const Eigen::Matrix3d& R);
+
+// max |R^T R - I|.
+double OrthogonalityError(const Eigen::Matrix3d& R);
+// True when R is finite, orthonormal to `tol` (OrthogonalityError) and det(R) > 0.
+bool IsRotation(const Eigen::Matrix3d& R, double tol = 1e-3);
 
 }  // namespace srpose::geometry

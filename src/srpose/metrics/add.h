@@ -1,4 +1,4 @@
-// ADD and ADD-S of a relative pose on an object model (DATASETS.md 9.4).
+// ADD and ADD-S of a relative pose on an object model (docs/DATA.md 9.4).
 //
 // Quirk kept from the released evaluation: the relative transform T_0to1 is applied to
 // the model points P in OBJECT-MODEL coordinates (not to the object placed in camera 0):

@@ -1,4 +1,4 @@
-// Summary statistics of per-pair errors (DATASETS.md 9.2, 9.3, 9.4).
+// Summary statistics of per-pair errors (docs/DATA.md 9.2, 9.3, 9.4).
 //
 // Failures are represented by +inf errors; NaN errors are treated as +inf (a failure) by
 // every function here, so one bad pair can never make a summary NaN except the mean.

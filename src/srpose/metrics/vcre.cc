@@ -5,18 +5,12 @@
 #include <cmath>
 
 #include "srpose/core/error.h"
+#include "srpose/geometry/pose.h"
 
 namespace srpose::metrics {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-Eigen::Matrix4d Rigid(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  T.topLeftCorner<3, 3>() = R;
-  T.topRightCorner<3, 1>() = t;
-  return T;
-}
 
 Eigen::Vector2d Project(const Eigen::Matrix3d& K, const Eigen::Vector3d& X, const VcreOptions& o) {
   const Eigen::Vector3d x = K * X;
@@ -40,8 +34,9 @@ double Vcre(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est, const Ei
             const Eigen::Vector3d& t_gt, const Eigen::Matrix3d& K1, const VcreOptions& options) {
   SRPOSE_CHECK(options.width > 0 && options.height > 0, "VCRE: image size must be positive, got ",
                options.width, "x", options.height);
-  const Eigen::Matrix4d T_est = R_est.hasNaN() ? Eigen::Matrix4d::Identity() : Rigid(R_est, t_est);
-  const Eigen::Matrix4d T_gt = Rigid(R_gt, t_gt);
+  const Eigen::Matrix4d T_est =
+      R_est.hasNaN() ? Eigen::Matrix4d::Identity() : geometry::Pose{R_est, t_est}.Matrix();
+  const Eigen::Matrix4d T_gt = geometry::Pose{R_gt, t_gt}.Matrix();
   const Eigen::Matrix4d M = options.residual == VcreResidual::kSrpose
                                 ? Eigen::Matrix4d(T_est.inverse() * T_gt)
                                 : Eigen::Matrix4d(T_est * T_gt.inverse());

@@ -1,5 +1,5 @@
 // Virtual-correspondence reprojection error (VCRE) and the map-free benchmark metrics
-// (DATASETS.md 9.5, 9.6). Poses are T_0to1 = [R | t] (cam1_from_cam0, world-to-camera form
+// (docs/DATA.md 9.5, 9.6). Poses are T_0to1 = [R | t] (cam1_from_cam0, world-to-camera form
 // with the reference image as the world).
 #pragma once
 

@@ -5,8 +5,9 @@
 // Format: a torch.save-compatible zip of a dict (torch::pickle_save), so Python reads it
 // with torch.load and `scripts/convert_official_checkpoint.py` writes it:
 //   {"format": "srpose", "version": 1, "hyper_parameters": {...}, "model": {name: tensor},
-//    "extractor": {name: tensor}, "extractor_trainable": str, "config": str, "train": {"tensors":
-//    {...}, "values": {...}, "strings": {...}}}
+//    "extractor": {name: tensor}, "extractor_trainable": str, "detector": str, "config": str,
+//    "train": {"tensors": {...}, "values": {...}, "strings": {...}}}
+// The file is read by core/checkpoint_file.h (one reader, one set of errors).
 // Writes are atomic (temporary file, then rename).
 #pragma once
 
@@ -15,11 +16,10 @@
 #include <map>
 #include <string>
 
+#include "srpose/core/checkpoint_file.h"
 #include "srpose/model/options.h"
 
 namespace srpose {
-
-using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Checkpoint {
   ModelOptions model;  // hyper-parameters (descriptor_dim set)
@@ -30,6 +30,10 @@ struct Checkpoint {
   // detector.trainable of the run that wrote it: anything but none means extractor_state
   // was fine-tuned with the pose loss (and then wins over detector.weights at inference).
   std::string extractor_trainable = "none";
+  // What serves it: the YAML of the detector options of the run that wrote it (the
+  // `detector` config section), "" when unrecorded (converted released checkpoints:
+  // `features` names the detector). api/serving.h reads it.
+  std::string detector;
   std::string config;  // resolved YAML of the run that wrote it
   // Training state, empty for converted checkpoints.
   TensorMap train_tensors;

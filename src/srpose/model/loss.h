@@ -1,4 +1,5 @@
-// The SRPose training loss (SPEC.md "Loss"), with configurable weights (section `loss`):
+// The SRPose training loss (docs/MODEL.md "Loss and training recipe"), with configurable weights
+// (section `loss`):
 //   L = w_r H(e_R) + w_ta H(e_ta) + w_t H(t - t_gt) + w_td H(t/|t| - t_gt/|t_gt|),
 // H = Huber (delta 1, mean), e_R / e_ta = rotation / translation-direction angles (radians).
 #pragma once

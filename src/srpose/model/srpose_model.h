@@ -1,4 +1,4 @@
-// The SRPose regressor (SPEC.md "Forward"): sparse keypoints and descriptors of two views
+// The SRPose regressor (docs/MODEL.md "Forward"): sparse keypoints and descriptors of two views
 // in, the relative pose T_0to1 = (R, t) out, X1 = R X0 + t (cam1_from_cam0).
 //
 // Parameters are registered under the released checkpoint's names (without `module.`):
@@ -12,11 +12,17 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 
+#include <memory>
+#include <mutex>
 #include <optional>
+#include <vector>
 
+#include "srpose/core/worker_pool.h"
 #include "srpose/model/options.h"
 
 namespace srpose {
+
+struct FusedLayer;
 
 struct PoseInput {
   torch::Tensor keypoints0;    // [B, M, 2] (x, y) pixels of the ORIGINAL image 0
@@ -49,7 +55,7 @@ class SelfBlockImpl : public torch::nn::Module {
                         const torch::Tensor& key_mask);
 
  private:
-  friend struct FusedInference;  // the CPU inference path (srpose_model.cc)
+  friend struct FusedInference;  // the CPU inference path (fused_inference.cc)
   int num_heads_, head_dim_;
   torch::nn::Linear Wqkv{nullptr}, out_proj{nullptr};
   torch::nn::Sequential ffn{nullptr};
@@ -80,17 +86,13 @@ TORCH_MODULE(CrossBlock);
 class SRPoseImpl : public torch::nn::Module {
  public:
   SRPoseImpl(const ModelOptions& options, int descriptor_dim);
-  // Float32 CPU inputs with gradients off take a fused path (both views' tokens in one
-  // buffer, attention in query tiles across LibTorch's threads, docs/PERFORMANCE.md); any
-  // other call runs the plain formulation, which autograd and CUDA use.
+  // Float32 CPU inputs with gradients off take the fused path (model/fused_inference.h:
+  // both views' tokens in one buffer, attention in query tiles on the model's worker pool,
+  // docs/PERFORMANCE.md); any other call runs the plain formulation, which autograd and CUDA
+  // use.
   PoseOutput forward(const PoseInput& input, bool want_attention = false);
   // Training memory (trainer.recompute_layers): with autograd on, each layer keeps only its
-  // inputs for backward, and backward reruns the layer with autograd on before going
-  // through it (PyTorch's reentrant torch.utils.checkpoint). Activations then cost one
-  // layer's worth instead of every layer's, for one more forward of compute
-  // (docs/PERFORMANCE.md). Gradients reach the parameters' .grad from inside the outer
-  // backward, so the outer call must be Tensor::backward / autograd::backward, not
-  // autograd::grad restricted to some inputs.
+  // inputs for backward and backward reruns it (model/recompute.h, docs/PERFORMANCE.md).
   void set_recompute_layers(bool on) { recompute_layers_ = on; }
   const ModelOptions& options() const { return options_; }
   int descriptor_dim() const { return descriptor_dim_; }
@@ -104,8 +106,14 @@ class SRPoseImpl : public torch::nn::Module {
                  const torch::Tensor& e1, const torch::Tensor& prior, const torch::Tensor& mask0,
                  const torch::Tensor& mask1, bool want_attention, PoseOutput* out);
 
+  std::vector<FusedLayer> FusedLayers();
+  // The workers of the fused path (Threads() of them), created on first use.
+  WorkerPool* FusedPool();
+
   ModelOptions options_;
   int descriptor_dim_;
+  std::mutex pool_mutex_;
+  std::unique_ptr<WorkerPool> pool_;
   bool recompute_layers_ = false;
   torch::nn::Linear posenc{nullptr}, input_proj{nullptr}, token_posenc{nullptr};
   torch::nn::ModuleList transformers{nullptr};

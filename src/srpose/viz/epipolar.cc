@@ -1,20 +1,19 @@
 #include "srpose/viz/epipolar.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "srpose/core/error.h"
+#include "srpose/geometry/epipolar.h"
 
 namespace srpose::viz {
 namespace {
 
 const cv::Scalar kGrey(160, 160, 160);
 const cv::Scalar kBoxColour(0, 255, 0);
-
-cv::Matx33d Skew(const cv::Vec3d& t) {
-  return cv::Matx33d(0, -t[2], t[1], t[2], 0, -t[0], -t[1], t[0], 0);
-}
 
 cv::Mat ToBgr8(const cv::Mat& image) {
   SRPOSE_CHECK(!image.empty(), "viz: empty image");
@@ -90,8 +89,13 @@ void EpipolarVizOptions::Check() const {
 
 cv::Matx33d FundamentalFromPose(const cv::Matx33d& K0, const cv::Matx33d& K1,
                                 const cv::Matx33d& R_0to1, const cv::Vec3d& t_0to1) {
-  const cv::Matx33d E = Skew(t_0to1) * R_0to1;
-  return K1.inv().t() * E * K0.inv();
+  Eigen::Matrix3d k0, k1;
+  geometry::Pose T_0to1;
+  cv::cv2eigen(K0, k0), cv::cv2eigen(K1, k1), cv::cv2eigen(R_0to1, T_0to1.R);
+  cv::cv2eigen(t_0to1, T_0to1.t);
+  cv::Matx33d F;
+  cv::eigen2cv(geometry::FundamentalMatrix(T_0to1, k0, k1), F);
+  return F;
 }
 
 bool ClipLine(const cv::Vec3d& line, const cv::Size& size, cv::Point2d* p, cv::Point2d* q) {

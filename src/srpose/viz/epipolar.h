@@ -14,6 +14,7 @@
 
 namespace srpose::viz {
 
+// geometry::FundamentalMatrix in OpenCV types.
 cv::Matx33d FundamentalFromPose(const cv::Matx33d& K0, const cv::Matx33d& K1,
                                 const cv::Matx33d& R_0to1, const cv::Vec3d& t_0to1);
 

@@ -1,4 +1,4 @@
-#include "srpose/metrics/pose_error.h"
+#include "srpose/geometry/pose_error.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "srpose/core/error.h"
 
-namespace srpose::metrics {
+namespace srpose::geometry {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -84,4 +84,4 @@ double TranslationDistance(const Eigen::Vector3d& t_pred, const Eigen::Vector3d&
   return (t_pred - t_gt).norm();
 }
 
-}  // namespace srpose::metrics
+}  // namespace srpose::geometry

@@ -1,4 +1,4 @@
-// Angular errors of a relative pose (DATASETS.md 9.1). Poses are T_0to1 = (R_0to1, t_0to1),
+// Angular errors of a relative pose (docs/DATA.md 9.1). Poses are T_0to1 = (R_0to1, t_0to1),
 // X1 = R X0 + t; the prediction is compared against the ground truth directly.
 //
 // Two implementations exist in the released code and give slightly different numbers:
@@ -6,8 +6,8 @@
 //      clipped to +-0.99999 before arccos, translation-direction error folded at the end,
 //      e_t <- min(e_t, 180 - e_t). Used for SRPose rows.
 //      Floor: the clip bound is cast to float32 (0.99999f = 1 - 168 * 2^-24), so both errors
-//      are floored at acos(0.99999f) = 0.25640 deg. DATASETS.md quotes 0.25623 deg, the
-//      value of the float64 bound acos(0.99999); float32 arithmetic cannot produce it.
+//      are floored at acos(0.99999f) = 0.25641 deg (the float64 bound would give 0.25623
+//      deg, which float32 arithmetic cannot produce).
 //  (b) the numpy path (relative_pose_error, baselines): float64, clip +-1, same fold;
 //      for baselines a NaN pose (failed solver) scores 180 deg on both errors.
 #pragma once
@@ -15,7 +15,7 @@
 #include <Eigen/Core>
 #include <string>
 
-namespace srpose::metrics {
+namespace srpose::geometry {
 
 enum class ErrorPath { kLightning, kNumpy };  // (a), (b)
 
@@ -50,4 +50,4 @@ PoseError ComputePoseError(ErrorPath path, const Eigen::Matrix3d& R_pred,
 // ||t_pred - t_gt||_2 (metres, SfM units on MegaDepth).
 double TranslationDistance(const Eigen::Vector3d& t_pred, const Eigen::Vector3d& t_gt);
 
-}  // namespace srpose::metrics
+}  // namespace srpose::geometry

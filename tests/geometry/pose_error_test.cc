@@ -1,4 +1,4 @@
-#include "srpose/metrics/pose_error.h"
+#include "srpose/geometry/pose_error.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "srpose/core/error.h"
 
-namespace srpose::metrics {
+namespace srpose::geometry {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -91,4 +91,4 @@ TEST(PoseError, PathsAgreeAwayFromTheClipAndParse) {
 }
 
 }  // namespace
-}  // namespace srpose::metrics
+}  // namespace srpose::geometry

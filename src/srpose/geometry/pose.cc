@@ -1,0 +1,46 @@
+#include "srpose/geometry/pose.h"
+
+#include "srpose/core/error.h"
+#include "srpose/geometry/rotation.h"
+
+namespace srpose::geometry {
+
+Pose Pose::Inverse() const {
+  Pose inverse;
+  inverse.R = R.transpose();
+  inverse.t = -(inverse.R * t);
+  return inverse;
+}
+
+Eigen::Matrix4d Pose::Matrix() const {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = R;
+  m.topRightCorner<3, 1>() = t;
+  return m;
+}
+
+Pose PoseFromMatrix(const Eigen::Matrix4d& m) {
+  Pose pose;
+  pose.R = m.topLeftCorner<3, 3>();
+  pose.t = m.topRightCorner<3, 1>();
+  return pose;
+}
+
+Pose operator*(const Pose& c_from_b, const Pose& b_from_a) {
+  Pose c_from_a;
+  c_from_a.R = c_from_b.R * b_from_a.R;
+  c_from_a.t = c_from_b.R * b_from_a.t + c_from_b.t;
+  return c_from_a;
+}
+
+Pose RelativePose(const Pose& cam0_from_world, const Pose& cam1_from_world) {
+  return cam1_from_world * cam0_from_world.Inverse();
+}
+
+void CheckPose(const Pose& pose, const std::string& source) {
+  SRPOSE_CHECK(pose.R.allFinite() && pose.t.allFinite(), source, ": pose is not finite");
+  SRPOSE_CHECK(IsRotation(pose.R), source, ": not a rotation matrix (det ", pose.R.determinant(),
+               ", max |R^T R - I| ", OrthogonalityError(pose.R), ")");
+}
+
+}  // namespace srpose::geometry

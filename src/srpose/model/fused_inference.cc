@@ -1,0 +1,283 @@
+#include "srpose/model/fused_inference.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <functional>
+#include <vector>
+
+#include "srpose/core/error.h"
+#include "srpose/core/runtime.h"
+
+namespace srpose {
+
+// Fused CPU inference (docs/PERFORMANCE.md). Same math as the blocks' forward above:
+// - both views' tokens live in one [B, M + N, *] buffer, so every shared-weight Linear is
+//   one product over all tokens;
+// - Wqkv's rows are permuted (per call, a 3d x d copy) so q, k and v come out as three
+//   contiguous blocks; q += e, k += e are applied in place and the 1/sqrt(dh) scale is the
+//   product's alpha;
+// - work is split into row blocks (projections, and out_proj + LayerNorm + GELU + ffn of a
+//   block in one go, its [rows, 2d] intermediates staying in cache) and attention query
+//   tiles (scores, prior, mask and softmax of a [rows, keys] tile in a per-worker buffer,
+//   then one product writes the tile's context). The cross block's column softmax (attn10)
+//   is the row softmax of the transposed problem: its tiles recompute a1 a0^T against the
+//   transposed prior (one extra M N d product) instead of a strided softmax over M;
+// - the blocks run on the model's WorkerPool (core/worker_pool.h), its workers with
+//   OpenBLAS and LibTorch single-threaded, so no two thread pools fight over the cores and
+//   no spinning thread steals them (at::parallel_for would not help here: its OpenMP pragma
+//   is compiled into the caller, and srpose is built without -fopenmp).
+namespace {
+
+constexpr int64_t kTileRows = 128;   // attention query rows per tile
+constexpr int64_t kBlockRows = 256;  // token rows per projection / ffn block
+
+// OpenBLAS single-threaded for the scope of a fused forward (restored afterwards).
+class ScopedSingleThreadBlas {
+ public:
+  ScopedSingleThreadBlas() : previous_(SetBlasThreads(1)) {}
+  ~ScopedSingleThreadBlas() {
+    if (previous_ > 1) SetBlasThreads(previous_);
+  }
+  ScopedSingleThreadBlas(const ScopedSingleThreadBlas&) = delete;
+  ScopedSingleThreadBlas& operator=(const ScopedSingleThreadBlas&) = delete;
+
+ private:
+  int previous_;
+};
+
+// One attention problem of one batch element: queries q [Lq, H dh], keys k and values v
+// [Lk, H dh] (row-strided views are fine), optional prior [Lq, Lk] (multiplies the scores),
+// optional key bias [Lk] (0 or kMaskedLogit), context out [Lq, H dh].
+struct AttentionJob {
+  torch::Tensor q, k, v, prior, bias, out;
+  torch::Tensor attention;  // optional [Lq, Lk]: accumulates the head-averaged softmax
+  double scale = 1.0;       // applied to q k^T inside the product
+};
+
+struct AttentionTile {
+  int job;
+  int64_t row0, rows;
+};
+
+}  // namespace
+
+// State of one fused forward: the tokens of both views, view 0 first, in X [B, L, d].
+struct FusedInference {
+  int64_t B, M, N, L, d;
+  WorkerPool* pool = nullptr;
+  torch::Tensor X;                   // [B, L, d]
+  torch::Tensor encoding;            // [B, L, dh] or undefined
+  torch::Tensor key_bias;            // [B, L]: 0 or kMaskedLogit, or undefined (no masks)
+  torch::Tensor prior;               // [B, M, N] or undefined
+  torch::Tensor prior_t;             // [B, N, M]
+  torch::Tensor qkv;                 // [B, L, 3d] projections (self: q | k | v, cross: a | b)
+  torch::Tensor ctx;                 // [B, L, d] attention context
+  torch::Tensor ffn_in, ffn_hidden;  // [workers, kBlockRows, 2d] ffn rows (contiguous)
+  torch::Tensor ffn_mean, ffn_rstd;  // [workers, kBlockRows, 1] LayerNorm statistics
+  torch::Tensor scores;              // [workers, kTileRows * max(M, N)] score tiles
+
+  int64_t Start(int view) const { return view == 0 ? 0 : M; }
+  int64_t Length(int view) const { return view == 0 ? M : N; }
+  torch::Tensor Rows(const torch::Tensor& t, int64_t b, int view) const {
+    return t[b].narrow(0, Start(view), Length(view));
+  }
+  torch::Tensor Bias(int64_t b, int view) const {
+    return key_bias.defined() ? Rows(key_bias, b, view) : torch::Tensor();
+  }
+  int64_t Blocks() const { return (B * L + kBlockRows - 1) / kBlockRows; }
+  int64_t BlockRows(int64_t block) const {
+    return std::min(kBlockRows, B * L - block * kBlockRows);
+  }
+
+  // out = X W^T + bias, by row blocks; then per_block(rows [begin, begin + n)) if given.
+  void Project(const torch::Tensor& weight, const torch::Tensor& bias, int64_t width,
+               const std::function<void(int64_t, int64_t)>& per_block) {
+    const auto x = X.view({B * L, d}), wt = weight.t();
+    auto out = qkv.view({B * L, -1}).narrow(1, 0, width);
+    pool->Run(Blocks(), [&](int64_t block, int) {
+      const int64_t begin = block * kBlockRows, n = BlockRows(block);
+      auto o = out.narrow(0, begin, n);
+      at::addmm_out(o, bias, x.narrow(0, begin, n), wt);
+      if (per_block) per_block(begin, n);
+    });
+  }
+
+  void Attend(const std::vector<AttentionJob>& jobs, int64_t heads) {
+    std::vector<AttentionTile> tiles;
+    for (size_t j = 0; j < jobs.size(); ++j) {
+      const int64_t lq = jobs[j].q.size(0);
+      for (int64_t r = 0; r < lq; r += kTileRows) {
+        tiles.push_back({static_cast<int>(j), r, std::min(kTileRows, lq - r)});
+      }
+    }
+    pool->Run(static_cast<int64_t>(tiles.size()), [&](int64_t t, int worker) {
+      const AttentionTile& tile = tiles[t];
+      const AttentionJob& job = jobs[tile.job];
+      const int64_t keys = job.k.size(0), dh = job.q.size(1) / heads;
+      // Contiguous [rows, keys]: LibTorch 1.13's softmax out= writes strided outputs wrongly.
+      auto s = scores[worker].narrow(0, 0, tile.rows * keys).view({tile.rows, keys});
+      const auto q = job.q.narrow(0, tile.row0, tile.rows);
+      const auto out = job.out.narrow(0, tile.row0, tile.rows);
+      for (int64_t h = 0; h < heads; ++h) {
+        at::addmm_out(s, s, q.narrow(1, h * dh, dh), job.k.narrow(1, h * dh, dh).t(),
+                      /*beta=*/0, /*alpha=*/job.scale);
+        if (job.prior.defined()) s.mul_(job.prior.narrow(0, tile.row0, tile.rows));
+        if (job.bias.defined()) s.add_(job.bias);
+        at::_softmax_out(s, s, 1, false);
+        if (job.attention.defined()) {
+          job.attention.narrow(0, tile.row0, tile.rows).add_(s, 1.0 / heads);
+        }
+        auto o = out.narrow(1, h * dh, dh);
+        at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+      }
+    });
+  }
+
+  // X = X + ffn([X, ctx Wo^T + bo]), by row blocks.
+  void Ffn(const torch::nn::Linear& out_proj, const torch::nn::Sequential& ffn) {
+    const auto& l0 = *ffn->ptr<torch::nn::LinearImpl>(0);
+    const auto& norm = *ffn->ptr<torch::nn::LayerNormImpl>(1);
+    const auto& l3 = *ffn->ptr<torch::nn::LinearImpl>(3);
+    const auto x = X.view({B * L, d}), c = ctx.view({B * L, d});
+    const auto wo = out_proj->weight.t(), w0 = l0.weight.t(), w3 = l3.weight.t();
+    const double eps = norm.options.eps();
+    pool->Run(Blocks(), [&](int64_t block, int worker) {
+      const int64_t begin = block * kBlockRows, n = BlockRows(block);
+      auto rows = x.narrow(0, begin, n);
+      auto in = ffn_in[worker].narrow(0, 0, n), hidden = ffn_hidden[worker].narrow(0, 0, n);
+      auto mean = ffn_mean[worker].narrow(0, 0, n), rstd = ffn_rstd[worker].narrow(0, 0, n);
+      in.narrow(1, 0, d).copy_(rows);
+      auto message = in.narrow(1, d, d);
+      at::addmm_out(message, out_proj->bias, c.narrow(0, begin, n), wo);
+      at::addmm_out(hidden, l0.bias, in, w0);
+      at::native_layer_norm_out(in, mean, rstd, hidden, {2 * d}, norm.weight, norm.bias, eps);
+      at::gelu_(in);
+      rows.addmm_(in, w3).add_(l3.bias);
+    });
+  }
+
+  void Self(SelfBlockImpl& block) {
+    const int64_t H = block.num_heads_, dh = block.head_dim_;
+    // Released rows are interleaved (h * 3dh + j * 3 + c); take them as [q | k | v] blocks
+    // of feature h * dh + j.
+    const auto order = torch::arange(3 * d, torch::TensorOptions().dtype(torch::kLong))
+                           .view({H, dh, 3})
+                           .permute({2, 0, 1})
+                           .reshape({-1});
+    const auto weight = block.Wqkv->weight.index_select(0, order);
+    const auto bias = block.Wqkv->bias.index_select(0, order);
+    const auto all = qkv.view({B * L, 3 * d});
+    const auto enc = encoding.defined() ? encoding.view({B * L, 1, dh}) : torch::Tensor();
+    Project(weight, bias, 3 * d, [&](int64_t begin, int64_t n) {
+      if (!enc.defined()) return;
+      const auto rows = all.narrow(0, begin, n);
+      const auto e = enc.narrow(0, begin, n);
+      rows.narrow(1, 0, d).view({n, H, dh}).add_(e);
+      rows.narrow(1, d, d).view({n, H, dh}).add_(e);
+    });
+    const auto q = qkv.narrow(2, 0, d), k = qkv.narrow(2, d, d), v = qkv.narrow(2, 2 * d, d);
+    std::vector<AttentionJob> jobs;
+    for (int64_t b = 0; b < B; ++b) {
+      for (int view = 0; view < 2; ++view) {
+        AttentionJob job;
+        job.q = Rows(q, b, view);
+        job.k = Rows(k, b, view);
+        job.v = Rows(v, b, view);
+        job.bias = Bias(b, view);
+        job.out = Rows(ctx, b, view);
+        job.scale = 1.0 / std::sqrt(double(dh));
+        jobs.push_back(job);
+      }
+    }
+    Attend(jobs, H);
+    Ffn(block.out_proj, block.ffn);
+  }
+
+  void Cross(CrossBlockImpl& block, torch::Tensor* attention01) {
+    const int64_t H = block.num_heads_, dh = block.head_dim_;
+    // to_qk and to_v in one product: [a | b] per token, a scaled by dh^-1/4.
+    const auto weight = torch::cat({block.to_qk->weight, block.to_v->weight}, 0);
+    const auto bias = torch::cat({block.to_qk->bias, block.to_v->bias}, 0);
+    const auto all = qkv.view({B * L, 3 * d});
+    const double scale = std::pow(double(dh), -0.25);
+    Project(weight, bias, 2 * d,
+            [&](int64_t begin, int64_t n) { all.narrow(0, begin, n).narrow(1, 0, d).mul_(scale); });
+    const auto a = qkv.narrow(2, 0, d), values = qkv.narrow(2, d, d);
+    if (attention01) *attention01 = torch::zeros({B, M, N}, X.options());
+    std::vector<AttentionJob> jobs;
+    for (int64_t b = 0; b < B; ++b) {
+      for (int view = 0; view < 2; ++view) {
+        const int other = 1 - view;
+        AttentionJob job;
+        job.q = Rows(a, b, view);
+        job.k = Rows(a, b, other);
+        job.v = Rows(values, b, other);
+        if (prior.defined()) job.prior = view == 0 ? prior[b] : prior_t[b];
+        job.bias = Bias(b, other);
+        job.out = Rows(ctx, b, view);
+        if (attention01 && view == 0) job.attention = (*attention01)[b];
+        jobs.push_back(job);
+      }
+    }
+    Attend(jobs, H);
+    Ffn(block.to_out, block.ffn);
+  }
+};
+
+bool UseFusedPath(const torch::Tensor& x) {
+  return !torch::GradMode::is_enabled() && x.device().is_cpu() &&
+         x.scalar_type() == torch::kFloat32;
+}
+
+namespace {
+
+torch::Tensor KeyBias(const torch::Tensor& mask) {
+  return torch::zeros(mask.sizes(), torch::kFloat32).masked_fill_(~mask, kMaskedLogit);
+}
+
+}  // namespace
+
+void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTokens* t,
+                    torch::Tensor* attention01, WorkerPool* pool) {
+  ScopedSingleThreadBlas single_thread_blas;
+  FusedInference f;
+  f.B = t->x0.size(0);
+  f.M = t->x0.size(1);
+  f.N = t->x1.size(1);
+  f.L = f.M + f.N;
+  f.d = d_model;
+  f.X = torch::cat({t->x0, t->x1}, 1);
+  if (t->e0.defined()) f.encoding = torch::cat({t->e0, t->e1}, 1);
+  if (t->mask0.defined() || t->mask1.defined()) {
+    const auto all0 = torch::ones({f.B, f.M}, torch::kBool),
+               all1 = torch::ones({f.B, f.N}, torch::kBool);
+    f.key_bias = KeyBias(torch::cat(
+        {t->mask0.defined() ? t->mask0 : all0, t->mask1.defined() ? t->mask1 : all1}, 1));
+  }
+  if (t->prior.defined()) {
+    f.prior = t->prior.contiguous();
+    f.prior_t = t->prior.transpose(1, 2).contiguous();
+  }
+  const int workers = pool->size();
+  f.pool = pool;
+  f.qkv = torch::empty({f.B, f.L, 3 * f.d}, f.X.options());
+  f.ctx = torch::empty({f.B, f.L, f.d}, f.X.options());
+  f.ffn_in = torch::empty({workers, kBlockRows, 2 * f.d}, f.X.options());
+  f.ffn_hidden = torch::empty({workers, kBlockRows, 2 * f.d}, f.X.options());
+  f.ffn_mean = torch::empty({workers, kBlockRows, 1}, f.X.options());
+  f.ffn_rstd = torch::empty({workers, kBlockRows, 1}, f.X.options());
+  f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
+  for (size_t l = 0; l < layers.size(); ++l) {
+    f.Self(*layers[l].self_attn);
+    if (layers[l].cross_attn) {
+      f.Cross(*layers[l].cross_attn, l + 1 == layers.size() ? attention01 : nullptr);
+    } else {
+      f.Self(*layers[l].second_self);
+    }
+  }
+  t->x0 = f.X.narrow(1, 0, f.M);
+  t->x1 = f.X.narrow(1, f.M, f.N);
+}
+
+}  // namespace srpose

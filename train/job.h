@@ -1,0 +1,39 @@
+// `srpose train` as a library call, beside eval's RunEvalJob: builds the detector (or the
+// trainable SuperPoint), the train / val feature sources and the process group from the
+// options, fills the training setup and runs the loop (train/trainer.h).
+#pragma once
+
+#include <atomic>
+#include <string>
+
+#include "datasets/options.h"
+#include "srpose/features/options.h"
+#include "srpose/model/loss.h"
+#include "srpose/model/options.h"
+#include "train/distributed.h"
+#include "train/options.h"
+#include "train/trainer.h"
+
+namespace srpose {
+
+struct TrainJob {
+  ModelOptions model;
+  DetectorOptions detector;
+  DataOptions data;
+  TrainerOptions trainer;
+  LossOptions loss;
+  std::string init;  // checkpoint to fine-tune from, or empty
+  std::string cache_dir = "cache/features";
+  std::string config_yaml;  // the resolved config: saved in the run folder and checkpoints
+  std::string out_dir;      // the run folder
+  std::string resume;       // checkpoint to continue, or empty
+  DistributedOptions distributed;
+  const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and return
+  bool progress = true;
+};
+
+// Throws srpose::Error on a bad setup (a folder that already holds a run without resume,
+// SuperPoint without weights, a descriptor width the model does not take).
+TrainResult RunTrainJob(const TrainJob& job);
+
+}  // namespace srpose

@@ -1,0 +1,121 @@
+#include "train/metrics_log.h"
+
+#include <cmath>
+#include <map>
+#include <sstream>
+
+#include "srpose/core/error.h"
+
+namespace srpose {
+namespace {
+
+struct Column {
+  const char* name;
+  double MetricsRow::*value;
+};
+
+// Every numeric column after phase, epoch and step, in file order.
+const std::vector<Column>& Columns() {
+  static const std::vector<Column> columns = {
+      {"lr", &MetricsRow::lr},
+      {"loss", &MetricsRow::loss},
+      {"loss_rotation_angle", &MetricsRow::loss_rotation_angle},
+      {"loss_translation_angle", &MetricsRow::loss_translation_angle},
+      {"loss_translation", &MetricsRow::loss_translation},
+      {"loss_translation_direction", &MetricsRow::loss_translation_direction},
+      {"err_rot_deg", &MetricsRow::err_rot_deg},
+      {"err_t_deg", &MetricsRow::err_t_deg},
+      {"err_t_m", &MetricsRow::err_t_m},
+      {"pairs_per_s", &MetricsRow::pairs_per_s},
+      {"val_auc5", &MetricsRow::val_auc5},
+      {"val_auc10", &MetricsRow::val_auc10},
+      {"val_auc20", &MetricsRow::val_auc20},
+      {"val_median_rot_deg", &MetricsRow::val_median_rot_deg},
+      {"val_median_t_deg", &MetricsRow::val_median_t_deg},
+      {"val_median_t_m", &MetricsRow::val_median_t_m},
+  };
+  return columns;
+}
+
+std::string Cell(double v) {
+  if (std::isnan(v)) return "";
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+std::vector<std::string> Split(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream in(line);
+  std::string cell;
+  while (std::getline(in, cell, ',')) cells.push_back(cell);
+  if (!line.empty() && line.back() == ',') cells.push_back("");
+  return cells;
+}
+
+double ParseCell(const std::string& cell, const std::string& what, size_t line) {
+  if (cell.empty()) return MetricsRow::kNone;
+  try {
+    size_t used = 0;
+    const double v = std::stod(cell, &used);
+    if (used == cell.size()) return v;
+  } catch (const std::exception&) {
+  }
+  SRPOSE_FAIL(what, ": metrics line ", line, ": '", cell, "' is not a number");
+}
+
+}  // namespace
+
+std::string MetricsLog::Csv() const {
+  std::string text = "phase,epoch,step";
+  for (const Column& c : Columns()) text += std::string(",") + c.name;
+  text += "\n";
+  for (const MetricsRow& r : rows_) {
+    text += r.phase + "," + std::to_string(r.epoch) + "," + std::to_string(r.step);
+    for (const Column& c : Columns()) text += "," + Cell(r.*c.value);
+    text += "\n";
+  }
+  return text;
+}
+
+MetricsLog MetricsLog::FromCsv(const std::string& text, const std::string& what) {
+  std::istringstream in(text);
+  std::string line;
+  MetricsLog log;
+  std::getline(in, line);
+  if (line.rfind("phase,", 0) != 0) {  // rows only (checkpoints before the typed log)
+    in = std::istringstream(text);
+    line = MetricsLog().Csv();
+    line.pop_back();
+  }
+  const std::vector<std::string> header = Split(line);
+  std::map<std::string, size_t> index;
+  for (size_t i = 0; i < header.size(); ++i) index[header[i]] = i;
+  for (const char* key : {"phase", "epoch", "step"}) {
+    SRPOSE_CHECK(index.count(key), what, ": metrics header lacks '", key, "'");
+  }
+  for (size_t number = 2; std::getline(in, line); ++number) {
+    if (line.empty()) continue;
+    const std::vector<std::string> cells = Split(line);
+    const auto cell = [&](const std::string& key) {
+      const auto it = index.find(key);
+      return it == index.end() || it->second >= cells.size() ? std::string() : cells[it->second];
+    };
+    MetricsRow row;
+    row.phase = cell("phase");
+    SRPOSE_CHECK(row.phase == "train" || row.phase == "val", what, ": metrics line ", number,
+                 ": phase '", row.phase, "'");
+    const double epoch = ParseCell(cell("epoch"), what, number);
+    const double step = ParseCell(cell("step"), what, number);
+    SRPOSE_CHECK(std::isfinite(epoch) && std::isfinite(step), what, ": metrics line ", number,
+                 " has no epoch or step");
+    row.epoch = static_cast<int64_t>(epoch);
+    row.step = static_cast<int64_t>(step);
+    for (const Column& c : Columns()) row.*c.value = ParseCell(cell(c.name), what, number);
+    log.Add(row);
+  }
+  return log;
+}
+
+}  // namespace srpose
