@@ -246,7 +246,7 @@ def init_superpoint(net, image, torch):
 
 
 def _encode(net, image):
-    """SuperPoint's shared encoder, as in the released forward."""
+    """SuperPoint's encoder (conv1a to conv4b), as in the released forward."""
     x = image
     for name in ("1a", "1b", "pool", "2a", "2b", "pool", "3a", "3b", "pool", "4a", "4b"):
         x = net.pool(x) if name == "pool" else net.relu(getattr(net, "conv" + name)(x))

@@ -92,7 +92,7 @@ class EndToEndFeatureSource : public FeatureSource {
   EndToEndFeatureSource(std::unique_ptr<PairDataset> dataset, const TrainableSuperPoint& detector,
                         int samples_per_subset);
   size_t Size() const override { return dataset_->Size(); }
-  PairFeatures Get(size_t index) const override { return GetBatch({index}, 1).front(); }
+  PairFeatures Get(size_t index) const override { return GetBatch({index}, nullptr).front(); }
   std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
                                      WorkerPool* workers) const override;
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }

@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "testing/testing.h"
-#include "tests/datasets/fixtures.h"
+#include "testing/dataset_fixtures.h"
 
 namespace srpose {
 namespace {

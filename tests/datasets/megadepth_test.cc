@@ -8,7 +8,7 @@
 #include "datasets/options.h"
 #include "datasets/pair.h"
 #include "testing/testing.h"
-#include "tests/datasets/fixtures.h"
+#include "testing/dataset_fixtures.h"
 
 namespace srpose {
 namespace {

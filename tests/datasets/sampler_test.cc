@@ -5,7 +5,7 @@
 #include <algorithm>
 
 #include "datasets/common.h"
-#include "tests/datasets/fixtures.h"
+#include "testing/dataset_fixtures.h"
 
 namespace srpose {
 namespace {

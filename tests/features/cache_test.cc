@@ -13,6 +13,8 @@
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
+#include "srpose/core/config.h"
+#include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/npz.h"
 #include "srpose/features/superpoint.h"

@@ -12,6 +12,8 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 
+#include "srpose/core/config.h"
+#include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/opencv_detectors.h"
 #include "srpose/features/superpoint.h"

@@ -10,6 +10,8 @@
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 
+#include "srpose/core/config.h"
+#include "srpose/core/error.h"
 #include "srpose/core/npz.h"
 #include "srpose/features/detector.h"
 #include "srpose/features/trainable_superpoint.h"
@@ -75,14 +77,13 @@ void ExpectSameFeatures(const NpzArrays& got, const NpzArrays& want, double scor
 TEST_F(SuperPointReference, DetectCliReproducesTheReleasedDetector) {
   const std::string out_path = *dir_ + "/feats.npz";
   std::string out;
-  ASSERT_EQ(
-      testing::RunCommand(testing::SrposeBinary() + " detect --checkpoint " + Checkpoint() +
-                              " --image " + testing::DataPath("superpoint_small_input.png") +
-                              " --resize none --max-keypoints 512 --threshold 0 --threads 2"
-                              " --out " +
-                              out_path,
-                          &out),
-      0)
+  ASSERT_EQ(testing::RunCommand(testing::SrposeBinary() + " detect --checkpoint " + Checkpoint() +
+                                    " --image " + testing::DataPath("superpoint_small_input.png") +
+                                    " --resize none --max-keypoints 512 --threshold 0 --threads 2"
+                                    " --out " +
+                                    out_path,
+                                &out),
+            0)
       << out;
   const NpzArrays got = ReadNpz(out_path);
   const NpzArrays want = ReadNpz(testing::DataPath("superpoint_small_io.npz"));
@@ -165,7 +166,8 @@ TEST(LoadExtractorWeights, RefusesFilesWithoutWeights) {
     LoadExtractorWeights(dir + "/junk.ckpt");
     FAIL() << "no error";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("junk.ckpt: not a readable srpose checkpoint"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("junk.ckpt: not a readable srpose checkpoint"),
+              std::string::npos)
         << e.what();
   }
   EXPECT_THROW(LoadExtractorWeights(dir + "/missing.ckpt"), Error);

@@ -128,11 +128,13 @@ TEST(Rotation, AnglesBetweenRotations) {
 }
 
 TEST(Rotation, SixDRepresentationGivesRotations) {
-  auto identity = RotationAngle(Rotation6dToMatrix(torch::tensor({{1.0, 0.0, 0.0, 0.0, 1.0, 0.0}})),
-                                torch::eye(3, torch::kFloat64).unsqueeze(0), 1.0);
+  auto identity = RotationAngle(
+      Rotation6dToMatrix(torch::tensor({{1.0, 0.0, 0.0, 0.0, 1.0, 0.0}}, torch::kFloat64)),
+      torch::eye(3, torch::kFloat64).unsqueeze(0), 1.0);
   EXPECT_NEAR(identity.item<double>(), 0, 1e-6);
   // Columns x = a/|a|: a = (2, 0, 0) and b = (1, 1, 0) give the identity as well.
-  const auto R = Rotation6dToMatrix(torch::tensor({{2.0, 0.0, 0.0, 1.0, 1.0, 0.0}}));
+  const auto R =
+      Rotation6dToMatrix(torch::tensor({{2.0, 0.0, 0.0, 1.0, 1.0, 0.0}}, torch::kFloat64));
   EXPECT_LT(testing::MaxAbsDiff(R[0], torch::eye(3, torch::kFloat64)), 1e-12);
   const auto Rs = Rotation6dToMatrix(torch::randn({16, 6}, torch::kFloat64));
   const auto RtR = torch::matmul(Rs.transpose(1, 2), Rs);

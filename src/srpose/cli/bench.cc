@@ -159,7 +159,8 @@ BenchResult RunPair(BenchContext& c) {
         torch::NoGradGuard no_grad;
         const auto f = detector->Detect({images.first, images.second});
         const RegressorPair pair{{f[0].keypoints, f[0].descriptors, K, 640, 480},
-                                 {f[1].keypoints, f[1].descriptors, K, 640, 480}};
+                                 {f[1].keypoints, f[1].descriptors, K, 640, 480},
+                                 std::nullopt};
         model->forward(MakePoseInput({pair}, c.timing.device));
       },
       c.timing);
@@ -242,8 +243,6 @@ void PrintTable(const nlohmann::json& r) {
     }
   }
 }
-
-}  // namespace
 
 void AddTiming(const BenchResult& r, const TimingOptions& timing, nlohmann::json* j) {
   (*j)["device"] = timing.device.str();

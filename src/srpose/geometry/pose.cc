@@ -1,5 +1,7 @@
 #include "srpose/geometry/pose.h"
 
+#include <Eigen/LU>
+
 #include "srpose/core/error.h"
 #include "srpose/geometry/rotation.h"
 

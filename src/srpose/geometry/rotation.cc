@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 

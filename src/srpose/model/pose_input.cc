@@ -9,6 +9,8 @@
 namespace srpose {
 namespace {
 
+// `width`: the descriptor width of this view in pair 0 (-1: unknown), which padding needs
+// in every pair; the model checks the widths against its own.
 void CheckView(const RegressorView& v, size_t pair, int view, int64_t width) {
   const auto& kp = v.keypoints;
   const auto& desc = v.descriptors;
@@ -17,8 +19,8 @@ void CheckView(const RegressorView& v, size_t pair, int view, int64_t width) {
   SRPOSE_CHECK(desc.defined() && desc.dim() == 2 && desc.size(0) == kp.size(0), "pair ", pair,
                " descriptors", view, " must be [", kp.size(0), ", D], got ",
                desc.defined() ? desc.sizes() : c10::IntArrayRef{});
-  SRPOSE_CHECK(desc.size(1) == width, "pair ", pair, " has ", desc.size(1), "-d descriptors", view,
-               ", the batch has ", width);
+  SRPOSE_CHECK(width < 0 || desc.size(1) == width, "pair ", pair, " has ", desc.size(1),
+               "-d descriptors", view, ", pair 0 has ", width);
 }
 
 // Stacks [M_i, C] tensors into [B, M, C], zero-padded; the mask [B, M] marks real rows.
@@ -57,17 +59,17 @@ torch::Tensor MatrixTensor(const Eigen::Matrix3d& m) {
 
 PoseInput MakePoseInput(const std::vector<RegressorPair>& pairs, torch::Device device) {
   SRPOSE_CHECK(!pairs.empty(), "pose input: empty batch");
-  const int64_t width =
-      pairs[0].view0.descriptors.defined() && pairs[0].view0.descriptors.dim() == 2
-          ? pairs[0].view0.descriptors.size(1)
-          : -1;
+  const auto width = [](const RegressorView& v) {
+    return v.descriptors.defined() && v.descriptors.dim() == 2 ? v.descriptors.size(1) : -1;
+  };
+  const int64_t width0 = width(pairs[0].view0), width1 = width(pairs[0].view1);
   const bool with_box = pairs[0].box0.has_value();
   bool sizes_known = true;
   std::vector<torch::Tensor> kp0, kp1, desc0, desc1, K0, K1, size0, size1, box;
   for (size_t i = 0; i < pairs.size(); ++i) {
     const RegressorPair& p = pairs[i];
-    CheckView(p.view0, i, 0, width);
-    CheckView(p.view1, i, 1, width);
+    CheckView(p.view0, i, 0, width0);
+    CheckView(p.view1, i, 1, width1);
     SRPOSE_CHECK(p.box0.has_value() == with_box, "pair ", i,
                  with_box ? " has no bbox0" : " has a bbox0", " unlike pair 0");
     kp0.push_back(p.view0.keypoints), kp1.push_back(p.view1.keypoints);

@@ -12,6 +12,8 @@
 
 namespace srpose {
 
+using torch::autograd::variable_list;
+
 namespace {
 
 // Backward of a segment run without autograd: reruns it on its saved inputs with autograd
