@@ -17,6 +17,27 @@ option(SRPOSE_FUZZ "libFuzzer binaries of the parsers (clang only; scripts/fuzz.
 
 # Torch: Debian's libtorch-dev by default, any LibTorch (CUDA included) via CMAKE_PREFIX_PATH.
 find_package(Torch REQUIRED)
+# Debian's OpenCV, yaml-cpp, spdlog and GoogleTest use the C++11 std::string ABI, like
+# Debian's LibTorch and PyPI's since 2.7; a LibTorch built with the old ABI cannot link
+# with them.
+if(TORCH_CXX_FLAGS MATCHES "_GLIBCXX_USE_CXX11_ABI=0")
+  message(FATAL_ERROR "the LibTorch at ${TORCH_INSTALL_PREFIX} uses the pre-C++11 ABI "
+    "(${TORCH_CXX_FLAGS}) but srpose links Debian's libraries: use a C++11-ABI LibTorch")
+endif()
+# TorchConfig.cmake finds Caffe2 and libc10 through PATHS, which CMake searches after the
+# system folders: beside Debian's libtorch-dev, another LibTorch needs CMAKE_PREFIX_PATH at
+# its prefix (the folder of lib/ and share/), or the build mixes the two.
+get_filename_component(_torch_prefix "${Torch_DIR}/../../.." REALPATH)
+get_filename_component(_torch_caffe2 "${Torch_DIR}/../Caffe2" REALPATH)
+get_filename_component(_caffe2_dir "${Caffe2_DIR}" REALPATH)
+foreach(_lib ${TORCH_LIBRARY} ${c10_LIBRARY})
+  get_filename_component(_lib "${_lib}" REALPATH)
+  string(FIND "${_lib}" "${_torch_prefix}/" _at)
+  if(NOT _at EQUAL 0 OR NOT _caffe2_dir STREQUAL _torch_caffe2)
+    message(FATAL_ERROR "the LibTorch of ${Torch_DIR} came with ${_lib} and Caffe2 from "
+      "${Caffe2_DIR}: set CMAKE_PREFIX_PATH to its prefix (the folder of lib/ and share/)")
+  endif()
+endforeach()
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

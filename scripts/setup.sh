@@ -1,38 +1,127 @@
 #!/usr/bin/env bash
-# Installs (idempotently) every Debian package srpose needs and builds it into build/.
-# Usage: scripts/setup.sh [extra cmake args...]
+# Installs (idempotently) every Debian package srpose needs and builds it.
+# Usage: scripts/setup.sh [--cuda] [extra cmake args...]
+#   (no flag)  Debian's LibTorch 1.13 (CPU) into build/: the default build, and CI's.
+#   --cuda     LibTorch 2.11 with CUDA 13.0 from PyPI's torch wheel and the nvidia-* wheels
+#              it links (pinned with hashes in scripts/cuda_wheels.txt), unpacked into
+#              .deps/torch-2.11.0/, built into build-cuda/ against the CUDA toolkit at
+#              $CUDA_HOME (default /usr/local/cuda); then runs the whole ctest suite on the CPU.
+# SRPOSE_JOBS sets the build's parallel jobs (default: all cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+CUDA=0
+if [ "${1:-}" = "--cuda" ]; then
+  CUDA=1
+  shift
+fi
+
+# python3-torch: the tests check that Python reads srpose's checkpoints (and the reverse).
 PACKAGES=(build-essential cmake ninja-build pkg-config git
   libtorch-dev libopencv-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libgtest-dev
   nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy)
+[ "$CUDA" = 1 ] && PACKAGES+=(python3-pip unzip)
 
-missing=()
-for p in "${PACKAGES[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
+SUDO=""
+[ "$(id -u)" -ne 0 ] && SUDO="sudo"
+
+install_packages() {
+  local missing=()
+  for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return
   echo "setup: installing ${missing[*]}"
-  SUDO=""
-  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -q || echo "setup: apt-get update failed, trying the cached package lists"
   $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
-fi
+}
 
 # LibTorch must run on OpenBLAS, not Debian's reference BLAS (~8x slower products).
-if command -v update-alternatives >/dev/null; then
+use_openblas() {
+  command -v update-alternatives >/dev/null || return 0
   for alt in libblas.so.3-x86_64-linux-gnu liblapack.so.3-x86_64-linux-gnu; do
     target=$(update-alternatives --list "$alt" 2>/dev/null | grep openblas-pthread | head -n1 || true)
     if [ -n "$target" ]; then
       current=$(readlink -f "/etc/alternatives/$alt" 2>/dev/null || true)
-      [ "$current" = "$(readlink -f "$target")" ] || ${SUDO:-} update-alternatives --set "$alt" "$target" >/dev/null
+      [ "$current" = "$(readlink -f "$target")" ] || $SUDO update-alternatives --set "$alt" "$target" >/dev/null
     fi
   done
+}
+
+install_packages
+use_openblas
+JOBS=${SRPOSE_JOBS:-$(nproc)}
+
+if [ "$CUDA" = 0 ]; then
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release "$@"
+  cmake --build build -j "$JOBS"
+  echo "setup: built build/srpose"
+  exit 0
 fi
 
-JOBS=${SRPOSE_JOBS:-$(nproc)}
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release "$@"
-cmake --build build -j "$JOBS"
-echo "setup: built build/srpose"
+TORCH_VERSION=2.11.0
+DEPS=$PWD/.deps/torch-$TORCH_VERSION
+WHEELS=$PWD/.deps/wheels
+CUDA_HOME=${CUDA_HOME:-/usr/local/cuda}
+
+# The exact files of scripts/cuda_wheels.txt (cp311 manylinux x86_64; any Python's torch
+# wheel carries the same LibTorch), checked against their hashes.
+fetch_wheels() {
+  local platforms=()
+  for tag in manylinux_2_28 manylinux_2_27 manylinux_2_25 manylinux_2_18 manylinux_2_17 \
+    manylinux2014 manylinux_2_12 manylinux2010 manylinux_2_5 manylinux1; do
+    platforms+=(--platform "${tag}_x86_64")
+  done
+  /usr/bin/python3 -m pip download -q --no-deps --only-binary=:all: --require-hashes \
+    --python-version 3.11 --implementation cp "${platforms[@]}" -d "$WHEELS" \
+    -r scripts/cuda_wheels.txt
+}
+
+# Unpacks the C++ parts into $DEPS, beside each other as in site-packages, so the RUNPATH of
+# torch/lib ($ORIGIN/../../nvidia/*/lib) finds the CUDA libraries. The wheel's bundled fmt
+# headers (fmt 12) are left out: spdlog is Debian's, built against Debian's fmt 9, and every
+# srpose file must see that one.
+unpack_wheels() {
+  local stamp=$DEPS/.complete
+  if [ -f "$stamp" ] && cmp -s "$stamp" scripts/cuda_wheels.txt; then return; fi
+  rm -rf "$DEPS" "$DEPS.tmp"
+  mkdir -p "$DEPS.tmp"
+  unzip -q -o "$WHEELS"/torch-"$TORCH_VERSION"-*.whl 'torch/lib/*' 'torch/include/*' \
+    'torch/share/*' -x 'torch/include/fmt/*' -d "$DEPS.tmp"
+  for w in "$WHEELS"/nvidia_*.whl; do
+    unzip -q -o "$w" 'nvidia/*' -d "$DEPS.tmp"
+  done
+  cp scripts/cuda_wheels.txt "$DEPS.tmp/.complete"
+  mv "$DEPS.tmp" "$DEPS"
+}
+
+# Every srpose object must have compiled against the wheel's headers (none of Debian's
+# LibTorch 1.13 in /usr/include, none of the wheel's fmt) and srpose must load the wheel's
+# libraries, not Debian's of the same names.
+check_cuda_build() {
+  local mixed
+  mixed=$(ninja -C build-cuda -t deps | grep -E '^ +/usr/include/(torch|ATen|c10|caffe2)/|/torch/include/fmt/' | sort -u | head -n 3 || true)
+  [ -z "$mixed" ] || { echo "setup: build-cuda compiled against the wrong headers: $mixed" >&2; exit 1; }
+  mixed=$(ldd build-cuda/srpose | grep -E 'lib(torch|c10)[a-z_]*\.so' | grep -v "$DEPS/" || true)
+  [ -z "$mixed" ] || { echo "setup: build-cuda/srpose loads another LibTorch: $mixed" >&2; exit 1; }
+}
+
+[ -x "$CUDA_HOME/bin/nvcc" ] || { echo "setup: no nvcc at $CUDA_HOME/bin/nvcc (set CUDA_HOME)" >&2; exit 1; }
+mkdir -p "$WHEELS"
+fetch_wheels
+unpack_wheels
+
+# The CUDA libraries of the wheels first in the RUNPATH, so srpose loads the versions torch
+# was built with rather than the toolkit's.
+RPATH="$DEPS/torch/lib"
+for d in "$DEPS"/nvidia/*/lib; do RPATH="$RPATH;$d"; done
+cmake -S . -B build-cuda -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_PREFIX_PATH="$DEPS/torch" \
+  -DCUDAToolkit_ROOT="$CUDA_HOME" -DCMAKE_CUDA_COMPILER="$CUDA_HOME/bin/nvcc" \
+  -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_RPATH="$RPATH" "$@"
+cmake --build build-cuda -j "$JOBS"
+check_cuda_build
+echo "setup: built build-cuda/srpose; running the test suite on the CPU"
+cd build-cuda
+ctest --output-on-failure -j "${SRPOSE_TEST_JOBS:-2}" --timeout 1200
