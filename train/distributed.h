@@ -9,9 +9,7 @@
 #include <string>
 #include <vector>
 
-namespace c10d {
-class ProcessGroup;
-}
+#include "srpose/core/torch_compat.h"
 
 namespace srpose {
 
@@ -42,7 +40,7 @@ class Distributed {
  private:
   DistributedOptions options_;
   std::string backend_ = "none";
-  c10::intrusive_ptr<c10d::ProcessGroup> group_;
+  c10::intrusive_ptr<C10dBackend> group_;
 };
 
 // Runs `argv` again as `nproc` local processes with --rank / --world-size / --master-*

@@ -13,6 +13,7 @@
 #include "datasets/sampler.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/progress.h"
+#include "srpose/core/torch_compat.h"
 #include "srpose/geometry/pose_error.h"
 #include "srpose/metrics/statistics.h"
 #include "srpose/model/checkpoint.h"
@@ -39,17 +40,13 @@ void RemoveStaleTemporaries(const std::string& dir) {
   }
 }
 
-std::string StateKey(const torch::Tensor& p) {
-  return c10::guts::to_string(p.unsafeGetTensorImpl());
-}
-
 using NamedParameters = std::vector<std::pair<std::string, torch::Tensor>>;
 
 // AdamW moments per parameter name, so a checkpoint is independent of tensor addresses.
 void SaveOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer, Checkpoint* ck) {
   auto& state = optimizer.state();
   for (const auto& [name, param] : params) {
-    auto it = state.find(StateKey(param));
+    auto it = state.find(OptimizerStateKey(param));
     if (it == state.end()) continue;
     const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
     ck->train_tensors["adamw." + name + ".exp_avg"] = s.exp_avg();
@@ -75,7 +72,7 @@ void LoadOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer
     s->step(step->second);
     s->exp_avg(avg->second.to(param.device()).clone());
     s->exp_avg_sq(sq->second.to(param.device()).clone());
-    state[StateKey(param)] = std::move(s);
+    state[OptimizerStateKey(param)] = std::move(s);
   }
 }
 

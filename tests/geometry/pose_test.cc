@@ -139,7 +139,7 @@ TEST(Rotation, SixDRepresentationGivesRotations) {
   const auto Rs = Rotation6dToMatrix(torch::randn({16, 6}, torch::kFloat64));
   const auto RtR = torch::matmul(Rs.transpose(1, 2), Rs);
   EXPECT_LT(testing::MaxAbsDiff(RtR, torch::eye(3, torch::kFloat64).expand({16, 3, 3})), 1e-12);
-  EXPECT_LT((torch::linalg::det(Rs) - 1).abs().max().item<double>(), 1e-12);
+  EXPECT_LT((torch::linalg_det(Rs) - 1).abs().max().item<double>(), 1e-12);
 }
 
 TEST(Rotation, IsRotation) {
