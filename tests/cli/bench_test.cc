@@ -1,10 +1,12 @@
 // `srpose bench --json`: one parsable object with the documented fields (timings are
 // reported, never asserted).
 #include <gtest/gtest.h>
+#include <torch/version.h>
 
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "srpose/core/build_info.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -33,6 +35,10 @@ void ExpectTimingFields(const nlohmann::json& j, int runs) {
   EXPECT_EQ(j["threads"].get<int>(), 2);
   EXPECT_EQ(j["device"].get<std::string>(), "cpu");
   EXPECT_FALSE(j["blas"].get<std::string>().empty());
+  // Which LibTorch produced the numbers, and whether it could have used a GPU.
+  EXPECT_EQ(j["libtorch_version"].get<std::string>(), TORCH_VERSION);
+  ASSERT_TRUE(j["cuda_compiled"].is_boolean()) << j.dump();
+  EXPECT_EQ(j["cuda_compiled"].get<bool>(), ReadBuildInfo().cuda_compiled);
 }
 
 TEST(BenchCli, RegressorReportsTimingFlopsAndMemory) {

@@ -1,8 +1,11 @@
 // `srpose --help` lists the commands and `srpose COMMAND --help` answers for each of them.
 #include <gtest/gtest.h>
+#include <torch/version.h>
 
 #include <sstream>
 
+#include "srpose/core/build_info.h"
+#include "srpose/core/runtime.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -52,6 +55,26 @@ TEST(Help, UnknownFlagIsStillAUsageError) {
   std::string out;
   EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " eval --helpme", &out), 2) << out;
   EXPECT_NE(out.find("unknown flag --helpme"), std::string::npos) << out;
+}
+
+// `srpose --version`: what the binary was built with, on stdout, exit 0; the same facts
+// the library reports in this process (same LibTorch, same BLAS resolution).
+TEST(Help, VersionNamesSrposeLibTorchCudaGpusAndBlas) {
+  std::string out;
+  ASSERT_EQ(testing::RunCommand("{ " + testing::SrposeBinary() + " --version 2>/dev/null; }", &out),
+            0)
+      << out;
+  const BuildInfo info = ReadBuildInfo();
+  EXPECT_EQ(out, FormatBuildInfo(info, VisibleGpus(), BlasLibrary()));
+  EXPECT_EQ(
+      out.rfind("srpose " + info.srpose_version + "\nlibtorch " + TORCH_VERSION + "\ncuda: ", 0),
+      0u)
+      << out;
+  EXPECT_NE(out.find(info.cuda_compiled ? "cuda: compiled in (CUDA " : "cuda: not compiled in"),
+            std::string::npos)
+      << out;
+  EXPECT_NE(out.find("\ngpus: "), std::string::npos) << out;
+  EXPECT_NE(out.find("\nblas: " + info.blas + " (sgemm_ from "), std::string::npos) << out;
 }
 
 }  // namespace

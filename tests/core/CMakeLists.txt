@@ -1,1 +1,7 @@
 srpose_tests(DEPS srpose_core)
+# build_info_test checks the LibTorch's own record of CUDA against what CMake linked.
+if(TARGET torch_cuda)
+  target_compile_definitions(core_build_info_test PRIVATE SRPOSE_EXPECT_CUDA=1)
+else()
+  target_compile_definitions(core_build_info_test PRIVATE SRPOSE_EXPECT_CUDA=0)
+endif()

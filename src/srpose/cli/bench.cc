@@ -23,6 +23,7 @@
 #include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/core/build_info.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
@@ -306,6 +307,9 @@ int RunBench(int argc, char** argv) {
   if (what == "regressor" || train) j["layers"] = c.model.n_layers;
   const BenchResult r = kind->run(c);
   AddTiming(r, c.timing, &j);
+  const BuildInfo build = ReadBuildInfo();
+  j["libtorch_version"] = build.libtorch_version;
+  j["cuda_compiled"] = build.cuda_compiled;
   if (args.Has("json")) {
     std::cout << j.dump() << std::endl;
   } else {

@@ -11,6 +11,7 @@
 
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/core/build_info.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
 
@@ -37,7 +38,9 @@ const std::vector<Command>& Commands() {
 }
 
 void PrintUsage() {
-  std::fprintf(stderr, "usage: srpose COMMAND [flags]   (srpose COMMAND --help for its flags)\n");
+  std::fprintf(stderr,
+               "usage: srpose COMMAND [flags]   (srpose COMMAND --help for its flags)\n"
+               "       srpose --version         (srpose, LibTorch, CUDA, GPUs, BLAS)\n");
   for (const auto& c : Commands()) std::fprintf(stderr, "  %-10s %s\n", c.name, c.help);
 }
 
@@ -61,6 +64,12 @@ int main(int argc, char** argv) {
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
     PrintUsage();
     return argc < 2 ? 2 : 0;
+  }
+  if (!std::strcmp(argv[1], "--version")) {
+    const std::string info = srpose::FormatBuildInfo(srpose::ReadBuildInfo(), srpose::VisibleGpus(),
+                                                     srpose::BlasLibrary());
+    std::fputs(info.c_str(), stdout);
+    return 0;
   }
   for (const auto& command : Commands()) {
     if (command.name != std::string(argv[1])) continue;
