@@ -4,12 +4,17 @@
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
-#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
-#include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <torch/torch.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cstdlib>
+#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/TCPStore.hpp>
+
 #ifdef USE_C10D_NCCL
+#include <c10/cuda/CUDAFunctions.h>
+
 #include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
 #endif
 
@@ -19,8 +24,49 @@ namespace srpose {
 
 void DistributedOptions::Check() const {
   SRPOSE_CHECK(world_size >= 1, "--world-size ", world_size, ": must be >= 1");
-  SRPOSE_CHECK(rank >= 0 && rank < world_size, "--rank ", rank, ": must be in [0, ", world_size, ")");
-  SRPOSE_CHECK(master_port > 0 && master_port < 65536, "--master-port ", master_port, ": not a port");
+  SRPOSE_CHECK(rank >= 0 && rank < world_size, "--rank ", rank, ": must be in [0, ", world_size,
+               ")");
+  SRPOSE_CHECK(local_rank >= -1 && local_rank < world_size, "--local-rank ", local_rank,
+               ": must be in [0, ", world_size, ")");
+  SRPOSE_CHECK(master_port > 0 && master_port < 65536, "--master-port ", master_port,
+               ": not a port");
+  SRPOSE_CHECK(timeout_s >= 1, "trainer.dist_timeout_s ", timeout_s, ": must be >= 1");
+}
+
+namespace {
+// The integer value of environment variable `name`, or `fallback` when it is unset.
+int EnvInt(const char* name, int fallback) {
+  const char* value = std::getenv(name);
+  if (!value) return fallback;
+  const std::string v = value;
+  try {
+    size_t used = 0;
+    const int n = std::stoi(v, &used);
+    if (used == v.size()) return n;
+  } catch (const std::exception&) {
+  }
+  SRPOSE_FAIL("environment ", name, "=", v, ": expected an integer");
+}
+}  // namespace
+
+DistributedOptions DistributedFromEnvironment() {
+  DistributedOptions d;
+  if (!std::getenv("WORLD_SIZE")) return d;
+  SRPOSE_CHECK(std::getenv("RANK"), "environment WORLD_SIZE is set (torchrun) but RANK is not");
+  d.world_size = EnvInt("WORLD_SIZE", 1);
+  d.rank = EnvInt("RANK", 0);
+  d.local_rank = EnvInt("LOCAL_RANK", -1);
+  if (const char* addr = std::getenv("MASTER_ADDR")) d.master_addr = addr;
+  d.master_port = EnvInt("MASTER_PORT", d.master_port);
+  d.Check();
+  return d;
+}
+
+std::string RankDevice(const std::string& device, const DistributedOptions& options) {
+  if (options.world_size == 1 || device.rfind("cuda", 0) != 0) return device;
+  SRPOSE_CHECK(device == "cuda", "trainer.device ", device,
+               ": with several processes each rank takes cuda:LOCAL_RANK; set trainer.device=cuda");
+  return "cuda:" + std::to_string(options.local_rank >= 0 ? options.local_rank : options.rank);
 }
 
 Distributed::Distributed(const DistributedOptions& options, const torch::Device& device)
@@ -41,7 +87,12 @@ Distributed::Distributed(const DistributedOptions& options, const torch::Device&
   }
   if (device.is_cuda()) {
 #ifdef USE_C10D_NCCL
-    group_ = c10::make_intrusive<c10d::ProcessGroupNCCL>(store, options_.rank, options_.world_size);
+    // NCCL works on the current device: this rank's own GPU.
+    c10::cuda::set_device(device.index());
+    auto nccl = c10d::ProcessGroupNCCL::Options::create();
+    nccl->timeout = std::chrono::seconds(options_.timeout_s);
+    group_ = c10::make_intrusive<c10d::ProcessGroupNCCL>(store, options_.rank, options_.world_size,
+                                                         nccl);
     backend_ = "nccl";
 #else
     SRPOSE_FAIL("this LibTorch has no NCCL; use --device cpu for Gloo");
@@ -51,7 +102,8 @@ Distributed::Distributed(const DistributedOptions& options, const torch::Device&
     gloo->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(
         options_.master_addr == "localhost" ? "127.0.0.1" : options_.master_addr));
     gloo->timeout = std::chrono::seconds(options_.timeout_s);
-    group_ = c10::make_intrusive<c10d::ProcessGroupGloo>(store, options_.rank, options_.world_size, gloo);
+    group_ = c10::make_intrusive<c10d::ProcessGroupGloo>(store, options_.rank, options_.world_size,
+                                                         gloo);
     backend_ = "gloo";
   }
   spdlog::info("rank {}/{} joined {} at {}:{}", options_.rank, options_.world_size, backend_,
@@ -103,35 +155,50 @@ int FreePort() {
   ::close(fd);
   return port;
 }
+// This process's environment with torchrun's variables for `rank` of `nproc` local ones.
+std::vector<std::string> RankEnvironment(int rank, int nproc, const std::string& port) {
+  const std::vector<std::string> set = {
+      "RANK=" + std::to_string(rank), "LOCAL_RANK=" + std::to_string(rank),
+      "WORLD_SIZE=" + std::to_string(nproc), "MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + port};
+  std::vector<std::string> env = set;
+  for (char** e = environ; *e; ++e) {
+    const std::string entry = *e;
+    const std::string name = entry.substr(0, entry.find('=') + 1);
+    const bool replaced = std::any_of(set.begin(), set.end(),
+                                      [&](const std::string& s) { return s.rfind(name, 0) == 0; });
+    if (!replaced) env.push_back(entry);
+  }
+  return env;
+}
 }  // namespace
 
 int LaunchLocalProcesses(int nproc, int argc, char** argv) {
   SRPOSE_CHECK(nproc >= 1 && nproc <= 64, "--nproc ", nproc, ": must be in [1, 64]");
   const std::string port = std::to_string(FreePort());
+  std::vector<std::string> args;
+  for (int i = 0; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--nproc") {
+      ++i;  // drop "--nproc N"
+      continue;
+    }
+    if (a.rfind("--nproc=", 0) == 0) continue;
+    args.push_back(a);
+  }
+  std::vector<char*> cargs;
+  for (auto& a : args) cargs.push_back(a.data());
+  cargs.push_back(nullptr);
   std::vector<pid_t> children;
   for (int rank = 0; rank < nproc; ++rank) {
-    std::vector<std::string> args;
-    for (int i = 0; i < argc; ++i) {
-      const std::string a = argv[i];
-      if (a == "--nproc") {
-        ++i;  // drop "--nproc N"
-        continue;
-      }
-      if (a.rfind("--nproc=", 0) == 0) continue;
-      args.push_back(a);
-    }
-    for (const std::string& a : {std::string("--rank"), std::to_string(rank), std::string("--world-size"),
-                                 std::to_string(nproc), std::string("--master-addr"), std::string("127.0.0.1"),
-                                 std::string("--master-port"), port}) {
-      args.push_back(a);
-    }
+    // Built before fork: the child only execs.
+    std::vector<std::string> env = RankEnvironment(rank, nproc, port);
+    std::vector<char*> cenv;
+    for (auto& e : env) cenv.push_back(e.data());
+    cenv.push_back(nullptr);
     const pid_t pid = ::fork();
     SRPOSE_CHECK(pid >= 0, "--nproc: fork failed");
     if (pid == 0) {
-      std::vector<char*> cargs;
-      for (auto& a : args) cargs.push_back(a.data());
-      cargs.push_back(nullptr);
-      ::execv("/proc/self/exe", cargs.data());
+      ::execve("/proc/self/exe", cargs.data(), cenv.data());
       std::perror("srpose: exec failed");
       ::_exit(127);
     }

@@ -16,11 +16,21 @@ namespace srpose {
 struct DistributedOptions {
   int world_size = 1;
   int rank = 0;
+  int local_rank = -1;  // this process's GPU on its machine (cuda:local_rank); -1: the rank
   std::string master_addr = "127.0.0.1";
   int master_port = 29500;
-  int timeout_s = 600;
+  int timeout_s = 600;  // the rendezvous and every collective (the job: trainer.dist_timeout_s)
   void Check() const;
 };
+
+// torchrun's environment (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT; srpose's
+// --nproc launcher sets the same); without WORLD_SIZE, one process. A malformed value
+// throws with the variable named.
+DistributedOptions DistributedFromEnvironment();
+
+// The device of this rank: with several processes "cuda" means cuda:local_rank, one GPU per
+// local rank; a fixed "cuda:N" is refused there, "cpu" stays.
+std::string RankDevice(const std::string& device, const DistributedOptions& options);
 
 class Distributed {
  public:
@@ -43,8 +53,8 @@ class Distributed {
   c10::intrusive_ptr<C10dBackend> group_;
 };
 
-// Runs `argv` again as `nproc` local processes with --rank / --world-size / --master-*
-// appended (a free port is picked), waits for all and returns 0 only if all succeeded.
+// Runs `argv` again (without --nproc) as `nproc` local processes with torchrun's
+// environment (a free port is picked), waits for all and returns 0 only if all succeeded.
 int LaunchLocalProcesses(int nproc, int argc, char** argv);
 
 }  // namespace srpose

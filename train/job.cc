@@ -80,9 +80,12 @@ TrainResult RunTrainJob(const TrainJob& job) {
   SRPOSE_CHECK(model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
                model.descriptor_dim, " does not match the detector's ", train->descriptor_dim());
 
-  Distributed distributed(job.distributed, ParseDevice(job.trainer.device));
+  DistributedOptions ranks = job.distributed;
+  ranks.timeout_s = job.trainer.dist_timeout_s;
   TrainSetup setup;
   setup.trainer = job.trainer;
+  setup.trainer.device = RankDevice(job.trainer.device, ranks);
+  Distributed distributed(ranks, ParseDevice(setup.trainer.device));
   setup.model = model;
   setup.loss = job.loss;
   setup.train = train.get();

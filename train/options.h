@@ -40,7 +40,9 @@ struct TrainerOptions {
   // Keep only each layer's inputs for backward and rerun the layer there (SRPoseImpl::
   // set_recompute_layers): the paper's batch 32 x 1024 step then fits a 24 GiB machine.
   bool recompute_layers = false;
-  std::string device = "cpu";
+  std::string device = "cpu";  // with several processes "cuda" is cuda:LOCAL_RANK
+  // How long the rendezvous and each collective wait for the other ranks (Gloo and NCCL).
+  int dist_timeout_s = 600;
 
   template <class V>
   void Visit(V& v) {
@@ -71,7 +73,9 @@ struct TrainerOptions {
     v.Field("workers", workers, "feature loading threads");
     v.Field("recompute_layers", recompute_layers,
             "rerun each layer in backward instead of keeping its activations (less memory)");
-    v.Field("device", device, "cpu, cuda or cuda:N");
+    v.Field("device", device, "cpu, cuda or cuda:N (several processes: cuda, one GPU each)");
+    v.Field("dist_timeout_s", dist_timeout_s,
+            "seconds the rendezvous and each collective wait for the other ranks");
   }
   void Check() const;
 };

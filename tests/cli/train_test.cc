@@ -2,8 +2,11 @@
 // equal one process on the concatenated batch; SIGINT saves a checkpoint that resumes. And
 // on rendered images with a trainable SuperPoint: the loss falls, and `srpose infer` uses
 // the fine-tuned detector of the checkpoint.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <torch/torch.h>
 #include <unistd.h>
@@ -43,6 +46,33 @@ std::string Train(const std::string& extra, int* status) {
   return out;
 }
 
+// A free local TCP port for a rendezvous.
+int FreePort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof(addr);
+  EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+  EXPECT_EQ(::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len), 0);
+  ::close(fd);
+  return ntohs(addr.sin_port);
+}
+
+// Two ranks started the way torchrun starts them: its environment, no rank flags.
+std::string TrainAsTorchrun(const std::string& extra, int* status) {
+  const std::string env =
+      "WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(FreePort());
+  const std::string train =
+      testing::SrposeBinary() + " train --no-progress --threads 1" + kTiny + " " + extra;
+  std::string out;
+  *status = testing::RunCommand("sh -c '" + env + " RANK=1 LOCAL_RANK=1 " + train + " & one=$!; " +
+                                    env + " RANK=0 LOCAL_RANK=0 " + train +
+                                    "; zero=$?; wait $one; exit $((zero + $?))'",
+                                &out);
+  return out;
+}
+
 TEST(TrainCli, TwoProcessesEqualOneProcessOnTheConcatenatedBatch) {
   const std::string dir = testing::TempDir();
   int status = 0;
@@ -53,14 +83,19 @@ TEST(TrainCli, TwoProcessesEqualOneProcessOnTheConcatenatedBatch) {
   std::string out = Train(common + "trainer.batch_size=2 --nproc 2 --out " + dir + "/ddp", &status);
   ASSERT_EQ(status, 0) << out;
   EXPECT_NE(out.find("rank 1: max parameter difference to rank 0: 0"), std::string::npos) << out;
+  out = TrainAsTorchrun(common + "trainer.batch_size=2 --out " + dir + "/torchrun", &status);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("rank 1: max parameter difference to rank 0: 0"), std::string::npos) << out;
   out = Train(common + "trainer.batch_size=4 --out " + dir + "/single", &status);
   ASSERT_EQ(status, 0) << out;
-  const Checkpoint ddp = LoadCheckpoint(dir + "/ddp/last.ckpt");
   const Checkpoint single = LoadCheckpoint(dir + "/single/last.ckpt");
-  EXPECT_EQ(ddp.train_values.at("step"), 8);
   EXPECT_EQ(single.train_values.at("step"), 8);
-  for (const auto& [key, tensor] : single.model_state) {
-    EXPECT_LT(testing::MaxAbsDiff(tensor, ddp.model_state.at(key)), 1e-5) << key;
+  for (const std::string run : {"ddp", "torchrun"}) {
+    const Checkpoint ddp = LoadCheckpoint(dir + "/" + run + "/last.ckpt");
+    EXPECT_EQ(ddp.train_values.at("step"), 8) << run;
+    for (const auto& [key, tensor] : single.model_state) {
+      EXPECT_LT(testing::MaxAbsDiff(tensor, ddp.model_state.at(key)), 1e-5) << run << " " << key;
+    }
   }
 }
 

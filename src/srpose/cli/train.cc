@@ -45,12 +45,14 @@ AppConfig LoadRunConfig(const Args& args, const std::string& resume_ckpt, std::s
   return ResolveConfig(args.Get("config"), args.All("set"), yaml);
 }
 
+// torchrun's environment (or --nproc's), then the flags, which win.
 DistributedOptions DistributedFromFlags(const Args& args) {
-  DistributedOptions d;
-  d.world_size = args.GetInt("world-size", 1);
-  d.rank = args.GetInt("rank", 0);
-  d.master_addr = args.Get("master-addr", "127.0.0.1");
-  d.master_port = args.GetInt("master-port", 29500);
+  DistributedOptions d = DistributedFromEnvironment();
+  d.world_size = args.GetInt("world-size", d.world_size);
+  d.rank = args.GetInt("rank", d.rank);
+  d.local_rank = args.GetInt("local-rank", d.local_rank);
+  d.master_addr = args.Get("master-addr", d.master_addr);
+  d.master_port = args.GetInt("master-port", d.master_port);
   d.Check();
   return d;
 }
@@ -72,9 +74,10 @@ int RunTrain(int argc, char** argv) {
       .Flag("resume", "run folder or checkpoint to continue")
       .Flag("out", "run folder (default runs/<config>-<time>, or the resumed run)")
       .Flag("threads", "intra-op threads per process (default: all cores / processes)")
-      .Flag("nproc", "start N local data-parallel processes")
+      .Flag("nproc", "start N local data-parallel processes (or run under torchrun)")
       .Flag("world-size", "processes in a multi-machine run")
       .Flag("rank", "this process's rank")
+      .Flag("local-rank", "this process's GPU on its machine (default: the rank)")
       .Flag("master-addr", "rendezvous host (rank 0)")
       .Flag("master-port", "rendezvous port")
       .Flag("no-progress", "no progress bar", true);
