@@ -8,7 +8,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <csignal>
 #include <cstdlib>
+#include <thread>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
@@ -70,7 +73,7 @@ std::string RankDevice(const std::string& device, const DistributedOptions& opti
 }
 
 Distributed::Distributed(const DistributedOptions& options, const torch::Device& device)
-    : options_(options) {
+    : options_(options), device_(device) {
   options_.Check();
   if (options_.world_size == 1) return;
   c10d::TCPStoreOptions store_options;
@@ -119,7 +122,7 @@ void Distributed::AllReduceMean(const std::vector<torch::Tensor>& tensors) {
     for (const auto& t : tensors) parts.push_back(t.reshape(-1));
     return parts;
   }())};
-  group_->allreduce(flat)->wait();
+  Wait(group_->allreduce(flat), "all-reduce");
   flat[0].div_(options_.world_size);
   int64_t offset = 0;
   for (const auto& t : tensors) {
@@ -132,12 +135,30 @@ void Distributed::Broadcast(const std::vector<torch::Tensor>& tensors) {
   if (!group_) return;
   for (const auto& t : tensors) {
     std::vector<torch::Tensor> one{t};
-    group_->broadcast(one)->wait();
+    Wait(group_->broadcast(one), "broadcast");
   }
 }
 
 void Distributed::Barrier() {
-  if (group_) group_->barrier()->wait();
+  if (group_) Wait(group_->barrier(), "barrier");
+}
+
+bool Distributed::AnyRank(bool value) {
+  if (!group_) return value;
+  std::vector<torch::Tensor> flag{torch::full({1}, value ? 1 : 0, torch::kInt32).to(device_)};
+  Wait(group_->allreduce(flag), "all-reduce of the stop flag");
+  return flag[0].item<int>() > 0;
+}
+
+void Distributed::Wait(const c10::intrusive_ptr<c10d::Work>& work, const char* what) {
+  try {
+    work->wait();
+  } catch (const std::exception& e) {
+    const std::string message = e.what();
+    SRPOSE_FAIL("rank ", options_.rank, ": ", what, " failed: another rank stopped or did not ",
+                "answer within trainer.dist_timeout_s ", options_.timeout_s, " s (",
+                message.substr(0, message.find('\n')), ")");
+  }
 }
 
 namespace {
@@ -169,6 +190,44 @@ std::vector<std::string> RankEnvironment(int rank, int nproc, const std::string&
     if (!replaced) env.push_back(entry);
   }
   return env;
+}
+std::string DescribeExit(int status) {
+  if (WIFSIGNALED(status)) return "killed by signal " + std::to_string(WTERMSIG(status));
+  return "exit status " + std::to_string(WEXITSTATUS(status));
+}
+
+// Waits for every rank; the first that fails stops the others (SIGTERM, then SIGKILL after
+// kStopGraceS), so none is left waiting on a dead peer, and is named in the error. Of ranks
+// seen ending together, one killed by a signal is the cause: the others fail on it.
+int WaitForRanks(const std::vector<pid_t>& ranks) {
+  constexpr int kStopGraceS = 10;
+  std::vector<int> status(ranks.size(), -1);  // -1: running
+  int failed = -1;
+  auto deadline = std::chrono::steady_clock::time_point::max();
+  while (std::count(status.begin(), status.end(), -1) > 0) {
+    for (size_t r = 0; r < ranks.size(); ++r) {
+      int s = 0;
+      if (status[r] != -1 || ::waitpid(ranks[r], &s, WNOHANG) != ranks[r]) continue;
+      status[r] = s;
+      if (WIFEXITED(s) && WEXITSTATUS(s) == 0) continue;
+      const bool first_pass = deadline == std::chrono::steady_clock::time_point::max();
+      if (failed < 0 || (first_pass && !WIFSIGNALED(status[failed]) && WIFSIGNALED(s)))
+        failed = static_cast<int>(r);
+    }
+    if (failed >= 0 && deadline == std::chrono::steady_clock::time_point::max()) {
+      for (size_t r = 0; r < ranks.size(); ++r)
+        if (status[r] == -1) ::kill(ranks[r], SIGTERM);
+      deadline = std::chrono::steady_clock::now() + std::chrono::seconds(kStopGraceS);
+    }
+    if (std::chrono::steady_clock::now() > deadline) {
+      for (size_t r = 0; r < ranks.size(); ++r)
+        if (status[r] == -1) ::kill(ranks[r], SIGKILL);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  SRPOSE_CHECK(failed < 0, "rank ", failed, " of ", ranks.size(), " failed first (",
+               DescribeExit(status[failed]), "); the other ranks were stopped");
+  return 0;
 }
 }  // namespace
 
@@ -204,14 +263,7 @@ int LaunchLocalProcesses(int nproc, int argc, char** argv) {
     }
     children.push_back(pid);
   }
-  int failures = 0;
-  for (pid_t pid : children) {
-    int status = 0;
-    ::waitpid(pid, &status, 0);
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) ++failures;
-  }
-  if (failures) spdlog::error("{} of {} training processes failed", failures, nproc);
-  return failures ? 1 : 0;
+  return WaitForRanks(children);
 }
 
 }  // namespace srpose

@@ -45,16 +45,24 @@ class Distributed {
   // Copies rank 0's tensors to every rank (in place).
   void Broadcast(const std::vector<torch::Tensor>& tensors);
   void Barrier();
+  // True on every rank when `value` is true on any: ranks act on a local event (SIGINT on
+  // one of them) at the same step, so none waits in a collective the others skipped.
+  bool AnyRank(bool value);
   std::string backend() const { return backend_; }
 
  private:
+  // Waits for a collective; a failure (a dead peer, the timeout) throws naming this rank.
+  void Wait(const c10::intrusive_ptr<c10d::Work>& work, const char* what);
+
   DistributedOptions options_;
+  torch::Device device_;
   std::string backend_ = "none";
   c10::intrusive_ptr<C10dBackend> group_;
 };
 
 // Runs `argv` again (without --nproc) as `nproc` local processes with torchrun's
-// environment (a free port is picked), waits for all and returns 0 only if all succeeded.
+// environment (a free port is picked) and waits for all; returns 0 when all succeeded,
+// else stops the others once the first fails and throws naming it.
 int LaunchLocalProcesses(int nproc, int argc, char** argv);
 
 }  // namespace srpose

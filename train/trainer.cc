@@ -178,9 +178,12 @@ class Run {
   static double Seconds(std::chrono::steady_clock::time_point since) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
   }
-  bool StopRequested() const {
+  // A signal reaches one rank (or some) first: all ranks agree after each step, so they
+  // save and stop at the same one.
+  bool StopRequested() {
     if (s_.trainer.max_steps > 0 && step_ >= s_.trainer.max_steps) return true;
-    return s_.stop && s_.stop->load();
+    const bool local = s_.stop && s_.stop->load();
+    return s_.distributed ? s_.distributed->AnyRank(local) : local;
   }
 
   void Setup() {

@@ -14,6 +14,7 @@
 namespace c10d {
 class ProcessGroup;
 class Backend;
+class Work;
 }  // namespace c10d
 
 namespace srpose {
