@@ -16,7 +16,13 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader ||
 
 OUT=$(mktemp)
 trap 'rm -f "$OUT"' EXIT
-row() { "$BIN" bench --device cuda --runs "$RUNS" --json "$@" >>"$OUT"; }
+# A row that fails (out of memory, say) is reported and the table goes on.
+row() {
+  local err
+  if ! err=$("$BIN" bench --device cuda --runs "$RUNS" --json "$@" 2>&1 >>"$OUT"); then
+    echo "FAILED $*: $(printf '%s\n' "$err" | tail -n 1)" >>"$OUT"
+  fi
+}
 row --what regressor --keypoints 1024
 row --what regressor --keypoints 2048
 row --what regressor --keypoints 2048 --batch 8
@@ -27,9 +33,13 @@ row --what train-step --keypoints 1024 --batch 32 --runs 3 --set trainer.recompu
 
 python3 - "$OUT" <<'PY'
 import json, sys
-rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
+lines = [l for l in open(sys.argv[1]) if l.startswith("{") or l.startswith("FAILED")]
 print(f"{'what':<14} {'kp/size':>8} {'batch':>5} {'median ms':>10} {'min ms':>9} {'GFLOP/s':>9} {'pairs/s':>8}")
-for r in rows:
+for line in lines:
+    if line.startswith("FAILED"):
+        print(line.rstrip())
+        continue
+    r = json.loads(line)
     size = r.get("keypoints", r.get("size", ""))
     what = r["what"] + (" +rc" if r.get("recompute_layers") else "")
     print(f"{what:<14} {size:>8} {r.get('batch', ''):>5} {r['median_ms']:>10.2f} "
