@@ -17,10 +17,16 @@ foreach(dir core geometry features model metrics viz datasets train eval api cli
   endif()
 endforeach()
 
-# Python scripts (Debian's python3, standard library + numpy), named like the gtest cases
-# (Suite.Case) so that `ctest -R Scripts` selects them.
+# Python scripts (Debian's python3, standard library + numpy; python3-yaml comes with
+# python3-torch), named like the gtest cases (Suite.Case) so that `ctest -R Scripts` selects
+# them.
 add_test(NAME Scripts.Sweep
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/sweep_test.py)
 add_test(NAME Scripts.ReproduceTablesSkipsMissing
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py)
-set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing PROPERTIES TIMEOUT 120)
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
+          ReproduceTablesTest)
+add_test(NAME Scripts.PaperTablesMatchSource
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
+          PaperTablesJsonTest)
+set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
+                     Scripts.PaperTablesMatchSource PROPERTIES TIMEOUT 120)
