@@ -23,5 +23,7 @@ detector:
 trainer:
   batch_size: 32
   pct_start: 0.3
+  # The released OneCycleLR steps once per epoch (E points over the run), not per step.
+  schedule: epoch
   div_factor: 25
   final_div_factor: 10000

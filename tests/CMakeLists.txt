@@ -28,5 +28,9 @@ add_test(NAME Scripts.ReproduceTablesSkipsMissing
 add_test(NAME Scripts.PaperTablesMatchSource
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
           PaperTablesJsonTest)
+add_test(NAME Scripts.OneCycleMatchesPyTorch
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/one_cycle_test.py
+          $<TARGET_FILE:srpose>)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
-                     Scripts.PaperTablesMatchSource PROPERTIES TIMEOUT 120)
+                     Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch
+                     PROPERTIES TIMEOUT 120)

@@ -33,4 +33,9 @@ OneCycleValues OneCycle(const TrainerOptions& o, int64_t step, int64_t total_ste
   return v;
 }
 
+OneCycleValues ScheduledOneCycle(const TrainerOptions& o, int64_t step, int64_t steps_per_epoch) {
+  if (o.schedule == "epoch") return OneCycle(o, step / steps_per_epoch, o.epochs);
+  return OneCycle(o, step, steps_per_epoch * o.epochs);
+}
+
 }  // namespace srpose

@@ -17,4 +17,11 @@ struct OneCycleValues {
 
 OneCycleValues OneCycle(const TrainerOptions& options, int64_t step, int64_t total_steps);
 
+// The values for optimizer step `step` of a run of options.epochs x steps_per_epoch steps at
+// options.schedule's interval: "step" anneals over every step; "epoch" holds, through
+// epoch e, the value of point e of options.epochs, as the released OneCycleLR(epochs=E,
+// steps_per_epoch=1) stepped once per epoch (Lightning's default interval).
+OneCycleValues ScheduledOneCycle(const TrainerOptions& options, int64_t step,
+                                 int64_t steps_per_epoch);
+
 }  // namespace srpose

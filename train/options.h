@@ -3,7 +3,8 @@
 // The schedule is PyTorch's OneCycleLR (two phases, cosine annealing by default): the LR
 // rises from lr / div_factor to lr over the first pct_start of the steps, then falls to
 // lr / (div_factor * final_div_factor); with cycle_momentum, AdamW's beta1 moves the
-// opposite way between max_momentum and base_momentum.
+// opposite way between max_momentum and base_momentum. `schedule` picks the interval:
+// every optimizer step, or once per epoch as the released model was trained.
 #pragma once
 
 #include <string>
@@ -20,6 +21,7 @@ struct TrainerOptions {
   double detector_lr_scale = 0.1;
   int64_t seed = 0;
   double pct_start = 0.3;
+  std::string schedule = "step";  // 1cycle interval: "step" or "epoch"
   double div_factor = 25.0;
   double final_div_factor = 1e4;
   std::string anneal = "cos";
@@ -51,6 +53,8 @@ struct TrainerOptions {
             "LR factor of trainable SuperPoint weights (their own AdamW group)");
     v.Field("seed", seed, "seed of every random choice");
     v.Field("pct_start", pct_start, "fraction of the steps spent raising the LR");
+    v.Choice("schedule", schedule, {"step", "epoch"},
+             "1cycle interval: every optimizer step, or once per epoch (as released)");
     v.Field("div_factor", div_factor, "initial LR = lr / div_factor");
     v.Field("final_div_factor", final_div_factor, "final LR = initial LR / final_div_factor");
     v.Choice("anneal", anneal, {"cos", "linear"}, "annealing shape");

@@ -298,7 +298,7 @@ class Run {
     std::vector<size_t> indices;
     const int64_t B = s_.trainer.batch_size;
     for (int64_t k = 0; k < B; ++k) indices.push_back(shard[(in_epoch * B + k) % shard.size()]);
-    const OneCycleValues schedule = OneCycle(s_.trainer, step_, total_steps_);
+    const OneCycleValues schedule = ScheduledOneCycle(s_.trainer, step_, steps_per_epoch_);
     SetSchedule(schedule);
     optimizer_->zero_grad();
     // With a trainable detector this runs SuperPoint, so it comes after zero_grad.
