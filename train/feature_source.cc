@@ -1,8 +1,10 @@
 #include "train/feature_source.h"
 
+#include <array>
 #include <atomic>
 #include <exception>
 #include <mutex>
+#include <random>
 #include <thread>
 
 namespace srpose {
@@ -66,15 +68,44 @@ std::vector<PairFeatures> FeatureSource::GetBatch(const std::vector<size_t>& ind
 
 namespace srpose {
 
+namespace {
+
+// The 32-bit halves of (seed, epoch, pair) and the view: std::seed_seq reads 32-bit words.
+std::array<uint32_t, 7> SeedWords(uint64_t seed, uint64_t epoch, uint64_t pair, int which) {
+  const auto lo = [](uint64_t v) { return static_cast<uint32_t>(v); };
+  const auto hi = [](uint64_t v) { return static_cast<uint32_t>(v >> 32); };
+  return {
+      lo(seed), hi(seed), lo(epoch), hi(epoch), lo(pair), hi(pair), static_cast<uint32_t>(which)};
+}
+
+}  // namespace
+
+cv::Mat AugmentedViewImage(const PairView& view, const AugmentOptions& options, uint64_t seed,
+                           int64_t epoch, size_t pair, int which) {
+  cv::Mat image = LoadViewImage(view).clone();
+  const auto words = SeedWords(seed, static_cast<uint64_t>(epoch), pair, which);
+  std::seed_seq seq(words.begin(), words.end());
+  std::mt19937_64 rng(seq);
+  AugmentImage(&image, &rng, options);
+  return image;
+}
+
 DetectedFeatureSource::DetectedFeatureSource(std::unique_ptr<PairDataset> dataset,
                                              const Detector& detector, const std::string& cache_dir,
-                                             int samples_per_subset)
+                                             int samples_per_subset,
+                                             const AugmentOptions& augmentation)
     : dataset_(std::move(dataset)),
       detector_(detector),
       cache_(cache_dir, detector),
-      samples_per_subset_(samples_per_subset) {}
+      samples_per_subset_(samples_per_subset),
+      augmentation_(augmentation) {}
 
-Features DetectedFeatureSource::ViewFeatures(const PairView& view, size_t index, int which) const {
+Features DetectedFeatureSource::ViewFeatures(const PairSample& sample, size_t index,
+                                             int which) const {
+  if (augmentation_.Applies(sample)) {
+    return detector_.DetectOne(augmentation_.Image(sample, index, which));
+  }
+  const PairView& view = which == 0 ? sample.view0 : sample.view1;
   if (!view.image_path.empty() && view.image.empty()) return cache_.GetOrCompute(view.image_path);
   SRPOSE_CHECK(!view.image.empty(), "pair ", index, ": view ", which,
                " has neither an image nor a path");
@@ -88,8 +119,8 @@ PairFeatures DetectedFeatureSource::Get(size_t index) const {
     if (it != memo_.end()) return it->second;
   }
   const PairSample sample = dataset_->Get(index);
-  const Features f0 = ViewFeatures(sample.view0, index, 0);
-  const Features f1 = ViewFeatures(sample.view1, index, 1);
+  const Features f0 = ViewFeatures(sample, index, 0);
+  const Features f1 = ViewFeatures(sample, index, 1);
   SRPOSE_CHECK(f0.keypoints.size(0) > 0 && f1.keypoints.size(0) > 0, "pair ", sample.id,
                ": the detector found no keypoints in view ", f0.keypoints.size(0) == 0 ? 0 : 1);
   PairFeatures pair =
@@ -116,8 +147,12 @@ void DetectedFeatureSource::Warm(int workers, const std::string& label, size_t l
 
 EndToEndFeatureSource::EndToEndFeatureSource(std::unique_ptr<PairDataset> dataset,
                                              const TrainableSuperPoint& detector,
-                                             int samples_per_subset)
-    : dataset_(std::move(dataset)), detector_(detector), samples_per_subset_(samples_per_subset) {}
+                                             int samples_per_subset,
+                                             const AugmentOptions& augmentation)
+    : dataset_(std::move(dataset)),
+      detector_(detector),
+      samples_per_subset_(samples_per_subset),
+      augmentation_(augmentation) {}
 
 EndToEndFeatureSource::LoadedPair EndToEndFeatureSource::Load(size_t index) const {
   LoadedPair pair;
@@ -127,7 +162,10 @@ EndToEndFeatureSource::LoadedPair EndToEndFeatureSource::Load(size_t index) cons
     PairView& view = *views[v];
     SRPOSE_CHECK(!view.image.empty() || !view.image_path.empty(), "pair ", index, ": view ", v,
                  " has neither an image nor a path");
-    const cv::Mat image = view.image.empty() ? ReadImage(view.image_path) : view.image;
+    const cv::Mat image = augmentation_.Applies(pair.sample)
+                              ? augmentation_.Image(pair.sample, index, v)
+                          : view.image.empty() ? ReadImage(view.image_path)
+                                               : view.image;
     features::CheckImage(image, view.image_path.empty()
                                     ? "pair " + std::to_string(index) + " view " + std::to_string(v)
                                     : view.image_path);
@@ -177,7 +215,8 @@ std::unique_ptr<FeatureSource> MakeEndToEndSource(const DataOptions& data, const
                "detector.trainable needs images; data.name synthetic_keypoints has none");
   auto dataset = MakeDataset(data, split);
   const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;
-  return std::make_unique<EndToEndFeatureSource>(std::move(dataset), detector, per_subset);
+  return std::make_unique<EndToEndFeatureSource>(std::move(dataset), detector, per_subset,
+                                                 data.augmentation);
 }
 
 std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const std::string& split,
@@ -190,7 +229,7 @@ std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const 
   auto dataset = MakeDataset(data, split);
   const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;
   return std::make_unique<DetectedFeatureSource>(std::move(dataset), *detector, cache_dir,
-                                                 per_subset);
+                                                 per_subset, data.augmentation);
 }
 
 }  // namespace srpose

@@ -2,6 +2,7 @@
 // (already detected, usually through the feature cache) with K, sizes and ground truth.
 #pragma once
 
+#include <atomic>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -26,6 +27,9 @@ class FeatureSource {
   virtual int descriptor_dim() const = 0;
   // Pairs `indices` in order, fetched with `workers` threads (default: Get per pair).
   virtual std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices, int workers) const;
+  // Called by the trainer before each epoch: pairs marked for augmentation get that epoch's
+  // pixels from then on (sources of images; the others have nothing to augment).
+  virtual void StartEpoch(uint64_t /*seed*/, int64_t /*epoch*/) const {}
 };
 
 class SyntheticKeypointSource : public FeatureSource {
@@ -54,14 +58,44 @@ std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
 
 namespace srpose {
 
+// The pixels of view `which` (0, 1) of training pair `pair` in epoch `epoch` of a run
+// seeded with `seed`: the image through AugmentImage, from a generator seeded by these four
+// numbers alone, so that neither the loading thread, the batch nor a resume changes them.
+cv::Mat AugmentedViewImage(const PairView& view, const AugmentOptions& options, uint64_t seed,
+                           int64_t epoch, size_t pair, int which);
+
+// The training augmentation of a source's pairs (PairSample::augment: Matterport and
+// map-free training pairs, DataOptions::augment). No pair is augmented before the first
+// Start(): validation and Warm() see the stored images (and their feature cache).
+class EpochAugmentation {
+ public:
+  explicit EpochAugmentation(const AugmentOptions& options) : options_(options) {}
+  void Start(uint64_t seed, int64_t epoch) {
+    seed_ = seed;
+    epoch_ = epoch;
+  }
+  bool Applies(const PairSample& sample) const { return sample.augment && epoch_ >= 0; }
+  cv::Mat Image(const PairSample& sample, size_t pair, int which) const {
+    return AugmentedViewImage(which == 0 ? sample.view0 : sample.view1, options_, seed_, epoch_,
+                              pair, which);
+  }
+
+ private:
+  AugmentOptions options_;
+  std::atomic<uint64_t> seed_{0};
+  std::atomic<int64_t> epoch_{-1};
+};
+
 // Pairs of a PairDataset run through a frozen detector. Images on disk go through the
 // on-disk FeatureCache (cache_dir); rendered pairs (no path) are detected once and kept in
 // memory, so later epochs neither render nor detect. Warm() detects every pair up front with
-// `workers` threads and a progress bar.
+// `workers` threads and a progress bar. Augmented training pairs are detected afresh in
+// every epoch, on that epoch's pixels.
 class DetectedFeatureSource : public FeatureSource {
  public:
   DetectedFeatureSource(std::unique_ptr<PairDataset> dataset, const Detector& detector,
-                        const std::string& cache_dir, int samples_per_subset);
+                        const std::string& cache_dir, int samples_per_subset,
+                        const AugmentOptions& augmentation);
   size_t Size() const override { return dataset_->Size(); }
   PairFeatures Get(size_t index) const override;
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
@@ -69,9 +103,10 @@ class DetectedFeatureSource : public FeatureSource {
   int descriptor_dim() const override { return detector_.descriptor_dim(); }
   void Warm(int workers, const std::string& label, size_t limit = 0) const;
   const PairDataset& dataset() const { return *dataset_; }
+  void StartEpoch(uint64_t seed, int64_t epoch) const override { augmentation_.Start(seed, epoch); }
 
  private:
-  Features ViewFeatures(const PairView& view, size_t index, int which) const;
+  Features ViewFeatures(const PairSample& sample, size_t index, int which) const;
 
   std::unique_ptr<PairDataset> dataset_;
   const Detector& detector_;
@@ -79,6 +114,7 @@ class DetectedFeatureSource : public FeatureSource {
   int samples_per_subset_;
   mutable std::mutex memo_mutex_;
   mutable std::map<size_t, PairFeatures> memo_;  // rendered pairs (no file to cache)
+  mutable EpochAugmentation augmentation_;
 };
 
 // Pairs of a PairDataset detected inside the training step by a TrainableSuperPoint
@@ -88,7 +124,7 @@ class DetectedFeatureSource : public FeatureSource {
 class EndToEndFeatureSource : public FeatureSource {
  public:
   EndToEndFeatureSource(std::unique_ptr<PairDataset> dataset, const TrainableSuperPoint& detector,
-                        int samples_per_subset);
+                        int samples_per_subset, const AugmentOptions& augmentation);
   size_t Size() const override { return dataset_->Size(); }
   PairFeatures Get(size_t index) const override { return GetBatch({index}, 1).front(); }
   std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
@@ -96,6 +132,7 @@ class EndToEndFeatureSource : public FeatureSource {
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
   int SamplesPerSubset() const override { return samples_per_subset_; }
   int descriptor_dim() const override { return superpoint::kDescriptorDim; }
+  void StartEpoch(uint64_t seed, int64_t epoch) const override { augmentation_.Start(seed, epoch); }
 
  private:
   struct LoadedPair {
@@ -108,6 +145,7 @@ class EndToEndFeatureSource : public FeatureSource {
   std::unique_ptr<PairDataset> dataset_;
   const TrainableSuperPoint& detector_;
   int samples_per_subset_;
+  mutable EpochAugmentation augmentation_;
 };
 
 // The feature source `data` describes for a split: synthetic_keypoints directly, every

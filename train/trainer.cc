@@ -161,6 +161,7 @@ class Run {
     Accumulator acc;
     while (step_ < total_steps_) {
       const int64_t epoch = step_ / steps_per_epoch_;
+      s_.train->StartEpoch(static_cast<uint64_t>(s_.trainer.seed), epoch);
       const std::vector<size_t> shard = sampler_.Shard(epoch, rank_, world_);
       for (int64_t in_epoch = step_ % steps_per_epoch_; in_epoch < steps_per_epoch_; ++in_epoch) {
         TrainStep(shard, in_epoch, &acc);
