@@ -18,9 +18,9 @@ namespace {
 
 constexpr int kPairs = 4;
 
-// cached_set_{train,val}.json and 640x480 textured images of kPairs pairs.
-std::string WriteMatterport() {
-  const std::string root = testing::TempDir() + "/mp3d";
+// cached_set_{train,val}.json and 640x480 textured images of kPairs pairs under dir/mp3d.
+std::string WriteMatterport(const std::string& dir) {
+  const std::string root = dir + "/mp3d";
   const std::string prefix = "/Pool1/users/jinlinyi/dataset/mp3d_rpnet_v4_sep20/rgb/house";
   nlohmann::json data = nlohmann::json::array();
   for (int i = 0; i < kPairs; ++i) {
@@ -52,7 +52,8 @@ bool SamePixels(const cv::Mat& a, const cv::Mat& b) {
 }
 
 TEST(TrainingAugmentation, PixelsDependOnSeedEpochAndPairOnly) {
-  const PairSample sample = MakeDataset(Matterport(WriteMatterport(), true), "train")->Get(0);
+  const std::string root = WriteMatterport(testing::TempDir());
+  const PairSample sample = MakeDataset(Matterport(root, true), "train")->Get(0);
   ASSERT_TRUE(sample.augment);
   const AugmentOptions options;
   const cv::Mat stored = LoadViewImage(sample.view0);
@@ -70,15 +71,15 @@ TEST(TrainingAugmentation, PixelsDependOnSeedEpochAndPairOnly) {
 }
 
 TEST(TrainingAugmentation, FeatureSourceDetectsEachEpochsPixelsOnlyWhenOn) {
-  const std::string root = WriteMatterport();
+  const std::string dir = testing::TempDir(), root = WriteMatterport(dir);
   DetectorOptions d;
   d.name = "sift";
   d.max_keypoints = 64;
   d.resize = "none";
   const auto detector = MakeDetector(d, {});
   for (const bool augment : {true, false}) {
-    const auto source = MakeFeatureSource(Matterport(root, augment), "train", detector.get(),
-                                          testing::TempDir() + "/cache");
+    const auto source =
+        MakeFeatureSource(Matterport(root, augment), "train", detector.get(), dir + "/cache");
     const PairFeatures before = source->Get(1);  // no epoch started: the stored pixels
     source->StartEpoch(0, 0);
     const PairFeatures epoch0 = source->Get(1);
@@ -115,7 +116,7 @@ std::vector<std::string> TrainRows(const std::string& run) {
 }
 
 TEST(TrainingAugmentation, ResumedRunSeesTheUninterruptedPixels) {
-  const std::string root = WriteMatterport(), dir = testing::TempDir();
+  const std::string dir = testing::TempDir(), root = WriteMatterport(dir);
   const std::string common =
       " --no-progress --threads 1 --set data.name=matterport data.root=" + root +
       " detector.name=sift detector.max_keypoints=64 detector.resize=none model.n_layers=1"
