@@ -8,8 +8,9 @@ The paper's tables are scripts/paper_tables.json (taken from tests/data/paper/pa
 Ours come from three places, and a table whose source is missing still prints, with
 "not run here: <what is missing>" where our row would be:
 - runs: DATA_ROOT (default: data/ of the repository) holds the datasets in the folders of
-  the configs' data.root: scannet/, megadepth/, mp3d/, ho3d/, lm/, mapfree/, each with its
-  official test assets where the loader looks by default (e.g. scannet/scannet_test_1500).
+  the configs' data.root (docs/DATA.md layouts): scannet/, megadepth/, mp3d/, ho3d/, lm/,
+  mapfree/, each with its official test assets where the loader looks by default (e.g.
+  scannet/scannet_test_1500).
   CKPT_DIR (default: checkpoints/released) holds the released Lightning checkpoints; a file
   belongs to a benchmark when a word of its name is the benchmark's name (scannet,
   megadepth, matterport|mp3d, ho3d, linemod|lm, mapfree|map-free), e.g.
