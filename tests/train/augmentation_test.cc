@@ -9,8 +9,8 @@
 
 #include "srpose/features/detector.h"
 #include "srpose/features/options.h"
+#include "testing/dataset_fixtures.h"
 #include "testing/testing.h"
-#include "tests/datasets/fixtures.h"
 #include "train/feature_source.h"
 
 namespace srpose {
