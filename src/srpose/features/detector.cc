@@ -15,6 +15,8 @@
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/pickle_check.h"
+#include "srpose/features/aliked.h"
+#include "srpose/features/disk.h"
 #include "srpose/features/opencv_detectors.h"
 #include "srpose/features/superpoint.h"
 
@@ -104,10 +106,11 @@ std::string HashTensors(const TensorMap& tensors) {
 
 }  // namespace features
 
-std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options,
-                                       const TensorMap& superpoint_weights) {
+std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options, const TensorMap& weights) {
   options.Check();
-  if (options.name == "superpoint") return MakeSuperPointDetector(options, superpoint_weights);
+  if (options.name == "superpoint") return MakeSuperPointDetector(options, weights);
+  if (options.name == "disk") return MakeDiskDetector(options, weights);
+  if (options.name == "aliked") return MakeAlikedDetector(options, weights);
   if (options.name == "sift") return MakeSiftDetector(options);
   if (options.name == "orb") return MakeOrbDetector(options);
   throw ConfigError("name", "unknown detector '" + options.name + "'");

@@ -9,7 +9,8 @@
 //
 // Image conversion (SPEC.md "SuperPoint"): 8-bit values / 255, 16-bit / 65535, float as
 // given; colour is BGR (BGRA: alpha dropped) and grey = 0.299 R + 0.587 G + 0.114 B in
-// float32. SIFT and ORB see that grey image rounded back to 8 bits.
+// float32. SIFT and ORB see that grey image rounded back to 8 bits. DISK and ALIKED see
+// RGB (grey repeated three times), each value divided by 255 (65535) in float32.
 //
 // Thread safety: Detect is const and keeps no state between calls, so one detector serves
 // concurrent callers (SuperPoint runs its frozen modules under a per-call NoGradGuard;
@@ -33,7 +34,8 @@ using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Features {
   torch::Tensor keypoints;    // [N, 2] float32 (x, y) pixels of the original image
-  torch::Tensor scores;       // [N] float32, sorted descending
+  // [N] float32, sorted descending; DISK keeps kornia's raster order (by y, then x).
+  torch::Tensor scores;
   torch::Tensor descriptors;  // [N, D] float32
   int width = 0;              // original image size
   int height = 0;
@@ -56,10 +58,10 @@ class Detector {
   virtual std::string fingerprint() const = 0;
 };
 
-// superpoint (needs `superpoint_weights`: conv1a.weight ... convDb.bias), sift or orb.
+// superpoint, disk or aliked (each needs its `weights`: the extractor tensors of a file from
+// scripts/convert_superpoint.py, convert_disk.py or convert_aliked.py), sift or orb.
 // options.Check() is called first.
-std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options,
-                                       const TensorMap& superpoint_weights);
+std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options, const TensorMap& weights);
 
 // The `extractor` tensors of an srpose checkpoint: a converted released checkpoint, a
 // native one, or an extractor-only file from scripts/convert_superpoint.py. Throws naming

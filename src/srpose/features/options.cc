@@ -16,6 +16,11 @@ std::pair<int, int> DetectorOptions::ResizeTarget() const {
   return {w, h};
 }
 
+int DetectorOptions::DescriptorDim() const {
+  if (name == "aliked") return aliked_model == "aliked-t16" ? 64 : 128;
+  return name == "sift" || name == "disk" ? 128 : 256;
+}
+
 std::string DetectorOptions::Fingerprint() const {
   DetectorOptions copy = *this;
   copy.device.clear();

@@ -11,10 +11,13 @@ struct DetectorOptions {
   std::string name = "superpoint";
   // 1024 for training, 2048 for evaluation in the paper.
   int max_keypoints = 1024;
-  // Minimum score (SuperPoint probability, SIFT / ORB response); SRPose uses 0.
+  // Minimum score (SuperPoint / ALIKED probability, DISK logit, SIFT / ORB response); SRPose
+  // uses 0, which for ALIKED selects the released top-k path.
   double threshold = 0.0;
-  int nms_radius = 4;  // SuperPoint only; SIFT and ORB do their own suppression
-  int border = 4;      // keypoints closer than this to an image border are dropped
+  // SuperPoint only: DISK (5x5 window) and ALIKED (radius 2) keep their released values,
+  // SIFT and ORB do their own suppression.
+  int nms_radius = 4;
+  int border = 4;  // SuperPoint, SIFT, ORB: keypoints closer than this to a border are dropped
   // "WxH" (default 640x480 as the paper) or "none" to detect on the image as it is.
   std::string resize = "640x480";
   bool root_sift = false;
@@ -24,10 +27,12 @@ struct DetectorOptions {
   // End to end training (srpose train): the SuperPoint weights the pose loss trains.
   // none keeps the detector frozen, as the paper does, and its features cached.
   std::string trainable = "none";
+  // ALIKED variant (the released weight files aliked-t16.pth ... aliked-n32.pth).
+  std::string aliked_model = "aliked-n16";
 
   template <class V>
   void Visit(V& v) {
-    v.Choice("name", name, {"superpoint", "sift", "orb"}, "detector");
+    v.Choice("name", name, {"superpoint", "sift", "orb", "disk", "aliked"}, "detector");
     v.Field("max_keypoints", max_keypoints, "keypoints kept per image (top-k by score)");
     v.Field("threshold", threshold, "minimum detection score");
     v.Field("nms_radius", nms_radius, "non-maximum suppression radius (pixels)");
@@ -39,13 +44,17 @@ struct DetectorOptions {
     v.Choice("trainable", trainable, {"none", "descriptor_head", "all"},
              "train SuperPoint with the pose loss: none (frozen, cached features), "
              "descriptor_head (convDa, convDb) or all (encoder too; scores stay frozen)");
+    v.Choice("aliked_model", aliked_model,
+             {"aliked-n16", "aliked-t16", "aliked-n16rot", "aliked-n32"}, "ALIKED variant");
   }
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
   std::pair<int, int> ResizeTarget() const;
   // superpoint 256, sift 128, orb 256 (its 256 bits unpacked to +-1/16, so that the cosine
-  // of two ORB descriptors is 1 - 2 hamming / 256).
-  int DescriptorDim() const { return name == "sift" ? 128 : 256; }
+  // of two ORB descriptors is 1 - 2 hamming / 256), disk 128, aliked 128 (aliked-t16 64).
+  int DescriptorDim() const;
+  // Whether the detector runs a network whose weights it needs (superpoint, disk, aliked).
+  bool HasWeights() const { return name == "superpoint" || name == "disk" || name == "aliked"; }
   // The fields that change the detector's output as one string (device, trainable and the
   // weights path left out: a detector adds a hash of the weights themselves); the cache keys on it.
   std::string Fingerprint() const;
