@@ -34,7 +34,8 @@ using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Features {
   torch::Tensor keypoints;    // [N, 2] float32 (x, y) pixels of the original image
-  // [N] float32, sorted descending; DISK keeps kornia's raster order (by y, then x).
+  // [N] float32, sorted descending; DISK keeps kornia's raster order (by y, then x), ALIKED
+  // the order of its integer maxima's scores (its scores are sampled at the refined points).
   torch::Tensor scores;
   torch::Tensor descriptors;  // [N, D] float32
   int width = 0;              // original image size

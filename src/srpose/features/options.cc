@@ -37,6 +37,10 @@ void DetectorOptions::Check() const {
   CheckKey(threshold >= 0 && threshold < 1, "threshold", threshold, "must be in [0, 1)");
   CheckKey(trainable == "none" || name == "superpoint", "trainable", trainable,
            "needs detector.name superpoint (" + name + " has no weights to train)");
+  const bool known_aliked = aliked_model == "aliked-n16" || aliked_model == "aliked-t16" ||
+                            aliked_model == "aliked-n16rot" || aliked_model == "aliked-n32";
+  CheckKey(known_aliked, "aliked_model", aliked_model,
+           "must be aliked-n16, aliked-t16, aliked-n16rot or aliked-n32");
   ResizeTarget();
 }
 

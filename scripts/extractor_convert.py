@@ -1,0 +1,80 @@
+"""What scripts/convert_disk.py and scripts/convert_aliked.py share: reading a published
+weight file, checking its tensors against the expected names and shapes, and writing the
+srpose extractor file that `srpose detect --checkpoint` and `detector.weights` read:
+{"format": "srpose", "version": 1, "kind": "extractor", "detector": NAME, "model": VARIANT,
+ "extractor": {name: tensor}, "config": ""} (torch.save zip).
+
+Every refusal is one line `PROG: FILE: why` on stderr and exit status 1, with nothing written.
+"""
+import os
+import sys
+
+
+def fail(prog, message):
+    print(f"{prog}: {message}", file=sys.stderr)
+    sys.exit(1)
+
+
+def read_state_dict(path):
+    """The one place that unpickles a published weight file."""
+    import torch
+
+    return torch.load(path, map_location="cpu")
+
+
+def load(prog, src):
+    if not os.path.isfile(src):
+        fail(prog, f"{src}: no such file")
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        fail(prog, "python3-torch is missing; run with Debian's /usr/bin/python3")
+    try:
+        return read_state_dict(src)
+    except Exception as e:  # any unreadable input ends with one line
+        first = str(e).splitlines()[0] if str(e) else ""
+        fail(prog, f"{src}: cannot read as a torch file ({type(e).__name__}: {first})")
+
+
+def check_tensors(prog, src, state, shapes, what):
+    """Tensors of `state` named in `shapes` (name -> shape), float32 except integer buffers."""
+    import torch
+
+    if not isinstance(state, dict):
+        fail(prog, f"{src}: not a {what} state dict (got {type(state).__name__})")
+    missing = sorted(set(shapes) - set(state))
+    if missing:
+        fail(prog, f"{src}: not a {what} state dict: missing {', '.join(missing[:4])}"
+                   f"{' ...' if len(missing) > 4 else ''}")
+    unexpected = sorted(set(state) - set(shapes))
+    if unexpected:
+        fail(prog, f"{src}: not a {what} state dict: unexpected {', '.join(map(str, unexpected[:4]))}"
+                   f"{' ...' if len(unexpected) > 4 else ''}")
+    out = {}
+    for name, shape in shapes.items():
+        value = state[name]
+        if not isinstance(value, torch.Tensor) or tuple(value.shape) != tuple(shape):
+            got = tuple(value.shape) if isinstance(value, torch.Tensor) else type(value).__name__
+            fail(prog, f"{src}: {name} has shape {got}, expected {tuple(shape)}")
+        if value.is_floating_point():
+            value = value.detach().to(torch.float32)
+        elif not name.endswith("num_batches_tracked"):
+            fail(prog, f"{src}: {name} is {value.dtype}, expected floating point")
+        out[name] = value.clone().contiguous()
+    return out
+
+
+def write(prog, dst, detector, model, tensors):
+    import torch
+
+    out = {"format": "srpose", "version": 1, "kind": "extractor", "detector": detector,
+           "model": model, "extractor": tensors, "config": ""}
+    tmp = f"{dst}.tmp.{os.getpid()}"
+    try:
+        torch.save(out, tmp)
+        os.replace(tmp, dst)
+    except (OSError, RuntimeError) as e:  # torch.save reports a missing folder as RuntimeError
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        fail(prog, f"{dst}: cannot write ({getattr(e, 'strerror', None) or str(e).splitlines()[0]})")
+    print(f"wrote {dst}: {len(tensors)} {model} tensors")

@@ -1,0 +1,104 @@
+// ALIKED: parity with LightGlue's aliked.py (tests/data/detectors), torchvision's
+// deform_conv2d semantics, the parameter names of every variant, and refused weights.
+#include "srpose/features/aliked.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "features/detector_fixtures.h"
+
+namespace srpose {
+namespace {
+
+struct AlikedCase {
+  std::string file, model, weights;
+};
+void PrintTo(const AlikedCase& c, std::ostream* os) { *os << c.file; }
+
+class AlikedReference : public ::testing::TestWithParam<AlikedCase> {
+ protected:
+  void SetUp() override { testing::ReseedForTest(); }
+};
+
+TEST_P(AlikedReference, MatchesTheReleasedImplementation) {
+  const auto& param = GetParam();
+  const auto c = testing::LoadDetectorCase(param.file);
+  const Features f = testing::RunCase(c, "aliked", param.model, param.weights);
+  // keypoints_forward: ALIKED.forward's pixels, what SRPose's model reads; `keypoints` went
+  // through extract()'s (k + 0.5) - 0.5 as well (an ulp apart).
+  for (const char* key : {"keypoints", "keypoints_forward"}) {
+    testing::ExpectParity(param.file + " " + key,
+                          testing::CompareWithReference(f, c.Get(key), c.Get("scores"),
+                                                        c.Get("descriptors")));
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, AlikedReference,
+                         ::testing::Values(AlikedCase{"aliked_n16_io.npz", "aliked-n16",
+                                                      "aliked_n16.ckpt"},
+                                           AlikedCase{"aliked_t16_io.npz", "aliked-t16",
+                                                      "aliked_t16.ckpt"}),
+                         [](const auto& info) {
+                           return info.param.file.substr(0, info.param.file.find('.'));
+                         });
+
+TEST(DeformConv, ZeroOffsetsAreTheRegularConvolution) {
+  testing::ReseedForTest();
+  const auto x = torch::randn({2, 5, 7, 9}), w = torch::randn({4, 5, 3, 3});
+  const auto want = torch::conv2d(x, w, {}, 1, 1);
+  EXPECT_LT(testing::MaxAbsDiff(aliked::DeformConv3x3(x, torch::zeros({2, 18, 7, 9}), w), want),
+            1e-4);
+}
+
+TEST(DeformConv, AnIntegerOffsetShiftsTheTapAndReadsZeroOutside) {
+  // One channel, a 1 at the centre tap only: output(y, x) = input at (y + dy, x + dx).
+  auto x = torch::arange(20, torch::kFloat32).view({1, 1, 4, 5});
+  auto w = torch::zeros({1, 1, 3, 3});
+  w[0][0][1][1] = 1;
+  auto offset = torch::zeros({1, 18, 4, 5});
+  offset[0][8].fill_(1.0f);   // tap 4 (centre): dy = channel 8
+  offset[0][9].fill_(-2.5f);  // dx = channel 9: halfway between two columns
+  const auto y = aliked::DeformConv3x3(x, offset, w)[0][0];
+  // (0, 3) reads row 1 at column 0.5: (5 + 6) / 2; at (0, 1) both columns are outside.
+  EXPECT_FLOAT_EQ(y[0][3].item<float>(), 5.5f);
+  EXPECT_FLOAT_EQ(y[0][2].item<float>(), 0.5f * 5);  // column -0.5: half of column 0
+  EXPECT_FLOAT_EQ(y[0][1].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(y[3][4].item<float>(), 0.0f);      // row 4 is outside
+}
+
+TEST(AlikedNet, ParameterNamesAndShapesAreTheReleasedStateDicts) {
+  for (const auto& [model, agg] :
+       std::vector<std::pair<std::string, std::vector<int64_t>>>{{"aliked-t16", {16, 64, 64}},
+                                                                 {"aliked-n16", {16, 128, 128}},
+                                                                 {"aliked-n16rot", {16, 128, 128}},
+                                                                 {"aliked-n32", {32, 128, 128}}}) {
+    AlikedNet net(model);
+    const auto params = net->named_parameters();
+    const auto buffers = net->named_buffers();
+    EXPECT_EQ(params.size() + buffers.size(), 76u) << model;
+    EXPECT_EQ(params["desc_head.agg_weights"].sizes(), torch::IntArrayRef(agg)) << model;
+    EXPECT_TRUE(params.contains("block3.conv1.offset_conv.weight")) << model;
+    EXPECT_TRUE(params.contains("block2.conv1.weight")) << model;
+    EXPECT_TRUE(params.contains("score_head.6.weight")) << model;
+    EXPECT_TRUE(buffers.contains("block4.bn2.num_batches_tracked")) << model;
+  }
+}
+
+TEST(AlikedDetector, RefusesWeightsOfAnotherVariantNamingTheTensor) {
+  DetectorOptions options;
+  options.name = "aliked";
+  options.aliked_model = "aliked-n16";
+  try {
+    MakeDetector(options, LoadExtractorWeights(testing::DetectorData("aliked_t16.ckpt")));
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("aliked-n16 weights: tensor 'block1."), std::string::npos)
+        << e.what();
+  }
+  DetectorOptions bad = options;
+  bad.aliked_model = "aliked-x";
+  EXPECT_THROW(bad.Check(), Error);
+}
+
+}  // namespace
+}  // namespace srpose
