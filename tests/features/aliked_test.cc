@@ -34,10 +34,20 @@ TEST_P(AlikedReference, MatchesTheReleasedImplementation) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, AlikedReference,
-                         ::testing::Values(AlikedCase{"aliked_n16_io.npz", "aliked-n16",
-                                                      "aliked_n16.ckpt"},
-                                           AlikedCase{"aliked_t16_io.npz", "aliked-t16",
-                                                      "aliked_t16.ckpt"}),
+                         ::testing::Values(
+                             // the shared gray 320x240 cases
+                             AlikedCase{"aliked_n16_io.npz", "aliked-n16", "aliked_n16.ckpt"},
+                             AlikedCase{"aliked_t16_io.npz", "aliked-t16", "aliked_t16.ckpt"},
+                             // colour, odd sizes (uneven replicate padding), SRPose's size
+                             AlikedCase{"aliked_n16_colour_203x157.npz", "aliked-n16",
+                                        "aliked_n16.ckpt"},
+                             AlikedCase{"aliked_n32_colour_250x190.npz", "aliked-n32",
+                                        "aliked_n32.ckpt"},
+                             AlikedCase{"aliked_t16_colour_640x480.npz", "aliked-t16",
+                                        "aliked_t16.ckpt"},
+                             // 512 asked, fewer maxima: topk fills up with zero-score pixels
+                             AlikedCase{"aliked_n16_fewer_64x48.npz", "aliked-n16",
+                                        "aliked_n16.ckpt"}),
                          [](const auto& info) {
                            return info.param.file.substr(0, info.param.file.find('.'));
                          });

@@ -29,7 +29,22 @@ TEST_P(DiskReference, MatchesTheReleasedImplementation) {
   EXPECT_TRUE(torch::equal(f.keypoints, f.keypoints.round()));
 }
 
-INSTANTIATE_TEST_SUITE_P(Fixtures, DiskReference, ::testing::Values("disk_io.npz"));
+// The shared gray 320x240 case, a colour image of an odd size (padded to 208x160), and one
+// with fewer candidates than asked (kornia then drops the weakest: 49 of 50).
+INSTANTIATE_TEST_SUITE_P(Fixtures, DiskReference,
+                         ::testing::Values("disk_io.npz", "disk_colour_203x157.npz",
+                                           "disk_fewer_64x48.npz"),
+                         [](const auto& info) { return info.param.substr(0, info.param.find('.')); });
+
+TEST(DiskReferenceColour, SwappingRedAndBlueChangesTheKeypoints) {
+  // The colour case catches a port that reads the channels in the wrong order.
+  auto c = testing::LoadDetectorCase("disk_colour_203x157.npz");
+  cv::cvtColor(c.image, c.image, cv::COLOR_BGR2RGB);
+  const auto p = testing::CompareWithReference(testing::RunCase(c, "disk", "", "disk.ckpt"),
+                                               c.Get("keypoints"), c.Get("scores"),
+                                               c.Get("descriptors"));
+  EXPECT_LT(p.matched, p.want * 9 / 10);
+}
 
 TEST(DiskSelect, KeepsWindowMaximaAboveTheThresholdInRasterOrder) {
   // 3 maxima (one on the border), a plateau (first in row-major order wins) and one
