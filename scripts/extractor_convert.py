@@ -41,14 +41,14 @@ def check_tensors(prog, src, state, shapes, what):
     import torch
 
     if not isinstance(state, dict):
-        fail(prog, f"{src}: not a {what} state dict (got {type(state).__name__})")
+        fail(prog, f"{src}: not {what} weights (got {type(state).__name__})")
     missing = sorted(set(shapes) - set(state))
     if missing:
-        fail(prog, f"{src}: not a {what} state dict: missing {', '.join(missing[:4])}"
+        fail(prog, f"{src}: not {what} weights: missing {', '.join(missing[:4])}"
                    f"{' ...' if len(missing) > 4 else ''}")
     unexpected = sorted(set(state) - set(shapes))
     if unexpected:
-        fail(prog, f"{src}: not a {what} state dict: unexpected {', '.join(map(str, unexpected[:4]))}"
+        fail(prog, f"{src}: not {what} weights: unexpected {', '.join(map(str, unexpected[:4]))}"
                    f"{' ...' if len(unexpected) > 4 else ''}")
     out = {}
     for name, shape in shapes.items():

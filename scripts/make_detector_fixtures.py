@@ -6,7 +6,8 @@ Usage:
   make_detector_fixtures.py random-weights MODEL SEED IMAGE.png OUT.pth
   make_detector_fixtures.py case MODEL WEIGHTS.pth IMAGE.png SIZE N OUT.npz
 
-MODEL: disk, aliked-t16, aliked-n16, aliked-n16rot, aliked-n32. SIZE: WxH (cv2.resize
+MODEL: disk, aliked-t16, aliked-n16, aliked-n16rot, aliked-n32. WEIGHTS: a published-format
+file or its srpose conversion (tests/data/detectors/*.ckpt). SIZE: WxH (cv2.resize
 INTER_AREA of the uint8 RGB image) or none. N: max_num_keypoints (detection_threshold 0.0,
 as SRPose builds its extractors).
 
@@ -162,6 +163,8 @@ def case(model, weights, image_path, size, n, dst):
 
     utils = lightglue("utils")
     state = torch.load(weights, map_location="cpu")
+    if state.get("format") == "srpose":  # a converted file: back to the published layout
+        state = {"extractor": state["extractor"]} if model == "disk" else state["extractor"]
     extractor = build(model, state, n)
     rgb = read_rgb(image_path, size)
     image = utils.numpy_image_to_torch(rgb)

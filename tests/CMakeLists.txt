@@ -23,4 +23,7 @@ add_test(NAME Scripts.Sweep
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/sweep_test.py)
 add_test(NAME Scripts.ReproduceTablesSkipsMissing
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py)
-set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing PROPERTIES TIMEOUT 120)
+add_test(NAME Scripts.ConvertDetectors
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
+set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing Scripts.ConvertDetectors
+  PROPERTIES TIMEOUT 120)
