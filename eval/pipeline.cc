@@ -21,8 +21,8 @@ DetectorOptions TestDetector(const EvalJob& job, const std::string& name) {
   return d;
 }
 
-// SuperPoint weights: a fine-tuned extractor of the checkpoint, else detector.weights if
-// set, else the checkpoint's extractor tensors.
+// Detector weights (SuperPoint, DISK, ALIKED): a fine-tuned extractor of the checkpoint,
+// else detector.weights if set, else the checkpoint's extractor tensors.
 TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
   const TensorMap weights =
       checkpoint                     ? ChooseSuperPointWeights(checkpoint->extractor_state,
@@ -31,7 +31,7 @@ TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
       : job.detector.weights.empty() ? TensorMap{}
                                      : LoadExtractorWeights(job.detector.weights);
   SRPOSE_CHECK(!weights.empty(),
-               "eval: SuperPoint needs weights: give --checkpoint with extractor tensors or "
+               "eval: the detector needs weights: give --checkpoint with extractor tensors or "
                "detector.weights");
   return weights;
 }
@@ -72,7 +72,7 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
       model->to(device);
       const DetectorOptions d = SrposeDetector(job, *checkpoint);
       const TensorMap weights =
-          d.name == "superpoint" ? SuperPointWeights(job, checkpoint.get()) : TensorMap{};
+          d.HasWeights() ? SuperPointWeights(job, checkpoint.get()) : TensorMap{};
       methods.push_back(MakeSrposeMethod(model, MakeDetector(d, weights), device));
     } else if (name == "sift-ransac") {
       methods.push_back(MakeMatcherMethod(name, MakeDetector(TestDetector(job, "sift"), {}),

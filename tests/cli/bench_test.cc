@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "srpose/features/aliked.h"
+#include "srpose/features/disk.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -66,11 +68,19 @@ TEST(BenchCli, TrainStepReportsPairsPerSecond) {
 }
 
 TEST(BenchCli, DetectorsAndPipelines) {
-  for (const char* what : {"superpoint", "sift", "pair", "ransac"}) {
+  for (const char* what : {"superpoint", "sift", "disk", "aliked", "pair", "ransac"}) {
     const auto j = Bench(std::string("--what ") + what + " --keypoints 256 --layers 1 --runs 1");
     ExpectTimingFields(j, 1);
     EXPECT_EQ(j["what"], what);
   }
+  // The networks' convolutions at 640x480 (2 FLOPs per multiply-add).
+  EXPECT_NEAR(Bench("--what disk --runs 1 --warmup 0")["gflop"].get<double>(),
+              disk::ForwardFlops(640, 480) / 1e9, 1e-9);
+  const auto t16 = Bench(
+      "--what aliked --keypoints 100 --runs 1 --warmup 0 --set "
+      "detector.aliked_model=aliked-t16");
+  EXPECT_EQ(t16["model"], "aliked-t16");
+  EXPECT_LT(t16["gflop"].get<double>(), aliked::ForwardFlops("aliked-n16", 640, 480, 100) / 1e9);
 }
 
 TEST(BenchCli, RendererReportsPairsPerSecondPerTask) {

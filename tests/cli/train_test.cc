@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include "datasets/options.h"
 #include "datasets/pair.h"
@@ -229,6 +230,38 @@ TEST(TrainCli, DescriptorHeadRunLowersTheLossAndInferUsesTheFineTunedDetector) {
               loss.front(), loss.back(), to_tuned, to_before);
   EXPECT_LT(to_tuned, 1e-5);
   EXPECT_GT(to_before, 1e-4);
+}
+
+// DISK and ALIKED (the fixtures' weights) train a model of their descriptor width, the
+// checkpoint records the detector and keeps its weights, and infer serves it with them.
+TEST(TrainCli, DiskAndAlikedRunsRecordTheirDetectorAndInferServesThem) {
+  const std::string dir = testing::TempDir();
+  const InferPair pair = WritePair(dir);
+  const std::string data = testing::SourceDir() + "/tests/data/detectors/";
+  for (const auto& [name, extra, dim] : std::vector<std::tuple<std::string, std::string, int>>{
+           {"disk", " detector.weights=" + data + "disk.ckpt", 128},
+           {"aliked",
+            " detector.aliked_model=aliked-t16 detector.weights=" + data + "aliked_t16.ckpt",
+            64}}) {
+    const std::string run = dir + "/" + name;
+    int status = 0;
+    const std::string out = Train(std::string(kTinyImages).substr(6) + " detector.name=" + name +
+                                      extra + " trainer.batch_size=2 trainer.epochs=1 --out " + run,
+                                  &status);
+    ASSERT_EQ(status, 0) << out;
+    const Checkpoint ck = LoadCheckpoint(run + "/last.ckpt");
+    EXPECT_EQ(ck.features, name);
+    EXPECT_EQ(ck.model.descriptor_dim, dim);
+    EXPECT_FALSE(ck.extractor_state.empty());
+    std::string inferred;
+    status = testing::RunCommand(
+        testing::SrposeBinary() + " infer --json --threads 1 --checkpoint " + run +
+            "/last.ckpt --image0 " + pair.image0 + " --image1 " + pair.image1 + " --K0 " + pair.K0 +
+            " --K1 " + pair.K1 + kTinyImages + " detector.name=" + name + extra,
+        &inferred);
+    EXPECT_EQ(status, 0) << inferred;
+    EXPECT_NE(inferred.find("\"rotation\""), std::string::npos) << inferred;
+  }
 }
 
 TEST(TrainCli, TrainableDetectorNeedsSuperPointAndImages) {

@@ -27,30 +27,42 @@ TEST_P(AlikedReference, MatchesTheReleasedImplementation) {
   // keypoints_forward: ALIKED.forward's pixels, what SRPose's model reads; `keypoints` went
   // through extract()'s (k + 0.5) - 0.5 as well (an ulp apart).
   for (const char* key : {"keypoints", "keypoints_forward"}) {
-    testing::ExpectParity(param.file + " " + key,
-                          testing::CompareWithReference(f, c.Get(key), c.Get("scores"),
-                                                        c.Get("descriptors")));
+    testing::ExpectParity(
+        param.file + " " + key,
+        testing::CompareWithReference(f, c.Get(key), c.Get("scores"), c.Get("descriptors")));
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Fixtures, AlikedReference,
-                         ::testing::Values(
-                             // the shared gray 320x240 cases
-                             AlikedCase{"aliked_n16_io.npz", "aliked-n16", "aliked_n16.ckpt"},
-                             AlikedCase{"aliked_t16_io.npz", "aliked-t16", "aliked_t16.ckpt"},
-                             // colour, odd sizes (uneven replicate padding), SRPose's size
-                             AlikedCase{"aliked_n16_colour_203x157.npz", "aliked-n16",
-                                        "aliked_n16.ckpt"},
-                             AlikedCase{"aliked_n32_colour_250x190.npz", "aliked-n32",
-                                        "aliked_n32.ckpt"},
-                             AlikedCase{"aliked_t16_colour_640x480.npz", "aliked-t16",
-                                        "aliked_t16.ckpt"},
-                             // 512 asked, fewer maxima: topk fills up with zero-score pixels
-                             AlikedCase{"aliked_n16_fewer_64x48.npz", "aliked-n16",
-                                        "aliked_n16.ckpt"}),
-                         [](const auto& info) {
-                           return info.param.file.substr(0, info.param.file.find('.'));
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    Fixtures, AlikedReference,
+    ::testing::Values(
+        // the shared gray 320x240 cases
+        AlikedCase{"aliked_n16_io.npz", "aliked-n16", "aliked_n16.ckpt"},
+        AlikedCase{"aliked_t16_io.npz", "aliked-t16", "aliked_t16.ckpt"},
+        // colour, odd sizes (uneven replicate padding), SRPose's size
+        AlikedCase{"aliked_n16_colour_203x157.npz", "aliked-n16", "aliked_n16.ckpt"},
+        AlikedCase{"aliked_n32_colour_250x190.npz", "aliked-n32", "aliked_n32.ckpt"},
+        AlikedCase{"aliked_t16_colour_640x480.npz", "aliked-t16", "aliked_t16.ckpt"},
+        // 512 asked, fewer maxima: topk fills up with zero-score pixels
+        AlikedCase{"aliked_n16_fewer_64x48.npz", "aliked-n16", "aliked_n16.ckpt"}),
+    [](const auto& info) { return info.param.file.substr(0, info.param.file.find('.')); });
+
+TEST(AlikedCli, DetectWritesTheReleasedKeypointsScoresAndDescriptors) {
+  const auto c = testing::LoadDetectorCase("aliked_n16_io.npz");
+  const auto z = testing::DetectCli("--detector aliked --aliked-model aliked-n16 --checkpoint " +
+                                        testing::DetectorData("aliked_n16.ckpt"),
+                                    "gray_320x240.png", 512);
+  ASSERT_FALSE(z.empty());
+  Features f;
+  f.keypoints = ToTensor(z.at("keypoints"), "keypoints");
+  f.scores = ToTensor(z.at("scores"), "scores");
+  f.descriptors = ToTensor(z.at("descriptors"), "descriptors");
+  EXPECT_EQ(f.keypoints.sizes(), torch::IntArrayRef({512, 2}));
+  EXPECT_EQ(f.descriptors.sizes(), torch::IntArrayRef({512, 128}));
+  testing::ExpectParity(
+      "srpose detect --detector aliked",
+      testing::CompareWithReference(f, c.Get("keypoints"), c.Get("scores"), c.Get("descriptors")));
+}
 
 TEST(DeformConv, ZeroOffsetsAreTheRegularConvolution) {
   testing::ReseedForTest();
@@ -73,7 +85,7 @@ TEST(DeformConv, AnIntegerOffsetShiftsTheTapAndReadsZeroOutside) {
   EXPECT_FLOAT_EQ(y[0][3].item<float>(), 5.5f);
   EXPECT_FLOAT_EQ(y[0][2].item<float>(), 0.5f * 5);  // column -0.5: half of column 0
   EXPECT_FLOAT_EQ(y[0][1].item<float>(), 0.0f);
-  EXPECT_FLOAT_EQ(y[3][4].item<float>(), 0.0f);      // row 4 is outside
+  EXPECT_FLOAT_EQ(y[3][4].item<float>(), 0.0f);  // row 4 is outside
 }
 
 TEST(AlikedNet, ParameterNamesAndShapesAreTheReleasedStateDicts) {

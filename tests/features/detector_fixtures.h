@@ -54,8 +54,22 @@ inline Features RunCase(const DetectorCase& c, const std::string& name, const st
   return MakeDetector(options, LoadExtractorWeights(DetectorData(weights)))->DetectOne(c.image);
 }
 
+// `srpose detect` on `image` (a file of tests/data/detectors) as the fixtures ran: no
+// resize, threshold 0; returns the npz it wrote (empty on failure, with the output logged).
+inline NpzArrays DetectCli(const std::string& flags, const std::string& image, int max_keypoints) {
+  const std::string out = TempDir() + "/features.npz";
+  std::string log;
+  const int status = RunCommand(SrposeBinary() + " detect " + flags + " --image " +
+                                    DetectorData(image) + " --resize none --max-keypoints " +
+                                    std::to_string(max_keypoints) + " --threshold 0 --out " + out,
+                                &log);
+  EXPECT_EQ(status, 0) << log;
+  std::printf("%s", log.c_str());
+  return status == 0 ? ReadNpz(out) : NpzArrays{};
+}
+
 struct Parity {
-  int64_t got = 0, want = 0, matched = 0;  // matched: reference keypoints within 1e-3 px
+  int64_t got = 0, want = 0, matched = 0;          // matched: reference keypoints within 1e-3 px
   double keypoint = 0, score = 0, descriptor = 0;  // max abs differences over matched pairs
 };
 
@@ -66,7 +80,8 @@ inline Parity CompareWithReference(const Features& got, const torch::Tensor& key
   p.got = got.size();
   p.want = keypoints.size(0);
   if (p.got == 0 || p.want == 0) return p;
-  const auto distance = torch::cdist(keypoints.to(torch::kFloat64), got.keypoints.to(torch::kFloat64));
+  const auto distance =
+      torch::cdist(keypoints.to(torch::kFloat64), got.keypoints.to(torch::kFloat64));
   const auto [nearest, index] = distance.min(1);
   const auto used = std::get<0>(torch::_unique(index)).numel();
   const auto ok = nearest <= 1e-3;
@@ -82,10 +97,11 @@ inline Parity CompareWithReference(const Features& got, const torch::Tensor& key
 // The required agreement: the same keypoint set within 1e-3 px, scores within 5e-5 and
 // descriptors within 1e-4; the numbers are printed for the record.
 inline void ExpectParity(const std::string& what, const Parity& p) {
-  std::printf("parity %s: %lld / %lld keypoints matched (%lld detected), max |dxy| %.3g px, "
-              "max |dscore| %.3g, max |ddesc| %.3g\n",
-              what.c_str(), static_cast<long long>(p.matched), static_cast<long long>(p.want),
-              static_cast<long long>(p.got), p.keypoint, p.score, p.descriptor);
+  std::printf(
+      "parity %s: %lld / %lld keypoints matched (%lld detected), max |dxy| %.3g px, "
+      "max |dscore| %.3g, max |ddesc| %.3g\n",
+      what.c_str(), static_cast<long long>(p.matched), static_cast<long long>(p.want),
+      static_cast<long long>(p.got), p.keypoint, p.score, p.descriptor);
   EXPECT_EQ(p.got, p.want) << what;
   EXPECT_EQ(p.matched, p.want) << what;
   EXPECT_LE(p.keypoint, 1e-3) << what;

@@ -35,13 +35,23 @@ TensorMap RandomSuperPointWeights() {
   return weights;
 }
 
+// The networks' weights: random SuperPoint, the parity fixtures' DISK and ALIKED ones.
+TensorMap WeightsFor(const std::string& name) {
+  if (name == "superpoint") return RandomSuperPointWeights();
+  if (name == "disk" || name == "aliked") {
+    return LoadExtractorWeights(testing::SourceDir() + "/tests/data/detectors/" +
+                                (name == "disk" ? "disk.ckpt" : "aliked_n16.ckpt"));
+  }
+  return {};
+}
+
 std::unique_ptr<Detector> Make(const std::string& name, const std::string& resize,
                                int max_keypoints = 512) {
   DetectorOptions options;
   options.name = name;
   options.resize = resize;
   options.max_keypoints = max_keypoints;
-  return MakeDetector(options, name == "superpoint" ? RandomSuperPointWeights() : TensorMap{});
+  return MakeDetector(options, WeightsFor(name));
 }
 
 std::string ErrorOf(const std::function<void()>& f) {
@@ -85,7 +95,8 @@ TEST_P(EveryDetector, AnUpscaledImageGivesKeypointsTwiceAsFarFromTheOrigin) {
   const Features a = detector->DetectOne(small);
   const Features b = detector->DetectOne(big);
   ASSERT_GT(b.size(), 20);
-  const double grid = GetParam() == "superpoint" ? 0.0 : 1e-3;  // SIFT/ORB are sub-pixel
+  // SIFT, ORB and ALIKED are sub-pixel; SuperPoint and DISK detect on the pixel grid
+  const double grid = GetParam() == "superpoint" || GetParam() == "disk" ? 0.0 : 1e-3;
   int near = 0;
   for (int64_t i = 0; i < b.size(); ++i) {
     const auto p = b.keypoints[i];
@@ -170,7 +181,7 @@ TEST_P(EveryDetector, GrayBgrBgraAnd16BitAgree) {
   }
 }
 
-TEST_P(EveryDetector, OutputIsSortedInsideTheImageAndCapped) {
+TEST_P(EveryDetector, OutputIsInsideTheImageCappedAndInTheDetectorsOrder) {
   const auto detector = Make(GetParam(), "none", 100);
   const cv::Mat image = ReferenceImage();
   const Features f = detector->DetectOne(image);
@@ -181,7 +192,11 @@ TEST_P(EveryDetector, OutputIsSortedInsideTheImageAndCapped) {
   const auto x = f.keypoints.select(1, 0), y = f.keypoints.select(1, 1);
   EXPECT_TRUE((x >= 0).all().item<bool>() && (x <= image.cols - 1).all().item<bool>());
   EXPECT_TRUE((y >= 0).all().item<bool>() && (y <= image.rows - 1).all().item<bool>());
-  if (f.size() > 1) {
+  if (f.size() < 2 || GetParam() == "aliked") return;  // ALIKED: by its integer maxima's scores
+  if (GetParam() == "disk") {                          // kornia's raster order
+    const auto key = y * image.cols + x;
+    EXPECT_TRUE((key.slice(0, 1) > key.slice(0, 0, -1)).all().item<bool>());
+  } else {
     EXPECT_TRUE((f.scores.slice(0, 0, -1) >= f.scores.slice(0, 1)).all().item<bool>());
   }
 }
@@ -207,7 +222,8 @@ TEST_P(EveryDetector, FingerprintFollowsTheOptions) {
   EXPECT_NE(a->fingerprint(), b->fingerprint());
 }
 
-INSTANTIATE_TEST_SUITE_P(Detectors, EveryDetector, ::testing::Values("superpoint", "sift", "orb"));
+INSTANTIATE_TEST_SUITE_P(Detectors, EveryDetector,
+                         ::testing::Values("superpoint", "sift", "orb", "disk", "aliked"));
 
 TEST(Sift, RootSiftRowsAreNonNegativeUnitVectors) {
   DetectorOptions options;

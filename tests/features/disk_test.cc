@@ -18,9 +18,9 @@ class DiskReference : public ::testing::TestWithParam<std::string> {
 TEST_P(DiskReference, MatchesTheReleasedImplementation) {
   const auto c = testing::LoadDetectorCase(GetParam());
   const Features f = testing::RunCase(c, "disk", "", "disk.ckpt");
-  testing::ExpectParity(GetParam(), testing::CompareWithReference(f, c.Get("keypoints"),
-                                                                  c.Get("scores"),
-                                                                  c.Get("descriptors")));
+  testing::ExpectParity(
+      GetParam(),
+      testing::CompareWithReference(f, c.Get("keypoints"), c.Get("scores"), c.Get("descriptors")));
   // kornia's order: raster (by y, then x), integer pixels.
   const auto key = f.keypoints.select(1, 1) * f.width + f.keypoints.select(1, 0);
   if (f.size() > 1) {
@@ -34,15 +34,34 @@ TEST_P(DiskReference, MatchesTheReleasedImplementation) {
 INSTANTIATE_TEST_SUITE_P(Fixtures, DiskReference,
                          ::testing::Values("disk_io.npz", "disk_colour_203x157.npz",
                                            "disk_fewer_64x48.npz"),
-                         [](const auto& info) { return info.param.substr(0, info.param.find('.')); });
+                         [](const auto& info) {
+                           return info.param.substr(0, info.param.find('.'));
+                         });
+
+TEST(DiskCli, DetectWritesTheReleasedKeypointsScoresAndDescriptors) {
+  const auto c = testing::LoadDetectorCase("disk_io.npz");
+  const auto z =
+      testing::DetectCli("--detector disk --checkpoint " + testing::DetectorData("disk.ckpt"),
+                         "gray_320x240.png", 512);
+  ASSERT_FALSE(z.empty());
+  Features f;
+  f.keypoints = ToTensor(z.at("keypoints"), "keypoints");
+  f.scores = ToTensor(z.at("scores"), "scores");
+  f.descriptors = ToTensor(z.at("descriptors"), "descriptors");
+  EXPECT_EQ(f.keypoints.sizes(), torch::IntArrayRef({512, 2}));
+  EXPECT_EQ(f.descriptors.sizes(), torch::IntArrayRef({512, 128}));
+  testing::ExpectParity(
+      "srpose detect --detector disk",
+      testing::CompareWithReference(f, c.Get("keypoints"), c.Get("scores"), c.Get("descriptors")));
+}
 
 TEST(DiskReferenceColour, SwappingRedAndBlueChangesTheKeypoints) {
   // The colour case catches a port that reads the channels in the wrong order.
   auto c = testing::LoadDetectorCase("disk_colour_203x157.npz");
   cv::cvtColor(c.image, c.image, cv::COLOR_BGR2RGB);
-  const auto p = testing::CompareWithReference(testing::RunCase(c, "disk", "", "disk.ckpt"),
-                                               c.Get("keypoints"), c.Get("scores"),
-                                               c.Get("descriptors"));
+  const auto p =
+      testing::CompareWithReference(testing::RunCase(c, "disk", "", "disk.ckpt"),
+                                    c.Get("keypoints"), c.Get("scores"), c.Get("descriptors"));
   EXPECT_LT(p.matched, p.want * 9 / 10);
 }
 
@@ -50,9 +69,9 @@ TEST(DiskSelect, KeepsWindowMaximaAboveTheThresholdInRasterOrder) {
   // 3 maxima (one on the border), a plateau (first in row-major order wins) and one
   // below the threshold.
   auto logits = torch::full({1, 12, 12}, -1.0f);
-  logits[0][0][0] = 3;   // border pixel: kept (the window sees -inf outside)
+  logits[0][0][0] = 3;  // border pixel: kept (the window sees -inf outside)
   logits[0][6][6] = 2;
-  logits[0][6][8] = 1;   // inside the 5x5 window of (6, 6): suppressed
+  logits[0][6][8] = 1;  // inside the 5x5 window of (6, 6): suppressed
   logits[0][10][3] = 5;
   logits[0][10][4] = 5;  // tie with (10, 3): the first in row-major order wins
   const auto kept = disk::SelectKeypoints(logits, 10, 0.0);
@@ -92,8 +111,9 @@ TEST(DiskDetector, RefusesMissingAndMisShapedWeightsNamingThem) {
   EXPECT_NE(error(weights).find("'unet.path_down.1.1.1.weight' has shape [15]"), std::string::npos);
   weights.erase("unet.path_down.1.1.1.weight");
   EXPECT_NE(error(weights).find("missing tensor 'unet.path_down.1.1.1.weight'"), std::string::npos);
-  EXPECT_NE(error(LoadExtractorWeights(testing::DetectorData("aliked_t16.ckpt"))).find("disk weights"),
-            std::string::npos);
+  EXPECT_NE(
+      error(LoadExtractorWeights(testing::DetectorData("aliked_t16.ckpt"))).find("disk weights"),
+      std::string::npos);
 }
 
 }  // namespace

@@ -158,13 +158,13 @@ PoseEstimator::PoseEstimator(const std::string& checkpoint, const DetectorOption
   const Checkpoint ck = LoadCheckpoint(checkpoint);
   CheckDetectorServesCheckpoint(detector, ck.features, ck.model.descriptor_dim, checkpoint);
   const TensorMap weights =
-      detector.name != "superpoint"
+      !detector.HasWeights()
           ? TensorMap{}
           : ChooseSuperPointWeights(ck.extractor_state, ck.extractor_trainable != "none",
                                     detector.weights, checkpoint);
-  SRPOSE_CHECK(detector.name != "superpoint" || !weights.empty(), checkpoint,
-               ": has no SuperPoint (extractor) weights; set detector.weights to a file from "
-               "scripts/convert_superpoint.py");
+  SRPOSE_CHECK(!detector.HasWeights() || !weights.empty(), checkpoint, ": has no ", detector.name,
+               " (extractor) weights; set detector.weights to a file from scripts/convert_",
+               detector.name, ".py");
   impl_->detector_options = detector;
   impl_->detector = MakeDetector(detector, weights);
   impl_->object_task = ck.model.object_task();

@@ -21,13 +21,16 @@
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/aliked.h"
 #include "srpose/features/detector.h"
+#include "srpose/features/disk.h"
+#include "srpose/features/superpoint.h"
 
 namespace srpose::cli {
 namespace {
 
 constexpr const char* kWhat =
-    "regressor, sgemm, train-step, superpoint, sift, pair, ransac, render";
+    "regressor, sgemm, train-step, superpoint, sift, disk, aliked, pair, ransac, render";
 
 // A textured 640 x 480 8-bit image (blurred noise) and a view of it through a small
 // homography, so that detectors find keypoints and matching finds inliers.
@@ -58,6 +61,33 @@ TensorMap SuperPointWeights(const std::string& checkpoint) {
     w[std::string(name) + ".bias"] = torch::zeros({out});
   }
   return w;
+}
+
+// A network's freshly initialised (seeded) parameters and buffers by name.
+TensorMap StateOf(const torch::nn::Module& net) {
+  TensorMap w;
+  for (const auto& item : net.named_parameters()) w[item.key()] = item.value().detach();
+  for (const auto& item : net.named_buffers()) w[item.key()] = item.value();
+  return w;
+}
+
+// The detector's weights from --checkpoint, else random ones of its shapes (timing only).
+TensorMap DetectorWeights(const DetectorOptions& detector, const std::string& checkpoint) {
+  if (!checkpoint.empty() || detector.name == "superpoint") return SuperPointWeights(checkpoint);
+  torch::manual_seed(0);
+  if (detector.name == "disk") return StateOf(*DiskNet());
+  if (detector.name == "aliked") return StateOf(*AlikedNet(detector.aliked_model));
+  return {};
+}
+
+// Convolution FLOPs of one detection on a 640 x 480 image (0 for SIFT).
+double DetectorFlops(const DetectorOptions& detector, int64_t keypoints) {
+  if (detector.name == "superpoint") return superpoint::ForwardFlops(640, 480);
+  if (detector.name == "disk") return disk::ForwardFlops(640, 480);
+  if (detector.name == "aliked") {
+    return aliked::ForwardFlops(detector.aliked_model, 640, 480, keypoints);
+  }
+  return 0;
 }
 
 // SIFT on both images, ratio-test matches, essential matrix by RANSAC and the pose.
@@ -114,7 +144,8 @@ int RunBench(int argc, char** argv) {
       .Flag("warmup", "untimed runs before them (default 1)")
       .Flag("device", "cpu, cuda or cuda:N")
       .Flag("checkpoint",
-            "superpoint / pair: SuperPoint weights from this checkpoint (default random)")
+            "superpoint / disk / aliked / pair: detector weights from this checkpoint "
+            "(default random)")
       .Flag("json", "print one JSON object on stdout", true)
       .Flag("config", "YAML config (section model)")
       .Repeated("set", "key=value config overrides");
@@ -161,14 +192,13 @@ int RunBench(int argc, char** argv) {
     if (size < 1) throw UsageError("--size must be >= 1");
     r = BenchSgemm(size, timing);
     j["size"] = size;
-  } else if (what == "superpoint" || what == "sift" || what == "pair" || what == "ransac") {
+  } else if (what == "superpoint" || what == "sift" || what == "disk" || what == "aliked" ||
+             what == "pair" || what == "ransac") {
     DetectorOptions detector = config.detector;
-    detector.name = what == "sift" || what == "ransac" ? "sift" : "superpoint";
+    detector.name = what == "ransac" ? "sift" : what == "pair" ? "superpoint" : what;
     detector.max_keypoints = static_cast<int>(keypoints);
     detector.device = timing.device.str();
-    const auto detect = MakeDetector(detector, detector.name == "superpoint"
-                                                   ? SuperPointWeights(args.Get("checkpoint"))
-                                                   : TensorMap{});
+    const auto detect = MakeDetector(detector, DetectorWeights(detector, args.Get("checkpoint")));
     // Named members, not a structured binding: lambdas may not capture those before C++20
     // (clang refuses them).
     const auto images = SyntheticPair(0);
@@ -202,9 +232,12 @@ int RunBench(int argc, char** argv) {
       fn = [&] { RansacPair(*detect, image0, image1); };
     } else {
       fn = [&] { detect->Detect({image0}); };
+      r.flops = DetectorFlops(detector, keypoints);
     }
     r.timing = TimeRuns(fn, timing);
     r.items_per_s = 1e3 / r.timing.median_ms;
+    r.gflops = r.flops / (r.timing.median_ms * 1e6);
+    if (what == "aliked") j["model"] = detector.aliked_model;
     j["keypoints"] = keypoints;
     j["image"] = "640x480";
     if (what == "pair") j["layers"] = model_layers;

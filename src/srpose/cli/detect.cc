@@ -29,9 +29,11 @@ DetectorOptions DetectorFromFlags(const Args& args, DetectorOptions options) {
       throw UsageError("--threshold " + args.Get("threshold") + ": expected a number");
     }
   }
+  if (args.Has("aliked-model")) options.aliked_model = args.Get("aliked-model");
   const std::string name = options.name;
-  if (name != "superpoint" && name != "sift" && name != "orb") {
-    throw UsageError("--detector " + name + ": expected superpoint, sift or orb");
+  if (name != "superpoint" && name != "sift" && name != "orb" && name != "disk" &&
+      name != "aliked") {
+    throw UsageError("--detector " + name + ": expected superpoint, sift, orb, disk or aliked");
   }
   try {
     options.Check();
@@ -42,7 +44,8 @@ DetectorOptions DetectorFromFlags(const Args& args, DetectorOptions options) {
 }
 
 void DeclareDetectorFlags(Args* args) {
-  args->Flag("detector", "superpoint, sift or orb (default: config detector.name)")
+  args->Flag("detector", "superpoint, sift, orb, disk or aliked (default: config detector.name)")
+      .Flag("aliked-model", "aliked-n16 (default), aliked-t16, aliked-n16rot or aliked-n32")
       .Flag("max-keypoints", "keypoints kept per image")
       .Flag("resize", "WxH to detect on a stretched copy (default 640x480), or none")
       .Flag("threshold", "minimum detection score (default 0)");
@@ -50,7 +53,7 @@ void DeclareDetectorFlags(Args* args) {
 
 int RunDetect(int argc, char** argv) {
   Args args;
-  args.Flag("checkpoint", "srpose checkpoint with SuperPoint (extractor) weights")
+  args.Flag("checkpoint", "srpose checkpoint or extractor file with the detector's weights")
       .Flag("image", "image file (gray, BGR, BGRA, 8 or 16 bit)")
       .Flag("out", "output npz: keypoints [N,2], scores [N], descriptors [N,D]")
       .Flag("threads", "intra-op threads (default: all cores)")
@@ -65,9 +68,10 @@ int RunDetect(int argc, char** argv) {
   const std::string out_path = args.Require("out");
   SetThreads(args.GetInt("threads", 0));
   TensorMap weights;
-  if (options.name == "superpoint") {
+  if (options.HasWeights()) {
     const std::string source = options.weights.empty() ? args.Get("checkpoint") : options.weights;
-    if (source.empty()) throw UsageError("superpoint needs --checkpoint (or detector.weights)");
+    if (source.empty())
+      throw UsageError(options.name + " needs --checkpoint (or detector.weights)");
     weights = LoadExtractorWeights(source);
   }
   const auto detector = MakeDetector(options, weights);

@@ -88,10 +88,10 @@ int RunTrain(int argc, char** argv) {
   std::unique_ptr<TrainableSuperPoint> trainable;
   TensorMap extractor;
   if (config.data.name != "synthetic_keypoints") {
-    if (config.detector.name == "superpoint") {
-      SRPOSE_CHECK(!config.detector.weights.empty(),
-                   "detector.weights: SuperPoint needs a checkpoint with extractor weights "
-                   "(scripts/convert_official_checkpoint.py or scripts/convert_superpoint.py)");
+    if (config.detector.HasWeights()) {
+      SRPOSE_CHECK(!config.detector.weights.empty(), "detector.weights: ", config.detector.name,
+                   " needs a checkpoint with extractor weights (scripts/convert_",
+                   config.detector.name, ".py; SuperPoint: also convert_official_checkpoint.py)");
       extractor = LoadExtractorWeights(config.detector.weights);
     }
     if (config.detector.trainable != "none") {

@@ -72,6 +72,36 @@ torch::Tensor DeformConv3x3(const torch::Tensor& input, const torch::Tensor& off
       .view({B, weight.size(0), H, W});
 }
 
+double ForwardFlops(const std::string& model, int width, int height, int64_t keypoints) {
+  const ModelConfig c = ConfigOf(model);
+  const auto padded = [](int v) {
+    return static_cast<double>((v + kDivisor - 1) / kDivisor * kDivisor);
+  };
+  const double full = padded(width) * padded(height);
+  const auto conv = [](double pixels, int in, int out, int kernel) {
+    return 2.0 * pixels * in * out * kernel * kernel;
+  };
+  // block: two 3x3 convs (deformable: plus an 18-channel 3x3 offset conv each) and the 1x1
+  const auto block = [&](double pixels, int in, int out, bool deformable, bool residual) {
+    const double offsets = deformable ? conv(pixels, in, 18, 3) + conv(pixels, out, 18, 3) : 0;
+    return conv(pixels, in, out, 3) + conv(pixels, out, out, 3) + offsets +
+           (residual ? conv(pixels, in, out, 1) : 0);
+  };
+  const double p2 = full / 4, p8 = full / 64, p32 = full / 1024;
+  const int q = c.dim / 4;
+  double flops = block(full, 3, c.c1, false, false) + block(p2, c.c1, c.c2, false, true) +
+                 block(p8, c.c2, c.c3, true, true) + block(p32, c.c3, c.c4, true, true);
+  flops +=
+      conv(full, c.c1, q, 1) + conv(p2, c.c2, q, 1) + conv(p8, c.c3, q, 1) + conv(p32, c.c4, q, 1);
+  flops +=
+      conv(full, c.dim, 8, 1) + conv(full, 8, 4, 3) + conv(full, 4, 4, 3) + conv(full, 4, 1, 3);
+  // SDDH per keypoint: offsets from a K x K patch, then M samples through sf_conv and agg
+  const double sddh = conv(1, c.dim, 2 * c.samples, c.patch) +
+                      conv(1, 2 * c.samples, 2 * c.samples, 1) + conv(c.samples, c.dim, c.dim, 1) +
+                      2.0 * c.samples * c.dim * c.dim;
+  return flops + sddh * static_cast<double>(keypoints);
+}
+
 namespace {
 
 // 3x3 conv whose taps move by offsets predicted from the input (LightGlue's
@@ -83,8 +113,7 @@ class DeformableConvImpl : public nn::Module {
         regular_conv_(register_module("regular_conv", Conv(in, out, 3, false, 1))) {}
   torch::Tensor forward(const torch::Tensor& x) {
     const double max_offset = std::max(x.size(2), x.size(3)) / 4.0;
-    return DeformConv3x3(x, offset_conv_(x).clamp(-max_offset, max_offset),
-                         regular_conv_->weight);
+    return DeformConv3x3(x, offset_conv_(x).clamp(-max_offset, max_offset), regular_conv_->weight);
   }
 
  private:
@@ -157,17 +186,17 @@ torch::Tensor SddhImpl::Patches(const torch::Tensor& map, const torch::Tensor& k
   const auto corner =
       (keypoints.to(torch::kLong).to(keypoints.dtype()) - patch_ / 2.0 + 1).to(torch::kLong);
   const auto step = torch::arange(patch_, corner.options());
-  const auto cols = (corner.select(1, 0).clamp(0, W - 1 - patch_).unsqueeze(1) + step)
-                        .unsqueeze(1);  // [N, 1, K]
-  const auto rows = (corner.select(1, 1).clamp(0, H - 1 - patch_).unsqueeze(1) + step)
-                        .unsqueeze(2);  // [N, K, 1]
+  const auto cols =
+      (corner.select(1, 0).clamp(0, W - 1 - patch_).unsqueeze(1) + step).unsqueeze(1);  // [N, 1, K]
+  const auto rows =
+      (corner.select(1, 1).clamp(0, H - 1 - patch_).unsqueeze(1) + step).unsqueeze(2);  // [N, K, 1]
   return map.index({torch::indexing::Slice(), rows, cols}).permute({1, 0, 2, 3});
 }
 
 torch::Tensor SddhImpl::forward(const torch::Tensor& map, const torch::Tensor& keypoints) {
   const int64_t C = map.size(0), H = map.size(1), W = map.size(2), N = keypoints.size(0);
-  const auto wh = torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)},
-                                keypoints.options());
+  const auto wh =
+      torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)}, keypoints.options());
   const double max_offset = std::max(H, W) / 4.0;
   const auto offsets = offset_conv_->forward(Patches(map, keypoints))
                            .clamp(-max_offset, max_offset)
@@ -179,8 +208,8 @@ torch::Tensor SddhImpl::forward(const torch::Tensor& map, const torch::Tensor& k
                                           .mode(torch::kBilinear)
                                           .padding_mode(torch::kZeros)
                                           .align_corners(true));  // [1, C, N * M, 1]
-  const auto features = torch::selu(
-      sf_conv_(sampled.view({C, N, samples_, 1}).permute({1, 0, 2, 3})).squeeze(-1));
+  const auto features =
+      torch::selu(sf_conv_(sampled.view({C, N, samples_, 1}).permute({1, 0, 2, 3})).squeeze(-1));
   const auto descriptors = torch::einsum("ncp,pcd->nd", {features, agg_weights_});
   return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
@@ -200,7 +229,9 @@ AlikedNetImpl::AlikedNetImpl(const std::string& model) : config_(aliked::ConfigO
   register_module("block2", block2_.ptr());
   register_module("block3", block3_.ptr());
   register_module("block4", block4_.ptr());
-  const auto conv1x1 = [](int in, int out) { return nn::Conv2d(nn::Conv2dOptions(in, out, 1).bias(false)); };
+  const auto conv1x1 = [](int in, int out) {
+    return nn::Conv2d(nn::Conv2dOptions(in, out, 1).bias(false));
+  };
   conv1_ = register_module("conv1", conv1x1(c.c1, c.dim / 4));
   conv2_ = register_module("conv2", conv1x1(c.c2, c.dim / 4));
   conv3_ = register_module("conv3", conv1x1(c.c3, c.dim / 4));
@@ -211,8 +242,8 @@ AlikedNetImpl::AlikedNetImpl(const std::string& model) : config_(aliked::ConfigO
   score_head_ = register_module(
       "score_head", nn::Sequential(conv1x1(c.dim, 8), nn::SELU(), conv3x3(8, 4), nn::SELU(),
                                    conv3x3(4, 4), nn::SELU(), conv3x3(4, 1)));
-  desc_head_ = register_module("desc_head",
-                               std::make_shared<aliked::SddhImpl>(c.dim, c.patch, c.samples));
+  desc_head_ =
+      register_module("desc_head", std::make_shared<aliked::SddhImpl>(c.dim, c.patch, c.samples));
 }
 
 torch::Tensor AlikedNetImpl::Encode(const torch::Tensor& images) {
@@ -233,9 +264,9 @@ std::pair<torch::Tensor, torch::Tensor> AlikedNetImpl::DenseMaps(const torch::Te
   const int64_t H = images.size(2), W = images.size(3);
   const int64_t pad_h = (aliked::kDivisor - H % aliked::kDivisor) % aliked::kDivisor;
   const int64_t pad_w = (aliked::kDivisor - W % aliked::kDivisor) % aliked::kDivisor;
-  const auto padded = F::pad(images, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2,
-                                                        pad_h - pad_h / 2})
-                                         .mode(torch::kReplicate));
+  const auto padded =
+      F::pad(images, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
+                         .mode(torch::kReplicate));
   const auto x = Encode(padded);  // the score head's 3x3 convs see the padding, as released
   const auto crop = [&](const torch::Tensor& t) {
     return t.narrow(2, pad_h / 2, H).narrow(3, pad_w / 2, W);
@@ -308,8 +339,8 @@ class AlikedDetector : public RgbNetworkDetector {
     const int64_t H = images.size(2), W = images.size(3);
     const auto [maps, scores] = net_.ptr()->DenseMaps(images);
     const auto maxima = TopMaxima(scores, options().max_keypoints, options().threshold);
-    const auto wh = torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)},
-                                  scores.options());
+    const auto wh =
+        torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)}, scores.options());
     std::vector<Features> out;
     for (size_t b = 0; b < maxima.size(); ++b) {
       if (maxima[b].numel() == 0) {
@@ -317,12 +348,12 @@ class AlikedDetector : public RgbNetworkDetector {
         continue;
       }
       const auto normalized = Refine(scores[b], maxima[b]) / wh * 2 - 1;
-      const auto sampled = F::grid_sample(scores[b].view({1, 1, H, W}),
-                                          normalized.view({1, 1, -1, 2}),
-                                          F::GridSampleFuncOptions()
-                                              .mode(torch::kBilinear)
-                                              .padding_mode(torch::kZeros)
-                                              .align_corners(true));
+      const auto sampled =
+          F::grid_sample(scores[b].view({1, 1, H, W}), normalized.view({1, 1, -1, 2}),
+                         F::GridSampleFuncOptions()
+                             .mode(torch::kBilinear)
+                             .padding_mode(torch::kZeros)
+                             .align_corners(true));
       Features f;
       f.descriptors = net_.ptr()->Describe(maps[b], (normalized / 2 + 0.5) * wh).cpu();
       f.keypoints = (wh * (normalized + 1) / 2).cpu();

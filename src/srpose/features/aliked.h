@@ -48,8 +48,8 @@ namespace aliked {
 // "aliked-n32"); throws naming an unknown one.
 struct ModelConfig {
   int c1 = 0, c2 = 0, c3 = 0, c4 = 0, dim = 0;
-  int patch = 3;        // K: SDDH patch size
-  int samples = 0;      // M: SDDH sample positions per keypoint
+  int patch = 3;    // K: SDDH patch size
+  int samples = 0;  // M: SDDH sample positions per keypoint
 };
 ModelConfig ConfigOf(const std::string& model);
 
@@ -57,6 +57,11 @@ ModelConfig ConfigOf(const std::string& model);
 // of input [B, C, H, W] with offsets [B, 18, H, W] and weight [O, C, 3, 3].
 torch::Tensor DeformConv3x3(const torch::Tensor& input, const torch::Tensor& offset,
                             const torch::Tensor& weight);
+// FLOPs (2 per multiply-add: convolutions, the deformable taps' products and SDDH's; not the
+// bilinear sampling, norms or activations) of `model` on a width x height image, padded as
+// the detector pads it, describing `keypoints` keypoints.
+double ForwardFlops(const std::string& model, int width, int height, int64_t keypoints);
+
 class SddhImpl;  // the descriptor head
 
 }  // namespace aliked

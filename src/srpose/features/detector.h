@@ -33,7 +33,7 @@ namespace srpose {
 using TensorMap = std::map<std::string, torch::Tensor>;
 
 struct Features {
-  torch::Tensor keypoints;    // [N, 2] float32 (x, y) pixels of the original image
+  torch::Tensor keypoints;  // [N, 2] float32 (x, y) pixels of the original image
   // [N] float32, sorted descending; DISK keeps kornia's raster order (by y, then x), ALIKED
   // the order of its integer maxima's scores (its scores are sampled at the refined points).
   torch::Tensor scores;
@@ -69,9 +69,9 @@ std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options, const Ten
 // the file when it has none.
 TensorMap LoadExtractorWeights(const std::string& path);
 
-// SuperPoint weights for a detector serving a model checkpoint (`checkpoint` names it):
-// the checkpoint's extractor when it was fine-tuned end to end (detector.trainable), which
-// wins over `weights_path` (a notice says so); else the file `weights_path` when set; else
+// Weights (SuperPoint, DISK or ALIKED) for a detector serving a model checkpoint (`checkpoint`
+// names it): the checkpoint's extractor when it was fine-tuned end to end (detector.trainable),
+// which wins over `weights_path` (a notice says so); else the file `weights_path` when set; else
 // the checkpoint's extractor (may be empty).
 TensorMap ChooseSuperPointWeights(const TensorMap& checkpoint_extractor, bool fine_tuned,
                                   const std::string& weights_path, const std::string& checkpoint);

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "srpose/features/network_detector.h"
 
@@ -13,7 +14,7 @@ namespace nn = torch::nn;
 namespace F = torch::nn::functional;
 
 constexpr int kKernel = 5;
-constexpr int kWindow = 5;     // NMS window (LightGlue's nms_window_size)
+constexpr int kWindow = 5;        // NMS window (LightGlue's nms_window_size)
 constexpr int64_t kDivisor = 16;  // 2^(number of up blocks)
 const std::vector<int> kDown = {16, 32, 64, 64, 64};
 const std::vector<int> kUp = {64, 64, 64, disk::kDescriptorDim + 1};
@@ -36,7 +37,8 @@ std::shared_ptr<nn::Module> Wrap(const std::string& name, const DiskConv& conv) 
 
 DiskConvImpl::DiskConvImpl(int in, int out, bool plain) {
   if (!plain) prelu_ = register_module("1", nn::PReLU(nn::PReLUOptions().num_parameters(in)));
-  conv_ = register_module("3", nn::Conv2d(nn::Conv2dOptions(in, out, kKernel).padding(kKernel / 2)));
+  conv_ =
+      register_module("3", nn::Conv2d(nn::Conv2dOptions(in, out, kKernel).padding(kKernel / 2)));
 }
 
 torch::Tensor DiskConvImpl::forward(const torch::Tensor& x) {
@@ -82,8 +84,8 @@ std::vector<std::pair<torch::Tensor, torch::Tensor>> SelectKeypoints(const torch
                                                                      int max_keypoints,
                                                                      double threshold) {
   const int64_t H = logits.size(1), W = logits.size(2);
-  const auto index = std::get<1>(
-      torch::max_pool2d_with_indices(logits.unsqueeze(1), kWindow, 1, kWindow / 2));
+  const auto index =
+      std::get<1>(torch::max_pool2d_with_indices(logits.unsqueeze(1), kWindow, 1, kWindow / 2));
   const auto own = torch::arange(H * W, index.options()).view({1, H, W});
   const auto keep = (index.squeeze(1) == own) & (logits > threshold);
   std::vector<std::pair<torch::Tensor, torch::Tensor>> out;
@@ -105,6 +107,25 @@ std::vector<std::pair<torch::Tensor, torch::Tensor>> SelectKeypoints(const torch
   return out;
 }
 
+double ForwardFlops(int width, int height) {
+  const auto padded = [](int v) {
+    return static_cast<double>((v + kDivisor - 1) / kDivisor * kDivisor);
+  };
+  const double pixels = padded(width) * padded(height), taps = kKernel * kKernel;
+  double flops = 0;
+  int in = 3;
+  for (size_t i = 0; i < kDown.size(); ++i) {  // level i has pixels / 4^i
+    flops += 2 * taps * in * kDown[i] * pixels / std::pow(4.0, i);
+    in = kDown[i];
+  }
+  for (size_t i = 0; i < kUp.size(); ++i) {
+    const int cat = in + kDown[kDown.size() - 2 - i];
+    flops += 2 * taps * cat * kUp[i] * pixels / std::pow(4.0, kUp.size() - 1 - i);
+    in = kUp[i];
+  }
+  return flops;
+}
+
 }  // namespace disk
 
 namespace {
@@ -121,13 +142,13 @@ class DiskDetector : public RgbNetworkDetector {
  private:
   std::vector<Features> RunBatch(const torch::Tensor& images) const override {
     const int64_t H = images.size(2), W = images.size(3);
-    const auto padded = F::pad(images, F::PadFuncOptions({0, (kDivisor - W % kDivisor) % kDivisor,
-                                                          0, (kDivisor - H % kDivisor) % kDivisor}));
+    const auto padded =
+        F::pad(images, F::PadFuncOptions({0, (kDivisor - W % kDivisor) % kDivisor, 0,
+                                          (kDivisor - H % kDivisor) % kDivisor}));
     const auto out = net_.ptr()->forward(padded).narrow(2, 0, H).narrow(3, 0, W);
     const auto dense = out.narrow(1, 0, disk::kDescriptorDim);
-    const auto found =
-        disk::SelectKeypoints(out.select(1, disk::kDescriptorDim), options().max_keypoints,
-                              options().threshold);
+    const auto found = disk::SelectKeypoints(out.select(1, disk::kDescriptorDim),
+                                             options().max_keypoints, options().threshold);
     std::vector<Features> result(found.size());
     for (size_t b = 0; b < found.size(); ++b) {
       const auto& [xy, logp] = found[b];

@@ -65,6 +65,10 @@ std::vector<std::pair<torch::Tensor, torch::Tensor>> SelectKeypoints(const torch
                                                                      int max_keypoints,
                                                                      double threshold);
 
+// FLOPs (2 per multiply-add, convolutions only) of the U-Net on a width x height image,
+// padded as the detector pads it.
+double ForwardFlops(int width, int height);
+
 }  // namespace disk
 
 // The Detector over DiskNet; `weights` are the 26 tensors of the converted state dict.

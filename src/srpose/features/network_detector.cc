@@ -13,9 +13,9 @@ namespace features {
 torch::Tensor ToRgbTensor(const cv::Mat& image) {
   cv::Mat value;
   image.convertTo(value, CV_MAKETYPE(CV_32F, image.channels()));  // exact for 8 / 16 bit
-  auto hwc = torch::from_blob(value.data, {value.rows, value.cols, value.channels()},
-                              {static_cast<int64_t>(value.step1()), value.channels(), 1},
-                              torch::kFloat32);
+  auto hwc =
+      torch::from_blob(value.data, {value.rows, value.cols, value.channels()},
+                       {static_cast<int64_t>(value.step1()), value.channels(), 1}, torch::kFloat32);
   if (image.depth() == CV_8U) hwc = hwc / 255.0f;
   if (image.depth() == CV_16U) hwc = hwc / 65535.0f;
   const auto rgb = image.channels() == 1 ? hwc.expand({-1, -1, 3})

@@ -6,6 +6,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/network_detector.h"
 
 namespace srpose {
 namespace {
@@ -73,23 +74,8 @@ torch::Tensor SuperPointNetImpl::Describe(const torch::Tensor& features) {
 
 namespace superpoint {
 
-// Copies the 24 named tensors into the net, refusing missing, unexpected or mis-shaped ones.
 void LoadWeights(torch::nn::Module& net, const TensorMap& weights) {
-  torch::NoGradGuard no_grad;
-  const auto params = net.named_parameters(true);
-  for (const auto& item : params) {
-    const auto it = weights.find(item.key());
-    SRPOSE_CHECK(it != weights.end(), "superpoint weights: missing tensor '", item.key(), "'");
-    SRPOSE_CHECK(it->second.sizes() == item.value().sizes(), "superpoint weights: tensor '",
-                 item.key(), "' has shape ", it->second.sizes(), ", expected ",
-                 item.value().sizes());
-    SRPOSE_CHECK(it->second.is_floating_point(), "superpoint weights: tensor '", item.key(),
-                 "' is not floating point");
-    item.value().copy_(it->second);
-  }
-  for (const auto& [key, tensor] : weights) {
-    SRPOSE_CHECK(params.contains(key), "superpoint weights: unexpected tensor '", key, "'");
-  }
+  features::LoadModuleWeights(net, weights, "superpoint weights");
 }
 
 torch::Tensor SimpleNms(const torch::Tensor& scores, int radius) {
@@ -138,6 +124,18 @@ torch::Tensor SampleDescriptors(const torch::Tensor& keypoints, const torch::Ten
                               .align_corners(true));
   d = F::normalize(d.view({C, -1}), F::NormalizeFuncOptions().p(2).dim(0));
   return d.t().contiguous();
+}
+
+double ForwardFlops(int width, int height) {
+  // (in, out, kernel, level): level l runs on (w / 2^l) x (h / 2^l) pixels
+  const int convs[][4] = {{1, 64, 3, 0},    {64, 64, 3, 0},   {64, 64, 3, 1},   {64, 64, 3, 1},
+                          {64, 128, 3, 2},  {128, 128, 3, 2}, {128, 128, 3, 3}, {128, 128, 3, 3},
+                          {128, 256, 3, 3}, {256, 65, 1, 3},  {128, 256, 3, 3}, {256, 256, 1, 3}};
+  double flops = 0;
+  for (const auto& [in, out, k, level] : convs) {
+    flops += 2.0 * in * out * k * k * (width >> level) * (height >> level);
+  }
+  return flops;
 }
 
 }  // namespace superpoint

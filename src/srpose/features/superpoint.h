@@ -52,6 +52,8 @@ std::pair<torch::Tensor, torch::Tensor> SelectKeypoints(const torch::Tensor& sco
                                                         const DetectorOptions& options);
 // Bilinear descriptors [N, 256] at keypoints [N, 2] from one map [256, h, w] (cell 8).
 torch::Tensor SampleDescriptors(const torch::Tensor& keypoints, const torch::Tensor& map);
+// FLOPs (2 per multiply-add, convolutions only) of the network on a width x height image.
+double ForwardFlops(int width, int height);
 
 }  // namespace superpoint
 
