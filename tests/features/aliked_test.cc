@@ -106,6 +106,13 @@ TEST(AlikedNet, ParameterNamesAndShapesAreTheReleasedStateDicts) {
   }
 }
 
+TEST(AlikedFlops, EqualTheReleasedModulesConvolutionsCountedByHooks) {
+  // Forward hooks on every Conv2d of LightGlue's ALIKED at 640x480 (2 FLOPs per
+  // multiply-add), plus the deformable products and SDDH's agg_weights for 2048 keypoints.
+  EXPECT_NEAR(aliked::ForwardFlops("aliked-n16", 640, 480, 2048), 8.452432896e9, 1e3);
+  EXPECT_NEAR(aliked::ForwardFlops("aliked-t16", 640, 480, 2048), 2.635289088e9, 1e3);
+}
+
 TEST(AlikedDetector, RefusesWeightsOfAnotherVariantNamingTheTensor) {
   DetectorOptions options;
   options.name = "aliked";

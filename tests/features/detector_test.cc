@@ -164,6 +164,14 @@ double CommonPositions(const Features& a, const Features& b) {
   return sb.empty() ? 1.0 : static_cast<double>(n) / sb.size();
 }
 
+// Fraction of b's keypoints with one of a within `tolerance` px (exact distances).
+double NearPositions(const Features& a, const Features& b, double tolerance) {
+  if (b.size() == 0 || a.size() == 0) return b.size() == 0 ? 1.0 : 0.0;
+  const auto distance = torch::cdist(b.keypoints.to(torch::kFloat64),
+                                     a.keypoints.to(torch::kFloat64), 2.0, /*no matmul=*/2);
+  return (std::get<0>(distance.min(1)) <= tolerance).to(torch::kFloat64).mean().item<double>();
+}
+
 TEST_P(EveryDetector, GrayBgrBgraAnd16BitAgree) {
   const cv::Mat gray = ReferenceImage();
   cv::Mat bgr, bgra, wide;
@@ -212,7 +220,10 @@ TEST_P(EveryDetector, ABatchEqualsOneImageAtATime) {
     const Features one = detector->DetectOne(i ? b : a);
     ASSERT_EQ(batch[i].size(), one.size());
     EXPECT_LT(testing::MaxAbsDiff(batch[i].scores, one.scores), 1e-5);
-    EXPECT_GE(CommonPositions(batch[i], one), 0.98);
+    // ALIKED's soft-argmax positions move by float rounding when convolved as a batch.
+    EXPECT_GE(GetParam() == "aliked" ? NearPositions(batch[i], one, 1e-3)
+                                     : CommonPositions(batch[i], one),
+              0.98);
   }
 }
 

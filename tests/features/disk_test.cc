@@ -94,6 +94,13 @@ TEST(DiskNet, ParameterNamesAreKorniasStateDictKeys) {
   EXPECT_EQ(params["unet.path_up.2.conv.1.weight"].sizes(), torch::IntArrayRef({96}));
 }
 
+TEST(DiskFlops, CountTheUNetsConvolutions) {
+  // 5x5 convs at 640x480: down 3-16 (full), 16-32 (1/2), 32-64, 64-64, 64-64 (1/16);
+  // up 128-64 (1/8), 128-64, 96-64, 80-129 (full); 2 FLOPs per multiply-add.
+  EXPECT_NEAR(disk::ForwardFlops(640, 480), 197.8368e9, 1e3);
+  EXPECT_EQ(disk::ForwardFlops(630, 470), disk::ForwardFlops(640, 480));  // padded to 16
+}
+
 TEST(DiskDetector, RefusesMissingAndMisShapedWeightsNamingThem) {
   DetectorOptions options;
   options.name = "disk";
