@@ -81,7 +81,8 @@ inline Parity CompareWithReference(const Features& got, const torch::Tensor& key
   p.want = keypoints.size(0);
   if (p.got == 0 || p.want == 0) return p;
   const auto distance =
-      torch::cdist(keypoints.to(torch::kFloat64), got.keypoints.to(torch::kFloat64));
+      torch::cdist(keypoints.to(torch::kFloat64), got.keypoints.to(torch::kFloat64), 2.0,
+                   /*exact, no matrix product=*/2);
   const auto [nearest, index] = distance.min(1);
   const auto used = std::get<0>(torch::_unique(index)).numel();
   const auto ok = nearest <= 1e-3;
