@@ -22,8 +22,8 @@ DetectorOptions TestDetector(const EvalJob& job, const std::string& name) {
   return d;
 }
 
-// SuperPoint weights: a fine-tuned extractor of the checkpoint, else detector.weights if
-// set, else the checkpoint's extractor tensors.
+// Detector weights (SuperPoint, DISK, ALIKED): a fine-tuned extractor of the checkpoint,
+// else detector.weights if set, else the checkpoint's extractor tensors.
 TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
   const TensorMap weights =
       checkpoint                     ? ChooseSuperPointWeights(checkpoint->extractor_state,
@@ -32,7 +32,7 @@ TensorMap SuperPointWeights(const EvalJob& job, const Checkpoint* checkpoint) {
       : job.detector.weights.empty() ? TensorMap{}
                                      : LoadExtractorWeights(job.detector.weights);
   SRPOSE_CHECK(!weights.empty(),
-               "eval: SuperPoint needs weights: give --checkpoint with extractor tensors or "
+               "eval: the detector needs weights: give --checkpoint with extractor tensors or "
                "detector.weights");
   return weights;
 }

@@ -35,8 +35,10 @@ add_test(NAME Scripts.PaperTablesMatchSource
 add_test(NAME Scripts.OneCycleMatchesPyTorch
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/one_cycle_test.py
           $<TARGET_FILE:srpose>)
+add_test(NAME Scripts.ConvertDetectors
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/layers_test.py)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
-  Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch
+  Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
   Scripts.LayersIncludeOnlyWhatTheyLink PROPERTIES TIMEOUT 120)

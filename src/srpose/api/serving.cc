@@ -37,12 +37,13 @@ std::unique_ptr<Detector> MakeServingDetector(const DetectorOptions& options,
   options.Check();
   CheckDetectorServesCheckpoint(options, checkpoint.features, checkpoint.model.descriptor_dim,
                                 path);
-  if (options.name != "superpoint") return MakeDetector(options, {});
-  const TensorMap weights = ChooseSuperPointWeights(
-      checkpoint.extractor_state, checkpoint.extractor_trainable != "none", options.weights, path);
-  SRPOSE_CHECK(!weights.empty(), path,
-               ": has no SuperPoint (extractor) weights; set detector.weights to a file from "
-               "scripts/convert_superpoint.py");
+  if (!options.HasWeights()) return MakeDetector(options, {});
+  const TensorMap weights =
+      ChooseSuperPointWeights(checkpoint.extractor_state, checkpoint.extractor_trainable != "none",
+                              options.weights, path);
+  SRPOSE_CHECK(!weights.empty(), path, ": has no ", options.name,
+               " (extractor) weights; set detector.weights to a file from scripts/convert_",
+               options.name, ".py");
   return MakeDetector(options, weights);
 }
 

@@ -26,8 +26,11 @@
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/aliked.h"
 #include "srpose/features/cache.h"
 #include "srpose/features/detector.h"
+#include "srpose/features/disk.h"
+#include "srpose/features/superpoint.h"
 #include "srpose/geometry/camera.h"
 #include "srpose/model/pose_input.h"
 
@@ -64,6 +67,33 @@ TensorMap SuperPointWeights(const std::string& checkpoint) {
     w[std::string(name) + ".bias"] = torch::zeros({out});
   }
   return w;
+}
+
+// A network's freshly initialised (seeded) parameters and buffers by name.
+TensorMap StateOf(const torch::nn::Module& net) {
+  TensorMap w;
+  for (const auto& item : net.named_parameters()) w[item.key()] = item.value().detach();
+  for (const auto& item : net.named_buffers()) w[item.key()] = item.value();
+  return w;
+}
+
+// The detector's weights from --checkpoint, else random ones of its shapes (timing only).
+TensorMap DetectorWeights(const DetectorOptions& detector, const std::string& checkpoint) {
+  if (!checkpoint.empty() || detector.name == "superpoint") return SuperPointWeights(checkpoint);
+  torch::manual_seed(0);
+  if (detector.name == "disk") return StateOf(*DiskNet());
+  if (detector.name == "aliked") return StateOf(*AlikedNet(detector.aliked_model));
+  return {};
+}
+
+// Convolution FLOPs of one detection on a 640 x 480 image (0 for SIFT).
+double DetectorFlops(const DetectorOptions& detector, int64_t keypoints) {
+  if (detector.name == "superpoint") return superpoint::ForwardFlops(640, 480);
+  if (detector.name == "disk") return disk::ForwardFlops(640, 480);
+  if (detector.name == "aliked") {
+    return aliked::ForwardFlops(detector.aliked_model, 640, 480, keypoints);
+  }
+  return 0;
 }
 
 // The sift-ransac baseline's path on a pair: mutual nearest neighbours with the ratio test,
@@ -119,14 +149,19 @@ BenchResult RunSgemm(BenchContext& c) {
   return BenchSgemm(size, c.timing);
 }
 
-std::unique_ptr<Detector> BenchDetector(const BenchContext& c, const std::string& name) {
+DetectorOptions BenchDetectorOptions(const BenchContext& c, const std::string& name) {
   DetectorOptions detector = c.config.detector;
   detector.name = name;
   detector.max_keypoints = static_cast<int>(c.keypoints);
   detector.device = c.timing.device.str();
+  return detector;
+}
+
+std::unique_ptr<Detector> BenchDetector(const BenchContext& c, const std::string& name) {
+  const DetectorOptions detector = BenchDetectorOptions(c, name);
   (*c.json)["image"] = "640x480";
-  return MakeDetector(
-      detector, name == "superpoint" ? SuperPointWeights(c.args.Get("checkpoint")) : TensorMap{});
+  if (name == "aliked") (*c.json)["model"] = detector.aliked_model;
+  return MakeDetector(detector, DetectorWeights(detector, c.args.Get("checkpoint")));
 }
 
 BenchResult TimeFn(const std::function<void()>& fn, const TimingOptions& timing) {
@@ -140,7 +175,10 @@ BenchResult TimeFn(const std::function<void()>& fn, const TimingOptions& timing)
 BenchResult RunDetector(BenchContext& c, const std::string& name) {
   const auto detector = BenchDetector(c, name);
   const cv::Mat image = SyntheticPair(0).first;
-  return TimeFn([&] { detector->Detect({image}); }, c.timing);
+  BenchResult r = TimeFn([&] { detector->Detect({image}); }, c.timing);
+  r.flops = DetectorFlops(BenchDetectorOptions(c, name), c.keypoints);
+  r.gflops = r.flops / (r.timing.median_ms * 1e6);
+  return r;
 }
 
 // Two SuperPoint images to a pose: detection, model input, regression.
@@ -216,6 +254,8 @@ const std::vector<BenchKind>& Kinds() {
       {"superpoint", [](BenchContext& c) { return RunDetector(c, "superpoint"); }},
       {"sift", [](BenchContext& c) { return RunDetector(c, "sift"); }},
       {"orb", [](BenchContext& c) { return RunDetector(c, "orb"); }},
+      {"disk", [](BenchContext& c) { return RunDetector(c, "disk"); }},
+      {"aliked", [](BenchContext& c) { return RunDetector(c, "aliked"); }},
       {"pair", RunPair},
       {"ransac", RunRansac},
       {"render", RunRender},
@@ -283,7 +323,8 @@ int RunBench(int argc, char** argv) {
       .Flag("runs", "timed runs (default 5)")
       .Flag("warmup", "untimed runs before them (default 1)")
       .Flag("checkpoint",
-            "superpoint / pair: SuperPoint weights from this checkpoint (default random)")
+            "superpoint / disk / aliked / pair: detector weights from this checkpoint "
+            "(default random)")
       .Flag("json", "print one JSON object on stdout", true);
   DeclareCommonFlags(&args);
   args.Parse(argc, argv, 2);

@@ -18,6 +18,11 @@ std::pair<int, int> DetectorOptions::ResizeTarget() const {
   return {w, h};
 }
 
+int DetectorOptions::DescriptorDim() const {
+  if (name == "aliked") return aliked_model == "aliked-t16" ? 64 : 128;
+  return name == "sift" || name == "disk" ? 128 : 256;
+}
+
 std::string DetectorOptions::Fingerprint() const {
   DetectorOptions copy = *this;
   copy.device.clear();
@@ -34,6 +39,10 @@ void DetectorOptions::Check() const {
   CheckKey(threshold >= 0 && threshold < 1, "threshold", threshold, "must be in [0, 1)");
   CheckKey(trainable == "none" || name == "superpoint", "trainable", trainable,
            "needs detector.name superpoint (" + name + " has no weights to train)");
+  const bool known_aliked = aliked_model == "aliked-n16" || aliked_model == "aliked-t16" ||
+                            aliked_model == "aliked-n16rot" || aliked_model == "aliked-n32";
+  CheckKey(known_aliked, "aliked_model", aliked_model,
+           "must be aliked-n16, aliked-t16, aliked-n16rot or aliked-n32");
   ResizeTarget();
 }
 
