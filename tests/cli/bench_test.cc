@@ -2,6 +2,7 @@
 // reported, never asserted).
 #include <gtest/gtest.h>
 
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -68,19 +69,19 @@ TEST(BenchCli, TrainStepReportsPairsPerSecond) {
 }
 
 TEST(BenchCli, DetectorsAndPipelines) {
+  std::map<std::string, nlohmann::json> runs;
   for (const char* what : {"superpoint", "sift", "disk", "aliked", "pair", "ransac"}) {
     const auto j = Bench(std::string("--what ") + what + " --keypoints 256 --layers 1 --runs 1");
     ExpectTimingFields(j, 1);
     EXPECT_EQ(j["what"], what);
+    runs[what] = j;
   }
   // The networks' convolutions at 640x480 (2 FLOPs per multiply-add).
-  EXPECT_NEAR(Bench("--what disk --runs 1 --warmup 0")["gflop"].get<double>(),
-              disk::ForwardFlops(640, 480) / 1e9, 1e-9);
-  const auto t16 = Bench(
-      "--what aliked --keypoints 100 --runs 1 --warmup 0 --set "
-      "detector.aliked_model=aliked-t16");
-  EXPECT_EQ(t16["model"], "aliked-t16");
-  EXPECT_LT(t16["gflop"].get<double>(), aliked::ForwardFlops("aliked-n16", 640, 480, 100) / 1e9);
+  EXPECT_NEAR(runs["disk"]["gflop"].get<double>(), disk::ForwardFlops(640, 480) / 1e9, 1e-9);
+  EXPECT_EQ(runs["aliked"]["model"], "aliked-n16");
+  EXPECT_NEAR(runs["aliked"]["gflop"].get<double>(),
+              aliked::ForwardFlops("aliked-n16", 640, 480, 256) / 1e9, 1e-9);
+  EXPECT_EQ(runs["sift"]["gflop"].get<double>(), 0.0);
 }
 
 TEST(BenchCli, RendererReportsPairsPerSecondPerTask) {
