@@ -7,16 +7,20 @@ writes <ROOT>/<split>/<SEQ>/meta.json, which srpose's HO3D loader reads:
 "objCorners3DRest": 24 (8x3 row-major) or null, "objName": str or null}, ...}.
 Other keys (hand pose, ...) are dropped. Floats are written with repr (exact round trip).
 
+The pickles are read with scripts/safe_pickle.py (numpy arrays, dtypes and scalars only: a
+crafted pickle cannot run code), and no meta.json is replaced unless every pickle converted.
+
 Usage: /usr/bin/python3 scripts/convert_ho3d_meta.py ROOT [--splits train evaluation]
 Needs only numpy.
 """
 import argparse
 import json
 import os
-import pickle
 import sys
 
 import numpy as np
+
+import safe_pickle
 
 
 def _flat(value, count, what):
@@ -29,8 +33,7 @@ def _flat(value, count, what):
 
 
 def convert_frame(path):
-    with open(path, "rb") as f:
-        meta = pickle.load(f, encoding="latin1")
+    meta = safe_pickle.load_pickle(path, encoding="latin1")
     name = meta.get("objName")
     return {
         "camMat": _flat(meta.get("camMat"), 9, f"{path}: camMat"),
@@ -46,13 +49,18 @@ def fail(message):
     sys.exit(1)
 
 
-def main(argv):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("root", help="HO3D v3 folder (with train/, evaluation/)")
-    parser.add_argument("--splits", nargs="+", default=["train", "evaluation"])
-    args = parser.parse_args(argv)
-    if not os.path.isdir(args.root):
-        fail(f"{args.root}: no such folder")
+def write_tmp(target, data, pending):
+    """Writes data next to target; main renames every such file once all converted."""
+    tmp = f"{target}.tmp.{os.getpid()}.{len(pending)}"
+    pending.append((tmp, target))
+    try:
+        with open(tmp, "w") as f:
+            json.dump(data, f)
+    except OSError as e:
+        fail(f"{target}: cannot write ({e.strerror})")
+
+
+def convert_all(args, pending):
     count = 0
     for split in args.splits:
         split_dir = os.path.join(args.root, split)
@@ -67,20 +75,35 @@ def main(argv):
                 source = os.path.join(meta_dir, name)
                 try:
                     frames[name[:-4]] = convert_frame(source)
+                except safe_pickle.Refused as e:
+                    fail(str(e))
                 except Exception as e:  # any unreadable pickle ends with one line
                     first = str(e).splitlines()[0] if str(e) else ""
                     fail(f"{source}: not an HO3D meta pickle ({type(e).__name__}: {first})")
-            target = os.path.join(split_dir, seq, "meta.json")
-            tmp = f"{target}.tmp.{os.getpid()}"
+            write_tmp(os.path.join(split_dir, seq, "meta.json"), frames, pending)
+            count += 1
+    return count
+
+
+def main(argv):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("root", help="HO3D v3 folder (with train/, evaluation/)")
+    parser.add_argument("--splits", nargs="+", default=["train", "evaluation"])
+    args = parser.parse_args(argv)
+    if not os.path.isdir(args.root):
+        fail(f"{args.root}: no such folder")
+    pending = []
+    try:
+        count = convert_all(args, pending)
+        for tmp, target in pending:
             try:
-                with open(tmp, "w") as f:
-                    json.dump(frames, f)
                 os.replace(tmp, target)
             except OSError as e:
-                if os.path.exists(tmp):
-                    os.unlink(tmp)
                 fail(f"{target}: cannot write ({e.strerror})")
-            count += 1
+    finally:  # also on fail(): no half-converted tree
+        for tmp, _ in pending:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     print(f"converted {count} sequences")
     return 0
 

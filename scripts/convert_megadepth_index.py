@@ -6,7 +6,9 @@ image_paths, depth_paths, intrinsics, poses and pair_infos. srpose's C++ loader 
 JSON written here instead: for every <name>.npz of FOLDER, <name>.json is written next to it
 (or under --out), with the five fields as plain lists (None -> null, matrices row-major,
 pair_infos as [idx0, idx1, overlap]; central_matches is dropped). Floats are written with
-repr, so the values round-trip exactly.
+repr, so the values round-trip exactly. The files are read with scripts/safe_pickle.py (numpy
+arrays, dtypes and scalars only: a crafted pickle cannot run code), and no .json is replaced
+unless every scene info converted.
 
 Usage: /usr/bin/python3 scripts/convert_megadepth_index.py FOLDER [FOLDER ...] [--out DIR]
 Needs only numpy.
@@ -17,6 +19,8 @@ import os
 import sys
 
 import numpy as np
+
+import safe_pickle
 
 
 def _matrix(value, shape, what):
@@ -33,10 +37,9 @@ def _path(value):
 
 
 def convert_one(path):
-    info = np.load(path, allow_pickle=True)
+    info = safe_pickle.load_numpy(path)  # a pickle's object, or an npz's dict of arrays
     if not isinstance(info, dict):
-        # np.load of a pickle returns the object; a real npz returns an NpzFile.
-        info = dict(info)
+        raise ValueError(f"holds a {type(info).__name__}, not a dict")
     out = {
         "image_paths": [_path(p) for p in info["image_paths"]],
         "depth_paths": [_path(p) for p in info["depth_paths"]],
@@ -58,23 +61,18 @@ def fail(message):
     sys.exit(1)
 
 
-def write_json_atomic(target, data):
-    tmp = f"{target}.tmp.{os.getpid()}"
+def write_tmp(target, data, pending):
+    """Writes data next to target; main renames every such file once all converted."""
+    tmp = f"{target}.tmp.{os.getpid()}.{len(pending)}"
+    pending.append((tmp, target))
     try:
         with open(tmp, "w") as f:
             json.dump(data, f)
-        os.replace(tmp, target)
     except OSError as e:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
         fail(f"{target}: cannot write ({e.strerror})")
 
 
-def main(argv):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("folders", nargs="+", help="folders of scene-info .npz pickles")
-    parser.add_argument("--out", help="output folder (default: next to each input)")
-    args = parser.parse_args(argv)
+def convert_all(args, pending):
     count = 0
     for folder in args.folders:
         if not os.path.isdir(folder):
@@ -89,11 +87,33 @@ def main(argv):
             source = os.path.join(folder, name)
             try:
                 data = convert_one(source)
+            except safe_pickle.Refused as e:
+                fail(str(e))
             except Exception as e:  # any unreadable scene info ends with one line
                 first = str(e).splitlines()[0] if str(e) else ""
                 fail(f"{source}: not a scene-info pickle ({type(e).__name__}: {first})")
-            write_json_atomic(os.path.join(target_dir, name[:-4] + ".json"), data)
+            write_tmp(os.path.join(target_dir, name[:-4] + ".json"), data, pending)
             count += 1
+    return count
+
+
+def main(argv):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("folders", nargs="+", help="folders of scene-info .npz pickles")
+    parser.add_argument("--out", help="output folder (default: next to each input)")
+    args = parser.parse_args(argv)
+    pending = []
+    try:
+        count = convert_all(args, pending)
+        for tmp, target in pending:
+            try:
+                os.replace(tmp, target)
+            except OSError as e:
+                fail(f"{target}: cannot write ({e.strerror})")
+    finally:  # also on fail(): no half-converted index
+        for tmp, _ in pending:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     print(f"converted {count} scene infos")
     return 0
 

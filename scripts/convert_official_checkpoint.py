@@ -3,14 +3,16 @@
 
 Usage: /usr/bin/python3 scripts/convert_official_checkpoint.py IN.ckpt OUT.ckpt
 
-Runs on Debian's python3 with python3-torch; Lightning is not needed: its AttributeDict is
-replaced by a stand-in module before loading. The output is a torch.save zip of
+Runs on Debian's python3 with python3-torch; Lightning is not needed. The input is read with
+scripts/safe_pickle.py (tensors, storages, OrderedDict and Lightning's AttributeDict, read as a
+dict; any other pickle global is refused, so a crafted file cannot run code). The output is a torch.save zip of
 {"format": "srpose", "version": 1, "hyper_parameters": {...}, "model": {...},
  "extractor": {...}, "config": ""} (see src/srpose/model/checkpoint.h).
 """
 import os
 import sys
-import types
+
+import safe_pickle
 
 DESCRIPTOR_DIMS = {"superpoint": 256, "sift": 128, "disk": 128, "aliked": 128}
 
@@ -18,20 +20,6 @@ DESCRIPTOR_DIMS = {"superpoint": 256, "sift": 128, "disk": 128, "aliked": 128}
 def fail(message):
     print(f"convert_official_checkpoint: {message}", file=sys.stderr)
     sys.exit(1)
-
-
-def install_lightning_stand_in():
-    # Debian's torch 1.13 ignores torch.load(pickle_module=...), so register the module
-    # the pickle refers to under its own name.
-    data = types.ModuleType("lightning.fabric.utilities.data")
-
-    class AttributeDict(dict):
-        pass
-
-    data.AttributeDict = AttributeDict
-    for name in ("lightning", "lightning.fabric", "lightning.fabric.utilities"):
-        sys.modules.setdefault(name, types.ModuleType(name))
-    sys.modules["lightning.fabric.utilities.data"] = data
 
 
 def convert(source, src):
@@ -83,9 +71,10 @@ def main(argv):
         import torch
     except ImportError:
         fail("python3-torch is missing; run with Debian's /usr/bin/python3 (scripts/setup.sh installs it)")
-    install_lightning_stand_in()
     try:
-        source = torch.load(src, map_location="cpu")
+        source = safe_pickle.load_torch(src, allow=safe_pickle.TORCH | safe_pickle.LIGHTNING)
+    except safe_pickle.Refused as e:
+        fail(str(e))
     except Exception as e:  # any unreadable input ends with one line
         fail(f"{src}: cannot read as a torch checkpoint ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})")
     try:

@@ -5,12 +5,15 @@ Usage: /usr/bin/python3 scripts/convert_superpoint.py IN.pth OUT.ckpt
 
 IN holds the 24 SuperPoint tensors conv1a.weight ... convDb.bias, as a plain state dict
 (superpoint_v1.pth) or under a "state_dict" / "model" entry; an "extractor." or "module."
-prefix is dropped. Shapes are checked against SPEC.md. OUT is a torch.save zip of
+prefix is dropped. Shapes are checked against SPEC.md. IN is read with scripts/safe_pickle.py
+(tensors, storages and OrderedDict only: a crafted file cannot run code). OUT is a torch.save zip of
 {"format": "srpose", "version": 1, "kind": "extractor", "extractor": {...}, "config": ""}
 that `srpose detect --checkpoint OUT` and the `detector.weights` key read.
 """
 import os
 import sys
+
+import safe_pickle
 
 # name -> (out channels, in channels, kernel), SPEC.md "SuperPoint".
 LAYERS = {
@@ -87,7 +90,9 @@ def main(argv):
     except ImportError:
         fail("python3-torch is missing; run with Debian's /usr/bin/python3")
     try:
-        source = torch.load(src, map_location="cpu")
+        source = safe_pickle.load_torch(src)
+    except safe_pickle.Refused as e:
+        fail(str(e))
     except Exception as e:  # any unreadable input ends with one line
         first = str(e).splitlines()[0] if str(e) else ""
         fail(f"{src}: cannot read as a torch file ({type(e).__name__}: {first})")

@@ -24,3 +24,7 @@ add_test(NAME Scripts.Sweep
 add_test(NAME Scripts.ReproduceTablesSkipsMissing
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing PROPERTIES TIMEOUT 120)
+# Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
+add_test(NAME Scripts.SafePickle
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)
+set_tests_properties(Scripts.SafePickle PROPERTIES TIMEOUT 400)
