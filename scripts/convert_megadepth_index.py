@@ -79,11 +79,6 @@ def convert_all(args, pending):
             fail(f"{folder}: no such folder")
         names = sorted(n for n in os.listdir(folder) if n.endswith(".npz"))
         for name in names:
-            target_dir = args.out or folder
-            try:
-                os.makedirs(target_dir, exist_ok=True)
-            except OSError as e:
-                fail(f"{target_dir}: cannot create the output folder ({e.strerror})")
             source = os.path.join(folder, name)
             try:
                 data = convert_one(source)
@@ -92,6 +87,11 @@ def convert_all(args, pending):
             except Exception as e:  # any unreadable scene info ends with one line
                 first = str(e).splitlines()[0] if str(e) else ""
                 fail(f"{source}: not a scene-info pickle ({type(e).__name__}: {first})")
+            target_dir = args.out or folder
+            try:
+                os.makedirs(target_dir, exist_ok=True)
+            except OSError as e:
+                fail(f"{target_dir}: cannot create the output folder ({e.strerror})")
             write_tmp(os.path.join(target_dir, name[:-4] + ".json"), data, pending)
             count += 1
     return count
@@ -102,7 +102,8 @@ def main(argv):
     parser.add_argument("folders", nargs="+", help="folders of scene-info .npz pickles")
     parser.add_argument("--out", help="output folder (default: next to each input)")
     args = parser.parse_args(argv)
-    pending = []
+    pending, done = [], False
+    created = args.out is not None and not os.path.isdir(args.out)
     try:
         count = convert_all(args, pending)
         for tmp, target in pending:
@@ -110,10 +111,13 @@ def main(argv):
                 os.replace(tmp, target)
             except OSError as e:
                 fail(f"{target}: cannot write ({e.strerror})")
-    finally:  # also on fail(): no half-converted index
+        done = True
+    finally:  # also on fail(): no half-converted index, no new empty --out folder
         for tmp, _ in pending:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+        if created and not done and os.path.isdir(args.out) and not os.listdir(args.out):
+            os.rmdir(args.out)
     print(f"converted {count} scene infos")
     return 0
 

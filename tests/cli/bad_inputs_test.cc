@@ -17,6 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "srpose/core/npz.h"
+#include "srpose/core/zip.h"
 #include "srpose/model/checkpoint.h"
 #include "testing/testing.h"
 
@@ -120,6 +121,16 @@ void WriteFixtures(const std::string& d) {
     const auto bytes = torch::pickle_save(c10::IValue(torch::zeros({2})));
     return std::string(bytes.begin(), bytes.end());
   }());
+
+  // A pickle that would run os.system("touch $D/MARKER"): as a torch archive (checkpoints,
+  // weights) and bare (scene info, HO3D meta).
+  const std::string touch = "touch " + d + "/MARKER";
+  std::string pkl = std::string("\x80\x02", 2) + "cposix\nsystem\nX";
+  for (int i = 0; i < 4; ++i) pkl += static_cast<char>(touch.size() >> (8 * i));
+  pkl += touch + "\x85R.";
+  Spit(d + "/evil.ckpt", SerializeZip({{"evil/data.pkl", pkl}, {"evil/version", "3\n"}}, false));
+  Spit(d + "/evil_md/s.npz", pkl);
+  Spit(d + "/evil_ho3d/train/S/meta/0000.pkl", pkl);
 
   WriteNpz(d + "/good.npz", Features(40));
   auto edited = [&](const std::string& name, const std::function<void(NpzArrays*)>& edit) {
@@ -273,6 +284,17 @@ std::vector<Case> Cases() {
       {"ckpt_foreign",
        "bench --what superpoint --checkpoint $D/foreign.ckpt --runs 1 --keypoints 64",
        "foreign.ckpt: not an srpose checkpoint", 1, "", "a torch pickle of a tensor (bench)"},
+      {"ckpt_pickle_code", "infer --checkpoint $D/evil.ckpt --features $D/good.npz",
+       "evil.ckpt: refused pickle global posix.system", 1, "", "a pickle calling os.system"},
+      {"detect_pickle_code",
+       "detect --detector superpoint --checkpoint $D/evil.ckpt --image $D/textured.png --out "
+       "$D/o.npz",
+       "evil.ckpt: refused pickle global posix.system", 1, "o.npz",
+       "SuperPoint weights calling os.system"},
+      {"train_init_pickle_code",
+       "train --init $D/evil.ckpt --out $D/run_evil" + std::string(kTrainTiny),
+       "evil.ckpt: refused pickle global posix.system", 1, "run_evil/last.ckpt",
+       "--init a pickle calling os.system"},
       {"ckpt_other_arch", "infer --checkpoint $D/other_arch.ckpt --features $D/good.npz",
        "other_arch.ckpt: mis-shaped tensors", 1, "", "weights of another width"},
       {"ckpt_detector_mismatch",
@@ -343,16 +365,27 @@ std::vector<Case> Cases() {
       {"py_official_not_lightning",
        Py("convert_official_checkpoint.py") + " $D/scene.ckpt $D/c.ckpt", "no 'state_dict'", 1,
        "c.ckpt", "an srpose checkpoint (no state_dict)"},
+      {"py_official_pickle_code",
+       Py("convert_official_checkpoint.py") + " $D/evil.ckpt $D/c.ckpt",
+       "evil.ckpt: refused pickle global posix.system", 1, "c.ckpt", "a pickle calling os.system"},
       {"py_superpoint_truncated", Py("convert_superpoint.py") + " $D/truncated.ckpt $D/s.ckpt",
        "truncated.ckpt: cannot read as a torch file", 1, "s.ckpt", "truncated file"},
       {"py_superpoint_foreign", Py("convert_superpoint.py") + " $D/foreign.ckpt $D/s.ckpt",
        "foreign.ckpt: not a state dict", 1, "s.ckpt", "a pickled tensor"},
+      {"py_superpoint_pickle_code", Py("convert_superpoint.py") + " $D/evil.ckpt $D/s.ckpt",
+       "evil.ckpt: refused pickle global posix.system", 1, "s.ckpt", "a pickle calling os.system"},
       {"py_megadepth_missing", Py("convert_megadepth_index.py") + " $D/none_dir",
        "none_dir: no such folder", 1, "", "missing folder"},
       {"py_megadepth_bad_pickle", Py("convert_megadepth_index.py") + " $D/mdidx",
        "s.npz: not a scene-info pickle", 1, "mdidx/s.json", "text file as a scene info"},
+      {"py_megadepth_pickle_code", Py("convert_megadepth_index.py") + " $D/evil_md",
+       "s.npz: refused pickle global posix.system", 1, "evil_md/s.json",
+       "a scene info calling os.system"},
       {"py_ho3d_missing", Py("convert_ho3d_meta.py") + " $D/none_dir", "none_dir: no such folder",
        1, "", "missing folder"},
+      {"py_ho3d_pickle_code", Py("convert_ho3d_meta.py") + " $D/evil_ho3d",
+       "0000.pkl: refused pickle global posix.system", 1, "evil_ho3d/train/S/meta.json",
+       "an HO3D meta calling os.system"},
   };
 }
 
@@ -402,6 +435,7 @@ TEST_F(BadInputs, EachEndsWithOneLineNamingTheInputAndNoPartialOutput) {
     if (!c.output.empty()) {
       EXPECT_FALSE(fs::exists(*dir_ + "/" + c.output)) << c.output;
     }
+    EXPECT_FALSE(fs::exists(*dir_ + "/MARKER")) << "a crafted pickle ran";
     // No temporary file of an atomic write survives anywhere in the fixture folder.
     for (const auto& entry : fs::recursive_directory_iterator(*dir_)) {
       EXPECT_EQ(entry.path().filename().string().find(".tmp."), std::string::npos) << entry.path();

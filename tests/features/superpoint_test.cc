@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
@@ -170,6 +171,29 @@ TEST(LoadExtractorWeights, RefusesFilesWithoutWeights) {
         << e.what();
   }
   EXPECT_THROW(LoadExtractorWeights(dir + "/missing.ckpt"), Error);
+}
+
+TEST(LoadExtractorWeights, RefusesAPickleThatWouldRunCodeNamingTheGlobal) {
+  // torch.save of extractor weights one of which is subprocess.Popen(["touch", MARKER]).
+  const std::string dir = testing::TempDir();
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(
+                "/usr/bin/python3 -c \"import subprocess, torch\n"
+                "class Evil:\n  def __reduce__(self): return (subprocess.Popen, (['touch', '" +
+                    dir + "/MARKER'],))\n"
+                          "torch.save({'format': 'srpose', 'extractor': {'conv1a.weight': "
+                          "torch.zeros(2), 'conv1a.bias': Evil()}}, '" +
+                    dir + "/evil.ckpt')\"",
+                &out),
+            0)
+      << out;
+  try {
+    LoadExtractorWeights(dir + "/evil.ckpt");
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), dir + "/evil.ckpt: refused pickle global subprocess.Popen");
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/MARKER"));
 }
 
 TEST(SuperPointNms, KeepsTheLargerOfTwoCloseMaximaAndBothOfTwoFarOnes) {

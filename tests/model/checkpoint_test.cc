@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <filesystem>
 #include <fstream>
 
 #include "model/model_testing.h"
@@ -109,6 +110,25 @@ TEST(Checkpoint, RefusesFilesThatAreNotCheckpoints) {
                                 &out),
             0);
   ExpectLoadError([&] { LoadCheckpoint(dir + "/tensor.pt"); }, "not an srpose checkpoint");
+}
+
+TEST(Checkpoint, RefusesAPickleThatWouldRunCodeNamingTheGlobal) {
+  // torch.save of a checkpoint whose model dict holds os.system("touch MARKER").
+  const auto dir = testing::TempDir();
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(
+                "/usr/bin/python3 -c \"import os, torch\n"
+                "class Evil:\n  def __reduce__(self): return (os.system, ('touch " +
+                    dir + "/MARKER',))\n"
+                          "torch.save({'format': 'srpose', 'version': 1, 'model': {'w': "
+                          "torch.zeros(2), 'e': [Evil()]}}, '" +
+                    dir + "/evil.ckpt')\"",
+                &out),
+            0)
+      << out;
+  ExpectLoadError([&] { LoadCheckpoint(dir + "/evil.ckpt"); },
+                  dir + "/evil.ckpt: refused pickle global posix.system");
+  EXPECT_FALSE(std::filesystem::exists(dir + "/MARKER"));
 }
 
 TEST(Checkpoint, ReleasedLightningFileAsksForTheConverter) {

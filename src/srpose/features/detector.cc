@@ -119,8 +119,12 @@ c10::IValue ReadPickle(const std::string& path) {
   const std::string bytes = ReadFile(path);
   SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
   try {
-    CheckTorchPickle(bytes);  // before LibTorch trusts its length fields
+    CheckTorchPickle(bytes);  // before LibTorch trusts its globals and length fields
     return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
+  } catch (const PickleRefused& e) {
+    if (!IsLightningGlobal(e.name())) SRPOSE_FAIL(path, ": ", e.what());
+    SRPOSE_FAIL(path, ": not an srpose checkpoint (", e.what(),
+                "); convert released SRPose checkpoints with scripts/convert_official_checkpoint.py");
   } catch (const std::exception& e) {
     const auto* torch_error = dynamic_cast<const c10::Error*>(&e);
     const std::string why = torch_error ? torch_error->what_without_backtrace() : e.what();

@@ -109,6 +109,9 @@ c10::IValue ReadPickle(const std::string& path) {
   SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
   try {
     CheckTorchPickle(bytes);
+  } catch (const PickleRefused& e) {
+    if (!IsLightningGlobal(e.name())) SRPOSE_FAIL(path, ": ", e.what());
+    Refuse(path, bytes, e.what());
   } catch (const Error& e) {
     Refuse(path, bytes, e.what());
   }
