@@ -26,8 +26,10 @@ import pickle
 import struct
 import zipfile
 
+# torch.jit._pickle.restore_type_tag wraps the dicts of files torch::pickle_save (srpose) writes.
 TORCH = frozenset({
-    "torch._utils._rebuild_tensor_v2", "collections.OrderedDict", "torch.UntypedStorage",
+    "torch._utils._rebuild_tensor_v2", "collections.OrderedDict",
+    "torch.jit._pickle.restore_type_tag", "torch.UntypedStorage",
     "torch.storage.UntypedStorage", "torch.DoubleStorage", "torch.FloatStorage",
     "torch.HalfStorage", "torch.BFloat16Storage", "torch.LongStorage", "torch.IntStorage",
     "torch.ShortStorage", "torch.CharStorage", "torch.ByteStorage", "torch.BoolStorage",
@@ -116,6 +118,13 @@ def _rebuild_tensor_v2(storage, offset, size, stride, requires_grad, hooks, meta
                                            collections.OrderedDict())
 
 
+def _restore_type_tag(value, type_str):
+    """torch.jit._pickle.restore_type_tag: Python has no use for the tag."""
+    if not isinstance(value, (dict, list)) or not isinstance(type_str, str):
+        raise ValueError(f"restore_type_tag of a {type(value).__name__}")
+    return value
+
+
 def _np_reconstruct(subtype, shape, dtype_code):
     """numpy.core.multiarray._reconstruct: only the empty array that BUILD then fills."""
     np = _numpy()
@@ -168,6 +177,7 @@ def _attribute_dict():
 _GLOBALS = {
     "torch._utils._rebuild_tensor_v2": ("call", lambda: _rebuild_tensor_v2),
     "collections.OrderedDict": ("call", lambda: collections.OrderedDict),
+    "torch.jit._pickle.restore_type_tag": ("call", lambda: _restore_type_tag),
     "numpy.core.multiarray._reconstruct": ("call", lambda: _np_reconstruct),
     "numpy._core.multiarray._reconstruct": ("call", lambda: _np_reconstruct),
     "numpy.core.multiarray.scalar": ("call", lambda: _np_scalar),
@@ -184,10 +194,15 @@ _GLOBALS.update({name: ("mark", _storage_kind(name)) for name in TORCH
 _GLOBALS.update({name: ("new", _attribute_dict) for name in LIGHTNING})
 
 
+class _Dispatch(dict):
+    def __missing__(self, op):  # as the C unpickler says it
+        raise pickle.UnpicklingError(f"invalid load key, {chr(op)!r}.")
+
+
 class _Unpickler(pickle._Unpickler):
     """pickle's pure-Python unpickler, with every way to reach code routed through checks."""
 
-    dispatch = dict(pickle._Unpickler.dispatch)
+    dispatch = _Dispatch(pickle._Unpickler.dispatch)
 
     def __init__(self, data, path, allow, encoding, persistent_load=None, file=None):
         super().__init__(file or io.BytesIO(data), encoding=encoding)

@@ -21,7 +21,7 @@ if [ "${1:-}" = "--all" ]; then
   fi
   exit 0
 fi
-DEFAULT=(core_config_test core_npz_test core_zip_test model_checkpoint_test fuzz_corpus_test
+DEFAULT=(core_config_test core_npz_test core_zip_test core_pickle_check_test model_checkpoint_test fuzz_corpus_test
   datasets_colmap_test datasets_matterport_mapfree_test datasets_scannet_test
   datasets_megadepth_test datasets_object_loaders_test)
 TESTS=("${@}")

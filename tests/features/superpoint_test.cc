@@ -191,7 +191,8 @@ TEST(LoadExtractorWeights, RefusesAPickleThatWouldRunCodeNamingTheGlobal) {
     LoadExtractorWeights(dir + "/evil.ckpt");
     FAIL() << "accepted";
   } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()), dir + "/evil.ckpt: refused pickle global subprocess.Popen");
+    // Named as the file spells it: protocol 2 writes subprocess.Popen by its Python 2 name.
+    EXPECT_EQ(std::string(e.what()), dir + "/evil.ckpt: refused pickle global commands.Popen");
   }
   EXPECT_FALSE(std::filesystem::exists(dir + "/MARKER"));
 }

@@ -242,6 +242,13 @@ class SafePickleTest(Case):
                 safe_pickle.load_numpy(self.path("evil.npy"))
         self.assertFalse(os.path.exists(self.marker))
 
+    def test_reads_what_srpose_writes(self):
+        # A checkpoint srpose's C++ side wrote (torch::pickle_save: type-tagged dicts).
+        ckpt = os.path.join(HERE, "..", "fuzz", "corpus", "checkpoint", "srpose_scene.ckpt")
+        got = safe_pickle.load_torch(ckpt)
+        self.assertEqual(got["format"], "srpose")
+        self.assertTrue(all(isinstance(t, torch.Tensor) for t in got["model"].values()))
+
     def test_a_format_allows_only_its_own_globals(self):
         path = self.path("np_in_torch.pt")
         torch.save({"a": np.zeros(2)}, path)
