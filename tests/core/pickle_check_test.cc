@@ -121,9 +121,14 @@ TEST(PickleCheck, AcceptsAHandWrittenTensorThatLibTorchReadsTheSame) {
 
 TEST(PickleCheck, RefusesGlobalsOutsideTheAllowlistByName) {
   const std::vector<std::pair<std::string, std::string>> globals = {
-      {"posix", "system"},     {"os", "system"},         {"builtins", "exec"},
-      {"__builtin__", "eval"}, {"subprocess", "Popen"},  {"torch", "load"},
-      {"torch._utils", "_rebuild_parameter"}, {"torch.jit._pickle", "build_intlist"}};
+      {"posix", "system"},
+      {"os", "system"},
+      {"builtins", "exec"},
+      {"__builtin__", "eval"},
+      {"subprocess", "Popen"},
+      {"torch", "load"},
+      {"torch._utils", "_rebuild_parameter"},
+      {"torch.jit._pickle", "build_intlist"}};
   for (const auto& [module, name] : globals) {
     const std::string pkl = Pkl().Call(module, name, "touch MARKER").Stop();
     EXPECT_EQ(Refusal(Archive(pkl)), "refused pickle global " + module + "." + name);
@@ -159,7 +164,7 @@ TEST(PickleCheck, RefusesAReduceNestedInALegitStateDict) {
 TEST(PickleCheck, RefusesEveryOtherWayToReachCode) {
   const std::vector<std::pair<Pkl, std::string>> cases = {
       {Pkl().Str("posix").Str("system").Op(0x93).Str("x").Op(0x85).Op('R'),
-       "global posix.system"},  // STACK_GLOBAL
+       "global posix.system"},                                                  // STACK_GLOBAL
       {Pkl().Op('(').Str("x").Raw("iposix\nsystem\n"), "global posix.system"},  // INST
       {Pkl().Op('(').Global("collections", "OrderedDict").Op('o'),
        "OBJ of collections.OrderedDict"},
@@ -206,8 +211,7 @@ TEST(PickleCheck, BoundsMemoNestingCountsAndLengths) {
   }
   EXPECT_NE(Verdict(Archive(std::string("\x80\x04N.", 4))).find("not protocol 2"),
             std::string::npos);
-  EXPECT_NE(Verdict(Archive(Pkl().Op('N').Stop().substr(0, 3))).find("no STOP"),
-            std::string::npos);
+  EXPECT_NE(Verdict(Archive(Pkl().Op('N').Stop().substr(0, 3))).find("no STOP"), std::string::npos);
 }
 
 TEST(PickleCheck, KeepsTensorsInsideTheirStorageAndStoragesInsideTheirRecord) {

@@ -177,16 +177,16 @@ TEST(LoadExtractorWeights, RefusesAPickleThatWouldRunCodeNamingTheGlobal) {
   // torch.save of extractor weights one of which is subprocess.Popen(["touch", MARKER]).
   const std::string dir = testing::TempDir();
   std::string out;
-  ASSERT_EQ(testing::RunCommand(
-                "/usr/bin/python3 -c \"import subprocess, torch\n"
-                "class Evil:\n  def __reduce__(self): return (subprocess.Popen, (['touch', '" +
-                    dir + "/MARKER'],))\n"
-                          "torch.save({'format': 'srpose', 'extractor': {'conv1a.weight': "
-                          "torch.zeros(2), 'conv1a.bias': Evil()}}, '" +
-                    dir + "/evil.ckpt')\"",
-                &out),
-            0)
-      << out;
+  const std::string python =
+      "import subprocess, torch\n"
+      "class Evil:\n"
+      "  def __reduce__(self): return (subprocess.Popen, (['touch', '" +
+      dir +
+      "/MARKER'],))\n"
+      "torch.save({'format': 'srpose', 'extractor': {'conv1a.weight': "
+      "torch.zeros(2), 'conv1a.bias': Evil()}}, '" +
+      dir + "/evil.ckpt')";
+  ASSERT_EQ(testing::RunCommand("/usr/bin/python3 -c \"" + python + "\"", &out), 0) << out;
   try {
     LoadExtractorWeights(dir + "/evil.ckpt");
     FAIL() << "accepted";

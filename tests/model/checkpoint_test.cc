@@ -116,16 +116,16 @@ TEST(Checkpoint, RefusesAPickleThatWouldRunCodeNamingTheGlobal) {
   // torch.save of a checkpoint whose model dict holds os.system("touch MARKER").
   const auto dir = testing::TempDir();
   std::string out;
-  ASSERT_EQ(testing::RunCommand(
-                "/usr/bin/python3 -c \"import os, torch\n"
-                "class Evil:\n  def __reduce__(self): return (os.system, ('touch " +
-                    dir + "/MARKER',))\n"
-                          "torch.save({'format': 'srpose', 'version': 1, 'model': {'w': "
-                          "torch.zeros(2), 'e': [Evil()]}}, '" +
-                    dir + "/evil.ckpt')\"",
-                &out),
-            0)
-      << out;
+  const std::string python =
+      "import os, torch\n"
+      "class Evil:\n"
+      "  def __reduce__(self): return (os.system, ('touch " +
+      dir +
+      "/MARKER',))\n"
+      "torch.save({'format': 'srpose', 'version': 1, 'model': {'w': "
+      "torch.zeros(2), 'e': [Evil()]}}, '" +
+      dir + "/evil.ckpt')";
+  ASSERT_EQ(testing::RunCommand("/usr/bin/python3 -c \"" + python + "\"", &out), 0) << out;
   ExpectLoadError([&] { LoadCheckpoint(dir + "/evil.ckpt"); },
                   dir + "/evil.ckpt: refused pickle global posix.system");
   EXPECT_FALSE(std::filesystem::exists(dir + "/MARKER"));

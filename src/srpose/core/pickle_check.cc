@@ -75,9 +75,9 @@ std::string Printable(std::string_view s) {
 }
 
 std::string Describe(const Value& v) {
-  static const char* const kNames[] = {"None",   "a bool", "an int", "a float",
-                                       "a str",  "a tuple", "a list", "a dict",
-                                       "",       "",        "a storage", "a tensor"};
+  static const char* const kNames[] = {"None",  "a bool",  "an int",    "a float",
+                                       "a str", "a tuple", "a list",    "a dict",
+                                       "",      "",        "a storage", "a tensor"};
   if (v.kind == Kind::kGlobal || v.kind == Kind::kStorageType) return std::string(v.text);
   return kNames[static_cast<int>(v.kind)];
 }
@@ -103,9 +103,10 @@ bool PlainTypeTag(std::string_view tag) {
 // has no more elements than it (no stride-0 tensor larger than the file).
 void CheckFits(int64_t elements, int64_t offset, const std::vector<int64_t>& size,
                const std::vector<int64_t>& stride) {
-  if (std::find(size.begin(), size.end(), 0) != size.end()) return;
-  SRPOSE_CHECK(offset >= 0 && offset < elements, "corrupt pickle (tensor offset ", offset,
-               " outside its storage of ", elements, " elements)");
+  const bool empty = std::find(size.begin(), size.end(), 0) != size.end();
+  SRPOSE_CHECK(offset >= 0 && (offset < elements || empty), "corrupt pickle (tensor offset ",
+               offset, " outside its storage of ", elements, " elements)");
+  if (empty) return;
   int64_t numel = 1, last = offset;  // last: the index of the tensor's last element
   for (size_t i = 0; i < size.size(); ++i) {
     SRPOSE_CHECK(size[i] <= elements / numel, "corrupt pickle (tensor larger than its storage of ",
@@ -330,8 +331,8 @@ class PickleWalker {
     SRPOSE_CHECK(it != records_.end(), "no record ", Printable(record), " for a storage");
     const uint64_t elements = static_cast<uint64_t>(a[4].num), width = a[1].num;
     SRPOSE_CHECK(elements <= it->second / width && elements * width == it->second, "record ",
-                 Printable(record), " holds ", it->second, " bytes, its storage claims ",
-                 elements, " x ", width);
+                 Printable(record), " holds ", it->second, " bytes, its storage claims ", elements,
+                 " x ", width);
     Push({Kind::kStorage, a[4].num, {}});
   }
 
@@ -438,7 +439,8 @@ class PickleWalker {
         Refuse("global " + Printable(Lookup(NameOnStack()).name) + " by STACK_GLOBAL");
       case 'i': {  // INST module\nname\n
         const std::string_view module = Line();
-        Refuse("INST of " + std::string(Lookup(std::string(module) + "." + std::string(Line())).name));
+        Refuse("INST of " +
+               std::string(Lookup(std::string(module) + "." + std::string(Line())).name));
       }
       case 'o': {  // OBJ
         const std::vector<Value> items = PopMark();

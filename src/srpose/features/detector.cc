@@ -123,8 +123,9 @@ c10::IValue ReadPickle(const std::string& path) {
     return torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
   } catch (const PickleRefused& e) {
     if (!IsLightningGlobal(e.name())) SRPOSE_FAIL(path, ": ", e.what());
-    SRPOSE_FAIL(path, ": not an srpose checkpoint (", e.what(),
-                "); convert released SRPose checkpoints with scripts/convert_official_checkpoint.py");
+    SRPOSE_FAIL(
+        path, ": not an srpose checkpoint (", e.what(),
+        "); convert released SRPose checkpoints with scripts/convert_official_checkpoint.py");
   } catch (const std::exception& e) {
     const auto* torch_error = dynamic_cast<const c10::Error*>(&e);
     const std::string why = torch_error ? torch_error->what_without_backtrace() : e.what();
