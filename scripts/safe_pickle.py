@@ -207,7 +207,7 @@ class _Unpickler(pickle._Unpickler):
     def __init__(self, data, path, allow, encoding, persistent_load=None, file=None):
         super().__init__(file or io.BytesIO(data), encoding=encoding)
         self._path, self._allow, self._limit = path, allow, len(data)
-        self._kinds = {}  # id(object from find_class) -> (kind, name)
+        self._kinds = {}  # id(object from find_class) -> (kind, name, the object: kept alive)
         if persistent_load is not None:
             self.persistent_load = persistent_load
 
@@ -223,11 +223,11 @@ class _Unpickler(pickle._Unpickler):
             self._refuse(f"global {full}"[:200])
         kind, resolve = _GLOBALS[full]
         obj = resolve()
-        self._kinds[id(obj)] = (kind, full)
+        self._kinds[id(obj)] = (kind, full, obj)
         return obj
 
     def _kind(self, obj):
-        return self._kinds.get(id(obj), (None, type(obj).__name__))
+        return self._kinds.get(id(obj), (None, type(obj).__name__))[:2]
 
     def _call(self, func, args):
         kind, name = self._kind(func)

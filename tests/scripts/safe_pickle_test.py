@@ -8,7 +8,6 @@ output. The legitimate files, written here with torch.save, pickle and numpy the
 released ones are, still convert.
 """
 import collections
-import io
 import json
 import os
 import pickle
@@ -17,7 +16,6 @@ import sys
 import tempfile
 import types
 import unittest
-import zipfile
 
 import numpy as np
 import torch
