@@ -9,6 +9,8 @@ Every refusal is one line `PROG: FILE: why` on stderr and exit status 1, with no
 import os
 import sys
 
+import safe_pickle
+
 
 def fail(prog, message):
     print(f"{prog}: {message}", file=sys.stderr)
@@ -16,10 +18,9 @@ def fail(prog, message):
 
 
 def read_state_dict(path):
-    """The one place that unpickles a published weight file."""
-    import torch
-
-    return torch.load(path, map_location="cpu")
+    """The one place that unpickles a published weight file: through the restricted
+    unpickler (tensors, storages and OrderedDict only), so a crafted file cannot run code."""
+    return safe_pickle.load_torch(path)
 
 
 def load(prog, src):
@@ -31,6 +32,8 @@ def load(prog, src):
         fail(prog, "python3-torch is missing; run with Debian's /usr/bin/python3")
     try:
         return read_state_dict(src)
+    except safe_pickle.Refused as e:
+        fail(prog, str(e))
     except Exception as e:  # any unreadable input ends with one line
         first = str(e).splitlines()[0] if str(e) else ""
         fail(prog, f"{src}: cannot read as a torch file ({type(e).__name__}: {first})")

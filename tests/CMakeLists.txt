@@ -42,3 +42,7 @@ add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
   Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
   Scripts.LayersIncludeOnlyWhatTheyLink PROPERTIES TIMEOUT 120)
+# Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
+add_test(NAME Scripts.SafePickle
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)
+set_tests_properties(Scripts.SafePickle PROPERTIES TIMEOUT 400)
