@@ -416,6 +416,17 @@ class BadInputs : public ::testing::Test {
 };
 std::string* BadInputs::dir_ = nullptr;
 
+// "a/b.npz: a/b.npz: ..." (a message prefixed with its file by two layers).
+bool NamesAFileTwice(const std::string& line) {
+  for (size_t colon = line.find(": "); colon != std::string::npos;
+       colon = line.find(": ", colon + 2)) {
+    const size_t start = line.rfind(' ', colon) + 1;
+    const std::string prefix = line.substr(start, colon + 2 - start);
+    if (prefix.size() > 4 && line.compare(colon + 2, prefix.size(), prefix) == 0) return true;
+  }
+  return false;
+}
+
 TEST_F(BadInputs, EachEndsWithOneLineNamingTheInputAndNoPartialOutput) {
   std::string table = "| case | command | input | exit | stderr |\n|---|---|---|---|---|\n";
   int checked = 0;
@@ -430,6 +441,7 @@ TEST_F(BadInputs, EachEndsWithOneLineNamingTheInputAndNoPartialOutput) {
       EXPECT_EQ(o.stderr_text.find("Exception raised from"), std::string::npos) << o.stderr_text;
       EXPECT_EQ(o.stderr_text.find("Traceback"), std::string::npos) << o.stderr_text;
       EXPECT_EQ(o.stderr_text.find("frame #"), std::string::npos) << o.stderr_text;
+      EXPECT_FALSE(NamesAFileTwice(line)) << line;
     }
     if (!c.output.empty()) {
       EXPECT_FALSE(fs::exists(*dir_ + "/" + c.output)) << c.output;

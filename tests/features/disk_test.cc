@@ -6,6 +6,7 @@
 #include <torch/torch.h>
 
 #include "features/detector_fixtures.h"
+#include "srpose/core/error.h"
 
 namespace srpose {
 namespace {

@@ -156,12 +156,14 @@ int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& ch
 int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
   const torch::Device device = ParseDevice(flags.device.empty() ? "cpu" : flags.device);
   SRPose model = LoadFrozenModel(checkpoint, args.Require("checkpoint"), device);
+  const std::vector<RegressorPair> pairs = ReadFeaturesNpz(args.Get("features"));  // names it
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
-  // The model checks shapes, K and keypoint counts; its message gets the file name.
+  // The input builder and the model check shapes, K and keypoint counts; their messages get
+  // the file name.
   const PoseOutput out = [&] {
     try {
-      return model->forward(MakePoseInput(ReadFeaturesNpz(args.Get("features")), device));
+      return model->forward(MakePoseInput(pairs, device));
     } catch (const Error& e) {
       SRPOSE_FAIL(args.Get("features"), ": ", e.what());
     }
