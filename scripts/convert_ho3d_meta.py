@@ -14,12 +14,12 @@ Usage: /usr/bin/python3 scripts/convert_ho3d_meta.py ROOT [--splits train evalua
 Needs only numpy.
 """
 import argparse
-import json
 import os
 import sys
 
 import numpy as np
 
+import converter_io
 import safe_pickle
 
 
@@ -44,20 +44,11 @@ def convert_frame(path):
     }
 
 
+PROG = "convert_ho3d_meta"
+
+
 def fail(message):
-    print(f"convert_ho3d_meta: {message}", file=sys.stderr)
-    sys.exit(1)
-
-
-def write_tmp(target, data, pending):
-    """Writes data next to target; main renames every such file once all converted."""
-    tmp = f"{target}.tmp.{os.getpid()}.{len(pending)}"
-    pending.append((tmp, target))
-    try:
-        with open(tmp, "w") as f:
-            json.dump(data, f)
-    except OSError as e:
-        fail(f"{target}: cannot write ({e.strerror})")
+    raise converter_io.Failure(PROG, message)
 
 
 def convert_all(args, pending):
@@ -80,7 +71,7 @@ def convert_all(args, pending):
                 except Exception as e:  # any unreadable pickle ends with one line
                     first = str(e).splitlines()[0] if str(e) else ""
                     fail(f"{source}: not an HO3D meta pickle ({type(e).__name__}: {first})")
-            write_tmp(os.path.join(split_dir, seq, "meta.json"), frames, pending)
+            pending.write(os.path.join(split_dir, seq, "meta.json"), frames)
             count += 1
     return count
 
@@ -92,18 +83,9 @@ def main(argv):
     args = parser.parse_args(argv)
     if not os.path.isdir(args.root):
         fail(f"{args.root}: no such folder")
-    pending = []
-    try:
+    with converter_io.PendingJson(PROG) as pending:  # also on fail(): no half-converted tree
         count = convert_all(args, pending)
-        for tmp, target in pending:
-            try:
-                os.replace(tmp, target)
-            except OSError as e:
-                fail(f"{target}: cannot write ({e.strerror})")
-    finally:  # also on fail(): no half-converted tree
-        for tmp, _ in pending:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        pending.commit()
     print(f"converted {count} sequences")
     return 0
 

@@ -14,12 +14,12 @@ Usage: /usr/bin/python3 scripts/convert_megadepth_index.py FOLDER [FOLDER ...] [
 Needs only numpy.
 """
 import argparse
-import json
 import os
 import sys
 
 import numpy as np
 
+import converter_io
 import safe_pickle
 
 
@@ -56,20 +56,11 @@ def convert_one(path):
     return out
 
 
+PROG = "convert_megadepth_index"
+
+
 def fail(message):
-    print(f"convert_megadepth_index: {message}", file=sys.stderr)
-    sys.exit(1)
-
-
-def write_tmp(target, data, pending):
-    """Writes data next to target; main renames every such file once all converted."""
-    tmp = f"{target}.tmp.{os.getpid()}.{len(pending)}"
-    pending.append((tmp, target))
-    try:
-        with open(tmp, "w") as f:
-            json.dump(data, f)
-    except OSError as e:
-        fail(f"{target}: cannot write ({e.strerror})")
+    raise converter_io.Failure(PROG, message)
 
 
 def convert_all(args, pending):
@@ -92,7 +83,7 @@ def convert_all(args, pending):
                 os.makedirs(target_dir, exist_ok=True)
             except OSError as e:
                 fail(f"{target_dir}: cannot create the output folder ({e.strerror})")
-            write_tmp(os.path.join(target_dir, name[:-4] + ".json"), data, pending)
+            pending.write(os.path.join(target_dir, name[:-4] + ".json"), data)
             count += 1
     return count
 
@@ -102,20 +93,14 @@ def main(argv):
     parser.add_argument("folders", nargs="+", help="folders of scene-info .npz pickles")
     parser.add_argument("--out", help="output folder (default: next to each input)")
     args = parser.parse_args(argv)
-    pending, done = [], False
+    done = False
     created = args.out is not None and not os.path.isdir(args.out)
     try:
-        count = convert_all(args, pending)
-        for tmp, target in pending:
-            try:
-                os.replace(tmp, target)
-            except OSError as e:
-                fail(f"{target}: cannot write ({e.strerror})")
+        with converter_io.PendingJson(PROG) as pending:  # also on fail(): no half-converted index
+            count = convert_all(args, pending)
+            pending.commit()
         done = True
-    finally:  # also on fail(): no half-converted index, no new empty --out folder
-        for tmp, _ in pending:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+    finally:  # no new empty --out folder either
         if created and not done and os.path.isdir(args.out) and not os.listdir(args.out):
             os.rmdir(args.out)
     print(f"converted {count} scene infos")

@@ -9,17 +9,19 @@ dict; any other pickle global is refused, so a crafted file cannot run code). Th
 {"format": "srpose", "version": 1, "hyper_parameters": {...}, "model": {...},
  "extractor": {...}, "config": ""} (see src/srpose/model/checkpoint.h).
 """
-import os
 import sys
 
+import converter_io
 import safe_pickle
 
 DESCRIPTOR_DIMS = {"superpoint": 256, "sift": 128, "disk": 128, "aliked": 128}
 
 
+PROG = "convert_official_checkpoint"
+
+
 def fail(message):
-    print(f"convert_official_checkpoint: {message}", file=sys.stderr)
-    sys.exit(1)
+    raise converter_io.Failure(PROG, message)
 
 
 def convert(source, src):
@@ -65,30 +67,13 @@ def main(argv):
         print(__doc__.strip().splitlines()[2], file=sys.stderr)
         sys.exit(2)
     src, dst = argv[1], argv[2]
-    if not os.path.isfile(src):
-        fail(f"{src}: no such file")
-    try:
-        import torch
-    except ImportError:
-        fail("python3-torch is missing; run with Debian's /usr/bin/python3 (scripts/setup.sh installs it)")
-    try:
-        source = safe_pickle.load_torch(src, allow=safe_pickle.TORCH | safe_pickle.LIGHTNING)
-    except safe_pickle.Refused as e:
-        fail(str(e))
-    except Exception as e:  # any unreadable input ends with one line
-        fail(f"{src}: cannot read as a torch checkpoint ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})")
+    source = converter_io.read_torch(PROG, src, safe_pickle.TORCH | safe_pickle.LIGHTNING,
+                                     "a torch checkpoint")
     try:
         out = convert(source, src)
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:  # odd content
         fail(f"{src}: not a convertible SRPose checkpoint ({type(e).__name__}: {e})")
-    tmp = f"{dst}.tmp.{os.getpid()}"
-    try:
-        torch.save(out, tmp)
-        os.replace(tmp, dst)
-    except (OSError, RuntimeError) as e:  # torch.save reports a missing folder as RuntimeError
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        fail(f"{dst}: cannot write ({getattr(e, 'strerror', None) or str(e).splitlines()[0]})")
+    converter_io.save_torch(PROG, out, dst)
     hp = out["hyper_parameters"]
     print(f"wrote {dst}: task {hp['task']}, {hp['n_layers']} layers, {hp['num_heads']} heads, "
           f"features {hp['features']} ({hp['descriptor_dim']}-d), {len(out['model'])} model and "

@@ -10,9 +10,9 @@ prefix is dropped. Shapes are checked against docs/MODEL.md. IN is read with scr
 {"format": "srpose", "version": 1, "kind": "extractor", "extractor": {...}, "config": ""}
 that `srpose detect --checkpoint OUT` and the `detector.weights` key read.
 """
-import os
 import sys
 
+import converter_io
 import safe_pickle
 
 # name -> (out channels, in channels, kernel), docs/MODEL.md "SuperPoint".
@@ -27,9 +27,11 @@ LAYERS = {
 PREFIXES = ("extractor.", "module.")
 
 
+PROG = "convert_superpoint"
+
+
 def fail(message):
-    print(f"convert_superpoint: {message}", file=sys.stderr)
-    sys.exit(1)
+    raise converter_io.Failure(PROG, message)
 
 
 def expected_shapes():
@@ -83,31 +85,12 @@ def main(argv):
         print(__doc__.strip().splitlines()[2], file=sys.stderr)
         sys.exit(2)
     src, dst = argv[1], argv[2]
-    if not os.path.isfile(src):
-        fail(f"{src}: no such file")
-    try:
-        import torch
-    except ImportError:
-        fail("python3-torch is missing; run with Debian's /usr/bin/python3")
-    try:
-        source = safe_pickle.load_torch(src)
-    except safe_pickle.Refused as e:
-        fail(str(e))
-    except Exception as e:  # any unreadable input ends with one line
-        first = str(e).splitlines()[0] if str(e) else ""
-        fail(f"{src}: cannot read as a torch file ({type(e).__name__}: {first})")
+    source = converter_io.read_torch(PROG, src)
     try:
         out, ignored = convert(state_dict_of(source, src), src)
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:  # odd content
         fail(f"{src}: not a SuperPoint state dict ({type(e).__name__}: {e})")
-    tmp = f"{dst}.tmp.{os.getpid()}"
-    try:
-        torch.save(out, tmp)
-        os.replace(tmp, dst)
-    except (OSError, RuntimeError) as e:  # torch.save reports a missing folder as RuntimeError
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        fail(f"{dst}: cannot write ({getattr(e, 'strerror', None) or str(e).splitlines()[0]})")
+    converter_io.save_torch(PROG, out, dst)
     note = f" (ignored {len(ignored)} other tensors)" if ignored else ""
     print(f"wrote {dst}: {len(out['extractor'])} SuperPoint tensors{note}")
 

@@ -6,37 +6,17 @@ srpose extractor file that `srpose detect --checkpoint` and `detector.weights` r
 
 Every refusal is one line `PROG: FILE: why` on stderr and exit status 1, with nothing written.
 """
-import os
-import sys
-
-import safe_pickle
+import converter_io
 
 
 def fail(prog, message):
-    print(f"{prog}: {message}", file=sys.stderr)
-    sys.exit(1)
-
-
-def read_state_dict(path):
-    """The one place that unpickles a published weight file: through the restricted
-    unpickler (tensors, storages and OrderedDict only), so a crafted file cannot run code."""
-    return safe_pickle.load_torch(path)
+    raise converter_io.Failure(prog, message)
 
 
 def load(prog, src):
-    if not os.path.isfile(src):
-        fail(prog, f"{src}: no such file")
-    try:
-        import torch  # noqa: F401
-    except ImportError:
-        fail(prog, "python3-torch is missing; run with Debian's /usr/bin/python3")
-    try:
-        return read_state_dict(src)
-    except safe_pickle.Refused as e:
-        fail(prog, str(e))
-    except Exception as e:  # any unreadable input ends with one line
-        first = str(e).splitlines()[0] if str(e) else ""
-        fail(prog, f"{src}: cannot read as a torch file ({type(e).__name__}: {first})")
+    """The one place that unpickles a published weight file: through the restricted
+    unpickler (tensors, storages and OrderedDict only), so a crafted file cannot run code."""
+    return converter_io.read_torch(prog, src)
 
 
 def check_tensors(prog, src, state, shapes, what):
@@ -68,16 +48,7 @@ def check_tensors(prog, src, state, shapes, what):
 
 
 def write(prog, dst, detector, model, tensors):
-    import torch
-
     out = {"format": "srpose", "version": 1, "kind": "extractor", "detector": detector,
            "model": model, "extractor": tensors, "config": ""}
-    tmp = f"{dst}.tmp.{os.getpid()}"
-    try:
-        torch.save(out, tmp)
-        os.replace(tmp, dst)
-    except (OSError, RuntimeError) as e:  # torch.save reports a missing folder as RuntimeError
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        fail(prog, f"{dst}: cannot write ({getattr(e, 'strerror', None) or str(e).splitlines()[0]})")
+    converter_io.save_torch(prog, out, dst)
     print(f"wrote {dst}: {len(tensors)} {model} tensors")
