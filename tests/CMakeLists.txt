@@ -21,13 +21,28 @@ foreach(dir core geometry features model metrics viz datasets train eval api cli
   endif()
 endforeach()
 
-# Python scripts (Debian's python3, standard library + numpy), named like the gtest cases
-# (Suite.Case) so that `ctest -R Scripts` selects them.
+# Python scripts (Debian's python3, standard library + numpy; python3-yaml comes with
+# python3-torch), named like the gtest cases (Suite.Case) so that `ctest -R Scripts` selects
+# them.
 add_test(NAME Scripts.Sweep
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/sweep_test.py)
 add_test(NAME Scripts.ReproduceTablesSkipsMissing
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py)
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
+          ReproduceTablesTest)
+add_test(NAME Scripts.PaperTablesMatchSource
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
+          PaperTablesJsonTest)
+add_test(NAME Scripts.OneCycleMatchesPyTorch
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/one_cycle_test.py
+          $<TARGET_FILE:srpose>)
+add_test(NAME Scripts.ConvertDetectors
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/layers_test.py)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
+  Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
   Scripts.LayersIncludeOnlyWhatTheyLink PROPERTIES TIMEOUT 120)
+# Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
+add_test(NAME Scripts.SafePickle
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)
+set_tests_properties(Scripts.SafePickle PROPERTIES TIMEOUT 400)

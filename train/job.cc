@@ -24,10 +24,10 @@ struct RunDetector {
 RunDetector MakeRunDetector(const TrainJob& job) {
   RunDetector d;
   if (job.data.name == "synthetic_keypoints") return d;
-  if (job.detector.name == "superpoint") {
-    SRPOSE_CHECK(!job.detector.weights.empty(),
-                 "detector.weights: SuperPoint needs a checkpoint with extractor weights "
-                 "(scripts/convert_official_checkpoint.py or scripts/convert_superpoint.py)");
+  if (job.detector.HasWeights()) {
+    SRPOSE_CHECK(!job.detector.weights.empty(), "detector.weights: ", job.detector.name,
+                 " needs a checkpoint with extractor weights (scripts/convert_", job.detector.name,
+                 ".py; SuperPoint: also convert_official_checkpoint.py)");
     d.extractor = LoadExtractorWeights(job.detector.weights);
   }
   if (job.detector.trainable != "none") {

@@ -3,10 +3,13 @@
 #include <gtest/gtest.h>
 #include <torch/version.h>
 
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "srpose/core/build_info.h"
+#include "srpose/features/aliked.h"
+#include "srpose/features/disk.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -72,11 +75,19 @@ TEST(BenchCli, TrainStepReportsPairsPerSecond) {
 }
 
 TEST(BenchCli, DetectorsAndPipelines) {
-  for (const char* what : {"superpoint", "sift", "pair", "ransac"}) {
+  std::map<std::string, nlohmann::json> runs;
+  for (const char* what : {"superpoint", "sift", "disk", "aliked", "pair", "ransac"}) {
     const auto j = Bench(std::string("--what ") + what + " --keypoints 256 --layers 1 --runs 1");
     ExpectTimingFields(j, 1);
     EXPECT_EQ(j["what"], what);
+    runs[what] = j;
   }
+  // The networks' convolutions at 640x480 (2 FLOPs per multiply-add).
+  EXPECT_NEAR(runs["disk"]["gflop"].get<double>(), disk::ForwardFlops(640, 480) / 1e9, 1e-9);
+  EXPECT_EQ(runs["aliked"]["model"], "aliked-n16");
+  EXPECT_NEAR(runs["aliked"]["gflop"].get<double>(),
+              aliked::ForwardFlops("aliked-n16", 640, 480, 256) / 1e9, 1e-9);
+  EXPECT_EQ(runs["sift"]["gflop"].get<double>(), 0.0);
 }
 
 TEST(BenchCli, RendererReportsPairsPerSecondPerTask) {

@@ -28,7 +28,10 @@ c10::IValue ReadPickle(const std::string& path) {
   const std::string bytes = ReadFile(path);
   SRPOSE_CHECK(!bytes.empty(), path, ": empty file, not a checkpoint");
   try {
-    CheckTorchPickle(bytes);  // before LibTorch trusts its length fields
+    CheckTorchPickle(bytes);  // before LibTorch trusts its globals and length fields
+  } catch (const PickleRefused& e) {
+    if (!IsLightningGlobal(e.name())) SRPOSE_FAIL(path, ": ", e.what());
+    Refuse(path, bytes, e.what());
   } catch (const Error& e) {
     Refuse(path, bytes, e.what());
   }

@@ -9,7 +9,8 @@
 //
 // Image conversion (docs/MODEL.md "SuperPoint"): 8-bit values / 255, 16-bit / 65535, float as
 // given; colour is BGR (BGRA: alpha dropped) and grey = 0.299 R + 0.587 G + 0.114 B in
-// float32. SIFT and ORB see that grey image rounded back to 8 bits.
+// float32. SIFT and ORB see that grey image rounded back to 8 bits. DISK and ALIKED see
+// RGB (grey repeated three times), each value divided by 255 (65535) in float32.
 //
 // Thread safety: Detect is const and keeps no state between calls, so one detector serves
 // concurrent callers (SuperPoint runs its frozen modules under a per-call NoGradGuard;
@@ -30,8 +31,10 @@
 namespace srpose {
 
 struct Features {
-  torch::Tensor keypoints;    // [N, 2] float32 (x, y) pixels of the original image
-  torch::Tensor scores;       // [N] float32, sorted descending
+  torch::Tensor keypoints;  // [N, 2] float32 (x, y) pixels of the original image
+  // [N] float32, sorted descending; DISK keeps kornia's raster order (by y, then x), ALIKED
+  // the order of its integer maxima's scores (its scores are sampled at the refined points).
+  torch::Tensor scores;
   torch::Tensor descriptors;  // [N, D] float32
   int width = 0;              // original image size
   int height = 0;
@@ -54,19 +57,19 @@ class Detector {
   virtual std::string fingerprint() const = 0;
 };
 
-// superpoint (needs `superpoint_weights`: conv1a.weight ... convDb.bias), sift or orb.
+// superpoint, disk or aliked (each needs its `weights`: the extractor tensors of a file from
+// scripts/convert_superpoint.py, convert_disk.py or convert_aliked.py), sift or orb.
 // options.Check() is called first.
-std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options,
-                                       const TensorMap& superpoint_weights);
+std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options, const TensorMap& weights);
 
 // The `extractor` tensors of an srpose checkpoint: a converted released checkpoint, a
 // native one, or an extractor-only file from scripts/convert_superpoint.py. Throws naming
 // the file when it has none.
 TensorMap LoadExtractorWeights(const std::string& path);
 
-// SuperPoint weights for a detector serving a model checkpoint (`checkpoint` names it):
-// the checkpoint's extractor when it was fine-tuned end to end (detector.trainable), which
-// wins over `weights_path` (a notice says so); else the file `weights_path` when set; else
+// Weights (SuperPoint, DISK or ALIKED) for a detector serving a model checkpoint (`checkpoint`
+// names it): the checkpoint's extractor when it was fine-tuned end to end (detector.trainable),
+// which wins over `weights_path` (a notice says so); else the file `weights_path` when set; else
 // the checkpoint's extractor (may be empty).
 TensorMap ChooseSuperPointWeights(const TensorMap& checkpoint_extractor, bool fine_tuned,
                                   const std::string& weights_path, const std::string& checkpoint);
