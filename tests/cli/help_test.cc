@@ -18,7 +18,8 @@ std::vector<std::string> ListedCommands() {
   std::vector<std::string> names;
   std::istringstream lines(out);
   for (std::string line; std::getline(lines, line);) {
-    if (line.rfind("  ", 0) != 0) continue;
+    // Command lines are indented by two spaces; usage continuations by more.
+    if (line.rfind("  ", 0) != 0 || line.size() < 3 || line[2] == ' ') continue;
     std::istringstream words(line);
     std::string name;
     words >> name;

@@ -6,8 +6,9 @@
 
 #include <cstdlib>
 #include <functional>
+#include <initializer_list>
 #include <map>
-#include <optional>
+#include <utility>
 
 #include "srpose/core/error.h"
 
@@ -17,14 +18,12 @@ namespace {
 // Sets (or, with nullopt, unsets) torchrun's variables for one test, restoring them after.
 class TorchrunEnv {
  public:
-  explicit TorchrunEnv(const std::map<std::string, std::optional<std::string>>& values) {
+  explicit TorchrunEnv(std::initializer_list<std::pair<const char*, const char*>> values) {
     for (const char* name : kNames) {
       if (const char* v = std::getenv(name)) saved_[name] = v;
       ::unsetenv(name);
     }
-    for (const auto& [name, value] : values) {
-      if (value) ::setenv(name.c_str(), value->c_str(), 1);
-    }
+    for (const auto& [name, value] : values) ::setenv(name, value, 1);
   }
   ~TorchrunEnv() {
     for (const char* name : kNames) ::unsetenv(name);
