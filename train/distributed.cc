@@ -178,9 +178,12 @@ int FreePort() {
 }
 // This process's environment with torchrun's variables for `rank` of `nproc` local ones.
 std::vector<std::string> RankEnvironment(int rank, int nproc, const std::string& port) {
-  const std::vector<std::string> set = {
-      "RANK=" + std::to_string(rank), "LOCAL_RANK=" + std::to_string(rank),
-      "WORLD_SIZE=" + std::to_string(nproc), "MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + port};
+  const std::vector<std::string> set = {"RANK=" + std::to_string(rank),
+                                        "LOCAL_RANK=" + std::to_string(rank),
+                                        "WORLD_SIZE=" + std::to_string(nproc),
+                                        "LOCAL_WORLD_SIZE=" + std::to_string(nproc),
+                                        "MASTER_ADDR=127.0.0.1",
+                                        "MASTER_PORT=" + port};
   std::vector<std::string> env = set;
   for (char** e = environ; *e; ++e) {
     const std::string entry = *e;

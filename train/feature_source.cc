@@ -22,9 +22,7 @@ PairFeatures SyntheticKeypointSource::Get(size_t index) const {
   return MakeSyntheticKeypointPair(options_, split_, index);
 }
 
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
                                      const std::vector<size_t>& indices, WorkerPool* workers) {
@@ -39,8 +37,6 @@ std::vector<PairFeatures> FeatureSource::GetBatch(const std::vector<size_t>& ind
 }
 
 }  // namespace srpose
-
-#include "srpose/core/progress.h"
 
 namespace srpose {
 
@@ -107,18 +103,6 @@ PairFeatures DetectedFeatureSource::Get(size_t index) const {
     memo_[index] = pair;
   }
   return pair;
-}
-
-void DetectedFeatureSource::Warm(WorkerPool* workers, const std::string& label, size_t limit) const {
-  const size_t n = limit ? std::min(limit, Size()) : Size();
-  ProgressBar bar(label, static_cast<int64_t>(n), "pairs");
-  const size_t chunk = 16;
-  for (size_t begin = 0; begin < n; begin += chunk) {
-    std::vector<size_t> indices;
-    for (size_t i = begin; i < std::min(n, begin + chunk); ++i) indices.push_back(i);
-    FetchPairs(*this, indices, workers);
-    bar.Update(static_cast<int64_t>(indices.size()));
-  }
 }
 
 EndToEndFeatureSource::EndToEndFeatureSource(std::unique_ptr<PairDataset> dataset,

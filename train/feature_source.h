@@ -68,7 +68,7 @@ cv::Mat AugmentedViewImage(const PairView& view, const AugmentOptions& options, 
 
 // The training augmentation of a source's pairs (PairSample::augment: Matterport and
 // map-free training pairs, DataOptions::augment). No pair is augmented before the first
-// Start(): validation and Warm() see the stored images (and their feature cache).
+// Start(): validation sees the stored images (and their feature cache).
 class EpochAugmentation {
  public:
   explicit EpochAugmentation(const AugmentOptions& options) : options_(options) {}
@@ -90,9 +90,9 @@ class EpochAugmentation {
 
 // Pairs of a PairDataset run through a frozen detector. Images on disk go through the
 // on-disk FeatureCache (cache_dir); rendered pairs (no path) are detected once and kept in
-// memory, so later epochs neither render nor detect. Warm() detects every pair up front with
-// `workers` and a progress bar. Augmented training pairs are detected afresh in every
-// epoch, on that epoch's pixels.
+// memory, so later epochs neither render nor detect. Pairs are detected when first asked
+// for (the trainer's loading threads), never up front. Augmented training pairs are
+// detected afresh in every epoch, on that epoch's pixels.
 class DetectedFeatureSource : public FeatureSource {
  public:
   DetectedFeatureSource(std::unique_ptr<PairDataset> dataset, const Detector& detector,
@@ -103,7 +103,6 @@ class DetectedFeatureSource : public FeatureSource {
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
   int SamplesPerSubset() const override { return samples_per_subset_; }
   int descriptor_dim() const override { return detector_.descriptor_dim(); }
-  void Warm(WorkerPool* workers, const std::string& label, size_t limit = 0) const;
   const PairDataset& dataset() const { return *dataset_; }
   void StartEpoch(uint64_t seed, int64_t epoch) const override { augmentation_.Start(seed, epoch); }
 

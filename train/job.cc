@@ -21,23 +21,23 @@ struct RunDetector {
   TensorMap extractor;
 };
 
-RunDetector MakeRunDetector(const TrainJob& job) {
+RunDetector MakeRunDetector(const TrainJob& job, const DetectorOptions& options) {
   RunDetector d;
   if (job.data.name == "synthetic_keypoints") return d;
-  if (job.detector.HasWeights()) {
-    SRPOSE_CHECK(!job.detector.weights.empty(), "detector.weights: ", job.detector.name,
-                 " needs a checkpoint with extractor weights (scripts/convert_", job.detector.name,
+  if (options.HasWeights()) {
+    SRPOSE_CHECK(!options.weights.empty(), "detector.weights: ", options.name,
+                 " needs a checkpoint with extractor weights (scripts/convert_", options.name,
                  ".py; SuperPoint: also convert_official_checkpoint.py)");
-    d.extractor = LoadExtractorWeights(job.detector.weights);
+    d.extractor = LoadExtractorWeights(options.weights);
   }
-  if (job.detector.trainable != "none") {
-    d.trainable = std::make_unique<TrainableSuperPoint>(job.detector, d.extractor);
+  if (options.trainable != "none") {
+    d.trainable = std::make_unique<TrainableSuperPoint>(options, d.extractor);
     spdlog::info(
         "detector.trainable={}: the feature cache is bypassed; images go through SuperPoint in "
         "every training step",
-        job.detector.trainable);
+        options.trainable);
   } else {
-    d.frozen = MakeDetector(job.detector, d.extractor);
+    d.frozen = MakeDetector(options, d.extractor);
   }
   return d;
 }
@@ -48,25 +48,38 @@ std::unique_ptr<FeatureSource> MakeSource(const TrainJob& job, const RunDetector
                      : MakeFeatureSource(job.data, split, d.frozen.get(), job.cache_dir);
 }
 
-// Detects every training pair (and the validated ones) up front, with a progress bar.
-void WarmSources(const TrainJob& job, const FeatureSource* train, const FeatureSource* val) {
-  WorkerPool workers(job.trainer.workers);
-  if (const auto* detected = dynamic_cast<const DetectedFeatureSource*>(train)) {
-    detected->Warm(&workers, "features (train)");
-  }
-  if (const auto* detected = dynamic_cast<const DetectedFeatureSource*>(val)) {
-    detected->Warm(&workers, "features (val)", static_cast<size_t>(job.trainer.val_pairs));
-  }
+// "cuda" is "cuda:0" in one process; otherwise the names as written.
+bool SameDevice(const std::string& a, const std::string& b) {
+  const auto normal = [](const std::string& d) { return d == "cuda" ? std::string("cuda:0") : d; };
+  return normal(a) == normal(b);
 }
 
 }  // namespace
+
+DetectorOptions RunDetectorOptions(const DetectorOptions& detector, const std::string& rank_device,
+                                   const DistributedOptions& ranks) {
+  DetectorOptions d = detector;
+  d.device = d.device.empty() ? rank_device : RankDevice(d.device, ranks);
+  SRPOSE_CHECK(d.trainable == "none" || SameDevice(d.device, rank_device), "detector.device ",
+               d.device, " differs from trainer.device ", rank_device,
+               ": a trainable detector (detector.trainable=", d.trainable,
+               ") runs on the trainer's device; leave detector.device unset");
+  return d;
+}
 
 TrainResult RunTrainJob(const TrainJob& job) {
   namespace fs = std::filesystem;
   SRPOSE_CHECK(!job.resume.empty() || !fs::exists(fs::path(job.out_dir) / "last.ckpt"), job.out_dir,
                ": already holds a run (last.ckpt); continue it with --resume ", job.out_dir,
                " or choose another --out");
-  const RunDetector detector = MakeRunDetector(job);
+  DistributedOptions ranks = job.distributed;
+  ranks.timeout_s = job.trainer.dist_timeout_s;
+  const std::string rank_device = RankDevice(job.trainer.device, ranks);
+  const RunDetector detector =
+      MakeRunDetector(job, RunDetectorOptions(job.detector, rank_device, ranks));
+  // No up-front detection: the features of a pair are computed (and cached) when a batch
+  // first needs them, on the loading threads, so a start or resume of a large split (and
+  // every rank) reaches the rendezvous at once.
   const auto train = MakeSource(job, detector, "train");
   std::unique_ptr<FeatureSource> val;
   try {
@@ -74,17 +87,14 @@ TrainResult RunTrainJob(const TrainJob& job) {
   } catch (const Error& e) {
     spdlog::warn("no validation split ({}); training without validation", e.what());
   }
-  WarmSources(job, train.get(), val.get());
   ModelOptions model = job.model;
   if (model.descriptor_dim == 0) model.descriptor_dim = train->descriptor_dim();
   SRPOSE_CHECK(model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
                model.descriptor_dim, " does not match the detector's ", train->descriptor_dim());
 
-  DistributedOptions ranks = job.distributed;
-  ranks.timeout_s = job.trainer.dist_timeout_s;
   TrainSetup setup;
   setup.trainer = job.trainer;
-  setup.trainer.device = RankDevice(job.trainer.device, ranks);
+  setup.trainer.device = rank_device;
   Distributed distributed(ranks, ParseDevice(setup.trainer.device));
   setup.model = model;
   setup.loss = job.loss;

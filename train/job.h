@@ -33,6 +33,13 @@ struct TrainJob {
   bool progress = true;
 };
 
+// The detector of a run whose trainer is on `rank_device` (RankDevice): detector.device
+// unset follows it, "cuda" is the rank's GPU as for the trainer; a trainable detector on
+// another device is refused (its gradients join the model's optimizer and all-reduce), a
+// frozen one may run elsewhere (its features move to the trainer).
+DetectorOptions RunDetectorOptions(const DetectorOptions& detector, const std::string& rank_device,
+                                   const DistributedOptions& ranks);
+
 // Throws srpose::Error on a bad setup (a folder that already holds a run without resume,
 // SuperPoint without weights, a descriptor width the model does not take).
 TrainResult RunTrainJob(const TrainJob& job);

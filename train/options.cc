@@ -23,7 +23,7 @@ void TrainerOptions::Check() const {
   CheckKey(checkpoint_every >= 0, "checkpoint_every", checkpoint_every, "must be >= 0");
   CheckKey(val_pairs >= 0, "val_pairs", val_pairs, "must be >= 0");
   CheckKey(max_steps >= 0, "max_steps", max_steps, "must be >= 0");
-  CheckKey(workers >= 1 && workers <= 64, "workers", workers, "must be in [1, 64]");
+  CheckKey(workers >= 0 && workers <= 64, "workers", workers, "must be in [0, 64] (0: the cores)");
   CheckKey(dist_timeout_s >= 1, "dist_timeout_s", dist_timeout_s, "must be >= 1");
 }
 

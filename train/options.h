@@ -38,7 +38,13 @@ struct TrainerOptions {
   int checkpoint_every = 0;    // epochs between epoch_XXXX.ckpt files; 0 = only last / best
   int val_pairs = 0;           // validation pairs per epoch; 0 = the whole split
   int max_steps = 0;           // stop after this many steps in total; 0 = no limit
-  int workers = 2;             // feature loading threads
+  int workers = 0;             // feature loading threads; 0 = the cores (per local process)
+  // Prepare batch k + 1 on a background thread while step k runs (not with a trainable
+  // detector, whose forward needs the weights step k changes); the batches are the same.
+  bool prefetch = true;
+  // fp32, tf32 (CUDA's TF32 matmuls) or bf16 (autocast; fp32 weights and AdamW state);
+  // core/precision.h.
+  std::string precision = "fp32";
   // Keep only each layer's inputs for backward and rerun the layer there (SRPoseImpl::
   // set_recompute_layers): the paper's batch 32 x 1024 step then fits a 24 GiB machine.
   bool recompute_layers = false;
@@ -74,7 +80,10 @@ struct TrainerOptions {
     v.Field("checkpoint_every", checkpoint_every, "epochs between kept checkpoints (0: off)");
     v.Field("val_pairs", val_pairs, "validation pairs per epoch (0: all)");
     v.Field("max_steps", max_steps, "stop after this many steps (0: no limit)");
-    v.Field("workers", workers, "feature loading threads");
+    v.Field("workers", workers, "feature loading threads (0: the cores)");
+    v.Field("prefetch", prefetch, "load the next batch while a step runs");
+    v.Choice("precision", precision, {"fp32", "tf32", "bf16"},
+             "fp32, tf32 (CUDA TF32 matmuls) or bf16 (autocast, fp32 master weights)");
     v.Field("recompute_layers", recompute_layers,
             "rerun each layer in backward instead of keeping its activations (less memory)");
     v.Field("device", device, "cpu, cuda or cuda:N (several processes: cuda, one GPU each)");

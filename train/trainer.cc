@@ -7,11 +7,14 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <thread>
 
 #include "datasets/sampler.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/progress.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/geometry/pose_error.h"
@@ -76,9 +79,12 @@ void LoadOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer
   }
 }
 
+// On CUDA through pinned host memory, so the copies are asynchronous: on the prefetching
+// thread they overlap the running step.
 PairBatch ToDevice(PairBatch batch, const torch::Device& device) {
   auto move = [&](torch::Tensor& t) {
-    if (t.defined()) t = t.to(device);
+    if (!t.defined() || t.device() == device) return;
+    t = device.is_cuda() ? t.pin_memory().to(device, /*non_blocking=*/true) : t.to(device);
   };
   PoseInput& in = batch.input;
   for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1,
@@ -121,6 +127,15 @@ struct Accumulator {
   }
 };
 
+// trainer.workers, 0 = the cores shared by the processes on this machine (torchrun's
+// LOCAL_WORLD_SIZE).
+int LoaderThreads(int workers) {
+  if (workers > 0) return workers;
+  const char* local = std::getenv("LOCAL_WORLD_SIZE");
+  const int processes = local ? std::max(1, std::atoi(local)) : 1;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / processes);
+}
+
 std::string Fmt(double v) {
   std::ostringstream s;
   s.precision(6);
@@ -133,12 +148,16 @@ class Run {
   explicit Run(const TrainSetup& setup)
       : s_(setup),
         device_(setup.trainer.device),
+        precision_(ParsePrecision(setup.trainer.precision, "trainer.precision")),
         model_(nullptr),
         sampler_(setup.train->Subsets(),
                  setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
                                                   : setup.train->SamplesPerSubset(),
                  static_cast<uint64_t>(setup.trainer.seed)),
-        loader_(setup.trainer.workers) {
+        loader_(LoaderThreads(setup.trainer.workers)) {
+    CheckPrecision(precision_, device_, "trainer.precision");
+    // A trainable detector's forward needs the weights the running step changes.
+    prefetch_ = setup.trainer.prefetch && !setup.detector;
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
     rank_ = s_.distributed ? s_.distributed->rank() : 0;
     const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
@@ -148,6 +167,7 @@ class Run {
   }
 
   TrainResult Go() {
+    const ScopedMatmulPrecision matmul_precision(precision_, device_);
     Setup();
     TrainResult result;
     ProgressBar bar("train", total_steps_, "steps", s_.progress && IsMain());
@@ -156,7 +176,8 @@ class Run {
     while (step_ < total_steps_) {
       const int64_t epoch = step_ / steps_per_epoch_;
       s_.train->StartEpoch(static_cast<uint64_t>(s_.trainer.seed), epoch);
-      const std::vector<size_t> shard = sampler_.Shard(epoch, rank_, world_);
+      const auto shard =
+          std::make_shared<const std::vector<size_t>>(sampler_.Shard(epoch, rank_, world_));
       for (int64_t in_epoch = step_ % steps_per_epoch_; in_epoch < steps_per_epoch_; ++in_epoch) {
         TrainStep(shard, in_epoch, &acc);
         bar.Update(1, "epoch " + std::to_string(epoch) + " loss " + Fmt(last_loss_) + " | " +
@@ -212,9 +233,12 @@ class Run {
     }
     spdlog::info(
         "training: {} pairs per epoch, {} steps per epoch x {} epochs, batch {} x {} process(es), "
-        "{} parameters",
+        "{} parameters, {} on {}, {} loading threads{}",
         sampler_.EpochLength(), steps_per_epoch_, s_.trainer.epochs, s_.trainer.batch_size, world_,
-        NumParameters());
+        NumParameters(), PrecisionName(precision_), device_.str(), loader_.size(),
+        prefetch_ ? " (next batch prefetched)" : "");
+    if (precision_ == Precision::kTf32 && device_.is_cpu())
+      spdlog::info("trainer.precision tf32 is fp32 on the CPU (TF32 is a CUDA tensor-core format)");
   }
 
   int64_t NumParameters() {
@@ -286,17 +310,43 @@ class Run {
     spdlog::info("resumed {} at step {}", s_.resume, step_);
   }
 
-  void TrainStep(const std::vector<size_t>& shard, int64_t in_epoch, Accumulator* acc) {
+  using Shard = std::shared_ptr<const std::vector<size_t>>;
+
+  // Batch `in_epoch` of the epoch's shard, read, collated and on the device.
+  PairBatch LoadBatch(const std::vector<size_t>& shard, int64_t in_epoch) {
     std::vector<size_t> indices;
     const int64_t B = s_.trainer.batch_size;
     for (int64_t k = 0; k < B; ++k) indices.push_back(shard[(in_epoch * B + k) % shard.size()]);
+    return ToDevice(Collate(s_.train->GetBatch(indices, &loader_)), device_);
+  }
+
+  // Step `in_epoch`'s batch (prefetched during the previous step when it could be), and
+  // the next one of the epoch started on a background thread. Sources give the same
+  // features for an index on any thread, so the batches are those of loading in line.
+  PairBatch NextBatch(const Shard& shard, int64_t in_epoch) {
+    PairBatch batch = pending_.valid() && pending_step_ == in_epoch ? pending_.get()
+                                                                    : LoadBatch(*shard, in_epoch);
+    if (prefetch_ && in_epoch + 1 < steps_per_epoch_) {
+      pending_step_ = in_epoch + 1;
+      pending_ = std::async(std::launch::async,
+                            [this, shard, in_epoch] { return LoadBatch(*shard, in_epoch + 1); });
+    }
+    return batch;
+  }
+
+  PoseOutput Forward(const PoseInput& input) {
+    const ScopedAutocast autocast(AutocastState::For(precision_, device_.type()));
+    return model_->forward(input);
+  }
+
+  void TrainStep(const Shard& shard, int64_t in_epoch, Accumulator* acc) {
+    const int64_t B = s_.trainer.batch_size;
     const OneCycleValues schedule = ScheduledOneCycle(s_.trainer, step_, steps_per_epoch_);
     SetSchedule(schedule);
     optimizer_->zero_grad();
     // With a trainable detector this runs SuperPoint, so it comes after zero_grad.
-    const PairBatch batch =
-        ToDevice(Collate(s_.train->GetBatch(indices, &loader_)), device_);
-    const PoseOutput out = model_->forward(batch.input);
+    const PairBatch batch = NextBatch(shard, in_epoch);
+    const PoseOutput out = Forward(batch.input);
     const LossTerms terms =
         PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
     last_loss_ = terms.total.item<double>();
@@ -355,21 +405,20 @@ class Run {
       std::vector<size_t> indices;
       for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i)
         indices.push_back(i);
-      const PairBatch batch =
-          ToDevice(Collate(s_.val->GetBatch(indices, &loader_)), device_);
-      const PoseOutput out = model_->forward(batch.input);
+      const PairBatch batch = ToDevice(Collate(s_.val->GetBatch(indices, &loader_)), device_);
+      const PoseOutput out = Forward(batch.input);
       loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss)
                   .total.item<double>();
       ++batches;
       for (size_t b = 0; b < indices.size(); ++b) {
         const auto e =
             geometry::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
-                                ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
+                                 ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
         pose.push_back(e.pose_deg());
         rot.push_back(e.rot_deg);
         t_deg.push_back(e.t_deg);
         t_m.push_back(geometry::TranslationDistance(ToEigenVec(out.translation[b]),
-                                                   ToEigenVec(batch.translation[b])));
+                                                    ToEigenVec(batch.translation[b])));
       }
     }
     model_->train();
@@ -440,9 +489,7 @@ class Run {
     last_checkpoint_ = path;
   }
 
-  void WriteCsv() {
-    WriteFileAtomic(s_.out_dir + "/metrics.csv", metrics_.Csv());
-  }
+  void WriteCsv() { WriteFileAtomic(s_.out_dir + "/metrics.csv", metrics_.Csv()); }
 
   // Data parallelism must keep every rank's parameters equal; checked once at the end.
   void CheckRanksAgree() {
@@ -471,6 +518,8 @@ class Run {
 
   TrainSetup s_;
   torch::Device device_;
+  Precision precision_;
+  bool prefetch_ = false;
   SRPose model_;
   std::unique_ptr<torch::optim::AdamW> optimizer_;
   EpochSampler sampler_;
@@ -478,7 +527,9 @@ class Run {
   int64_t steps_per_epoch_ = 1, total_steps_ = 1, step_ = 0;
   double lr_ = 0, last_loss_ = 0, best_auc20_ = -1;
   MetricsLog metrics_;
-  WorkerPool loader_;  // fetches the pairs of a batch (trainer.workers)
+  WorkerPool loader_;               // fetches the pairs of a batch (trainer.workers)
+  std::future<PairBatch> pending_;  // the next batch, loading (joined before what it uses)
+  int64_t pending_step_ = -1;
   std::string last_checkpoint_;
 };
 

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "srpose/core/build_info.h"
+#include "srpose/core/precision.h"
 #include "srpose/features/aliked.h"
 #include "srpose/features/disk.h"
 #include "testing/testing.h"
@@ -37,6 +38,7 @@ void ExpectTimingFields(const nlohmann::json& j, int runs) {
   EXPECT_EQ(j["runs_ms"].size(), static_cast<size_t>(runs));
   EXPECT_EQ(j["threads"].get<int>(), 2);
   EXPECT_EQ(j["device"].get<std::string>(), "cpu");
+  EXPECT_FALSE(j.contains("gpu_peak_mb")) << "a CPU row has no GPU memory";
   EXPECT_FALSE(j["blas"].get<std::string>().empty());
   // Which LibTorch produced the numbers, and whether it could have used a GPU.
   EXPECT_EQ(j["libtorch_version"].get<std::string>(), TORCH_VERSION);
@@ -72,6 +74,32 @@ TEST(BenchCli, TrainStepReportsPairsPerSecond) {
       "--set trainer.recompute_layers=true");
   ExpectTimingFields(rc, 1);
   EXPECT_TRUE(rc["recompute_layers"].get<bool>());
+  EXPECT_EQ(rc["precision"], "fp32");
+}
+
+TEST(BenchCli, PrecisionIsReportedAndRefusedWhereItDoesNotApply) {
+  if (CpuHasBf16()) {
+    const auto bf16 =
+        Bench("--what train-step --keypoints 32 --batch 2 --layers 1 --runs 1 --precision bf16");
+    ExpectTimingFields(bf16, 1);
+    EXPECT_EQ(bf16["precision"], "bf16");
+    const auto regressor =
+        Bench("--what regressor --keypoints 32 --layers 1 --runs 1 --precision bf16");
+    EXPECT_EQ(regressor["precision"], "bf16");
+  }
+  std::string out;
+  EXPECT_NE(testing::RunCommand(
+                testing::SrposeBinary() + " bench --what sgemm --size 64 --runs 1 --precision bf16",
+                &out),
+            0);
+  EXPECT_NE(out.find("--precision applies to --what regressor and train-step"), std::string::npos)
+      << out;
+  EXPECT_NE(
+      testing::RunCommand(
+          testing::SrposeBinary() + " bench --what regressor --runs 1 --precision fp16", &out),
+      0);
+  EXPECT_NE(out.find("--precision: must be fp32, tf32 or bf16 (got 'fp16')"), std::string::npos)
+      << out;
 }
 
 TEST(BenchCli, DetectorsAndPipelines) {

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
@@ -88,6 +89,28 @@ std::string ErrorOf(F&& f) {
     return e.what();
   }
   return "";
+}
+
+// A Matterport root under dir/mp3d: cached_set_{train,val}.json (the same `pairs` pairs)
+// and their 640x480 textured images; returns the root.
+inline std::string WriteMatterportPairs(const std::string& dir, int pairs) {
+  const std::string root = dir + "/mp3d";
+  const std::string prefix = "/Pool1/users/jinlinyi/dataset/mp3d_rpnet_v4_sep20/rgb/house";
+  nlohmann::json data = nlohmann::json::array();
+  for (int i = 0; i < pairs; ++i) {
+    const std::string a = std::to_string(i) + "_a.png", b = std::to_string(i) + "_b.png";
+    WriteImage(root + "/rgb/house/" + a, 640, 480, 2 * i);
+    WriteImage(root + "/rgb/house/" + b, 640, 480, 2 * i + 1);
+    data.push_back(
+        {{"0", {{"file_name", prefix + "/" + a}}},
+         {"1", {{"file_name", prefix + "/" + b}}},
+         {"rel_pose", {{"position", {0.1 * i, -0.2, 0.3}}, {"rotation", {1, 0, 0, 0}}}}});
+  }
+  for (const char* split : {"train", "val"}) {
+    WriteText(root + "/mp3d_planercnn_json/cached_set_" + std::string(split) + ".json",
+              nlohmann::json{{"data", data}}.dump());
+  }
+  return root;
 }
 
 }  // namespace srpose::testing

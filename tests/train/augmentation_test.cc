@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "srpose/features/detector.h"
@@ -18,25 +17,8 @@ namespace {
 
 constexpr int kPairs = 4;
 
-// cached_set_{train,val}.json and 640x480 textured images of kPairs pairs under dir/mp3d.
 std::string WriteMatterport(const std::string& dir) {
-  const std::string root = dir + "/mp3d";
-  const std::string prefix = "/Pool1/users/jinlinyi/dataset/mp3d_rpnet_v4_sep20/rgb/house";
-  nlohmann::json data = nlohmann::json::array();
-  for (int i = 0; i < kPairs; ++i) {
-    const std::string a = std::to_string(i) + "_a.png", b = std::to_string(i) + "_b.png";
-    testing::WriteImage(root + "/rgb/house/" + a, 640, 480, 2 * i);
-    testing::WriteImage(root + "/rgb/house/" + b, 640, 480, 2 * i + 1);
-    data.push_back(
-        {{"0", {{"file_name", prefix + "/" + a}}},
-         {"1", {{"file_name", prefix + "/" + b}}},
-         {"rel_pose", {{"position", {0.1 * i, -0.2, 0.3}}, {"rotation", {1, 0, 0, 0}}}}});
-  }
-  for (const char* split : {"train", "val"}) {
-    testing::WriteText(root + "/mp3d_planercnn_json/cached_set_" + std::string(split) + ".json",
-                       nlohmann::json{{"data", data}}.dump());
-  }
-  return root;
+  return testing::WriteMatterportPairs(dir, kPairs);
 }
 
 DataOptions Matterport(const std::string& root, bool augment) {

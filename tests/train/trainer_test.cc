@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "srpose/core/config.h"
+#include "srpose/core/precision.h"
 #include "srpose/model/checkpoint.h"
 #include "testing/testing.h"
 
@@ -61,6 +63,17 @@ std::vector<double> Column(const std::string& csv_path, const std::string& phase
   return out;
 }
 
+void ExpectSameWeights(const std::string& a, const std::string& b) {
+  const Checkpoint ca = LoadCheckpoint(a + "/last.ckpt"), cb = LoadCheckpoint(b + "/last.ckpt");
+  ASSERT_EQ(ca.model_state.size(), cb.model_state.size());
+  for (const auto& [key, tensor] : ca.model_state) {
+    EXPECT_TRUE(torch::equal(tensor, cb.model_state.at(key))) << key;
+  }
+  for (const auto& [key, tensor] : ca.train_tensors) {
+    EXPECT_TRUE(torch::equal(tensor, cb.train_tensors.at(key))) << key;
+  }
+}
+
 TEST(Trainer, OverfitsAHandfulOfPairs) {
   const std::string dir = testing::TempDir();
   SyntheticKeypointSource train(TinyData(4), "train");
@@ -95,14 +108,7 @@ TEST(Trainer, ResumeIsBitIdentical) {
   rest.resume = b + "/last.ckpt";
   const TrainResult done = Train(rest);
   EXPECT_EQ(done.steps, 12);
-  const Checkpoint ca = LoadCheckpoint(a + "/last.ckpt"), cb = LoadCheckpoint(b + "/last.ckpt");
-  ASSERT_EQ(ca.model_state.size(), cb.model_state.size());
-  for (const auto& [key, tensor] : ca.model_state) {
-    EXPECT_TRUE(torch::equal(tensor, cb.model_state.at(key))) << key;
-  }
-  for (const auto& [key, tensor] : ca.train_tensors) {
-    EXPECT_TRUE(torch::equal(tensor, cb.train_tensors.at(key))) << key;
-  }
+  ExpectSameWeights(a, b);
   // The resumed run's metrics continue the interrupted one's.
   EXPECT_EQ(Column(a + "/metrics.csv", "val", 15), Column(b + "/metrics.csv", "val", 15));
 }
@@ -146,6 +152,55 @@ TEST(Trainer, StopFlagSavesALoadableCheckpoint) {
   const Checkpoint ck = LoadCheckpoint(dir + "/last.ckpt");
   EXPECT_EQ(ck.train_values.at("step"), 1);
   BuildModel(ck, dir + "/last.ckpt");
+}
+
+// trainer.prefetch prepares batch k + 1 on another thread during step k: the batches, so
+// every weight, loss and validation row, are those of loading in line, bit for bit.
+TEST(Trainer, PrefetchingTrainsBitIdenticallyToLoadingInLine) {
+  SyntheticKeypointSource train(TinyData(16), "train");
+  SyntheticKeypointSource val(TinyData(16), "val");
+  const std::string a = testing::TempDir() + "/prefetch", b = testing::TempDir() + "/inline";
+  TrainSetup on = TinySetup(&train, &val, a);
+  on.trainer.epochs = 2;  // 4 steps per epoch
+  on.trainer.workers = 2;
+  TrainSetup off = on;
+  off.out_dir = b;
+  off.trainer.prefetch = false;
+  Train(on);
+  Train(off);
+  ExpectSameWeights(a, b);
+  EXPECT_EQ(Column(a + "/metrics.csv", "train", 4), Column(b + "/metrics.csv", "train", 4));
+  EXPECT_EQ(Column(a + "/metrics.csv", "val", 15), Column(b + "/metrics.csv", "val", 15));
+}
+
+// trainer.precision bf16 on the CPU (autocast): it learns as fp32 does, the weights and
+// AdamW moments stay float32, and its first losses follow fp32's closely.
+TEST(Trainer, Bf16LearnsWithFloat32MasterWeights) {
+  SyntheticKeypointSource train(TinyData(4), "train");
+  const std::string a = testing::TempDir() + "/fp32", b = testing::TempDir() + "/bf16";
+  TrainSetup fp32 = TinySetup(&train, nullptr, a);
+  fp32.trainer.epochs = 300;  // one step per epoch
+  fp32.trainer.log_every = 10;
+  TrainSetup bf16 = fp32;
+  bf16.out_dir = b;
+  bf16.trainer.precision = "bf16";
+  if (!CpuHasBf16()) {
+    EXPECT_THROW(Train(bf16), ConfigError);
+    GTEST_SKIP() << "this CPU has no AVX512_BF16: bf16 is refused";
+  }
+  Train(fp32);
+  Train(bf16);
+  const auto loss32 = Column(a + "/metrics.csv", "train", 4);
+  const auto loss16 = Column(b + "/metrics.csv", "train", 4);
+  ASSERT_EQ(loss16.size(), loss32.size());
+  EXPECT_LT(loss16.back(), loss16.front() / 10) << loss16.front() << " -> " << loss16.back();
+  EXPECT_NEAR(loss16.front(), loss32.front(), 0.05 * loss32.front());
+  EXPECT_NE(loss16, loss32) << "autocast did not apply";
+  const Checkpoint ck = LoadCheckpoint(b + "/last.ckpt");
+  for (const auto& [key, tensor] : ck.model_state)
+    EXPECT_EQ(tensor.scalar_type(), torch::kFloat32) << key;
+  for (const auto& [key, tensor] : ck.train_tensors)
+    EXPECT_EQ(tensor.scalar_type(), torch::kFloat32) << key;
 }
 
 // A source whose pair 0 has a NaN ground-truth translation.

@@ -154,7 +154,7 @@ PoseEstimator::PoseEstimator(const Checkpoint& ck, const std::string& path,
   impl_->detector_options = options;
   impl_->object_task = ck.model.object_task();
   impl_->descriptor_dim = ck.model.descriptor_dim;
-  impl_->device = ParseDevice(options.device);
+  impl_->device = ParseDevice(options.DeviceName());
   impl_->model = LoadFrozenModel(ck, path, impl_->device);
 }
 

@@ -26,6 +26,7 @@
 #include "srpose/core/build_info.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/aliked.h"
 #include "srpose/features/cache.h"
@@ -287,6 +288,7 @@ void PrintTable(const nlohmann::json& r) {
 
 void AddTiming(const BenchResult& r, const TimingOptions& timing, nlohmann::json* j) {
   (*j)["device"] = timing.device.str();
+  (*j)["precision"] = PrecisionName(timing.precision);
   (*j)["threads"] = Threads();
   (*j)["blas"] = BlasLibrary();
   (*j)["runs"] = timing.runs;
@@ -300,6 +302,7 @@ void AddTiming(const BenchResult& r, const TimingOptions& timing, nlohmann::json
   (*j)["peak_rss_mb"] = r.timing.peak_rss_mb;
   (*j)["peak_delta_mb"] = r.timing.peak_delta_mb;
   (*j)["peak_reset"] = r.timing.peak_reset;
+  if (timing.device.is_cuda()) (*j)["gpu_peak_mb"] = r.timing.gpu_peak_mb;
 }
 
 TimingOptions TimingFromFlags(const Args& args, const CommonFlags& flags, bool train) {
@@ -309,6 +312,10 @@ TimingOptions TimingFromFlags(const Args& args, const CommonFlags& flags, bool t
   timing.warmup = args.GetInt("warmup", 1);
   if (timing.runs < 1) throw UsageError("--runs must be >= 1");
   if (timing.warmup < 0) throw UsageError("--warmup must be >= 0");
+  const std::string precision =
+      args.Get("precision", train ? flags.config.trainer.precision : std::string("fp32"));
+  timing.precision = ParsePrecision(precision, "--precision");
+  CheckPrecision(timing.precision, timing.device, "--precision");
   return timing;
 }
 
@@ -323,6 +330,9 @@ int RunBench(int argc, char** argv) {
       .Flag("size", "sgemm: the matrices are size x size (default 2048)")
       .Flag("runs", "timed runs (default 5)")
       .Flag("warmup", "untimed runs before them (default 1)")
+      .Flag("precision",
+            "regressor / train-step: fp32, tf32 or bf16 (default fp32; train-step: the "
+            "config's trainer.precision)")
       .Flag("checkpoint",
             "superpoint / disk / aliked / pair: detector weights from this checkpoint "
             "(default random)")
@@ -336,6 +346,8 @@ int RunBench(int argc, char** argv) {
     throw UsageError("--what " + what + ": expected one of " + KindNames());
   const CommonFlags flags = ReadCommonFlags(args);
   const bool train = what == "train-step";
+  if (args.Has("precision") && !train && what != "regressor")
+    throw UsageError("--precision applies to --what regressor and train-step");
   nlohmann::json j = {{"what", what}};
   BenchContext c{args, flags.config, TimingFromFlags(args, flags, train), flags.config.model};
   if (args.Has("layers")) c.model.n_layers = args.GetInt("layers", c.model.n_layers);

@@ -2,6 +2,7 @@
 // build) and PyPI's 2.x (scripts/setup.sh --cuda). Each switch says what changed and when.
 #pragma once
 
+#include <ATen/autocast_mode.h>
 #include <torch/types.h>
 #include <torch/version.h>
 
@@ -37,5 +38,40 @@ inline std::string OptimizerStateKey(const torch::Tensor& param) {
   return c10::guts::to_string(param.unsafeGetTensorImpl());
 }
 #endif
+
+// Autocast is switched per device type through one family of calls since 2.4 (which
+// deprecates the per-device is_cpu_enabled / set_autocast_cpu_dtype ones); 1.13 has only
+// those, with CUDA's unnamed (is_enabled, set_autocast_gpu_dtype).
+#if SRPOSE_TORCH_AT_LEAST(2, 4)
+inline bool AutocastEnabled(at::DeviceType type) { return at::autocast::is_autocast_enabled(type); }
+inline void SetAutocastEnabled(at::DeviceType type, bool on) {
+  at::autocast::set_autocast_enabled(type, on);
+}
+inline at::ScalarType AutocastDtype(at::DeviceType type) {
+  return at::autocast::get_autocast_dtype(type);
+}
+inline void SetAutocastDtype(at::DeviceType type, at::ScalarType dtype) {
+  at::autocast::set_autocast_dtype(type, dtype);
+}
+#else
+inline bool AutocastEnabled(at::DeviceType type) {
+  return type == at::kCUDA ? at::autocast::is_enabled() : at::autocast::is_cpu_enabled();
+}
+inline void SetAutocastEnabled(at::DeviceType type, bool on) {
+  type == at::kCUDA ? at::autocast::set_enabled(on) : at::autocast::set_cpu_enabled(on);
+}
+inline at::ScalarType AutocastDtype(at::DeviceType type) {
+  return type == at::kCUDA ? at::autocast::get_autocast_gpu_dtype()
+                           : at::autocast::get_autocast_cpu_dtype();
+}
+inline void SetAutocastDtype(at::DeviceType type, at::ScalarType dtype) {
+  type == at::kCUDA ? at::autocast::set_autocast_gpu_dtype(dtype)
+                    : at::autocast::set_autocast_cpu_dtype(dtype);
+}
+#endif
+
+// at::scaled_dot_product_attention (fused attention kernels: flash / memory-efficient on
+// CUDA, a blocked one on the CPU) takes an explicit `scale` since 2.1; 1.13 has no public one.
+#define SRPOSE_HAS_SDPA SRPOSE_TORCH_AT_LEAST(2, 1)
 
 }  // namespace srpose

@@ -56,7 +56,7 @@ bool IsFlatRgb(const torch::Tensor& rgb) {
 
 RgbNetworkDetector::RgbNetworkDetector(const DetectorOptions& options, const TensorMap& weights,
                                        const std::string& convert_script)
-    : options_(options), device_(ParseDevice(options.device)) {
+    : options_(options), device_(ParseDevice(options.DeviceName())) {
   SRPOSE_CHECK(!weights.empty(), options.name,
                ": no weights (set detector.weights or --checkpoint to a file from scripts/",
                convert_script, ")");

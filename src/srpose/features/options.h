@@ -22,7 +22,9 @@ struct DetectorOptions {
   bool root_sift = false;
   // Weights: an srpose checkpoint with extractor tensors; empty = the model checkpoint's.
   std::string weights;
-  std::string device = "cpu";
+  // Empty: the device of the job it serves (training: trainer.device; infer / eval:
+  // --device), the CPU otherwise.
+  std::string device;
   // End to end training (srpose train): the SuperPoint weights the pose loss trains.
   // none keeps the detector frozen, as the paper does, and its features cached.
   std::string trainable = "none";
@@ -39,7 +41,7 @@ struct DetectorOptions {
     v.Field("resize", resize, "WxH to detect on a resized copy, or none");
     v.Field("root_sift", root_sift, "SIFT: RootSIFT descriptors");
     v.Field("weights", weights, "checkpoint with SuperPoint weights (default: the model's)");
-    v.Field("device", device, "cpu, cuda or cuda:N");
+    v.Field("device", device, "cpu, cuda or cuda:N (empty: the job's device)");
     v.Choice("trainable", trainable, {"none", "descriptor_head", "all"},
              "train SuperPoint with the pose loss: none (frozen, cached features), "
              "descriptor_head (convDa, convDb) or all (encoder too; scores stay frozen)");
@@ -54,6 +56,8 @@ struct DetectorOptions {
   int DescriptorDim() const;
   // Whether the detector runs a network whose weights it needs (superpoint, disk, aliked).
   bool HasWeights() const { return name == "superpoint" || name == "disk" || name == "aliked"; }
+  // `device`, the CPU when it is empty.
+  std::string DeviceName() const { return device.empty() ? "cpu" : device; }
   // The fields that change the detector's output as one string (device, trainable and the
   // weights path left out: a detector adds a hash of the weights themselves); the cache keys on it.
   std::string Fingerprint() const;

@@ -145,7 +145,7 @@ namespace {
 class SuperPointDetector : public Detector {
  public:
   SuperPointDetector(const DetectorOptions& options, const TensorMap& weights)
-      : options_(options), device_(ParseDevice(options.device)) {
+      : options_(options), device_(ParseDevice(options.DeviceName())) {
     SRPOSE_CHECK(!weights.empty(),
                  "superpoint: no weights (the checkpoint has no extractor tensors; set "
                  "detector.weights to a file from scripts/convert_superpoint.py)");

@@ -13,7 +13,7 @@ bool IsTrainableSuperPointWeight(const std::string& name, const std::string& tra
 }
 
 TrainableSuperPoint::TrainableSuperPoint(const DetectorOptions& options, const TensorMap& weights)
-    : options_(options), device_(ParseDevice(options.device)) {
+    : options_(options), device_(ParseDevice(options.DeviceName())) {
   options_.Check();
   SRPOSE_CHECK(options_.name == "superpoint", "detector.trainable needs SuperPoint, not ",
                options_.name);

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "srpose/core/cuda_memory.h"
 #include "srpose/core/error.h"
 #include "srpose/geometry/rotation.h"
 #include "srpose/model/flops.h"
@@ -62,6 +63,7 @@ Timing TimeRuns(const std::function<void()>& fn, const TimingOptions& options) {
   Synchronize(options.device);
   Timing t;
   t.peak_reset = ResetPeakRss();
+  ResetCudaPeak(options.device);
   const int64_t before_kb = ProcStatusKb("VmRSS");
   std::vector<double> cpu;
   for (int i = 0; i < options.runs; ++i) {
@@ -81,6 +83,7 @@ Timing TimeRuns(const std::function<void()>& fn, const TimingOptions& options) {
   t.max_ms = *std::max_element(t.ms.begin(), t.ms.end());
   t.peak_rss_mb = peak_kb / 1024.0;
   t.peak_delta_mb = std::max<int64_t>(0, peak_kb - before_kb) / 1024.0;
+  t.gpu_peak_mb = CudaPeakMb(options.device);
   return t;
 }
 
@@ -127,7 +130,13 @@ BenchResult BenchRegressor(const ModelOptions& options, int descriptor_dim, int6
   torch::NoGradGuard no_grad;
   BenchResult r;
   r.what = "regressor";
-  r.timing = TimeRuns([&] { model->forward(input); }, timing);
+  const ScopedMatmulPrecision matmul_precision(timing.precision, timing.device);
+  r.timing = TimeRuns(
+      [&] {
+        const ScopedAutocast autocast(AutocastState::For(timing.precision, timing.device.type()));
+        model->forward(input);
+      },
+      timing);
   r.flops = CountForwardFlops(options, descriptor_dim, batch, keypoints, keypoints).total();
   r.gflops = r.flops / (r.timing.median_ms * 1e6);
   r.items_per_s = batch / (r.timing.median_ms / 1e3);
@@ -168,10 +177,15 @@ BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int6
   const LossOptions loss_options;
   BenchResult r;
   r.what = "train-step";
+  const ScopedMatmulPrecision matmul_precision(timing.precision, timing.device);
   r.timing = TimeRuns(
       [&] {
         optimizer.zero_grad();
-        const PoseOutput out = model->forward(input);
+        PoseOutput out;
+        {
+          const ScopedAutocast autocast(AutocastState::For(timing.precision, timing.device.type()));
+          out = model->forward(input);
+        }
         PoseLoss(out.rotation, out.translation, R_gt, t_gt, loss_options).total.backward();
         optimizer.step();
       },

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "srpose/core/precision.h"
 #include "srpose/model/options.h"
 #include "srpose/model/srpose_model.h"
 
@@ -17,7 +18,8 @@ namespace srpose {
 struct TimingOptions {
   int warmup = 1;
   int runs = 5;
-  torch::Device device = torch::kCPU;  // CUDA work is synchronised around each run
+  torch::Device device = torch::kCPU;      // CUDA work is synchronised around each run
+  Precision precision = Precision::kFp32;  // regressor, train-step: the forward's autocast
 };
 
 struct Timing {
@@ -30,6 +32,7 @@ struct Timing {
   // /proc/self/clear_refs before them) and its rise over the resident size just before.
   double peak_rss_mb = 0, peak_delta_mb = 0;
   bool peak_reset = false;  // false: clear_refs refused, peak_rss_mb is the process lifetime's
+  double gpu_peak_mb = 0;   // CUDA devices: the caching allocator's peak over the timed runs
 };
 
 // Runs fn `warmup` times, then `runs` times, timing each run.

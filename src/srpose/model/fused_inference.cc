@@ -8,6 +8,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
+#include "srpose/core/torch_compat.h"
 
 namespace srpose {
 
@@ -137,7 +138,7 @@ struct FusedInference {
   // X = X + ffn([X, ctx Wo^T + bo]), by row blocks.
   void Ffn(const torch::nn::Linear& out_proj, const torch::nn::Sequential& ffn) {
     const auto& l0 = *ffn->ptr<torch::nn::LinearImpl>(0);
-    const auto& norm = *ffn->ptr<torch::nn::LayerNormImpl>(1);
+    const auto& norm = *ffn->ptr(1)->as<torch::nn::LayerNormImpl>();  // a subclass
     const auto& l3 = *ffn->ptr<torch::nn::LinearImpl>(3);
     const auto x = X.view({B * L, d}), c = ctx.view({B * L, d});
     const auto wo = out_proj->weight.t(), w0 = l0.weight.t(), w3 = l3.weight.t();
@@ -226,8 +227,9 @@ struct FusedInference {
 };
 
 bool UseFusedPath(const torch::Tensor& x) {
+  // Its kernels are float32: under bf16 autocast the generic layers run instead.
   return !torch::GradMode::is_enabled() && x.device().is_cpu() &&
-         x.scalar_type() == torch::kFloat32;
+         x.scalar_type() == torch::kFloat32 && !AutocastEnabled(at::kCPU);
 }
 
 namespace {

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 
 namespace srpose {
 
@@ -18,10 +19,12 @@ namespace {
 
 // Backward of a segment run without autograd: reruns it on its saved inputs with autograd
 // on, back-propagates the incoming gradients through the rerun (which accumulates the
-// parameters' .grad) and returns the inputs' gradients along the segment's edges.
+// parameters' .grad) and returns the inputs' gradients along the segment's edges. The
+// rerun happens under the forward's autocast state, so it computes what the forward did.
 class RecomputeBackward : public torch::autograd::Node {
  public:
-  RecomputeBackward(SegmentFn fn, const variable_list& inputs) : fn_(std::move(fn)) {
+  RecomputeBackward(SegmentFn fn, const variable_list& inputs)
+      : fn_(std::move(fn)), autocast_(AutocastState::Current()) {
     for (const auto& t : inputs) {
       needs_grad_.push_back(t.defined() && t.requires_grad());
       inputs_.push_back(t.defined() ? t.detach() : t);
@@ -38,7 +41,11 @@ class RecomputeBackward : public torch::autograd::Node {
     variable_list roots, root_grads;
     {
       torch::AutoGradMode grad_on(true);
-      const variable_list outputs = fn_(inputs);
+      variable_list outputs;
+      {
+        const ScopedAutocast as_forward(autocast_);
+        outputs = fn_(inputs);
+      }
       for (size_t k = 0; k < outputs.size(); ++k) {
         if (grads[k].defined() && outputs[k].requires_grad()) {
           roots.push_back(outputs[k]);
@@ -58,6 +65,7 @@ class RecomputeBackward : public torch::autograd::Node {
 
  private:
   SegmentFn fn_;
+  AutocastState autocast_;
   variable_list inputs_;
   std::vector<bool> needs_grad_;
 };

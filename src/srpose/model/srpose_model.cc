@@ -11,7 +11,9 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
+#include "srpose/core/torch_compat.h"
 #include "srpose/geometry/rotation.h"
 #include "srpose/model/fused_inference.h"
 #include "srpose/model/recompute.h"
@@ -21,10 +23,28 @@ namespace {
 
 namespace nn = torch::nn;
 
+// Where bf16 autocast would hurt (a softmax's scores, a sum over 2048 tokens): bf16 and
+// half tensors in float32, the others (float32, the tests' float64) as they are.
+torch::Tensor AtLeastFloat32(const torch::Tensor& t) {
+  const auto type = t.scalar_type();
+  return type == torch::kBFloat16 || type == torch::kHalf ? t.to(torch::kFloat32) : t;
+}
+
+// LayerNorm of float32 input: under bf16 autocast the Linear before it yields bf16, which
+// LibTorch 1.13's CPU layer_norm refuses beside float32 weights (its statistics want
+// float32 anyway); float32 and float64 input pass unchanged.
+struct Float32LayerNormImpl : nn::LayerNormImpl {
+  using nn::LayerNormImpl::LayerNormImpl;
+  torch::Tensor forward(const torch::Tensor& x) {
+    return nn::LayerNormImpl::forward(AtLeastFloat32(x));
+  }
+};
+TORCH_MODULE(Float32LayerNorm);
+
 nn::Sequential MakeFfn(int d) {
   // Names .0 .1 .3 match the released keys (GELU at .2 has no parameters).
   return nn::Sequential(nn::Linear(2 * d, 2 * d),
-                        nn::LayerNorm(nn::LayerNormOptions({2 * d}).eps(1e-5)), nn::GELU(),
+                        Float32LayerNorm(nn::LayerNormOptions({2 * d}).eps(1e-5)), nn::GELU(),
                         nn::Linear(2 * d, d));
 }
 
@@ -43,7 +63,8 @@ torch::Tensor MergeHeads(const torch::Tensor& x) {
   return x.transpose(1, 2).reshape({x.size(0), x.size(2), -1});
 }
 
-torch::Tensor MaskedMean(const torch::Tensor& x, const torch::Tensor& mask) {
+torch::Tensor MaskedMean(const torch::Tensor& tokens, const torch::Tensor& mask) {
+  const auto x = AtLeastFloat32(tokens);
   if (!mask.defined()) return x.mean(1);
   const auto m = mask.unsqueeze(-1).to(x.dtype());
   return (x * m).sum(1) / m.sum(1).clamp_min(1.0);
@@ -60,6 +81,8 @@ void CheckTensor(const torch::Tensor& t, const char* name, int64_t rank) {
                  "' contains NaN or infinite values");
   }
 }
+
+constexpr bool kUseSdpa = SRPOSE_HAS_SDPA;
 
 }  // namespace
 
@@ -123,6 +146,24 @@ SelfBlockImpl::SelfBlockImpl(int d_model, int num_heads)
   ffn = register_module("ffn", MakeFfn(d_model));
 }
 
+torch::Tensor SelfAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                            const torch::Tensor& key_mask, bool sdpa) {
+  const double scale = 1.0 / std::sqrt(double(q.size(-1)));
+  // Additive rather than boolean: a view whose keys are all masked then attends uniformly
+  // (as the explicit path does) instead of producing NaN.
+  torch::Tensor bias;
+  if (key_mask.defined())
+    bias = torch::zeros(key_mask.sizes(), q.options()).masked_fill_(~key_mask, kMaskedLogit);
+#if SRPOSE_HAS_SDPA
+  if (sdpa) return at::scaled_dot_product_attention(q, k, v, bias, 0.0, false, scale);
+#else
+  SRPOSE_CHECK(!sdpa, "scaled_dot_product_attention needs LibTorch >= 2.1");
+#endif
+  auto scores = AtLeastFloat32(torch::matmul(q, k.transpose(-2, -1))).mul_(scale);
+  if (bias.defined()) scores.add_(bias);
+  return torch::matmul(torch::softmax(scores, -1), v);
+}
+
 torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& encoding,
                                      const torch::Tensor& key_mask) {
   const int64_t B = x.size(0), M = x.size(1);
@@ -136,11 +177,8 @@ torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor
     q = q + e;
     k = k + e;
   }
-  q = q.transpose(1, 2);
-  k = k.transpose(1, 2);
-  auto scores = torch::matmul(q, k.transpose(-2, -1)).mul_(1.0 / std::sqrt(double(head_dim_)));
-  if (key_mask.defined()) scores.masked_fill_(~key_mask.view({B, 1, 1, M}), kMaskedLogit);
-  const auto context = torch::matmul(torch::softmax(scores, -1), v);
+  const auto mask = key_mask.defined() ? key_mask.view({B, 1, 1, M}) : key_mask;
+  const auto context = SelfAttention(q.transpose(1, 2), k.transpose(1, 2), v, mask, kUseSdpa);
   const auto message = out_proj(MergeHeads(context));
   return x + ffn->forward(torch::cat({x, message}, -1));
 }
@@ -167,8 +205,9 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
   const auto a1 = SplitHeads(to_qk(x1), num_heads_) * scale;
   const auto b0 = SplitHeads(to_v(x0), num_heads_);
   const auto b1 = SplitHeads(to_v(x1), num_heads_);
-  auto sim = torch::matmul(a0, a1.transpose(-2, -1));  // [B, H, M, N]
-  if (prior.defined()) sim.mul_(prior.unsqueeze(1));   // guidance multiplies, never adds
+  // [B, H, M, N], in float32 under bf16 autocast: the prior multiplies it, softmax follows.
+  auto sim = AtLeastFloat32(torch::matmul(a0, a1.transpose(-2, -1)));
+  if (prior.defined()) sim.mul_(prior.unsqueeze(1));  // guidance multiplies, never adds
   const int64_t B = x0.size(0), M = x0.size(1), N = x1.size(1);
   const auto sim01 =
       mask1.defined() ? sim.masked_fill(~mask1.view({B, 1, 1, N}), kMaskedLogit) : sim;
@@ -335,6 +374,8 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   if (options_.guidance || options_.object_task()) {
     // Clamped norms: batch padding and the object prompt's zeroed keypoint have zero
     // descriptors, which must give S = 1/2 (masked anyway), not NaN.
+    // Always float32 (bf16 would quantise cosines near 1, where matches are told apart).
+    const ScopedAutocast fp32(AutocastState{});
     const auto n0 = desc0 / desc0.norm(2, -1, true).clamp_min(1e-12);
     const auto n1 = desc1 / desc1.norm(2, -1, true).clamp_min(1e-12);
     prior = (torch::matmul(n0, n1.transpose(1, 2)) + 1.0) / 2.0;
@@ -370,6 +411,7 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
     RunLayers(x0, x1, e0, e1, prior, mask0, mask1, want_attention, &out);
   }
   const auto pooled = torch::cat({MaskedMean(x0, mask0), MaskedMean(x1, mask1)}, -1);
+  const ScopedAutocast fp32(AutocastState{});  // the pose head is small: float32 always
   out.rotation = geometry::Rotation6dToMatrix(rotation_regressor->forward(pooled));
   out.translation = translation_regressor->forward(pooled);
   out.valid0 = mask0.defined()

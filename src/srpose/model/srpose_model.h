@@ -46,6 +46,13 @@ struct PoseOutput {
   torch::Tensor cross_attention01;  // [B, M', N], head-averaged last-layer attn (on request)
 };
 
+// softmax(q k^T / sqrt(dh)) v over the unmasked keys, for q, k, v [B, H, M, dh] and
+// key_mask [B, 1, 1, M] (true: attend) or undefined. sdpa: through
+// at::scaled_dot_product_attention (LibTorch >= 2.1, SRPOSE_HAS_SDPA; refused before),
+// else the explicit product, its scores and softmax in float32 under bf16 autocast.
+torch::Tensor SelfAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                            const torch::Tensor& key_mask, bool sdpa);
+
 // Self block: attention within one view, then x + ffn([x, message]).
 class SelfBlockImpl : public torch::nn::Module {
  public:
