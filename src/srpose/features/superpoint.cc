@@ -50,7 +50,11 @@ std::pair<torch::Tensor, torch::Tensor> SuperPointNetImpl::forward(const torch::
 }
 
 torch::Tensor SuperPointNetImpl::Encode(const torch::Tensor& image) {
-  auto x = torch::relu(conv1b(torch::relu(conv1a(image))));
+  // Channels-last from the first 64-channel map on: oneDNN's convolutions run about 1.6x
+  // faster on that layout than on NCHW here (docs/PERFORMANCE.md); the layout follows
+  // through every later convolution, ReLU and pooling.
+  auto x = torch::relu(conv1a(image)).contiguous(torch::MemoryFormat::ChannelsLast);
+  x = torch::relu(conv1b(x));
   x = torch::relu(conv2b(torch::relu(conv2a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
   x = torch::relu(conv3b(torch::relu(conv3a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
   return torch::relu(conv4b(torch::relu(conv4a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
