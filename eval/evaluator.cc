@@ -57,8 +57,14 @@ PairResult NewResult(const std::string& method, const PairSample& sample) {
 
 class SrposeMethod : public Method {
  public:
-  SrposeMethod(SRPose model, std::shared_ptr<const Detector> detector, torch::Device device)
-      : model_(std::move(model)), detector_(std::move(detector)), device_(device) {}
+  SrposeMethod(SRPose model, std::shared_ptr<const Detector> detector, torch::Device device,
+               Precision precision)
+      : model_(std::move(model)),
+        detector_(std::move(detector)),
+        device_(device),
+        precision_(precision) {
+    CheckPrecision(precision_, device_, "model.precision");
+  }
   std::string name() const override { return "srpose"; }
   bool is_baseline() const override { return false; }
 
@@ -75,13 +81,13 @@ class SrposeMethod : public Method {
                  " and ", f1.size(), ")");
     const PoseInput input = SinglePairInput(f0, f1, sample, device_);
     const auto t2 = Stamp(device_);
-    const PoseOutput out = model_->forward(input);
+    const PoseOutput out = ForwardAt(*model_, input, precision_);
     const auto t3 = Stamp(device_);
     r.detect_ms = Ms(t0, t1), r.regress_ms = Ms(t2, t3);
     r.R = ToMatrix(out.rotation[0]);
     r.t = ToVector(out.translation[0]);
     if (trace) {
-      const PoseOutput att = model_->forward(input, /*want_attention=*/true);
+      const PoseOutput att = ForwardAt(*model_, input, precision_, /*want_attention=*/true);
       trace->features0 = f0, trace->features1 = f1;
       trace->attention01 = att.cross_attention01[0].to(torch::kCPU);
       trace->index0 = att.index0[0].to(torch::kCPU);
@@ -93,6 +99,7 @@ class SrposeMethod : public Method {
   SRPose model_;
   std::shared_ptr<const Detector> detector_;
   torch::Device device_;
+  Precision precision_;
 };
 
 class MatcherMethod : public Method {
@@ -213,8 +220,8 @@ PoseInput SinglePairInput(const Features& f0, const Features& f1, const PairSamp
 }
 
 std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
-                                         torch::Device device) {
-  return std::make_unique<SrposeMethod>(std::move(model), std::move(detector), device);
+                                         torch::Device device, Precision precision) {
+  return std::make_unique<SrposeMethod>(std::move(model), std::move(detector), device, precision);
 }
 
 std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,

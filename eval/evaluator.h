@@ -40,7 +40,8 @@ class Method {
 
 // SRPose: the detector on both images (two calls), then the regressor.
 std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
-                                         torch::Device device);
+                                         torch::Device device,
+                                         Precision precision = Precision::kFp32);
 
 struct MatcherOptions {
   double ratio = 0.0;

@@ -18,6 +18,7 @@ namespace {
 DetectorOptions TestDetector(const EvalJob& job, const std::string& name) {
   DetectorOptions d = job.detector;
   d.name = name;
+  if (name != "superpoint") d.precision = "fp32";  // bf16 is SuperPoint's only
   if (job.options.max_keypoints > 0) d.max_keypoints = job.options.max_keypoints;
   return d;
 }
@@ -43,6 +44,8 @@ DetectorOptions SrposeDetector(const EvalJob& job, const Checkpoint& checkpoint)
   DetectorOptions d = ServingDetector(checkpoint, job.checkpoint, job.user_config);
   if (job.options.max_keypoints > 0) d.max_keypoints = job.options.max_keypoints;
   d.device = job.device;
+  if (!job.detector_precision.empty() && d.name == "superpoint")
+    d.precision = job.detector_precision;
   return d;
 }
 
@@ -69,7 +72,7 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
       SRPose model = LoadFrozenModel(*checkpoint, job.checkpoint, device);
       methods.push_back(MakeSrposeMethod(
           model, MakeServingDetector(SrposeDetector(job, *checkpoint), *checkpoint, job.checkpoint),
-          device));
+          device, job.precision));
     } else if (name == "sift-ransac") {
       methods.push_back(MakeMatcherMethod(name, MakeDetector(TestDetector(job, "sift"), {}),
                                           Matcher(job.options, job.options.sift_ratio)));

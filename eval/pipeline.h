@@ -9,6 +9,7 @@
 #include "eval/options.h"
 #include "eval/results.h"
 #include "srpose/core/config.h"
+#include "srpose/core/precision.h"
 #include "srpose/features/options.h"
 
 namespace srpose::eval {
@@ -22,6 +23,8 @@ struct EvalJob {
   EvalOptions options;
   std::string checkpoint;  // needed by srpose, and by superpoint-mnn-ransac for weights
   std::string device = "cpu";
+  Precision precision = Precision::kFp32;  // SRPose's regressor (model.precision, --precision)
+  std::string detector_precision;          // SRPose's SuperPoint: "" = as served
   std::string out_dir = "runs/eval";
   std::string submission;  // map-free zip to write ("" = none)
   int threads = 0;         // <= 0: all cores

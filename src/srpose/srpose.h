@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/features/options.h"
 
 namespace srpose {
@@ -76,12 +77,15 @@ class PoseEstimator {
   // match the checkpoint's features (its `name`, hence its descriptor width); SuperPoint
   // weights are the checkpoint's own when it fine-tuned them (detector.trainable), else
   // detector.weights when set, else the checkpoint's extractor tensors. Throws
-  // srpose::Error on any mismatch.
+  // srpose::Error on any mismatch. `precision` is the regressor's (bf16: autocast, refused
+  // on a CPU without AVX512_BF16); the detector's is detector.precision.
   explicit PoseEstimator(const std::string& checkpoint,
-                         const std::optional<DetectorOptions>& detector = std::nullopt);
+                         const std::optional<DetectorOptions>& detector = std::nullopt,
+                         Precision precision = Precision::kFp32);
   // The same from a checkpoint already read (srpose/model/checkpoint.h); `path` names it.
   PoseEstimator(const Checkpoint& checkpoint, const std::string& path,
-                const std::optional<DetectorOptions>& detector);
+                const std::optional<DetectorOptions>& detector,
+                Precision precision = Precision::kFp32);
   ~PoseEstimator();
   PoseEstimator(PoseEstimator&&) noexcept;
   PoseEstimator& operator=(PoseEstimator&&) noexcept;

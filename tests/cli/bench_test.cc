@@ -86,13 +86,23 @@ TEST(BenchCli, PrecisionIsReportedAndRefusedWhereItDoesNotApply) {
     const auto regressor =
         Bench("--what regressor --keypoints 32 --layers 1 --runs 1 --precision bf16");
     EXPECT_EQ(regressor["precision"], "bf16");
+    const auto superpoint = Bench("--what superpoint --keypoints 64 --runs 1 --precision bf16");
+    EXPECT_EQ(superpoint["precision"], "bf16");
+    const auto pair = Bench("--what pair --keypoints 64 --layers 1 --runs 1 --precision bf16");
+    EXPECT_EQ(pair["precision"], "bf16");
+    EXPECT_EQ(pair["regressor_precision"], "bf16");
   }
   std::string out;
   EXPECT_NE(testing::RunCommand(
                 testing::SrposeBinary() + " bench --what sgemm --size 64 --runs 1 --precision bf16",
                 &out),
             0);
-  EXPECT_NE(out.find("--precision applies to --what regressor and train-step"), std::string::npos)
+  EXPECT_NE(out.find("--precision: sgemm is fp32"), std::string::npos) << out;
+  EXPECT_NE(testing::RunCommand(
+                testing::SrposeBinary() + " bench --what sift --runs 1 --precision bf16", &out),
+            0);
+  EXPECT_NE(out.find("detector.precision: bf16 is implemented for superpoint only"),
+            std::string::npos)
       << out;
   EXPECT_NE(
       testing::RunCommand(

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -14,6 +15,7 @@
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/npz.h"
+#include "srpose/core/precision.h"
 #include "srpose/features/detector.h"
 #include "srpose/features/trainable_superpoint.h"
 #include "testing/testing.h"
@@ -111,6 +113,37 @@ TEST_F(SuperPointReference, FloatImageGivesTheSameFeaturesAsThePng) {
   ExpectSameFeatures(got, ref, 1e-5, 1e-4);
   EXPECT_EQ(f.width, W);
   EXPECT_EQ(f.height, H);
+}
+
+// detector.precision bf16 against the released fp32 keypoints: the share of bf16 keypoints
+// within 1 px of a released one, and the cosine of their descriptors, printed; the bounds
+// sit below what this fixture measured (see the printed line).
+TEST_F(SuperPointReference, Bf16KeepsMostKeypointsAndTheirDescriptors) {
+  const NpzArrays ref = ReadNpz(testing::DataPath("superpoint_small_io.npz"));
+  const cv::Mat png =
+      cv::imread(testing::DataPath("superpoint_small_input.png"), cv::IMREAD_UNCHANGED);
+  DetectorOptions options;
+  options.resize = "none";
+  options.max_keypoints = 512;
+  options.precision = "bf16";
+  const Features f = MakeDetector(options, LoadExtractorWeights(Checkpoint()))->DetectOne(png);
+  const auto want_k = ToTensor(ref.at("keypoints"), "keypoints").to(torch::kFloat32);
+  const auto want_d = ToTensor(ref.at("descriptors"), "descriptors").to(torch::kFloat32);
+  const auto distance = torch::cdist(f.keypoints, want_k);  // [N, M] pixels
+  const auto [nearest, index] = distance.min(1);
+  const auto matched = nearest <= 1.0;
+  const double share = matched.to(torch::kFloat64).mean().item<double>();
+  const auto cosine = (f.descriptors * want_d.index_select(0, index)).sum(1).masked_select(matched);
+  const double mean_cos = cosine.mean().item<double>();
+  std::printf(
+      "bf16 SuperPoint: %lld of %lld keypoints within 1 px of fp32 (%.1f%%), descriptor "
+      "cosine mean %.4f, min %.4f\n",
+      static_cast<long long>(matched.sum().item<int64_t>()),
+      static_cast<long long>(f.keypoints.size(0)), 100 * share, mean_cos,
+      cosine.min().item<double>());
+  EXPECT_EQ(f.keypoints.size(0), want_k.size(0));
+  EXPECT_GT(share, 0.9);
+  EXPECT_GT(mean_cos, 0.99);
 }
 
 TEST_F(SuperPointReference, ConvertSuperPointRoundTripsTheOriginalLayout) {

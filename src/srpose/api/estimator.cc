@@ -86,6 +86,7 @@ struct PoseEstimator::Impl {
   bool object_task = false;
   int descriptor_dim = 0;
   torch::Device device = torch::kCPU;
+  Precision precision = Precision::kFp32;
   SRPose model{nullptr};
   std::unique_ptr<Detector> detector;
 
@@ -124,7 +125,7 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
   const PoseInput in = MakePoseInput({pair}, device);
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
-  const PoseOutput out = model.ptr()->forward(in);
+  const PoseOutput out = ForwardAt(*model.ptr(), in, precision);
   const auto R = out.rotation[0].to(torch::kCPU, torch::kFloat64).contiguous();
   const auto t = out.translation[0].to(torch::kCPU, torch::kFloat64).contiguous();
   r.regress_ms = MsSince(start);
@@ -143,11 +144,11 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
 }
 
 PoseEstimator::PoseEstimator(const std::string& checkpoint,
-                             const std::optional<DetectorOptions>& detector)
-    : PoseEstimator(LoadCheckpoint(checkpoint), checkpoint, detector) {}
+                             const std::optional<DetectorOptions>& detector, Precision precision)
+    : PoseEstimator(LoadCheckpoint(checkpoint), checkpoint, detector, precision) {}
 
 PoseEstimator::PoseEstimator(const Checkpoint& ck, const std::string& path,
-                             const std::optional<DetectorOptions>& detector)
+                             const std::optional<DetectorOptions>& detector, Precision precision)
     : impl_(std::make_unique<Impl>()) {
   const DetectorOptions options = detector ? *detector : RecordedDetector(ck, path);
   impl_->detector = MakeServingDetector(options, ck, path);
@@ -155,6 +156,8 @@ PoseEstimator::PoseEstimator(const Checkpoint& ck, const std::string& path,
   impl_->object_task = ck.model.object_task();
   impl_->descriptor_dim = ck.model.descriptor_dim;
   impl_->device = ParseDevice(options.DeviceName());
+  CheckPrecision(precision, impl_->device, "precision");
+  impl_->precision = precision;
   impl_->model = LoadFrozenModel(ck, path, impl_->device);
 }
 

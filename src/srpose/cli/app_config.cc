@@ -49,4 +49,19 @@ CommonFlags ReadCommonFlags(const Args& args) {
   return flags;
 }
 
+void DeclarePrecisionFlag(Args* args) {
+  args->Flag("precision",
+             "fp32, tf32 (CUDA) or bf16: the regressor, and SuperPoint (default: "
+             "model.precision, detector.precision)");
+}
+
+Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
+                             DetectorOptions* detector) {
+  if (!args.Has("precision")) return ParsePrecision(model.precision, "model.precision");
+  const Precision precision = ParsePrecision(args.Get("precision"), "--precision");
+  if (detector->name == "superpoint")
+    detector->precision = precision == Precision::kBf16 ? "bf16" : "fp32";
+  return precision;
+}
+
 }  // namespace srpose::cli

@@ -8,6 +8,7 @@
 #include "datasets/options.h"
 #include "eval/options.h"
 #include "srpose/core/config.h"
+#include "srpose/core/precision.h"
 #include "srpose/features/options.h"
 #include "srpose/model/loss.h"
 #include "srpose/model/options.h"
@@ -67,5 +68,12 @@ struct CommonFlags {
 
 // Reads the shared flags, resolves and validates the config and sets the thread count.
 CommonFlags ReadCommonFlags(const Args& args);
+
+// --precision of infer and eval: fp32, tf32 or bf16.
+void DeclarePrecisionFlag(Args* args);
+// The regressor's precision: --precision, else model.precision. --precision also sets the
+// detector's where it has one (superpoint: fp32 or bf16; tf32 there is fp32).
+Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
+                             DetectorOptions* detector);
 
 }  // namespace srpose::cli

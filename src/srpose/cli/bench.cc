@@ -156,12 +156,19 @@ DetectorOptions BenchDetectorOptions(const BenchContext& c, const std::string& n
   detector.name = name;
   detector.max_keypoints = static_cast<int>(c.keypoints);
   detector.device = c.timing.device.str();
+  if (c.args.Has("precision")) detector.precision = PrecisionName(c.timing.precision);
+  try {
+    detector.Check();
+  } catch (const ConfigError& e) {
+    throw UsageError("detector." + std::string(e.what()));
+  }
   return detector;
 }
 
 std::unique_ptr<Detector> BenchDetector(const BenchContext& c, const std::string& name) {
   const DetectorOptions detector = BenchDetectorOptions(c, name);
   (*c.json)["image"] = "640x480";
+  (*c.json)["precision"] = detector.precision;
   if (name == "aliked") (*c.json)["model"] = detector.aliked_model;
   return MakeDetector(detector, DetectorWeights(detector, c.args.Get("checkpoint")));
 }
@@ -194,6 +201,7 @@ BenchResult RunPair(BenchContext& c) {
   const auto images = SyntheticPair(0);
   const Eigen::Matrix3d K = geometry::MakeK(500, 500, 320, 240);
   (*c.json)["layers"] = options.n_layers;
+  (*c.json)["regressor_precision"] = PrecisionName(c.timing.precision);
   return TimeFn(
       [&] {
         torch::NoGradGuard no_grad;
@@ -201,6 +209,8 @@ BenchResult RunPair(BenchContext& c) {
         const RegressorPair pair{{f[0].keypoints, f[0].descriptors, K, 640, 480},
                                  {f[1].keypoints, f[1].descriptors, K, 640, 480},
                                  std::nullopt};
+        const ScopedAutocast autocast(
+            AutocastState::For(c.timing.precision, c.timing.device.type()));
         model->forward(MakePoseInput({pair}, c.timing.device));
       },
       c.timing);
@@ -288,7 +298,7 @@ void PrintTable(const nlohmann::json& r) {
 
 void AddTiming(const BenchResult& r, const TimingOptions& timing, nlohmann::json* j) {
   (*j)["device"] = timing.device.str();
-  (*j)["precision"] = PrecisionName(timing.precision);
+  if (!j->contains("precision")) (*j)["precision"] = PrecisionName(timing.precision);
   (*j)["threads"] = Threads();
   (*j)["blas"] = BlasLibrary();
   (*j)["runs"] = timing.runs;
@@ -331,8 +341,9 @@ int RunBench(int argc, char** argv) {
       .Flag("runs", "timed runs (default 5)")
       .Flag("warmup", "untimed runs before them (default 1)")
       .Flag("precision",
-            "regressor / train-step: fp32, tf32 or bf16 (default fp32; train-step: the "
-            "config's trainer.precision)")
+            "fp32, tf32 or bf16 for the regressor, train-step and the pair's regressor "
+            "(default fp32; train-step: the config's trainer.precision); detectors and the "
+            "pair's detector: fp32 or bf16 (default: detector.precision)")
       .Flag("checkpoint",
             "superpoint / disk / aliked / pair: detector weights from this checkpoint "
             "(default random)")
@@ -346,8 +357,7 @@ int RunBench(int argc, char** argv) {
     throw UsageError("--what " + what + ": expected one of " + KindNames());
   const CommonFlags flags = ReadCommonFlags(args);
   const bool train = what == "train-step";
-  if (args.Has("precision") && !train && what != "regressor")
-    throw UsageError("--precision applies to --what regressor and train-step");
+  if (args.Has("precision") && what == "sgemm") throw UsageError("--precision: sgemm is fp32");
   nlohmann::json j = {{"what", what}};
   BenchContext c{args, flags.config, TimingFromFlags(args, flags, train), flags.config.model};
   if (args.Has("layers")) c.model.n_layers = args.GetInt("layers", c.model.n_layers);

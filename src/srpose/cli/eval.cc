@@ -42,6 +42,7 @@ int RunEval(int argc, char** argv) {
       .Flag("warmup", "untimed passes over the first pair (default 1)")
       .Flag("no-progress", "no progress bar", true);
   DeclareCommonFlags(&args);
+  DeclarePrecisionFlag(&args);
   args.Parse(argc, argv, 2);
   const CommonFlags flags = ReadCommonFlags(args);
   const AppConfig& config = flags.config;
@@ -53,6 +54,9 @@ int RunEval(int argc, char** argv) {
   job.checkpoint = args.Get("checkpoint");
   job.device = flags.device.empty() ? "cpu" : flags.device;
   job.detector.device = job.device;
+  DetectorOptions served;  // --precision's detector half applies to SRPose's SuperPoint only
+  job.precision = ApplyPrecisionFlag(args, config.model, &served);
+  if (args.Has("precision")) job.detector_precision = served.precision;
   job.out_dir = args.Get("out", "runs/eval");
   job.submission = args.Get("submission");
   job.threads = flags.threads;

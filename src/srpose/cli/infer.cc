@@ -126,6 +126,7 @@ int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& ch
   DetectorOptions detector = ServingDetector(checkpoint, path, flags.user);
   if (!flags.device.empty()) detector.device = flags.device;
   detector = DetectorFromFlags(args, detector);
+  const Precision precision = ApplyPrecisionFlag(args, flags.config.model, &detector);
   const auto k0 = ParseFour("K0", args.Require("K0"));
   const auto k1 = ParseFour("K1", args.Require("K1"));
   const cv::Matx33d K0 = MakeK(k0[0], k0[1], k0[2], k0[3]);
@@ -139,7 +140,7 @@ int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& ch
   const cv::Mat image1 = ReadImage(args.Require("image1"));
   features::CheckImage(image0, args.Get("image0"));  // named by file, not "image 0"
   features::CheckImage(image1, args.Get("image1"));
-  const PoseEstimator estimator(checkpoint, path, detector);
+  const PoseEstimator estimator(checkpoint, path, detector, precision);
   const PoseResult r = estimator.Estimate(image0, K0, image1, K1, box0);
   SRPOSE_CHECK(r.valid, "no pose for ", args.Get("image0"), " and ", args.Get("image1"), ": ",
                r.reason);
@@ -156,6 +157,9 @@ int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& ch
 int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
   const torch::Device device = ParseDevice(flags.device.empty() ? "cpu" : flags.device);
   SRPose model = LoadFrozenModel(checkpoint, args.Require("checkpoint"), device);
+  DetectorOptions unused;  // features are given: only the regressor's precision applies
+  const Precision precision = ApplyPrecisionFlag(args, flags.config.model, &unused);
+  CheckPrecision(precision, device, args.Has("precision") ? "--precision" : "model.precision");
   const std::vector<RegressorPair> pairs = ReadFeaturesNpz(args.Get("features"));  // names it
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
@@ -163,7 +167,7 @@ int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& 
   // the file name.
   const PoseOutput out = [&] {
     try {
-      return model->forward(MakePoseInput(pairs, device));
+      return ForwardAt(*model, MakePoseInput(pairs, device), precision);
     } catch (const Error& e) {
       SRPOSE_FAIL(args.Get("features"), ": ", e.what());
     }
@@ -195,6 +199,7 @@ int RunInfer(int argc, char** argv) {
       .Flag("json", "print one JSON object on stdout", true);
   DeclareCommonFlags(&args);
   DeclareDetectorFlags(&args);
+  DeclarePrecisionFlag(&args);
   args.Parse(argc, argv, 2);
   const CommonFlags flags = ReadCommonFlags(args);
   if (args.Has("features") && (args.Has("image0") || args.Has("image1"))) {

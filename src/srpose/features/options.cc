@@ -43,6 +43,10 @@ void DetectorOptions::Check() const {
                             aliked_model == "aliked-n16rot" || aliked_model == "aliked-n32";
   CheckKey(known_aliked, "aliked_model", aliked_model,
            "must be aliked-n16, aliked-t16, aliked-n16rot or aliked-n32");
+  CheckKey(precision == "fp32" || precision == "bf16", "precision", precision,
+           "must be fp32 or bf16");
+  CheckKey(precision == "fp32" || name == "superpoint", "precision", precision,
+           "bf16 is implemented for superpoint only (" + name + " runs in fp32)");
   ResizeTarget();
 }
 

@@ -30,6 +30,9 @@ struct DetectorOptions {
   std::string trainable = "none";
   // ALIKED variant (the released weight files aliked-t16.pth ... aliked-n32.pth).
   std::string aliked_model = "aliked-n16";
+  // fp32, or bf16 (SuperPoint: its convolutions under autocast, the score softmax, NMS,
+  // top-k and descriptor sampling in float32); core/precision.h.
+  std::string precision = "fp32";
 
   template <class V>
   void Visit(V& v) {
@@ -47,6 +50,8 @@ struct DetectorOptions {
              "descriptor_head (convDa, convDb) or all (encoder too; scores stay frozen)");
     v.Choice("aliked_model", aliked_model,
              {"aliked-n16", "aliked-t16", "aliked-n16rot", "aliked-n32"}, "ALIKED variant");
+    v.Choice("precision", precision, {"fp32", "bf16"},
+             "fp32, or bf16 (superpoint: convolutions in bfloat16 where the CPU has it)");
   }
   void Check() const;
   // Parsed resize target; {0, 0} for "none".

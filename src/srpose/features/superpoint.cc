@@ -3,8 +3,10 @@
 #include <torch/torch.h>
 
 #include <map>
+#include <tuple>
 
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/network_detector.h"
 
@@ -63,8 +65,9 @@ torch::Tensor SuperPointNetImpl::Encode(const torch::Tensor& image) {
 torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
   const int64_t B = features.size(0), h = features.size(2), w = features.size(3);
   // Channel a * 8 + b of cell (i, j) is pixel (8 i + a, 8 j + b).
-  auto scores =
-      torch::softmax(convPb(torch::relu(convPa(features))), 1).narrow(1, 0, kCell * kCell);
+  // The softmax (and all that follows) in float32 under bf16 autocast.
+  auto scores = torch::softmax(convPb(torch::relu(convPa(features))).to(torch::kFloat32), 1)
+                    .narrow(1, 0, kCell * kCell);
   return scores.permute({0, 2, 3, 1})
       .reshape({B, h, w, kCell, kCell})
       .permute({0, 1, 3, 2, 4})
@@ -72,7 +75,7 @@ torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
 }
 
 torch::Tensor SuperPointNetImpl::Describe(const torch::Tensor& features) {
-  const auto descriptors = convDb(torch::relu(convDa(features)));
+  const auto descriptors = convDb(torch::relu(convDa(features))).to(torch::kFloat32);
   return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
 
@@ -149,7 +152,10 @@ namespace {
 class SuperPointDetector : public Detector {
  public:
   SuperPointDetector(const DetectorOptions& options, const TensorMap& weights)
-      : options_(options), device_(ParseDevice(options.DeviceName())) {
+      : options_(options),
+        device_(ParseDevice(options.DeviceName())),
+        precision_(ParsePrecision(options.precision, "detector.precision")) {
+    CheckPrecision(precision_, device_, "detector.precision");
     SRPOSE_CHECK(!weights.empty(),
                  "superpoint: no weights (the checkpoint has no extractor tensors; set "
                  "detector.weights to a file from scripts/convert_superpoint.py)");
@@ -190,7 +196,11 @@ class SuperPointDetector : public Detector {
       inputs.push_back(
           torch::from_blob(gray[i].data, {1, gray[i].rows, gray[i].cols}, torch::kFloat32));
     }
-    const auto [scores, maps] = net_.ptr()->forward(torch::stack(inputs).to(device_));
+    torch::Tensor scores, maps;
+    {
+      const ScopedAutocast autocast(AutocastState::For(precision_, device_.type()));
+      std::tie(scores, maps) = net_.ptr()->forward(torch::stack(inputs).to(device_));
+    }
     const auto nms = superpoint::SimpleNms(scores, options_.nms_radius).cpu();
     const auto maps_cpu = maps.cpu();
     for (size_t b = 0; b < batch.size(); ++b) {
@@ -207,6 +217,7 @@ class SuperPointDetector : public Detector {
 
   DetectorOptions options_;
   torch::Device device_;
+  Precision precision_;
   SuperPointNet net_;
   std::string fingerprint_;
 };

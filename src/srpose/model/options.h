@@ -30,6 +30,10 @@ struct ModelOptions {
   // trivial pose for 1000 steps without it; with 20 and token_position it reached 2.9
   // degrees median rotation error in 1000 steps (docs/RESULTS.md; either alone did not).
   double cross_init_logit = 0;
+  // Inference precision of the regressor (infer, eval, the API; training has
+  // trainer.precision): fp32, tf32 (CUDA) or bf16 (autocast, core/precision.h). How a model
+  // is run, not what it is: checkpoints do not record it.
+  std::string precision = "fp32";
 
   template <class V>
   void Visit(V& v) {
@@ -47,6 +51,8 @@ struct ModelOptions {
             "extension: add Linear(2, d) of the calibrated keypoint to the input tokens");
     v.Field("cross_init_logit", cross_init_logit,
             "extension: cross-attention scores start raised by this (0: default init)");
+    v.Choice("precision", precision, {"fp32", "tf32", "bf16"},
+             "inference precision of the regressor (training: trainer.precision)");
   }
   void Check() const;
   bool object_task() const { return task == "object"; }

@@ -421,4 +421,13 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   return out;
 }
 
+PoseOutput ForwardAt(SRPoseImpl& model, const PoseInput& input, Precision precision,
+                     bool want_attention) {
+  const torch::Device device = model.parameters().front().device();
+  CheckPrecision(precision, device, "model.precision");
+  const ScopedMatmulPrecision matmul(precision, device);
+  const ScopedAutocast autocast(AutocastState::For(precision, device.type()));
+  return model.forward(input, want_attention);
+}
+
 }  // namespace srpose

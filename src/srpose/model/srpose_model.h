@@ -17,6 +17,7 @@
 #include <optional>
 #include <vector>
 
+#include "srpose/core/precision.h"
 #include "srpose/core/worker_pool.h"
 #include "srpose/model/options.h"
 
@@ -127,6 +128,11 @@ class SRPoseImpl : public torch::nn::Module {
   torch::nn::Sequential rotation_regressor{nullptr}, translation_regressor{nullptr};
 };
 TORCH_MODULE(SRPose);
+
+// An inference forward at `precision` (bf16 autocast, TF32 matmuls on CUDA, or fp32) on the
+// model's device; refuses bf16 on a CPU without it. The outputs are float32.
+PoseOutput ForwardAt(SRPoseImpl& model, const PoseInput& input, Precision precision,
+                     bool want_attention = false);
 
 // Validates shapes, dtypes and finiteness of a PoseInput; throws naming the field.
 void CheckPoseInput(const PoseInput& input, int descriptor_dim, bool object_task,
