@@ -8,6 +8,7 @@
 #include <chrono>
 #include <fstream>
 #include <functional>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -250,6 +251,62 @@ TEST(Sift, RootSiftRowsAreNonNegativeUnitVectors) {
   const Features raw = MakeDetector(options, {})->DetectOne(ReferenceImage());
   ASSERT_EQ(raw.size(), f.size());
   EXPECT_LT(testing::MaxAbsDiff(features::RootSift(raw.descriptors), f.descriptors), 1e-6);
+}
+
+// OpenCV searches the scale space in parallel and gathers per-thread keypoint lists, and
+// the top k cut falls among tied responses: neither may change what is kept.
+TEST(OpenCvDetectors, TwiceAndUnderOneAndTwoThreadsGiveIdenticalFeatures) {
+  const cv::Mat image = ReadImage(testing::DataPath("superpoint_small_input.png"));
+  const int threads = cv::getNumThreads();
+  for (const char* name : {"sift", "orb"}) {
+    SCOPED_TRACE(name);
+    const auto detector = Make(name, "none", 150);
+    cv::setNumThreads(1);
+    const Features one = detector->DetectOne(image);
+    cv::setNumThreads(2);
+    for (int run = 0; run < 2; ++run) {
+      const Features two = detector->DetectOne(image);
+      ASSERT_GT(two.size(), 100);
+      EXPECT_TRUE(torch::equal(one.keypoints, two.keypoints));
+      EXPECT_TRUE(torch::equal(one.scores, two.scores));
+      EXPECT_TRUE(torch::equal(one.descriptors, two.descriptors));
+    }
+  }
+  cv::setNumThreads(threads);
+}
+
+// A patch repeated at integer offsets: its copies' keypoints have bit-identical responses.
+cv::Mat TiledImage() {
+  const cv::Mat patch = ReferenceImage()(cv::Rect(40, 30, 48, 48)).clone();
+  cv::Mat image;
+  cv::repeat(patch, 3, 4, image);
+  return image;
+}
+
+// At tied responses the kept keypoints are the first by position, so a smaller top k is
+// a prefix of a larger one (OpenCV's partial sort leaves the tied ones in any order).
+TEST(Sift, TopKIsAPrefixOfALargerTopKAtTiedResponses) {
+  const cv::Mat image = TiledImage();
+  DetectorOptions options;
+  options.name = "sift";
+  options.resize = "none";
+  options.border = 0;  // OpenCV's top k comes before the border rule: keep every keypoint
+  options.max_keypoints = 4000;
+  const Features all = MakeDetector(options, {})->DetectOne(image);
+  ASSERT_GT(all.size(), 40);
+  const auto score_at = all.scores.accessor<float, 1>();
+  int tied = 0;
+  for (int64_t k = 1; k < all.size(); ++k) {
+    if (score_at[k] != score_at[k - 1]) continue;
+    ++tied;
+    options.max_keypoints = static_cast<int>(k);
+    const Features top = MakeDetector(options, {})->DetectOne(image);
+    ASSERT_EQ(top.size(), k);
+    EXPECT_TRUE(torch::equal(top.keypoints, all.keypoints.slice(0, 0, k))) << "top " << k;
+    EXPECT_TRUE(torch::equal(top.descriptors, all.descriptors.slice(0, 0, k))) << "top " << k;
+    if (tied == 5) break;
+  }
+  EXPECT_EQ(tied, 5);
 }
 
 TEST(Orb, BitsUnpackLeastSignificantFirstToPlusMinusOneSixteenth) {

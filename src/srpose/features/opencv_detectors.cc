@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <numeric>
 #include <opencv2/features2d.hpp>
+#include <tuple>
 
 #include "srpose/core/error.h"
 
@@ -26,6 +27,13 @@ torch::Tensor UnpackOrbBits(const torch::Tensor& bytes) {
 }  // namespace features
 
 namespace {
+
+// A total order of distinct keypoints: higher response first, then position, larger size,
+// angle and octave (OpenCV's own duplicate removal leaves no two keypoints equal in all).
+bool BeforeInSelection(const cv::KeyPoint& a, const cv::KeyPoint& b) {
+  return std::make_tuple(-a.response, a.pt.x, a.pt.y, -a.size, a.angle, a.octave) <
+         std::make_tuple(-b.response, b.pt.x, b.pt.y, -b.size, b.angle, b.octave);
+}
 
 // Keypoints and their descriptors as OpenCV computes them on one 8-bit gray image.
 struct RawDetections {
@@ -85,7 +93,10 @@ class OpenCvDetector : public Detector {
     return f;
   }
 
-  // Indices of the keypoints kept (threshold, border), by descending response, top k.
+  // Indices of the keypoints kept (threshold, border), by descending response, top k. Ties
+  // are broken by position, size, angle and octave, not by OpenCV's output order, so that
+  // the kept set depends only on the keypoints found (OpenCV keeps every keypoint tied with
+  // the last of its nfeatures, in an order its partial sort leaves).
   std::vector<int> Select(const std::vector<cv::KeyPoint>& keypoints, const cv::Size& size) const {
     const float b = static_cast<float>(options_.border);
     std::vector<int> kept;
@@ -96,8 +107,8 @@ class OpenCvDetector : public Detector {
         kept.push_back(i);
       }
     }
-    std::stable_sort(kept.begin(), kept.end(),
-                     [&](int a, int c) { return keypoints[a].response > keypoints[c].response; });
+    std::sort(kept.begin(), kept.end(),
+              [&](int a, int c) { return BeforeInSelection(keypoints[a], keypoints[c]); });
     if (static_cast<int>(kept.size()) > options_.max_keypoints) kept.resize(options_.max_keypoints);
     return kept;
   }
