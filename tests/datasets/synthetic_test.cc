@@ -6,6 +6,7 @@
 
 #include <Eigen/Dense>
 #include <cstdlib>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -161,6 +162,20 @@ TEST(SyntheticDataset, ConcurrentRendersMatchSerialOnes) {
   t1.join();
   EXPECT_EQ(cv::norm(threaded[0].view1.image, data.Get(3).view1.image, cv::NORM_INF), 0);
   EXPECT_EQ(cv::norm(threaded[1].view0.image, data.Get(17).view0.image, cv::NORM_INF), 0);
+}
+
+// The texture bank is resized and normalised by OpenCV, which splits rows across its
+// threads: the pixels must not depend on how many.
+TEST(SyntheticDataset, RendersDoNotDependOnOpenCvThreads) {
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const PairSample one = SyntheticDataset(Small("scene"), "test").Get(5);
+  cv::setNumThreads(2);
+  const PairSample two = SyntheticDataset(Small("scene"), "test").Get(5);
+  cv::setNumThreads(threads);
+  EXPECT_EQ(cv::norm(one.view0.image, two.view0.image, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(one.view1.image, two.view1.image, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(one.view1.depth, two.view1.depth, cv::NORM_INF), 0);
 }
 
 TEST(SyntheticScene, CamerasDifferAndPosesRespectTheLimits) {

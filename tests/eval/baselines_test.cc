@@ -5,7 +5,10 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <opencv2/core.hpp>
+#include <opencv2/core/utility.hpp>
 #include <random>
+#include <thread>
 
 #include "srpose/geometry/pose_error.h"
 #include "testing/testing.h"
@@ -89,6 +92,31 @@ TEST(EssentialPose, RecoversAKnownPoseWithOutliers) {
   const PoseEstimate again = EstimateEssentialPose(p.x0, p.x1, p.K0, p.K1, options);
   EXPECT_EQ(again.inliers, e.inliers);
   EXPECT_TRUE(again.R.isApprox(e.R));
+}
+
+// The sift-ransac rows must not move with what else used OpenCV's per-thread RNG, with
+// the thread a pair runs on or with OpenCV's thread count: the same input, bit for bit.
+TEST(EssentialPose, SameAnswerWhateverTheRngStateThreadAndThreadCount) {
+  std::mt19937_64 rng(testing::TestSeed());
+  SyntheticPair p = MakePair(&rng, 300, 0.3);
+  std::uniform_real_distribution<double> px(0, 600);
+  for (int i = 0; i < 90; ++i) p.x1[i] = Eigen::Vector2d(px(rng), px(rng) * 0.8);  // 30% outliers
+  const auto estimate = [&] { return EstimateEssentialPose(p.x0, p.x1, p.K0, p.K1, {}); };
+  const PoseEstimate first = estimate();
+  ASSERT_TRUE(first.ok);
+  std::vector<PoseEstimate> others;
+  for (int k = 0; k < 10; ++k) cv::theRNG().next();
+  others.push_back(estimate());
+  std::thread([&] { others.push_back(estimate()); }).join();
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  others.push_back(estimate());
+  cv::setNumThreads(threads);
+  for (const PoseEstimate& e : others) {
+    EXPECT_EQ(e.R, first.R);
+    EXPECT_EQ(e.t, first.t);
+    EXPECT_EQ(e.inlier_mask, first.inlier_mask);
+  }
 }
 
 TEST(EssentialPose, TooFewPointsFail) {
