@@ -12,13 +12,17 @@ start=$(date +%s)
 scripts/setup.sh
 
 RUN=${SRPOSE_QUICKSTART_RUN:-runs/quickstart-$(date +%Y%m%d-%H%M%S)}
+# Float sums depend on the thread count: docs/RESULTS.md's numbers are those of 2 threads.
+THREADS=${SRPOSE_QUICKSTART_THREADS:-2}
 CONFIG=configs/synthetic_quick.yaml
-build/srpose train --config configs/synthetic_quick_pretrain.yaml --out "$RUN/pretrain" "$@"
+build/srpose train --config configs/synthetic_quick_pretrain.yaml --out "$RUN/pretrain" \
+  --threads "$THREADS" "$@"
 build/srpose train --config configs/synthetic_quick_sift_like.yaml --init "$RUN/pretrain/last.ckpt" \
-  --out "$RUN/sift_like" "$@"
-build/srpose train --config "$CONFIG" --init "$RUN/sift_like/last.ckpt" --out "$RUN/train" "$@"
+  --out "$RUN/sift_like" --threads "$THREADS" "$@"
+build/srpose train --config "$CONFIG" --init "$RUN/sift_like/last.ckpt" --out "$RUN/train" \
+  --threads "$THREADS" "$@"
 build/srpose eval --config "$CONFIG" --checkpoint "$RUN/train/best.ckpt" \
-  --method srpose,sift-ransac --split test --qualitative 4 --out "$RUN/eval"
+  --method srpose,sift-ransac --split test --qualitative 4 --threads "$THREADS" --out "$RUN/eval"
 
 echo
 echo "training curves:  $RUN/train/curves.png (keypoint stages: $RUN/{pretrain,sift_like}/curves.png)"
