@@ -38,6 +38,12 @@ foreach(_lib ${TORCH_LIBRARY} ${c10_LIBRARY})
       "${Caffe2_DIR}: set CMAKE_PREFIX_PATH to its prefix (the folder of lib/ and share/)")
   endif()
 endforeach()
+# PyPI's libtorch.so exports its own copy of std::filesystem (built with its older
+# toolchain; its remove_all jumps to address 0 here). With libstdc++ first among every
+# binary's needed libraries the loader binds those symbols to the system's libstdc++.
+if(Torch_VERSION VERSION_GREATER_EQUAL 2.0)
+  add_link_options("LINKER:--push-state,--no-as-needed" "-lstdc++" "LINKER:--pop-state")
+endif()
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

@@ -1,11 +1,8 @@
 // Several training ranks when one of them fails or is interrupted: a rank killed with
 // SIGKILL ends the others (non-zero, one line naming the rank) and leaves a loadable
 // last.ckpt; SIGINT to one rank stops all of them at the same step.
-#include <arpa/inet.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -32,18 +29,6 @@ const char* kTinyRun =
     " model.d_model=16 trainer.workers=1 trainer.batch_size=2 trainer.epochs=100000"
     " trainer.dist_timeout_s=20";
 constexpr int kTimeoutS = 20;
-
-int FreePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof(addr);
-  EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-  EXPECT_EQ(::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len), 0);
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
 
 // Runs `command` in the background (its own pid, through exec), output into `log`.
 pid_t Spawn(const std::string& command, const std::string& log) {
@@ -86,7 +71,7 @@ std::string Read(const std::string& path) {
 // Two ranks started as torchrun starts them, logs in dir/rank{0,1}.log.
 std::vector<pid_t> SpawnRanks(const std::string& dir) {
   const std::string env =
-      "env WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(FreePort());
+      "env WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(testing::FreePort());
   std::vector<pid_t> ranks;
   for (int r = 0; r < 2; ++r) {
     const std::string rank = std::to_string(r);

@@ -2,11 +2,8 @@
 // equal one process on the concatenated batch; SIGINT saves a checkpoint that resumes. And
 // on rendered images with a trainable SuperPoint: the loss falls, and `srpose infer` uses
 // the fine-tuned detector of the checkpoint.
-#include <arpa/inet.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <torch/torch.h>
 #include <unistd.h>
@@ -47,23 +44,10 @@ std::string Train(const std::string& extra, int* status) {
   return out;
 }
 
-// A free local TCP port for a rendezvous.
-int FreePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof(addr);
-  EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-  EXPECT_EQ(::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len), 0);
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
-
 // Two ranks started the way torchrun starts them: its environment, no rank flags.
 std::string TrainAsTorchrun(const std::string& extra, int* status) {
   const std::string env =
-      "WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(FreePort());
+      "WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(testing::FreePort());
   const std::string train =
       testing::SrposeBinary() + " train --no-progress --threads 1" + kTiny + " " + extra;
   std::string out;

@@ -33,6 +33,8 @@ double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b);
 int RunCommand(const std::string& command, std::string* out);
 // build/srpose
 std::string SrposeBinary();
+// A free local TCP port (bound, read back, released) for a rendezvous.
+int FreePort();
 // Converts the reference parity_small.ckpt (released format) into the native checkpoint
 // `path` with scripts/convert_official_checkpoint.py; returns its exit status, its output
 // in *out.

@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "srpose/core/error.h"
+#include "testing/dataset_fixtures.h"
 
 namespace srpose {
 namespace {
@@ -35,15 +36,6 @@ class TorchrunEnv {
                                            "MASTER_PORT"};
   std::map<std::string, std::string> saved_;
 };
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 TEST(Distributed, WithoutTorchrunOneProcess) {
   TorchrunEnv env({});
@@ -70,20 +62,23 @@ TEST(Distributed, ReadsTorchrunsEnvironment) {
 TEST(Distributed, RefusesAMalformedEnvironmentNamingTheVariable) {
   {
     TorchrunEnv env({{"RANK", "one"}, {"WORLD_SIZE", "2"}});
-    EXPECT_EQ(ErrorOf([] { DistributedFromEnvironment(); }),
+    EXPECT_EQ(testing::ErrorOf([] { DistributedFromEnvironment(); }),
               "environment RANK=one: expected an integer");
   }
   {
     TorchrunEnv env({{"WORLD_SIZE", "2"}});
-    EXPECT_NE(ErrorOf([] { DistributedFromEnvironment(); }).find("RANK is not"), std::string::npos);
+    EXPECT_NE(testing::ErrorOf([] { DistributedFromEnvironment(); }).find("RANK is not"),
+              std::string::npos);
   }
   {
     TorchrunEnv env({{"RANK", "2"}, {"WORLD_SIZE", "2"}});
-    EXPECT_EQ(ErrorOf([] { DistributedFromEnvironment(); }), "--rank 2: must be in [0, 2)");
+    EXPECT_EQ(testing::ErrorOf([] { DistributedFromEnvironment(); }),
+              "--rank 2: must be in [0, 2)");
   }
   {
     TorchrunEnv env({{"RANK", "0"}, {"WORLD_SIZE", "2"}, {"MASTER_PORT", "70000"}});
-    EXPECT_EQ(ErrorOf([] { DistributedFromEnvironment(); }), "--master-port 70000: not a port");
+    EXPECT_EQ(testing::ErrorOf([] { DistributedFromEnvironment(); }),
+              "--master-port 70000: not a port");
   }
 }
 
@@ -96,7 +91,9 @@ TEST(Distributed, OneGpuPerLocalRank) {
   d.local_rank = 1;
   EXPECT_EQ(RankDevice("cuda", d), "cuda:1");
   EXPECT_EQ(RankDevice("cpu", d), "cpu");
-  EXPECT_NE(ErrorOf([&] { RankDevice("cuda:0", d); }).find("trainer.device cuda:0: with several"),
+  EXPECT_NE(testing::ErrorOf([&] {
+              RankDevice("cuda:0", d);
+            }).find("trainer.device cuda:0: with several"),
             std::string::npos);
 }
 

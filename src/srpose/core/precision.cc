@@ -44,6 +44,11 @@ void CheckPrecision(Precision precision, const torch::Device& device, const std:
                     "fp32); use fp32 here");
 }
 
+torch::Tensor AtLeastFloat32(const torch::Tensor& t) {
+  const auto type = t.scalar_type();
+  return type == torch::kBFloat16 || type == torch::kHalf ? t.to(torch::kFloat32) : t;
+}
+
 AutocastState AutocastState::Current() {
   AutocastState s;
   s.cpu = AutocastEnabled(at::kCPU);

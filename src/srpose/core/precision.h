@@ -27,6 +27,10 @@ bool CpuHasBf16();
 void CheckPrecision(Precision precision, const torch::Device& device, const std::string& key,
                     bool cpu_has_bf16 = CpuHasBf16());
 
+// Where bf16 would hurt (a softmax's logits, a sum over thousands of terms): bf16 and half
+// tensors in float32, the others (float32, the tests' float64) as they are.
+torch::Tensor AtLeastFloat32(const torch::Tensor& t);
+
 // The calling thread's autocast switches (per device type) and dtypes.
 struct AutocastState {
   bool cpu = false, cuda = false;

@@ -66,7 +66,7 @@ torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
   const int64_t B = features.size(0), h = features.size(2), w = features.size(3);
   // Channel a * 8 + b of cell (i, j) is pixel (8 i + a, 8 j + b).
   // The softmax (and all that follows) in float32 under bf16 autocast.
-  auto scores = torch::softmax(convPb(torch::relu(convPa(features))).to(torch::kFloat32), 1)
+  auto scores = torch::softmax(AtLeastFloat32(convPb(torch::relu(convPa(features)))), 1)
                     .narrow(1, 0, kCell * kCell);
   return scores.permute({0, 2, 3, 1})
       .reshape({B, h, w, kCell, kCell})
@@ -75,7 +75,7 @@ torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
 }
 
 torch::Tensor SuperPointNetImpl::Describe(const torch::Tensor& features) {
-  const auto descriptors = convDb(torch::relu(convDa(features))).to(torch::kFloat32);
+  const auto descriptors = AtLeastFloat32(convDb(torch::relu(convDa(features))));
   return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
 

@@ -23,13 +23,6 @@ namespace {
 
 namespace nn = torch::nn;
 
-// Where bf16 autocast would hurt (a softmax's scores, a sum over 2048 tokens): bf16 and
-// half tensors in float32, the others (float32, the tests' float64) as they are.
-torch::Tensor AtLeastFloat32(const torch::Tensor& t) {
-  const auto type = t.scalar_type();
-  return type == torch::kBFloat16 || type == torch::kHalf ? t.to(torch::kFloat32) : t;
-}
-
 // LayerNorm of float32 input: under bf16 autocast the Linear before it yields bf16, which
 // LibTorch 1.13's CPU layer_norm refuses beside float32 weights (its statistics want
 // float32 anyway); float32 and float64 input pass unchanged.
@@ -155,7 +148,11 @@ torch::Tensor SelfAttention(const torch::Tensor& q, const torch::Tensor& k, cons
   if (key_mask.defined())
     bias = torch::zeros(key_mask.sizes(), q.options()).masked_fill_(~key_mask, kMaskedLogit);
 #if SRPOSE_HAS_SDPA
-  if (sdpa) return at::scaled_dot_product_attention(q, k, v, bias, 0.0, false, scale);
+  if (sdpa) {
+    // An undefined tensor inside the optional is refused: no mask is nullopt.
+    const auto mask = bias.defined() ? std::optional<at::Tensor>(bias) : std::nullopt;
+    return at::scaled_dot_product_attention(q, k, v, mask, 0.0, false, scale);
+  }
 #else
   SRPOSE_CHECK(!sdpa, "scaled_dot_product_attention needs LibTorch >= 2.1");
 #endif
