@@ -209,9 +209,7 @@ BenchResult RunPair(BenchContext& c) {
         const RegressorPair pair{{f[0].keypoints, f[0].descriptors, K, 640, 480},
                                  {f[1].keypoints, f[1].descriptors, K, 640, 480},
                                  std::nullopt};
-        const ScopedAutocast autocast(
-            AutocastState::For(c.timing.precision, c.timing.device.type()));
-        model->forward(MakePoseInput({pair}, c.timing.device));
+        ForwardAt(*model, MakePoseInput({pair}, c.timing.device), c.timing.precision);
       },
       c.timing);
 }

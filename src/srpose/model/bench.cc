@@ -130,13 +130,7 @@ BenchResult BenchRegressor(const ModelOptions& options, int descriptor_dim, int6
   torch::NoGradGuard no_grad;
   BenchResult r;
   r.what = "regressor";
-  const ScopedMatmulPrecision matmul_precision(timing.precision, timing.device);
-  r.timing = TimeRuns(
-      [&] {
-        const ScopedAutocast autocast(AutocastState::For(timing.precision, timing.device.type()));
-        model->forward(input);
-      },
-      timing);
+  r.timing = TimeRuns([&] { ForwardAt(*model, input, timing.precision); }, timing);
   r.flops = CountForwardFlops(options, descriptor_dim, batch, keypoints, keypoints).total();
   r.gflops = r.flops / (r.timing.median_ms * 1e6);
   r.items_per_s = batch / (r.timing.median_ms / 1e3);
@@ -181,11 +175,7 @@ BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int6
   r.timing = TimeRuns(
       [&] {
         optimizer.zero_grad();
-        PoseOutput out;
-        {
-          const ScopedAutocast autocast(AutocastState::For(timing.precision, timing.device.type()));
-          out = model->forward(input);
-        }
+        const PoseOutput out = ForwardAt(*model, input, timing.precision);
         PoseLoss(out.rotation, out.translation, R_gt, t_gt, loss_options).total.backward();
         optimizer.step();
       },

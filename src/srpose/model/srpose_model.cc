@@ -420,8 +420,10 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
 
 PoseOutput ForwardAt(SRPoseImpl& model, const PoseInput& input, Precision precision,
                      bool want_attention) {
-  const torch::Device device = model.parameters().front().device();
-  CheckPrecision(precision, device, "model.precision");
+  // The input's device is the model's (forward refuses others); undefined input is
+  // forward's to refuse.
+  const torch::Device device =
+      input.keypoints0.defined() ? input.keypoints0.device() : torch::Device(torch::kCPU);
   const ScopedMatmulPrecision matmul(precision, device);
   const ScopedAutocast autocast(AutocastState::For(precision, device.type()));
   return model.forward(input, want_attention);

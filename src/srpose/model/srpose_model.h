@@ -129,8 +129,9 @@ class SRPoseImpl : public torch::nn::Module {
 };
 TORCH_MODULE(SRPose);
 
-// An inference forward at `precision` (bf16 autocast, TF32 matmuls on CUDA, or fp32) on the
-// model's device; refuses bf16 on a CPU without it. The outputs are float32.
+// A forward at `precision` (bf16 autocast, TF32 matmuls on CUDA, or fp32) on the model's
+// device; the outputs are float32. Whoever chooses the precision checks it once
+// (CheckPrecision), not every forward.
 PoseOutput ForwardAt(SRPoseImpl& model, const PoseInput& input, Precision precision,
                      bool want_attention = false);
 
