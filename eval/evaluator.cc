@@ -1,7 +1,6 @@
 #include "eval/evaluator.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/cuda.h>
 #include <torch/torch.h>
 
 #include <chrono>
@@ -11,6 +10,7 @@
 #include "srpose/core/error.h"
 #include "srpose/core/progress.h"
 #include "srpose/model/pose_input.h"
+#include "srpose/srpose.h"
 
 namespace srpose::eval {
 namespace {
@@ -19,26 +19,6 @@ using Clock = std::chrono::steady_clock;
 
 double Ms(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
-}
-
-// A stamp that waits for queued GPU work first (no-op on the CPU).
-Clock::time_point Stamp(const torch::Device& device) {
-  if (device.is_cuda()) torch::cuda::synchronize(device.index());
-  return Clock::now();
-}
-
-Eigen::Matrix3d ToMatrix(const torch::Tensor& R) {
-  const auto r = R.to(torch::kCPU, torch::kFloat64).contiguous();
-  Eigen::Matrix3d M;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) M(i, j) = r[i][j].item<double>();
-  }
-  return M;
-}
-
-Eigen::Vector3d ToVector(const torch::Tensor& t) {
-  const auto v = t.to(torch::kCPU, torch::kFloat64).contiguous();
-  return {v[0].item<double>(), v[1].item<double>(), v[2].item<double>()};
 }
 
 PairResult NewResult(const std::string& method, const PairSample& sample) {
@@ -55,51 +35,66 @@ PairResult NewResult(const std::string& method, const PairSample& sample) {
   return r;
 }
 
+cv::Matx33d Matx(const Eigen::Matrix3d& K) {
+  cv::Matx33d out;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out(i, j) = K(i, j);
+  }
+  return out;
+}
+
+std::vector<cv::Point2f> Points(const Features& f) {
+  std::vector<cv::Point2f> out;
+  if (f.size() == 0) return out;
+  const auto k = f.keypoints.to(torch::kCPU, torch::kFloat32).contiguous();
+  const float* p = k.data_ptr<float>();
+  for (int64_t i = 0; i < k.size(0); ++i) out.emplace_back(p[2 * i], p[2 * i + 1]);
+  return out;
+}
+
+// SRPose through the C++ API's one inference path (PoseEstimator::EstimateBatch), so eval
+// scores what `infer` and the API return.
 class SrposeMethod : public Method {
  public:
-  SrposeMethod(SRPose model, std::shared_ptr<const Detector> detector, torch::Device device,
-               Precision precision)
-      : model_(std::move(model)),
-        detector_(std::move(detector)),
-        device_(device),
-        precision_(precision) {
-    CheckPrecision(precision_, device_, "model.precision");
-  }
+  explicit SrposeMethod(std::shared_ptr<const PoseEstimator> estimator)
+      : estimator_(std::move(estimator)) {}
   std::string name() const override { return "srpose"; }
   bool is_baseline() const override { return false; }
 
   PairResult Run(const PairSample& sample, uint64_t, MethodTrace* trace) override {
     PairResult r = NewResult(name(), sample);
-    torch::NoGradGuard no_grad;
-    const cv::Mat image0 = ViewImage(sample.view0), image1 = ViewImage(sample.view1);
-    const auto t0 = Stamp(device_);
-    const Features f0 = detector_->DetectOne(image0);
-    const Features f1 = detector_->DetectOne(image1);
-    const auto t1 = Stamp(device_);
-    r.keypoints0 = static_cast<int>(f0.size()), r.keypoints1 = static_cast<int>(f1.size());
-    SRPOSE_CHECK(f0.size() > 0 && f1.size() > 0, "pair ", sample.id, ": no keypoints (", f0.size(),
-                 " and ", f1.size(), ")");
-    const PoseInput input = SinglePairInput(f0, f1, sample, device_);
-    const auto t2 = Stamp(device_);
-    const PoseOutput out = ForwardAt(*model_, input, precision_);
-    const auto t3 = Stamp(device_);
-    r.detect_ms = Ms(t0, t1), r.regress_ms = Ms(t2, t3);
-    r.R = ToMatrix(out.rotation[0]);
-    r.t = ToVector(out.translation[0]);
+    PairRequest request;
+    request.pixels0 = ViewImage(sample.view0), request.pixels1 = ViewImage(sample.view1);
+    request.K0 = Matx(sample.view0.K), request.K1 = Matx(sample.view1.K);
+    if (sample.bbox0 && estimator_->object_task()) {
+      const Eigen::Vector4d& b = *sample.bbox0;
+      request.box0 = Box{b[0], b[1], b[2], b[3]};
+    }
+    request.name = "pair " + sample.id;
+    BatchOptions options;
+    options.lookahead = 0;  // one pair: nothing to overlap, and the stages timed alone
+    options.attention = trace != nullptr;
+    const PoseResult p = estimator_->EstimateBatch({request}, options).front();
+    SRPOSE_CHECK(p.valid, "pair ", sample.id, ": ", p.reason);
+    r.keypoints0 = p.num_keypoints0, r.keypoints1 = p.num_keypoints1;
+    r.detect_ms = p.detect_ms, r.regress_ms = p.regress_ms;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) r.R(i, j) = p.R_0to1(i, j);
+      r.t[i] = p.t_0to1[i];
+    }
     if (trace) {
-      const PoseOutput att = ForwardAt(*model_, input, precision_, /*want_attention=*/true);
-      trace->features0 = f0, trace->features1 = f1;
-      trace->attention01 = att.cross_attention01[0].to(torch::kCPU);
-      trace->index0 = att.index0[0].to(torch::kCPU);
+      trace->keypoints0 = p.keypoints0, trace->keypoints1 = p.keypoints1;
+      trace->attention01 =
+          torch::from_blob(p.attention01.data, {p.attention01.rows, p.attention01.cols},
+                           torch::kFloat32)
+              .clone();
+      trace->index0 = torch::tensor(std::vector<int64_t>(p.used0.begin(), p.used0.end()));
     }
     return r;
   }
 
  private:
-  SRPose model_;
-  std::shared_ptr<const Detector> detector_;
-  torch::Device device_;
-  Precision precision_;
+  std::shared_ptr<const PoseEstimator> estimator_;
 };
 
 class MatcherMethod : public Method {
@@ -130,7 +125,7 @@ class MatcherMethod : public Method {
       r.failed = true;
       r.failure = "too few matches or degenerate (" + std::to_string(matches.size()) + " matches)";
     }
-    if (trace) trace->features0 = f0, trace->features1 = f1;
+    if (trace) trace->keypoints0 = Points(f0), trace->keypoints1 = Points(f1);
     return r;
   }
 
@@ -208,20 +203,8 @@ cv::Mat ViewImage(const PairView& view) {
   return ReadImage(view.image_path);
 }
 
-PoseInput SinglePairInput(const Features& f0, const Features& f1, const PairSample& sample,
-                          torch::Device device) {
-  RegressorPair pair;
-  pair.view0 = {f0.keypoints, f0.descriptors, sample.view0.K, sample.view0.width,
-                sample.view0.height};
-  pair.view1 = {f1.keypoints, f1.descriptors, sample.view1.K, sample.view1.width,
-                sample.view1.height};
-  pair.box0 = sample.bbox0;
-  return MakePoseInput({pair}, device);
-}
-
-std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
-                                         torch::Device device, Precision precision) {
-  return std::make_unique<SrposeMethod>(std::move(model), std::move(detector), device, precision);
+std::unique_ptr<Method> MakeSrposeMethod(std::shared_ptr<const PoseEstimator> estimator) {
+  return std::make_unique<SrposeMethod>(std::move(estimator));
 }
 
 std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,

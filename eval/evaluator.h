@@ -18,12 +18,13 @@
 #include "eval/results.h"
 #include "srpose/features/detector.h"
 #include "srpose/model/srpose_model.h"
+#include "srpose/srpose.h"
 
 namespace srpose::eval {
 
 // What a method leaves for the qualitative pictures besides its PairResult.
 struct MethodTrace {
-  Features features0, features1;
+  std::vector<cv::Point2f> keypoints0, keypoints1;  // original pixels
   torch::Tensor attention01;  // SRPose: [M', N] head-averaged last cross attention
   torch::Tensor index0;       // SRPose: [M'] indices of the view-0 keypoints it used
 };
@@ -38,10 +39,8 @@ class Method {
   virtual PairResult Run(const PairSample& sample, uint64_t seed, MethodTrace* trace) = 0;
 };
 
-// SRPose: the detector on both images (two calls), then the regressor.
-std::unique_ptr<Method> MakeSrposeMethod(SRPose model, std::shared_ptr<const Detector> detector,
-                                         torch::Device device,
-                                         Precision precision = Precision::kFp32);
+// SRPose as the C++ API serves it (PoseEstimator: its detector, then the regressor).
+std::unique_ptr<Method> MakeSrposeMethod(std::shared_ptr<const PoseEstimator> estimator);
 
 struct MatcherOptions {
   double ratio = 0.0;
@@ -56,10 +55,6 @@ std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,
 
 // The images of a sample: rendered ones as they are, otherwise read from image_path.
 cv::Mat ViewImage(const PairView& view);
-// B = 1 model input from two feature sets and the sample's K, sizes and box.
-PoseInput SinglePairInput(const Features& f0, const Features& f1, const PairSample& sample,
-                          torch::Device device);
-
 struct EvalSettings {
   Benchmark benchmark = Benchmark::kPoseAuc;
   EvalOptions options;

@@ -11,6 +11,7 @@
 #include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
 #include "srpose/model/checkpoint.h"
+#include "srpose/srpose.h"
 
 namespace srpose::eval {
 namespace {
@@ -64,15 +65,12 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
   std::unique_ptr<Checkpoint> checkpoint;
   if (!job.checkpoint.empty())
     checkpoint = std::make_unique<Checkpoint>(LoadCheckpoint(job.checkpoint));
-  const torch::Device device = ParseDevice(job.device);
   std::vector<std::unique_ptr<Method>> methods;
   for (const auto& name : job.options.MethodList()) {
     if (name == "srpose") {
       SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
-      SRPose model = LoadFrozenModel(*checkpoint, job.checkpoint, device);
-      methods.push_back(MakeSrposeMethod(
-          model, MakeServingDetector(SrposeDetector(job, *checkpoint), *checkpoint, job.checkpoint),
-          device, job.precision));
+      methods.push_back(MakeSrposeMethod(std::make_shared<const PoseEstimator>(
+          *checkpoint, job.checkpoint, SrposeDetector(job, *checkpoint), job.precision)));
     } else if (name == "sift-ransac") {
       methods.push_back(MakeMatcherMethod(name, MakeDetector(TestDetector(job, "sift"), {}),
                                           Matcher(job.options, job.options.sift_ratio)));

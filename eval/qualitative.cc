@@ -15,15 +15,6 @@
 namespace srpose::eval {
 namespace {
 
-std::vector<cv::Point2f> Points(const Features& f) {
-  std::vector<cv::Point2f> out;
-  if (f.size() == 0) return out;
-  const auto k = f.keypoints.to(torch::kCPU, torch::kFloat32).contiguous();
-  const float* p = k.data_ptr<float>();
-  for (int64_t i = 0; i < k.size(0); ++i) out.emplace_back(p[2 * i], p[2 * i + 1]);
-  return out;
-}
-
 cv::Matx33d Matx(const Eigen::Matrix3d& M) {
   cv::Matx33d out;
   for (int i = 0; i < 3; ++i) {
@@ -45,7 +36,7 @@ cv::Mat Epipolar(const PairSample& s, const MethodTrace& trace, const Eigen::Mat
   scene.image0 = ViewImage(s.view0), scene.image1 = ViewImage(s.view1);
   scene.K0 = Matx(s.view0.K), scene.K1 = Matx(s.view1.K), scene.R_0to1 = Matx(R);
   scene.t_0to1 = cv::Vec3d(t.x(), t.y(), t.z());
-  scene.keypoints0 = Points(trace.features0), scene.keypoints1 = Points(trace.features1);
+  scene.keypoints0 = trace.keypoints0, scene.keypoints1 = trace.keypoints1;
   if (s.bbox0) scene.box0 = cv::Vec4d((*s.bbox0)[0], (*s.bbox0)[1], (*s.bbox0)[2], (*s.bbox0)[3]);
   return viz::DrawEpipolarLines(scene);
 }
@@ -89,8 +80,8 @@ cv::Mat AttentionPanel(const PairSample& s, const MethodTrace& trace) {
       cv::circle(*image, points[k], 3, cv::Scalar(c[0], c[1], c[2]), cv::FILLED, cv::LINE_AA);
     }
   };
-  draw(&image0, Points(trace.features0), trace.index0, sent);
-  draw(&image1, Points(trace.features1), torch::Tensor(), received);
+  draw(&image0, trace.keypoints0, trace.index0, sent);
+  draw(&image1, trace.keypoints1, torch::Tensor(), received);
   cv::Mat panel(std::max(image0.rows, image1.rows), image0.cols + image1.cols, CV_8UC3,
                 cv::Scalar::all(0));
   image0.copyTo(panel(cv::Rect(0, 0, image0.cols, image0.rows)));

@@ -17,14 +17,19 @@
 // that depend on the image content (no keypoints in a view, no keypoint inside the box,
 // a non-finite network output) return a PoseResult with valid = false and a reason.
 //
-// Thread safety: a PoseEstimator is immutable after construction. Estimate and
-// EstimateFromFeatures are const and may run concurrently from any number of threads on
-// CPU: each call opens its own torch::NoGradGuard (thread-local), the frozen modules are
-// only read (no autograd state, no buffers written), and the OpenCV detectors are created
-// per call. Concurrent calls share LibTorch's intra-op thread pool; set its size once with
-// torch::set_num_threads (the estimator never changes it).
+// Many pairs: EstimateBatch reads and detects each distinct image once, on a background
+// thread that runs ahead of the regressor, and frees it after its last pair; Estimate is
+// the same path for one pair.
+//
+// Thread safety: a PoseEstimator is immutable after construction. Estimate, EstimateBatch
+// and EstimateFromFeatures are const and may run concurrently from any number of threads
+// on CPU: each call opens its own torch::NoGradGuard (thread-local), the frozen modules
+// are only read (no autograd state, no buffers written), and the OpenCV detectors are
+// created per call. Concurrent calls share LibTorch's intra-op thread pool; set its size
+// once with torch::set_num_threads (the estimator never changes it).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
@@ -62,11 +67,42 @@ struct PoseResult {
   cv::Vec3d t_0to1 = cv::Vec3d(0, 0, 0);
   int num_keypoints0 = 0;  // detected (or given) keypoints per view
   int num_keypoints1 = 0;
-  int num_used0 = 0;      // view-0 keypoints the model used (object task: those in the box)
-  double detect_ms = 0;   // both images (0 for EstimateFromFeatures)
-  double regress_ms = 0;  // the SRPose forward pass
+  int num_used0 = 0;     // view-0 keypoints the model used (object task: those in the box)
+  bool refused = false;  // EstimateBatch with skip_bad: the pair's input was bad (reason)
+  // Reading and detecting the images this pair was the first to need (EstimateBatch: an
+  // image shared with an earlier pair costs nothing here; 0 for EstimateFromFeatures).
+  double decode_ms = 0;
+  double detect_ms = 0;
+  double regress_ms = 0;                            // the SRPose forward pass
   std::vector<cv::Point2f> keypoints0, keypoints1;  // original pixels, by descending score
   std::vector<int> used0;  // indices into keypoints0 of the keypoints the model used
+  // [num_used0 x num_keypoints1] CV_32F: the last layer's head-averaged cross attention
+  // from view 0's used keypoints (rows, in used0's order); only with BatchOptions::attention.
+  cv::Mat attention01;
+};
+
+// One pair of EstimateBatch.
+struct PairRequest {
+  // Image files; pairs naming the same file share one read and one detection.
+  std::string image0, image1;
+  // Optional decoded images used instead of reading the files (image0 / image1 then only
+  // key them for sharing: pairs giving the same non-empty key share the first one's).
+  cv::Mat pixels0, pixels1;
+  cv::Matx33d K0 = cv::Matx33d::eye(), K1 = cv::Matx33d::eye();
+  std::optional<Box> box0;  // object checkpoints only
+  std::string name;         // names the pair in messages ("" = no prefix)
+};
+
+struct BatchOptions {
+  // false: the first bad pair (unreadable or tiny image, bad K or box) throws srpose::Error
+  // prefixed with its name; true: it gets valid = false, refused = true and the message
+  // as reason, and the batch goes on. Errors that are not about the input always throw.
+  bool skip_bad = false;
+  // Pairs whose images are read and detected ahead of the one being regressed, on one
+  // background thread (0: everything in the calling thread, one pair at a time).
+  int lookahead = 1;
+  bool attention = false;  // fill PoseResult::attention01 (an extra, untimed forward)
+  void Check() const;      // throws on a negative lookahead
 };
 
 class PoseEstimator {
@@ -94,6 +130,11 @@ class PoseEstimator {
   // `box0` is required by object checkpoints and refused by scene ones.
   PoseResult Estimate(const cv::Mat& image0, const cv::Matx33d& K0, const cv::Mat& image1,
                       const cv::Matx33d& K1, const std::optional<Box>& box0 = std::nullopt) const;
+  // Many pairs (see BatchOptions): results in request order; on_result, when given, sees
+  // each one as soon as it is ready, in order, on the calling thread.
+  std::vector<PoseResult> EstimateBatch(
+      const std::vector<PairRequest>& pairs, const BatchOptions& options = {},
+      const std::function<void(size_t index, const PoseResult&)>& on_result = {}) const;
   // The same from given features (e.g. cached ones); keypoints/descriptors are echoed back.
   PoseResult EstimateFromFeatures(const ViewFeatures& view0, const cv::Matx33d& K0,
                                   const ViewFeatures& view1, const cv::Matx33d& K1,

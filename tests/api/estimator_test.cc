@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
@@ -135,6 +137,114 @@ TEST_F(Estimator, ConcurrentCallsGiveTheSequentialResult) {
   std::printf(
       "timing: Estimate on a 320x240 pair, 256 keypoints: detect %.1f ms, regress %.1f ms\n",
       want.detect_ms, want.regress_ms);
+}
+
+// Image 0 turned the other way: a third view that pairs with both.
+cv::Mat Image2(const cv::Mat& image0) {
+  cv::Mat out;
+  const cv::Mat M = cv::getRotationMatrix2D(cv::Point2f(150, 130), -3.0, 1.0);
+  cv::warpAffine(image0, out, M, image0.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  return out;
+}
+
+PairRequest Request(const std::string& a, const std::string& b) {
+  PairRequest r;
+  r.image0 = a, r.image1 = b, r.K0 = kK, r.K1 = kK;
+  return r;
+}
+
+TEST_F(Estimator, BatchEqualsEstimateAndReadsAndDetectsASharedImageOnce) {
+  const std::string a = *dir_ + "/a.png", b = *dir_ + "/b.png", c = *dir_ + "/c.png";
+  cv::imwrite(a, Image0());
+  cv::imwrite(b, Image1());
+  cv::imwrite(c, Image2(Image0()));
+  const std::vector<PairRequest> pairs = {Request(a, b), Request(a, c), Request(b, c),
+                                          Request(c, a)};
+  std::vector<size_t> order;
+  const std::vector<PoseResult> got =
+      scene_->EstimateBatch(pairs, {}, [&](size_t i, const PoseResult& r) {
+        order.push_back(i);
+        EXPECT_TRUE(r.valid);
+      });
+  ASSERT_EQ(got.size(), 4u);
+  EXPECT_EQ(order, (std::vector<size_t>{0, 1, 2, 3}));
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const PoseResult one =
+        scene_->Estimate(ReadImage(pairs[i].image0), kK, ReadImage(pairs[i].image1), kK);
+    ASSERT_TRUE(got[i].valid) << got[i].reason;
+    EXPECT_EQ(PoseDiff(got[i], one), 0.0) << i;
+    EXPECT_EQ(got[i].keypoints0, one.keypoints0) << i;
+  }
+  // a and b are read and detected for pair 0, c for pair 1; pairs 2 and 3 cost nothing.
+  EXPECT_GT(got[0].detect_ms, 0);
+  EXPECT_GT(got[1].detect_ms, 0);
+  EXPECT_GT(got[0].decode_ms, 0);
+  EXPECT_EQ(got[2].detect_ms, 0);
+  EXPECT_EQ(got[3].detect_ms, 0);
+  EXPECT_EQ(got[3].decode_ms, 0);
+  for (int lookahead : {0, 3}) {
+    BatchOptions o;
+    o.lookahead = lookahead;
+    const std::vector<PoseResult> again = scene_->EstimateBatch(pairs, o);
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      EXPECT_EQ(PoseDiff(again[i], got[i]), 0.0) << "lookahead " << lookahead << " pair " << i;
+    }
+  }
+  std::printf(
+      "timing: 4 pairs of 3 images, 256 keypoints: detect %.1f + %.1f ms, regress %.1f ms\n",
+      got[0].detect_ms, got[1].detect_ms, got[0].regress_ms);
+}
+
+TEST_F(Estimator, BatchSkipsOrRefusesABadPairByItsName) {
+  const std::string a = *dir_ + "/a.png";
+  cv::imwrite(a, Image0());
+  std::vector<PairRequest> pairs = {Request(a, a), Request(a, *dir_ + "/missing.png"),
+                                    Request(a, a)};
+  for (size_t i = 0; i < pairs.size(); ++i) pairs[i].name = "pairs.jsonl:" + std::to_string(i + 1);
+  BatchOptions skip;
+  skip.skip_bad = true;
+  const std::vector<PoseResult> got = scene_->EstimateBatch(pairs, skip);
+  EXPECT_TRUE(got[0].valid && got[2].valid);
+  EXPECT_FALSE(got[1].valid);
+  EXPECT_TRUE(got[1].refused);
+  EXPECT_EQ(got[1].reason, "pairs.jsonl:2: " + *dir_ + "/missing.png: no such image file");
+  EXPECT_EQ(PoseDiff(got[0], got[2]), 0.0);
+
+  std::vector<size_t> seen;
+  const auto record = [&](size_t i, const PoseResult&) { seen.push_back(i); };
+  EXPECT_EQ(ErrorOf([&] { scene_->EstimateBatch(pairs, {}, record); }), got[1].reason);
+  EXPECT_EQ(seen, std::vector<size_t>{0});  // the pair before it was done, none after
+  // A bad K is refused before any image is read.
+  seen.clear();
+  pairs[2].K1 = MakeK(300, std::nan(""), 160, 120);
+  EXPECT_EQ(ErrorOf([&] {
+              scene_->EstimateBatch(pairs, {}, record);
+            }).rfind("pairs.jsonl:3: K1 contains NaN or infinite values", 0),
+            0u);
+  EXPECT_TRUE(seen.empty());
+  BatchOptions negative;
+  negative.lookahead = -1;
+  EXPECT_NE(ErrorOf([&] { scene_->EstimateBatch(pairs, negative); }).find("lookahead"),
+            std::string::npos);
+}
+
+TEST_F(Estimator, BatchAttentionRowsAreDistributionsOverView1) {
+  PairRequest r;
+  r.pixels0 = Image0(), r.pixels1 = Image1(), r.K0 = kK, r.K1 = kK;
+  BatchOptions o;
+  o.attention = true;
+  const PoseResult p = scene_->EstimateBatch({r}, o).front();
+  ASSERT_TRUE(p.valid) << p.reason;
+  EXPECT_EQ(PoseDiff(p, scene_->Estimate(r.pixels0, kK, r.pixels1, kK)), 0.0);
+  ASSERT_EQ(p.attention01.rows, p.num_used0);
+  ASSERT_EQ(p.attention01.cols, p.num_keypoints1);
+  cv::Mat sums;
+  cv::reduce(p.attention01, sums, 1, cv::REDUCE_SUM);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(sums, &lo, &hi);
+  EXPECT_NEAR(lo, 1.0, 1e-4);
+  EXPECT_NEAR(hi, 1.0, 1e-4);
+  EXPECT_TRUE(scene_->Estimate(r.pixels0, kK, r.pixels1, kK).attention01.empty());
 }
 
 TEST_F(Estimator, TheModelSeesOriginalPixelsWithTheOriginalK) {

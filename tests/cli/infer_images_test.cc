@@ -13,6 +13,7 @@
 #include "srpose/core/npz.h"
 #include "srpose/features/detector.h"
 #include "srpose/srpose.h"
+#include "testing/dataset_fixtures.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -145,6 +146,130 @@ TEST_F(InferImages, BadInputEndsWithOneClearLine) {
                               " --K0 300,310,160 --K1 300,310,160,120",
                           &out),
       out, 2, "--K0 300,310,160: expected four comma-separated numbers");
+}
+
+std::vector<nlohmann::json> JsonLines(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<nlohmann::json> rows;
+  for (std::string line; std::getline(in, line);) rows.push_back(nlohmann::json::parse(line));
+  return rows;
+}
+
+// "fx,fy,cx,cy" of a listing's 3x3 K.
+std::string KFlag(const nlohmann::json& K) {
+  return internal::Concat(K[0][0].get<double>(), ",", K[1][1].get<double>(), ",",
+                          K[0][2].get<double>(), ",", K[1][2].get<double>());
+}
+
+// `srpose infer --pairs` on `srpose data`'s listing of a Matterport fixture: one pose line
+// per input line, each as the single-pair call gives it, an image seen before not detected.
+TEST_F(InferImages, PairsFromTheDataListingGiveEachPoseAsTheSinglePairCall) {
+  const std::string root = testing::WriteMatterportPairs(*dir_, 2);
+  const std::string listing = Path("pairs.jsonl"), poses = Path("poses.jsonl");
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(testing::SrposeBinary() +
+                                    " data --set data.name=matterport --set data.root=" + root +
+                                    " --split val --out " + listing,
+                                &out),
+            0)
+      << out;
+  std::vector<nlohmann::json> rows = JsonLines(listing);
+  ASSERT_EQ(rows.size(), 2u);
+  nlohmann::json again = rows[0];  // pair 1 once more, K as fx, fy, cx, cy
+  again["id"] = "again";
+  again["K0"] = {again["K0"][0][0], again["K0"][1][1], again["K0"][0][2], again["K0"][1][2]};
+  testing::WriteText(listing, testing::ReadText(listing) + again.dump() + "\n");
+  ASSERT_EQ(
+      testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + Path("parity.ckpt") +
+                              " --pairs " + listing + " --out " + poses +
+                              " --threads 2 --max-keypoints 512 --resize 320x240 "
+                              "--no-progress",
+                          &out),
+      0)
+      << out;
+  const std::vector<nlohmann::json> got = JsonLines(poses);
+  ASSERT_EQ(got.size(), 3u) << out;
+  for (size_t i = 0; i < got.size(); ++i) {
+    EXPECT_EQ(got[i]["line"].get<size_t>(), i + 1);
+    EXPECT_TRUE(got[i]["valid"].get<bool>()) << got[i].dump();
+    EXPECT_GT(got[i]["num_keypoints0"].get<int>(), 100);
+  }
+  EXPECT_EQ(got[0]["id"], rows[0]["id"]);
+  EXPECT_EQ(got[2]["id"], "again");
+  EXPECT_GT(got[0]["detect_ms"].get<double>(), 0);
+  EXPECT_EQ(got[2]["detect_ms"].get<double>(), 0);  // both images were pair 1's
+  EXPECT_EQ(got[2]["decode_ms"].get<double>(), 0);
+  EXPECT_EQ(got[2]["rotation"], got[0]["rotation"]);
+  EXPECT_NE(out.find("wrote 3 poses to " + poses + ": 3 valid, 0 refused"), std::string::npos)
+      << out;
+
+  ASSERT_EQ(
+      testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " + Path("parity.ckpt") +
+                              " --image0 " + rows[1]["image0"].get<std::string>() + " --image1 " +
+                              rows[1]["image1"].get<std::string>() + " --K0 " +
+                              KFlag(rows[1]["K0"]) + " --K1 " + KFlag(rows[1]["K1"]) +
+                              " --threads 2 --max-keypoints 512 --resize 320x240 --json",
+                          &out),
+      0)
+      << out;
+  const auto single = nlohmann::json::parse(out.substr(out.find('{')));
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_DOUBLE_EQ(got[1]["rotation"][i][j].get<double>(),
+                       single["poses"][0]["rotation"][i][j].get<double>());
+    }
+    EXPECT_DOUBLE_EQ(got[1]["translation"][i].get<double>(),
+                     single["poses"][0]["translation"][i].get<double>());
+  }
+}
+
+TEST_F(InferImages, PairsBadLinesAreRefusedOrSkippedByLineNumber) {
+  const std::string listing = Path("bad_pairs.jsonl"), poses = Path("bad_poses.jsonl");
+  const std::string K = "[300, 310, 160, 120]";
+  auto line = [&](const std::string& a, const std::string& b, const std::string& K1) {
+    return "{\"image0\": \"" + a + "\", \"image1\": \"" + b + "\", \"K0\": " + K +
+           ", \"K1\": " + K1 + "}\n";
+  };
+  testing::WriteText(listing, line(Path("a.png"), Path("b.png"), K) +
+                                  "{\"image1\": \"b.png\", \"K0\": " + K + ", \"K1\": " + K +
+                                  "}\n" + line(Path("none.png"), Path("b.png"), K) + "{oops\n\n" +
+                                  line(Path("a.png"), Path("b.png"), "[0, 310, 160, 120]"));
+  testing::WriteText(poses, "keep\n");
+  const std::string infer = testing::SrposeBinary() + " infer --checkpoint " + Path("parity.ckpt") +
+                            " --pairs " + listing + " --out " + poses +
+                            " --threads 2 --max-keypoints 256 --resize 320x240 --no-progress";
+  std::string out;
+  ExpectOneErrorLine(testing::RunCommand(infer, &out), out, 1,
+                     listing + ":2: image0 must be a non-empty file path");
+  EXPECT_EQ(testing::ReadText(poses), "keep\n");  // a refused run writes nothing
+
+  ASSERT_EQ(testing::RunCommand(infer + " --bad-lines skip", &out), 0) << out;
+  const std::vector<nlohmann::json> got = JsonLines(poses);
+  ASSERT_EQ(got.size(), 5u);  // the blank line 5 is not a pair
+  const std::vector<std::pair<size_t, std::string>> refused = {
+      {2, "image0 must be a non-empty file path"},
+      {3, Path("none.png") + ": no such image file"},
+      {4, "not a JSON object"},
+      {6, "K1 is singular"}};
+  EXPECT_TRUE(got[0]["valid"].get<bool>());
+  for (size_t k = 0; k < refused.size(); ++k) {
+    const auto& [n, what] = refused[k];
+    const nlohmann::json& row = got[k + 1];
+    EXPECT_EQ(row["line"].get<size_t>(), n);
+    EXPECT_TRUE(row["refused"].get<bool>());
+    const std::string prefix = listing + ":" + std::to_string(n) + ": ";
+    EXPECT_EQ(row["reason"].get<std::string>().rfind(prefix + what, 0), 0u) << row.dump();
+    EXPECT_NE(out.find(prefix + what), std::string::npos) << out;  // and on stderr
+  }
+  for (const std::string& flags :
+       {std::string("--out x.jsonl --image0 a --image1 b --K0 1,1,1,1 --K1 1,1,1,1"),
+        "--pairs " + listing + " --out " + poses + " --bad-lines maybe",
+        "--pairs " + listing + " --features x.npz"}) {
+    ExpectOneErrorLine(testing::RunCommand(testing::SrposeBinary() + " infer --checkpoint " +
+                                               Path("parity.ckpt") + " " + flags,
+                                           &out),
+                       out, 2, "--");
+  }
 }
 
 TEST_F(InferImages, DetectWritesTheThreeArraysAndRefusesBadFlags) {

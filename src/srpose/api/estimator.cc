@@ -1,10 +1,18 @@
 // PoseEstimator: checkpoint + detector loaded once; detection, input checks and the SRPose
-// forward pass per call (see srpose/srpose.h for the contract).
+// forward pass per call (see srpose/srpose.h for the contract). Estimate, EstimateBatch
+// and eval's SRPose all go through RunBatch: images read and detected once each (ahead of
+// the regressor on a loader thread), then one forward per pair.
+#include <torch/cuda.h>
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+#include <unordered_map>
 
 #include "srpose/api/serving.h"
 #include "srpose/core/runtime.h"
@@ -17,9 +25,12 @@
 namespace srpose {
 namespace {
 
-double MsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
+using Clock = std::chrono::steady_clock;
+
+// Wall time since `start`, after the queued GPU work (no-op on the CPU).
+double MsSince(Clock::time_point start, const torch::Device& device) {
+  if (device.is_cuda()) torch::cuda::synchronize(device.index());
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
 void CheckBox(const Box& b, const cv::Size& image_size) {
@@ -75,6 +86,150 @@ Features ToFeatures(const ViewFeatures& view, int descriptor_dim, const char* na
   return f;
 }
 
+std::string Prefixed(const std::string& name, const std::string& message) {
+  return name.empty() ? message : name + ": " + message;
+}
+
+// One distinct image of a batch: where it comes from and, once loaded, its features or
+// the error that stopped them. The loader writes a slot once; the regressor reads it after
+// the loader's hand-over and clears it after its last pair.
+struct ImageSlot {
+  std::string path;  // the file to read, or "" for given (maybe empty) pixels
+  cv::Mat pixels;
+  std::string label;  // names the image in messages
+  size_t first_pair = 0, last_pair = 0;
+  Features features;
+  double decode_ms = 0, detect_ms = 0;
+  std::exception_ptr error;
+};
+
+struct BatchPlan {
+  std::vector<ImageSlot> images;
+  std::vector<std::array<size_t, 2>> pair_images;  // slots of each pair's two views
+};
+
+// Distinct images in order of first use: a file path, or the key of given pixels; given
+// pixels without a key are never shared.
+BatchPlan PlanBatch(const std::vector<PairRequest>& pairs) {
+  BatchPlan plan;
+  std::unordered_map<std::string, size_t> by_key;
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const PairRequest& p = pairs[i];
+    std::array<size_t, 2> slots{};
+    for (int v = 0; v < 2; ++v) {
+      const std::string& key = v == 0 ? p.image0 : p.image1;
+      const cv::Mat& pixels = v == 0 ? p.pixels0 : p.pixels1;
+      const auto found = key.empty() ? by_key.end() : by_key.find(key);
+      if (found != by_key.end()) {
+        slots[v] = found->second;
+      } else {
+        ImageSlot slot;
+        slot.path = pixels.empty() ? key : "";  // no pixels and no path: CheckImage says so
+        slot.pixels = pixels;
+        slot.label = key.empty() ? internal::Concat("image ", v) : key;
+        slot.first_pair = i;
+        slots[v] = plan.images.size();
+        if (!key.empty()) by_key.emplace(key, slots[v]);
+        plan.images.push_back(std::move(slot));
+      }
+      plan.images[slots[v]].last_pair = i;
+    }
+    plan.pair_images.push_back(slots);
+  }
+  return plan;
+}
+
+void LoadSlot(const Detector& detector, const torch::Device& device, ImageSlot* slot) {
+  try {
+    auto start = Clock::now();
+    const cv::Mat image = slot->path.empty() ? slot->pixels : ReadImage(slot->path);
+    slot->decode_ms = MsSince(start, torch::kCPU);
+    features::CheckImage(image, slot->label);
+    torch::NoGradGuard no_grad;  // thread-local: the loader thread needs its own
+    start = Clock::now();
+    slot->features = detector.DetectOne(image);
+    slot->detect_ms = MsSince(start, device);
+  } catch (...) {
+    slot->error = std::current_exception();
+  }
+}
+
+// Loads the images of pair p before the regressor asks for them: on one thread that stays
+// at most `lookahead` pairs ahead (freed images keep the memory bounded), or, with
+// lookahead 0, in the caller when it asks.
+class ImageLoader {
+ public:
+  ImageLoader(BatchPlan* plan, const Detector& detector, torch::Device device, int lookahead)
+      : plan_(plan), detector_(detector), device_(device), lookahead_(lookahead) {
+    if (lookahead_ > 0) thread_ = std::thread([this] { Run(); });
+  }
+  ~ImageLoader() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+  ImageLoader(const ImageLoader&) = delete;
+  ImageLoader& operator=(const ImageLoader&) = delete;
+
+  // Blocks until pair p's images are loaded (or have failed).
+  void WaitFor(size_t p) {
+    if (lookahead_ == 0) return LoadPair(p);
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [&] { return loaded_ > p; });
+  }
+  // Pair p is regressed: its images used for the last time are freed, the loader moves on.
+  void Done(size_t p) {
+    for (size_t s : plan_->pair_images[p]) {
+      if (plan_->images[s].last_pair == p) plan_->images[s].features = Features{};
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_ = p + 1;
+    }
+    changed_.notify_all();
+  }
+
+ private:
+  void LoadPair(size_t p) {
+    for (size_t s : plan_->pair_images[p]) {
+      if (plan_->images[s].first_pair == p && !loaded_slot_[s]) {
+        LoadSlot(detector_, device_, &plan_->images[s]);
+        loaded_slot_[s] = true;
+      }
+    }
+  }
+  void Run() {
+    at::init_num_threads();  // this thread's OpenMP team: the size the caller set
+    for (size_t p = 0; p < plan_->pair_images.size(); ++p) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        changed_.wait(lock, [&] { return stop_ || p <= done_ + lookahead_; });
+        if (stop_) return;
+      }
+      LoadPair(p);
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        loaded_ = p + 1;
+      }
+      changed_.notify_all();
+    }
+  }
+
+  BatchPlan* plan_;
+  const Detector& detector_;
+  torch::Device device_;
+  size_t lookahead_;
+  std::vector<bool> loaded_slot_ = std::vector<bool>(plan_->images.size(), false);
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  size_t loaded_ = 0, done_ = 0;  // pairs loaded / regressed
+  bool stop_ = false;
+  std::thread thread_;
+};
+
 }  // namespace
 
 cv::Matx33d MakeK(double fx, double fy, double cx, double cy) {
@@ -91,7 +246,10 @@ struct PoseEstimator::Impl {
   std::unique_ptr<Detector> detector;
 
   PoseResult Regress(const Features& f0, const Features& f1, const cv::Matx33d& K0,
-                     const cv::Matx33d& K1, const std::optional<Box>& box0) const;
+                     const cv::Matx33d& K1, const std::optional<Box>& box0,
+                     bool attention = false) const;
+  PoseResult RunPair(const PairRequest& request, const ImageSlot& a, const ImageSlot& b,
+                     size_t index, const BatchOptions& options) const;
   void CheckCall(const cv::Matx33d& K0, const cv::Matx33d& K1, const std::optional<Box>& box0,
                  const cv::Size& size0) const {
     geometry::CheckIntrinsics(ToEigen(K0), "K0");
@@ -105,7 +263,7 @@ struct PoseEstimator::Impl {
 
 PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
                                         const cv::Matx33d& K0, const cv::Matx33d& K1,
-                                        const std::optional<Box>& box0) const {
+                                        const std::optional<Box>& box0, bool attention) const {
   PoseResult r;
   r.num_keypoints0 = static_cast<int>(f0.size());
   r.num_keypoints1 = static_cast<int>(f1.size());
@@ -124,12 +282,20 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
                "sizes (ViewFeatures::image_size of both views)");
   const PoseInput in = MakePoseInput({pair}, device);
   torch::NoGradGuard no_grad;
-  const auto start = std::chrono::steady_clock::now();
+  const auto start = Clock::now();
   const PoseOutput out = ForwardAt(*model.ptr(), in, precision);
+  r.regress_ms = MsSince(start, device);
   const auto R = out.rotation[0].to(torch::kCPU, torch::kFloat64).contiguous();
   const auto t = out.translation[0].to(torch::kCPU, torch::kFloat64).contiguous();
-  r.regress_ms = MsSince(start);
   const auto used = out.index0[0].masked_select(out.valid0[0]).cpu();
+  if (attention) {
+    const PoseOutput traced = ForwardAt(*model.ptr(), in, precision, /*want_attention=*/true);
+    const auto rows = traced.valid0[0].nonzero().flatten();
+    const auto att =
+        traced.cross_attention01[0].index_select(0, rows).to(torch::kCPU, torch::kFloat32);
+    r.attention01 = cv::Mat(static_cast<int>(att.size(0)), static_cast<int>(att.size(1)), CV_32F);
+    std::copy_n(att.contiguous().data_ptr<float>(), att.numel(), r.attention01.ptr<float>());
+  }
   r.used0.assign(used.data_ptr<int64_t>(), used.data_ptr<int64_t>() + used.numel());
   r.num_used0 = static_cast<int>(r.used0.size());
   std::copy_n(R.data_ptr<double>(), 9, r.R_0to1.val);
@@ -165,18 +331,71 @@ PoseEstimator::~PoseEstimator() = default;
 PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
 PoseEstimator& PoseEstimator::operator=(PoseEstimator&&) noexcept = default;
 
+PoseResult PoseEstimator::Impl::RunPair(const PairRequest& request, const ImageSlot& a,
+                                        const ImageSlot& b, size_t index,
+                                        const BatchOptions& options) const {
+  PoseResult r;
+  try {
+    for (const ImageSlot* slot : {&a, &b}) {
+      if (slot->error) std::rethrow_exception(slot->error);
+    }
+    CheckCall(request.K0, request.K1, request.box0, cv::Size(a.features.width, a.features.height));
+    r = Regress(a.features, b.features, request.K0, request.K1, request.box0, options.attention);
+  } catch (const Error& e) {
+    const std::string message = Prefixed(request.name, e.what());
+    if (!options.skip_bad) throw Error(message);
+    r = PoseResult{};
+    r.refused = true;
+    r.reason = message;
+  }
+  for (const ImageSlot* slot : {&a, &b}) {
+    if (slot->first_pair != index || (slot == &b && &a == &b)) continue;
+    r.decode_ms += slot->decode_ms;
+    r.detect_ms += slot->detect_ms;
+  }
+  return r;
+}
+
+void BatchOptions::Check() const {
+  SRPOSE_CHECK(lookahead >= 0, "lookahead must be >= 0, got ", lookahead);
+}
+
+std::vector<PoseResult> PoseEstimator::EstimateBatch(
+    const std::vector<PairRequest>& pairs, const BatchOptions& options,
+    const std::function<void(size_t, const PoseResult&)>& on_result) const {
+  options.Check();
+  if (!options.skip_bad) {  // refuse a bad K or box before hours of detection, not at it
+    for (const PairRequest& p : pairs) {
+      try {
+        impl_->CheckCall(p.K0, p.K1, p.box0, cv::Size());
+      } catch (const Error& e) {
+        throw Error(Prefixed(p.name, e.what()));
+      }
+    }
+  }
+  BatchPlan plan = PlanBatch(pairs);
+  ImageLoader loader(&plan, *impl_->detector, impl_->device, options.lookahead);
+  std::vector<PoseResult> results;
+  results.reserve(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    loader.WaitFor(i);
+    const auto& [s0, s1] = plan.pair_images[i];
+    results.push_back(impl_->RunPair(pairs[i], plan.images[s0], plan.images[s1], i, options));
+    loader.Done(i);
+    if (on_result) on_result(i, results.back());
+  }
+  return results;
+}
+
 PoseResult PoseEstimator::Estimate(const cv::Mat& image0, const cv::Matx33d& K0,
                                    const cv::Mat& image1, const cv::Matx33d& K1,
                                    const std::optional<Box>& box0) const {
-  features::CheckImage(image0, "image 0");
-  features::CheckImage(image1, "image 1");
-  impl_->CheckCall(K0, K1, box0, image0.size());
-  const auto start = std::chrono::steady_clock::now();
-  const std::vector<Features> f = impl_->detector->Detect({image0, image1});
-  const double detect_ms = MsSince(start);
-  PoseResult r = impl_->Regress(f[0], f[1], K0, K1, box0);
-  r.detect_ms = detect_ms;
-  return r;
+  PairRequest request;
+  request.pixels0 = image0, request.pixels1 = image1;
+  request.K0 = K0, request.K1 = K1, request.box0 = box0;
+  BatchOptions inline_options;
+  inline_options.lookahead = 0;
+  return EstimateBatch({request}, inline_options).front();
 }
 
 PoseResult PoseEstimator::EstimateFromFeatures(const ViewFeatures& view0, const cv::Matx33d& K0,

@@ -1,11 +1,14 @@
-// srpose infer: the relative pose of two views, from given features (--features) or from
-// two images and their intrinsics (--image0/--image1/--K0/--K1, through the C++ API).
+// srpose infer: the relative pose of two views, from given features (--features), from
+// two images and their intrinsics (--image0/--image1/--K0/--K1), or for every pair of a
+// JSON-lines file (--pairs), the last two through the C++ API.
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -19,6 +22,7 @@
 #include "srpose/cli/features_io.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/progress.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
 #include "srpose/model/checkpoint.h"
@@ -114,19 +118,25 @@ void WriteViz(const std::string& path, const cv::Mat& image0, const cv::Mat& ima
   WriteFileAtomic(path, std::string(png.begin(), png.end()));
 }
 
-// --image0/--image1: detection and regression through the PoseEstimator, with the detector
-// the checkpoint records under what the config, --set and the detector flags say.
-int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
-  if (!args.Has("image0") || !args.Has("image1")) {
-    throw UsageError(
-        "infer needs --features FEATS.npz, or --image0 A --image1 B --K0 fx,fy,cx,cy "
-        "--K1 fx,fy,cx,cy");
-  }
+// The PoseEstimator of --image0/--image1 and --pairs: the detector the checkpoint records
+// under what the config, --set and the detector flags say, at the precision asked.
+PoseEstimator ServingEstimator(const Args& args, const CommonFlags& flags,
+                               const Checkpoint& checkpoint) {
   const std::string path = args.Require("checkpoint");
   DetectorOptions detector = ServingDetector(checkpoint, path, flags.user);
   if (!flags.device.empty()) detector.device = flags.device;
   detector = DetectorFromFlags(args, detector);
   const Precision precision = ApplyPrecisionFlag(args, flags.config.model, &detector);
+  return PoseEstimator(checkpoint, path, detector, precision);
+}
+
+// --image0/--image1: one pair through the PoseEstimator.
+int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
+  if (!args.Has("image0") || !args.Has("image1")) {
+    throw UsageError(
+        "infer needs --features FEATS.npz, --pairs PAIRS.jsonl, or --image0 A --image1 B "
+        "--K0 fx,fy,cx,cy --K1 fx,fy,cx,cy");
+  }
   const auto k0 = ParseFour("K0", args.Require("K0"));
   const auto k1 = ParseFour("K1", args.Require("K1"));
   const cv::Matx33d K0 = MakeK(k0[0], k0[1], k0[2], k0[3]);
@@ -140,7 +150,7 @@ int InferImages(const Args& args, const CommonFlags& flags, const Checkpoint& ch
   const cv::Mat image1 = ReadImage(args.Require("image1"));
   features::CheckImage(image0, args.Get("image0"));  // named by file, not "image 0"
   features::CheckImage(image1, args.Get("image1"));
-  const PoseEstimator estimator(checkpoint, path, detector, precision);
+  const PoseEstimator estimator = ServingEstimator(args, flags, checkpoint);
   const PoseResult r = estimator.Estimate(image0, K0, image1, K1, box0);
   SRPOSE_CHECK(r.valid, "no pose for ", args.Get("image0"), " and ", args.Get("image1"), ": ",
                r.reason);
@@ -183,6 +193,150 @@ int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& 
   return 0;
 }
 
+// One line of --pairs: the fields `srpose data` writes that a pose needs (others ignored).
+struct PairLine {
+  size_t line = 0;  // 1-based line number
+  nlohmann::json id;
+  PairRequest request;
+};
+
+cv::Matx33d ReadK(const nlohmann::json& row, const char* key) {
+  SRPOSE_CHECK(row.contains(key), key, " is missing");
+  const nlohmann::json& k = row[key];
+  cv::Matx33d K;
+  if (k.is_array() && k.size() == 4 &&
+      std::all_of(k.begin(), k.end(), [](const auto& v) { return v.is_number(); })) {
+    return MakeK(k[0].get<double>(), k[1].get<double>(), k[2].get<double>(), k[3].get<double>());
+  }
+  SRPOSE_CHECK(k.is_array() && k.size() == 3, key,
+               ": expected a 3x3 array of numbers or [fx, fy, cx, cy]");
+  for (int r = 0; r < 3; ++r) {
+    SRPOSE_CHECK(k[r].is_array() && k[r].size() == 3, key,
+                 ": expected a 3x3 array of numbers or [fx, fy, cx, cy]");
+    for (int c = 0; c < 3; ++c) {
+      SRPOSE_CHECK(k[r][c].is_number(), key, "[", r, "][", c, "] is not a number");
+      K(r, c) = k[r][c].get<double>();
+    }
+  }
+  return K;
+}
+
+std::string ReadPath(const nlohmann::json& row, const char* key, const std::string& root) {
+  SRPOSE_CHECK(row.contains(key) && row[key].is_string() && !row[key].get<std::string>().empty(),
+               key, " must be a non-empty file path");
+  const std::filesystem::path path = row[key].get<std::string>();
+  return root.empty() || path.is_absolute() ? path.string() : (root / path).string();
+}
+
+PairLine ParsePairLine(const std::string& text, size_t line, const std::string& name,
+                       const std::string& root) {
+  nlohmann::json row;
+  try {
+    row = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception&) {
+    SRPOSE_FAIL("not a JSON object");
+  }
+  SRPOSE_CHECK(row.is_object(), "not a JSON object");
+  PairLine p;
+  p.line = line;
+  p.id = row.value("id", nlohmann::json(line));
+  p.request.name = name;
+  p.request.image0 = ReadPath(row, "image0", root);
+  p.request.image1 = ReadPath(row, "image1", root);
+  p.request.K0 = ReadK(row, "K0");
+  p.request.K1 = ReadK(row, "K1");
+  if (row.contains("bbox0") && !row["bbox0"].is_null()) {
+    const nlohmann::json& b = row["bbox0"];
+    SRPOSE_CHECK(b.is_array() && b.size() == 4 &&
+                     std::all_of(b.begin(), b.end(), [](const auto& v) { return v.is_number(); }),
+                 "bbox0: expected [x0, y0, x1, y1]");
+    p.request.box0 =
+        Box{b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()};
+  }
+  return p;
+}
+
+nlohmann::ordered_json PoseLineJson(const PairLine& p, const PoseResult& r) {
+  nlohmann::ordered_json out = {{"line", p.line}, {"id", p.id}, {"valid", r.valid}};
+  if (!r.valid) out["reason"] = r.reason;
+  if (r.refused) out["refused"] = true;
+  if (!r.refused) {
+    out["image0"] = p.request.image0, out["image1"] = p.request.image1;
+    const nlohmann::json pose = PoseResultJson(r)["poses"][0];
+    out["rotation"] = pose["rotation"], out["translation"] = pose["translation"];
+    out["num_keypoints0"] = r.num_keypoints0, out["num_keypoints1"] = r.num_keypoints1;
+    out["num_used0"] = r.num_used0;
+  }
+  out["decode_ms"] = r.decode_ms, out["detect_ms"] = r.detect_ms, out["regress_ms"] = r.regress_ms;
+  return out;
+}
+
+// --pairs: every line's pair through PoseEstimator::EstimateBatch; one pose line per input
+// line, written atomically at the end. A bad line (--bad-lines refuse, the default) stops
+// the run before or when it is reached, naming FILE:LINE; with skip it is reported the same
+// way on stderr and as a refused output line.
+int InferPairs(const Args& args, const CommonFlags& flags, const Checkpoint& checkpoint) {
+  const std::string file = args.Get("pairs");
+  const std::string out_path = args.Require("out");
+  const std::string bad = args.Get("bad-lines", "refuse");
+  if (bad != "refuse" && bad != "skip") {
+    throw UsageError("--bad-lines " + bad + ": expected refuse or skip");
+  }
+  BatchOptions options;
+  options.skip_bad = bad == "skip";
+  options.lookahead = args.GetInt("lookahead", 1);
+  if (options.lookahead < 0) throw UsageError("--lookahead must be >= 0");
+  std::ifstream in(file);
+  SRPOSE_CHECK(in, "cannot read ", file);
+  std::vector<PairLine> lines;
+  std::vector<nlohmann::ordered_json> skipped;  // refused at parsing: merged in line order
+  std::string text;
+  for (size_t n = 1; std::getline(in, text); ++n) {
+    if (text.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const std::string name = file + ":" + std::to_string(n);
+    try {
+      lines.push_back(ParsePairLine(text, n, name, args.Get("root")));
+    } catch (const Error& e) {
+      SRPOSE_CHECK(options.skip_bad, name, ": ", e.what());
+      const std::string reason = name + ": " + e.what();
+      spdlog::warn("{} (skipped)", reason);
+      skipped.push_back({{"line", n}, {"valid", false}, {"reason", reason}, {"refused", true}});
+    }
+  }
+  SRPOSE_CHECK(!lines.empty() || !skipped.empty(), file, ": no pairs");
+  EnsureWritableDir(std::filesystem::path(out_path).parent_path().empty()
+                        ? "."
+                        : std::filesystem::path(out_path).parent_path().string());
+  const PoseEstimator estimator = ServingEstimator(args, flags, checkpoint);
+  std::vector<PairRequest> requests;
+  for (const auto& p : lines) requests.push_back(p.request);
+  ProgressBar bar("infer", static_cast<int64_t>(requests.size()), "pairs",
+                  !args.Has("no-progress"));
+  size_t valid = 0, refused = 0;
+  std::vector<nlohmann::ordered_json> rows;
+  const auto start = std::chrono::steady_clock::now();
+  estimator.EstimateBatch(requests, options, [&](size_t i, const PoseResult& r) {
+    valid += r.valid, refused += r.refused;
+    if (r.refused) spdlog::warn("{} (skipped)", r.reason);
+    rows.push_back(PoseLineJson(lines[i], r));
+    bar.Update(1, internal::Concat(valid, " valid"));
+  });
+  bar.Finish();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  rows.insert(rows.end(), skipped.begin(), skipped.end());
+  std::stable_sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) {
+    return a["line"].template get<size_t>() < b["line"].template get<size_t>();
+  });
+  std::string body;
+  for (const auto& row : rows) body += row.dump() + "\n";
+  WriteFileAtomic(out_path, body);
+  spdlog::info("wrote {} poses to {}: {} valid, {} refused; {:.1f} s, {:.2f} pairs/s", rows.size(),
+               out_path, valid, refused + skipped.size(), seconds,
+               static_cast<double>(requests.size()) / std::max(seconds, 1e-9));
+  return 0;
+}
+
 }  // namespace
 
 int RunInfer(int argc, char** argv) {
@@ -190,6 +344,16 @@ int RunInfer(int argc, char** argv) {
   args.Flag("checkpoint", "srpose checkpoint (native or converted)")
       .Flag("features",
             "npz with keypoints0/1, descriptors0/1, intrinsics0/1 [, bbox0, image_size0/1]")
+      .Flag("pairs",
+            "JSON lines, one pair each (as `srpose data --out` writes): image0, "
+            "image1, K0, K1 [, bbox0, id]")
+      .Flag("out", "with --pairs: JSON lines, one pose per input line (written atomically)")
+      .Flag("root",
+            "with --pairs: folder that relative image paths are under (default: as "
+            "written, from the working folder)")
+      .Flag("bad-lines", "with --pairs: refuse (default: stop at the first bad line) or skip")
+      .Flag("lookahead", "with --pairs: pairs detected ahead of the regressor (default 1)")
+      .Flag("no-progress", "no progress bar", true)
       .Flag("image0", "first image (instead of --features)")
       .Flag("image1", "second image")
       .Flag("K0", "intrinsics of image 0: fx,fy,cx,cy (pixels of the original image)")
@@ -202,11 +366,19 @@ int RunInfer(int argc, char** argv) {
   DeclarePrecisionFlag(&args);
   args.Parse(argc, argv, 2);
   const CommonFlags flags = ReadCommonFlags(args);
-  if (args.Has("features") && (args.Has("image0") || args.Has("image1"))) {
-    throw UsageError("infer takes either --features or --image0/--image1, not both");
+  const int inputs =
+      args.Has("features") + args.Has("pairs") + (args.Has("image0") || args.Has("image1"));
+  if (inputs > 1) {
+    throw UsageError("infer takes one of --features, --pairs or --image0/--image1");
+  }
+  if (!args.Has("pairs")) {
+    for (const char* flag : {"out", "root", "bad-lines", "lookahead"}) {
+      if (args.Has(flag)) throw UsageError(std::string("--") + flag + " needs --pairs");
+    }
   }
   const std::string path = args.Require("checkpoint");
   const Checkpoint checkpoint = LoadCheckpoint(path);
+  if (args.Has("pairs")) return InferPairs(args, flags, checkpoint);
   return args.Has("features") ? InferFeatures(args, flags, checkpoint)
                               : InferImages(args, flags, checkpoint);
 }
