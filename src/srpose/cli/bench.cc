@@ -34,7 +34,9 @@
 #include "srpose/features/disk.h"
 #include "srpose/features/superpoint.h"
 #include "srpose/geometry/camera.h"
+#include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
+#include "srpose/srpose.h"
 
 namespace srpose::cli {
 namespace {
@@ -190,28 +192,112 @@ BenchResult RunDetector(BenchContext& c, const std::string& name) {
   return r;
 }
 
-// Two SuperPoint images to a pose: detection, model input, regression.
-BenchResult RunPair(BenchContext& c) {
-  const auto detector = BenchDetector(c, "superpoint");
-  ModelOptions options = c.model;
-  options.descriptor_dim = detector->descriptor_dim();
-  SRPose model(options, options.descriptor_dim);
-  model->eval();
-  model->to(c.timing.device);
-  const auto images = SyntheticPair(0);
-  const Eigen::Matrix3d K = geometry::MakeK(500, 500, 320, 240);
-  (*c.json)["layers"] = options.n_layers;
+// An in-memory checkpoint for the detector `name`: a seeded random model of the bench's
+// options and the detector's (random or --checkpoint) weights, served by the C++ API.
+PoseEstimator BenchEstimator(const BenchContext& c, const std::string& name) {
+  const DetectorOptions detector = BenchDetectorOptions(c, name);
+  Checkpoint ck;
+  ck.features = name;
+  ck.model = c.model;
+  ck.model.descriptor_dim =
+      MakeDetector(detector, DetectorWeights(detector, c.args.Get("checkpoint")))->descriptor_dim();
+  torch::manual_seed(0);
+  ck.model_state = StateDict(*SRPose(ck.model, ck.model.descriptor_dim));
+  ck.extractor_state = DetectorWeights(detector, c.args.Get("checkpoint"));
+  (*c.json)["detector"] = name;
+  (*c.json)["image"] = "640x480 jpg";
+  (*c.json)["precision"] = detector.precision;
+  (*c.json)["layers"] = ck.model.n_layers;
   (*c.json)["regressor_precision"] = PrecisionName(c.timing.precision);
-  return TimeFn(
+  if (name == "aliked") (*c.json)["model"] = detector.aliked_model;
+  return PoseEstimator(ck, "bench", detector, c.timing.precision);
+}
+
+// `count` + 1 synthetic 640 x 480 JPEG files (each a small homography of the previous one)
+// in a fresh temporary folder; returns their paths.
+std::vector<std::string> WriteBenchImages(int count, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  std::vector<std::string> paths;
+  cv::Mat image = SyntheticPair(0).first;
+  for (int i = 0; i <= count; ++i) {
+    paths.push_back(dir + "/" + std::to_string(i) + ".jpg");
+    SRPOSE_CHECK(cv::imwrite(paths.back(), image, {cv::IMWRITE_JPEG_QUALITY, 95}), paths.back(),
+                 ": cannot write");
+    const cv::Matx33d H(0.99, 0.02, 6.0, -0.015, 0.995, 4.0, 1e-5, -1e-5, 1.0);
+    cv::warpPerspective(image, image, H, image.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  }
+  return paths;
+}
+
+std::string BenchTempDir(const std::string& what) {
+  return (std::filesystem::temp_directory_path() /
+          ("srpose_bench_" + what + "_" + std::to_string(::getpid())))
+      .string();
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+// Two JPEG files to a pose through PoseEstimator::EstimateBatch (the path of `infer` and
+// eval): the median of each stage over the timed runs, and what the stages leave out.
+BenchResult RunPair(BenchContext& c) {
+  const std::string name = c.args.Get("detector", "superpoint");
+  const PoseEstimator estimator = BenchEstimator(c, name);
+  const std::string dir = BenchTempDir("pair");
+  const auto paths = WriteBenchImages(1, dir);
+  PairRequest request;
+  request.image0 = paths[0], request.image1 = paths[1];
+  request.K0 = request.K1 = MakeK(500, 500, 320, 240);
+  BatchOptions inline_options;
+  inline_options.lookahead = 0;
+  std::vector<PoseResult> runs;
+  BenchResult r = TimeFn(
       [&] {
-        torch::NoGradGuard no_grad;
-        const auto f = detector->Detect({images.first, images.second});
-        const RegressorPair pair{{f[0].keypoints, f[0].descriptors, K, 640, 480},
-                                 {f[1].keypoints, f[1].descriptors, K, 640, 480},
-                                 std::nullopt};
-        ForwardAt(*model, MakePoseInput({pair}, c.timing.device), c.timing.precision);
+        runs.push_back(estimator.EstimateBatch({request}, inline_options).front());
+        SRPOSE_CHECK(runs.back().valid, "bench pair: ", runs.back().reason);
       },
       c.timing);
+  std::filesystem::remove_all(dir);
+  runs.erase(runs.begin(), runs.end() - c.timing.runs);  // the warm-up runs
+  std::vector<double> decode, detect, regress, other;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    decode.push_back(runs[i].decode_ms);
+    detect.push_back(runs[i].detect_ms);
+    regress.push_back(runs[i].regress_ms);
+    other.push_back(r.timing.ms[i] - decode[i] - detect[i] - regress[i]);
+  }
+  (*c.json)["decode_ms"] = Median(decode);
+  (*c.json)["detect_ms"] = Median(detect);
+  (*c.json)["regress_ms"] = Median(regress);
+  (*c.json)["other_ms"] = Median(other);  // input checks, model input, copies
+  return r;
+}
+
+// A sequence of --pairs pairs (image i with i + 1) through one EstimateBatch call with
+// --lookahead (default 1): pairs per second with detection overlapping regression.
+BenchResult RunPairs(BenchContext& c) {
+  const int count = c.args.GetInt("pairs", 8);
+  const int lookahead = c.args.GetInt("lookahead", 1);
+  if (count < 1 || lookahead < 0) throw UsageError("--pairs must be >= 1, --lookahead >= 0");
+  const PoseEstimator estimator = BenchEstimator(c, c.args.Get("detector", "superpoint"));
+  const std::string dir = BenchTempDir("pairs");
+  const auto paths = WriteBenchImages(count, dir);
+  std::vector<PairRequest> requests(count);
+  for (int i = 0; i < count; ++i) {
+    requests[i].image0 = paths[i], requests[i].image1 = paths[i + 1];
+    requests[i].K0 = requests[i].K1 = MakeK(500, 500, 320, 240);
+  }
+  BatchOptions options;
+  options.lookahead = lookahead;
+  BenchResult r = TimeFn([&] { estimator.EstimateBatch(requests, options); }, c.timing);
+  std::filesystem::remove_all(dir);
+  r.items_per_s = count * 1e3 / r.timing.median_ms;
+  (*c.json)["pairs"] = count;
+  (*c.json)["lookahead"] = lookahead;
+  (*c.json)["pairs_per_s"] = r.items_per_s;
+  return r;
 }
 
 BenchResult RunRansac(BenchContext& c) {
@@ -267,6 +353,7 @@ const std::vector<BenchKind>& Kinds() {
       {"disk", [](BenchContext& c) { return RunDetector(c, "disk"); }},
       {"aliked", [](BenchContext& c) { return RunDetector(c, "aliked"); }},
       {"pair", RunPair},
+      {"pairs", RunPairs},
       {"ransac", RunRansac},
       {"render", RunRender},
       {"cache", RunCache},
@@ -343,8 +430,11 @@ int RunBench(int argc, char** argv) {
             "(default fp32; train-step: the config's trainer.precision); detectors and the "
             "pair's detector: fp32 or bf16 (default: detector.precision)")
       .Flag("checkpoint",
-            "superpoint / disk / aliked / pair: detector weights from this checkpoint "
+            "superpoint / disk / aliked / pair(s): detector weights from this checkpoint "
             "(default random)")
+      .Flag("detector", "pair(s): superpoint (default), disk, aliked or sift")
+      .Flag("pairs", "pairs: how many pairs in the batch (default 8)")
+      .Flag("lookahead", "pairs: pairs detected ahead of the regressor (default 1)")
       .Flag("json", "print one JSON object on stdout", true);
   DeclareCommonFlags(&args);
   args.Parse(argc, argv, 2);
@@ -353,6 +443,13 @@ int RunBench(int argc, char** argv) {
                                  [&](const BenchKind& k) { return what == k.name; });
   if (kind == Kinds().end())
     throw UsageError("--what " + what + ": expected one of " + KindNames());
+  for (const char* flag : {"detector", "pairs", "lookahead"}) {
+    const bool pairs_only = std::string(flag) != "detector";
+    if (args.Has(flag) && what != "pairs" && (pairs_only || what != "pair")) {
+      throw UsageError(std::string("--") + flag + " is for --what " +
+                       (pairs_only ? "pairs" : "pair or pairs"));
+    }
+  }
   const CommonFlags flags = ReadCommonFlags(args);
   const bool train = what == "train-step";
   if (args.Has("precision") && what == "sgemm") throw UsageError("--precision: sgemm is fp32");

@@ -23,9 +23,14 @@ nn::Conv2d Conv(int in, int out, int kernel) {
   return nn::Conv2d(nn::Conv2dOptions(in, out, kernel).padding(kernel / 2));
 }
 
+// The (2r + 1)^2 window maximum as a row pass and a column pass: the same values (a max is
+// exact in any order) for 2 (2r + 1) comparisons a pixel instead of (2r + 1)^2, which made
+// the NMS a fifth of SuperPoint's time at radius 4.
 torch::Tensor MaxPool(const torch::Tensor& x, int radius) {
-  return F::max_pool2d(x.unsqueeze(1),
-                       F::MaxPool2dFuncOptions(2 * radius + 1).stride(1).padding(radius))
+  const int64_t k = 2 * radius + 1;
+  const auto rows =
+      F::max_pool2d(x.unsqueeze(1), F::MaxPool2dFuncOptions({1, k}).stride(1).padding({0, radius}));
+  return F::max_pool2d(rows, F::MaxPool2dFuncOptions({k, 1}).stride(1).padding({radius, 0}))
       .squeeze(1);
 }
 
@@ -54,19 +59,23 @@ std::pair<torch::Tensor, torch::Tensor> SuperPointNetImpl::forward(const torch::
 torch::Tensor SuperPointNetImpl::Encode(const torch::Tensor& image) {
   // Channels-last from the first 64-channel map on: oneDNN's convolutions run about 1.6x
   // faster on that layout than on NCHW here (docs/PERFORMANCE.md); the layout follows
-  // through every later convolution, ReLU and pooling.
-  auto x = torch::relu(conv1a(image)).contiguous(torch::MemoryFormat::ChannelsLast);
-  x = torch::relu(conv1b(x));
-  x = torch::relu(conv2b(torch::relu(conv2a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
-  x = torch::relu(conv3b(torch::relu(conv3a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
-  return torch::relu(conv4b(torch::relu(conv4a(F::max_pool2d(x, F::MaxPool2dFuncOptions(2))))));
+  // through every later convolution, ReLU and pooling. The ReLUs are in place: a fresh
+  // output map is a pass over newly faulted-in memory, ~1.3x the encoder's time here.
+  const auto pool = [](const torch::Tensor& x) {
+    return F::max_pool2d(x, F::MaxPool2dFuncOptions(2));
+  };
+  auto x = conv1a(image).relu_().contiguous(torch::MemoryFormat::ChannelsLast);
+  x = conv1b(x).relu_();
+  x = conv2b(conv2a(pool(x)).relu_()).relu_();
+  x = conv3b(conv3a(pool(x)).relu_()).relu_();
+  return conv4b(conv4a(pool(x)).relu_()).relu_();
 }
 
 torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
   const int64_t B = features.size(0), h = features.size(2), w = features.size(3);
   // Channel a * 8 + b of cell (i, j) is pixel (8 i + a, 8 j + b).
   // The softmax (and all that follows) in float32 under bf16 autocast.
-  auto scores = torch::softmax(AtLeastFloat32(convPb(torch::relu(convPa(features)))), 1)
+  auto scores = torch::softmax(AtLeastFloat32(convPb(convPa(features).relu_())), 1)
                     .narrow(1, 0, kCell * kCell);
   return scores.permute({0, 2, 3, 1})
       .reshape({B, h, w, kCell, kCell})
@@ -75,7 +84,7 @@ torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
 }
 
 torch::Tensor SuperPointNetImpl::Describe(const torch::Tensor& features) {
-  const auto descriptors = AtLeastFloat32(convDb(torch::relu(convDa(features))));
+  const auto descriptors = AtLeastFloat32(convDb(convDa(features).relu_()));
   return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
 
@@ -162,6 +171,15 @@ class SuperPointDetector : public Detector {
     superpoint::LoadWeights(*net_, weights);
     net_->eval();
     net_->to(device_);
+    // Channels-last kernels make oneDNN write channels-last maps from the first layer on,
+    // instead of an NCHW map turned around afterwards (a reorder as long as conv1a itself).
+    // conv1a's one input channel makes its kernel both layouts at once, which PyTorch
+    // resolves as NCHW: its strides are set explicitly (the same bytes).
+    for (auto& p : net_->parameters()) {
+      if (p.dim() != 4) continue;
+      const auto q = p.contiguous(torch::MemoryFormat::ChannelsLast);
+      p.set_data(q.as_strided(q.sizes(), c10::get_channels_last_strides_2d(q.sizes())));
+    }
     fingerprint_ = options_.Fingerprint() + "weights: " + features::HashTensors(weights) + "\n";
   }
 
