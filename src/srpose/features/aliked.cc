@@ -59,7 +59,7 @@ ModelConfig ConfigOf(const std::string& model) {
 torch::Tensor DeformConv3x3(const torch::Tensor& input, const torch::Tensor& offset,
                             const torch::Tensor& weight) {
   const int64_t B = input.size(0), C = input.size(1), H = input.size(2), W = input.size(3);
-  const auto o = offset.view({B, 9, 2, H, W});
+  const auto o = offset.reshape({B, 9, 2, H, W});
   const auto tap = torch::arange(9, input.options());
   const auto tap_y = (tap.div(3, "floor") - 1).view({1, 9, 1, 1});
   const auto tap_x = (tap.remainder(3) - 1).view({1, 9, 1, 1});
@@ -104,6 +104,10 @@ double ForwardFlops(const std::string& model, int width, int height, int64_t key
 
 namespace {
 
+// SELU in place: a fresh full-resolution map per activation is a pass over newly
+// faulted-in memory (ALIKED is inference only: no autograd needs the inputs).
+torch::Tensor SeluInPlace(torch::Tensor x) { return torch::selu_(x); }
+
 // 3x3 conv whose taps move by offsets predicted from the input (LightGlue's
 // DeformableConv2d without mask).
 class DeformableConvImpl : public nn::Module {
@@ -139,8 +143,8 @@ class BlockImpl : public nn::Module {
     if (residual) downsample_ = register_module("downsample", Conv(in, out, 1, true, 0));
   }
   torch::Tensor forward(const torch::Tensor& x) {
-    auto y = bn2_(conv2_.forward(torch::selu(bn1_(conv1_.forward(x)))));
-    return torch::selu(downsample_ ? y + downsample_(x) : y);
+    auto y = bn2_(conv2_.forward(SeluInPlace(bn1_(conv1_.forward(x)))));
+    return SeluInPlace(downsample_ ? y.add_(downsample_(x)) : y);
   }
 
  private:
@@ -253,10 +257,12 @@ torch::Tensor AlikedNetImpl::Encode(const torch::Tensor& images) {
   const auto x2 = block2_.forward(F::avg_pool2d(x1, F::AvgPool2dFuncOptions(2)));
   const auto x3 = block3_.forward(F::avg_pool2d(x2, F::AvgPool2dFuncOptions(4)));
   const auto x4 = block4_.forward(F::avg_pool2d(x3, F::AvgPool2dFuncOptions(4)));
-  return torch::cat({torch::selu(conv1_(x1)), aliked::UpsampleTo(torch::selu(conv2_(x2)), H, W),
-                     aliked::UpsampleTo(torch::selu(conv3_(x3)), H, W),
-                     aliked::UpsampleTo(torch::selu(conv4_(x4)), H, W)},
-                    1);
+  using aliked::SeluInPlace;
+  using aliked::UpsampleTo;
+  return torch::cat(
+      {SeluInPlace(conv1_(x1)), UpsampleTo(SeluInPlace(conv2_(x2)), H, W),
+       UpsampleTo(SeluInPlace(conv3_(x3)), H, W), UpsampleTo(SeluInPlace(conv4_(x4)), H, W)},
+      1);
 }
 
 std::pair<torch::Tensor, torch::Tensor> AlikedNetImpl::DenseMaps(const torch::Tensor& images) {
@@ -267,12 +273,19 @@ std::pair<torch::Tensor, torch::Tensor> AlikedNetImpl::DenseMaps(const torch::Te
   const auto padded =
       F::pad(images, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
                          .mode(torch::kReplicate));
-  const auto x = Encode(padded);  // the score head's 3x3 convs see the padding, as released
+  // Channels-last throughout when the kernels are (the detector's): the full-resolution
+  // maps are then never reordered, and the channel normalisation reads contiguous memory.
+  const bool channels_last =
+      block1_.ptr()->parameters().front().is_contiguous(torch::MemoryFormat::ChannelsLast);
+  auto x = Encode(channels_last ? padded.contiguous(torch::MemoryFormat::ChannelsLast)
+                                : padded);  // the score head's 3x3 convs see the padding
   const auto crop = [&](const torch::Tensor& t) {
     return t.narrow(2, pad_h / 2, H).narrow(3, pad_w / 2, W);
   };
-  return {crop(F::normalize(x, F::NormalizeFuncOptions().p(2).dim(1))),
-          crop(torch::sigmoid(score_head_->forward(x))).squeeze(1)};
+  const auto scores = crop(torch::sigmoid(score_head_->forward(x))).squeeze(1);
+  // F::normalize's arithmetic (x / max(|x|, eps)), in place: x is ours and read no more.
+  x.div_(x.norm(2, 1, /*keepdim=*/true).clamp_min(1e-12));
+  return {crop(x), scores};
 }
 
 torch::Tensor AlikedNetImpl::Describe(const torch::Tensor& feature_map,
@@ -332,6 +345,7 @@ class AlikedDetector : public RgbNetworkDetector {
     features::LoadModuleWeights(*net_, weights, options.aliked_model + " weights");
     net_->eval();
     net_->to(device());
+    features::UseChannelsLastKernels(*net_);
   }
 
  private:

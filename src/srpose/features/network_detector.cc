@@ -23,6 +23,15 @@ torch::Tensor ToRgbTensor(const cv::Mat& image) {
   return rgb.permute({2, 0, 1}).contiguous();
 }
 
+void UseChannelsLastKernels(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  for (auto& p : module.parameters()) {
+    if (p.dim() != 4) continue;
+    const auto q = p.contiguous(torch::MemoryFormat::ChannelsLast);
+    p.set_data(q.as_strided(q.sizes(), c10::get_channels_last_strides_2d(q.sizes())));
+  }
+}
+
 void LoadModuleWeights(torch::nn::Module& module, const TensorMap& weights,
                        const std::string& what) {
   torch::NoGradGuard no_grad;

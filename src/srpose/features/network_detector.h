@@ -23,6 +23,12 @@ torch::Tensor ToRgbTensor(const cv::Mat& image);
 void LoadModuleWeights(torch::nn::Module& module, const TensorMap& weights,
                        const std::string& what);
 
+// Gives every 4-D parameter channels-last strides, so that oneDNN's convolutions read and
+// write channels-last maps (faster here, and no reorder of full-resolution maps between
+// layers). A kernel with one input channel is both layouts at once, which PyTorch resolves
+// as NCHW: its strides are set explicitly (the same bytes).
+void UseChannelsLastKernels(torch::nn::Module& module);
+
 }  // namespace features
 
 // A detector over a network that reads RGB images: subclasses give the network's output

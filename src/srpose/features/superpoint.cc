@@ -171,15 +171,7 @@ class SuperPointDetector : public Detector {
     superpoint::LoadWeights(*net_, weights);
     net_->eval();
     net_->to(device_);
-    // Channels-last kernels make oneDNN write channels-last maps from the first layer on,
-    // instead of an NCHW map turned around afterwards (a reorder as long as conv1a itself).
-    // conv1a's one input channel makes its kernel both layouts at once, which PyTorch
-    // resolves as NCHW: its strides are set explicitly (the same bytes).
-    for (auto& p : net_->parameters()) {
-      if (p.dim() != 4) continue;
-      const auto q = p.contiguous(torch::MemoryFormat::ChannelsLast);
-      p.set_data(q.as_strided(q.sizes(), c10::get_channels_last_strides_2d(q.sizes())));
-    }
+    features::UseChannelsLastKernels(*net_);  // channels-last maps from conv1a on
     fingerprint_ = options_.Fingerprint() + "weights: " + features::HashTensors(weights) + "\n";
   }
 
