@@ -128,6 +128,40 @@ TEST(BenchCli, DetectorsAndPipelines) {
   EXPECT_EQ(runs["sift"]["gflop"].get<double>(), 0.0);
 }
 
+// The pair goes through the C++ API: its stages add up to the pair's time (decode, detect
+// and regress of one EstimateBatch call, the rest reported as other_ms).
+TEST(BenchCli, PairSplitsItsTimeForEveryDetectorAndPairsTimesASequence) {
+  for (const char* detector : {"superpoint", "disk", "aliked", "sift"}) {
+    const auto j = Bench(std::string("--what pair --detector ") + detector +
+                         " --keypoints 128 --layers 1 --runs 1");
+    ExpectTimingFields(j, 1);
+    EXPECT_EQ(j["detector"], detector);
+    double parts = 0;
+    for (const char* stage : {"decode_ms", "detect_ms", "regress_ms"}) {
+      ASSERT_TRUE(j[stage].is_number()) << stage << " in " << j.dump();
+      EXPECT_GT(j[stage].get<double>(), 0.0) << stage;
+      parts += j[stage].get<double>();
+    }
+    EXPECT_GE(j["other_ms"].get<double>(), 0.0);  // one run: its parts and the rest add up
+    EXPECT_NEAR(parts + j["other_ms"].get<double>(), j["median_ms"].get<double>(), 1e-6);
+  }
+  const auto pairs = Bench(
+      "--what pairs --detector sift --pairs 3 --lookahead 2 --keypoints 128 "
+      "--layers 1 --runs 1");
+  ExpectTimingFields(pairs, 1);
+  EXPECT_EQ(pairs["pairs"], 3);
+  EXPECT_EQ(pairs["lookahead"], 2);
+  EXPECT_NEAR(pairs["pairs_per_s"].get<double>(), 3e3 / pairs["median_ms"].get<double>(), 1e-9);
+  std::string out;
+  for (const char* flags : {"--what regressor --detector sift", "--what pair --pairs 2",
+                            "--what pair --lookahead 1", "--what pairs --pairs 0"}) {
+    EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --runs 1 " + std::string(flags),
+                                  &out),
+              2)
+        << flags << ": " << out;
+  }
+}
+
 TEST(BenchCli, RendererReportsPairsPerSecondPerTask) {
   for (const char* task : {"scene", "object"}) {
     const auto j = Bench(std::string("--what render --runs 2 --set data.synthetic.task=") + task +

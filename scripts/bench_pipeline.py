@@ -1,0 +1,129 @@
+#!/usr/bin/python3
+"""Image pair to pose, every detector, beside the released Python pipeline: one run, one table.
+
+Usage: /usr/bin/python3 scripts/bench_pipeline.py [--srpose build/srpose]
+           [--released-srpose PATH --released-lightglue PATH] [--keypoints 1024,2048]
+           [--runs 3] [--threads 2] [--json FILE]
+
+Runs, in one process tree and one time window: sgemm (the machine's rate, before and
+after), `srpose bench --what pair` (two 640x480 JPEG files through the C++ API) for
+SuperPoint in fp32, with a bf16 SuperPoint, and bf16 throughout, for DISK, ALIKED-n16 and
+SIFT in fp32, `srpose bench --what ransac` (SIFT + mutual nearest neighbours + essential
+RANSAC, the matcher baseline) and, given the two checkouts, scripts/bench_released.py
+(LightGlue's SuperPoint + the released RelPose, Debian's python3-torch). Prints a markdown
+table of medians: pair, decode, detect, regress, and the pair's ratio to the released
+pipeline at the same keypoint count. Random weights of the released shapes throughout:
+dense networks take the same time whatever their values.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+PROG = "bench_pipeline"
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def fail(message):
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    sys.exit(1)
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.strip().splitlines()[0])
+    p.add_argument("--srpose", default=os.path.join(os.path.dirname(HERE), "build", "srpose"))
+    p.add_argument("--released-srpose", help="checkout of frickyinn/SRPose")
+    p.add_argument("--released-lightglue", help="checkout of cvg/LightGlue")
+    p.add_argument("--keypoints", default="1024,2048")
+    p.add_argument("--runs", type=int, default=3)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--json", help="also write every row's raw JSON here")
+    a = p.parse_args(argv)
+    if not os.access(a.srpose, os.X_OK):
+        fail(f"--srpose {a.srpose}: not an executable (build first: scripts/setup.sh)")
+    if bool(a.released_srpose) != bool(a.released_lightglue):
+        fail("--released-srpose and --released-lightglue go together")
+    try:
+        a.keypoints = [int(k) for k in a.keypoints.split(",")]
+    except ValueError:
+        fail(f"--keypoints {a.keypoints}: expected comma-separated integers")
+    return a
+
+
+def run_json(command):
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        return {"error": (done.stderr.strip().splitlines() or ["exit %d" % done.returncode])[-1]}
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def srpose_bench(args, what, keypoints, extra=()):
+    return run_json([args.srpose, "bench", "--what", what, "--keypoints", str(keypoints),
+                     "--runs", str(args.runs), "--threads", str(args.threads), "--json",
+                     *extra])
+
+
+ROWS = [  # label, bench kind, extra flags
+    ("SuperPoint fp32", "pair", ["--detector", "superpoint"]),
+    ("SuperPoint bf16, regressor fp32", "pair",
+     ["--detector", "superpoint", "--set", "detector.precision=bf16"]),
+    ("SuperPoint + regressor bf16", "pair", ["--detector", "superpoint", "--precision", "bf16"]),
+    ("DISK fp32", "pair", ["--detector", "disk"]),
+    ("ALIKED-n16 fp32", "pair", ["--detector", "aliked"]),
+    ("SIFT fp32", "pair", ["--detector", "sift"]),
+    ("SIFT + RANSAC (matcher baseline)", "ransac", []),
+]
+
+
+def main(argv):
+    args = parse_args(argv)
+    raw = {"sgemm_before": srpose_bench(args, "sgemm", 0)}
+    table = []
+    for k in args.keypoints:
+        released = None
+        if args.released_srpose:
+            released = run_json(["/usr/bin/python3", os.path.join(HERE, "bench_released.py"),
+                                 "--srpose-repo", args.released_srpose, "--lightglue-repo",
+                                 args.released_lightglue, "--keypoints", str(k), "--runs",
+                                 str(args.runs), "--threads", str(args.threads), "--json"])
+            raw[f"released_{k}"] = released
+        base = released["pair"]["median_ms"] if released and "pair" in released else None
+        for label, what, extra in ROWS:
+            r = srpose_bench(args, what, k, extra)
+            raw[f"{label}_{k}"] = r
+            table.append((label, k, r, base))
+        if released:
+            table.append(("released Python (LightGlue SuperPoint + RelPose)", k, {
+                "median_ms": released.get("pair", {}).get("median_ms"),
+                "decode_ms": released.get("decode", {}).get("median_ms"),
+                "detect_ms": released.get("detect", {}).get("median_ms"),
+                "regress_ms": released.get("regress", {}).get("median_ms"),
+                "error": released.get("error")}, base))
+    raw["sgemm_after"] = srpose_bench(args, "sgemm", 0)
+    rates = [raw[s].get("gflops") for s in ("sgemm_before", "sgemm_after")]
+    print(f"sgemm 2048: {' / '.join('%.0f' % r if r else '-' for r in rates)} GFLOP/s "
+          f"(before / after), {args.threads} threads, {args.runs} runs per row, medians")
+    print()
+    print("| pipeline | keypoints | pair ms | decode | detect | regress | vs released |")
+    print("|---|---|---|---|---|---|---|")
+
+    def ms(r, key):
+        v = r.get(key)
+        return "-" if v is None else f"{v:.0f}"
+
+    for label, k, r, base in table:
+        if r.get("error"):
+            print(f"| {label} | {k} | failed: {r['error']} | | | | |")
+            continue
+        ratio = f"{r['median_ms'] / base:.2f}x" if base and r.get("median_ms") else "-"
+        print(f"| {label} | {k} | {ms(r, 'median_ms')} | {ms(r, 'decode_ms')} | "
+              f"{ms(r, 'detect_ms')} | {ms(r, 'regress_ms')} | {ratio} |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(raw, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
