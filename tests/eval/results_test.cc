@@ -217,6 +217,31 @@ TEST(Summary, MarkdownAndCompareTables) {
   EXPECT_NE(table.find("| runB |"), std::string::npos);
 }
 
+// precision_pose.png plots the quantity the pose AUC integrates (the supplementary's
+// precision curve: the fraction of pairs whose pose error is below the threshold, against
+// the threshold in degrees): its area up to 5, 10 and 20 degrees over the threshold is
+// AUC@5/10/20, to the plot's 0.15-degree grid.
+TEST(Report, PrecisionCurveAreaIsThePoseAuc) {
+  std::mt19937 rng(7);
+  std::exponential_distribution<double> error(1.0 / 8.0);  // degrees, median ~5.5
+  std::vector<double> errors(400);
+  for (double& e : errors) e = error(rng);
+  const auto xs = [] {
+    std::vector<double> x;
+    for (int i = 0; i <= 200; ++i) x.push_back(30.0 * i / 200);  // the plot's grid
+    return x;
+  }();
+  const auto y = PrecisionCurve(errors, xs);
+  for (double threshold : {5.0, 10.0, 20.0}) {
+    double area = 0;
+    for (size_t i = 1; i < xs.size() && xs[i] <= threshold + 1e-9; ++i) {
+      area += 0.5 * (y[i] + y[i - 1]) * (xs[i] - xs[i - 1]);
+    }
+    EXPECT_NEAR(area / threshold, metrics::PoseAuc(errors, threshold), 0.15 / threshold)
+        << threshold;
+  }
+}
+
 TEST(Report, PrecisionCurveAndSubmissionFromRecords) {
   // Values 1, 2, 3: fraction strictly below 0, 1, 2.5, 4 is 0, 0, 2/3, 1.
   const auto y = PrecisionCurve({1, 2, 3}, {0, 1, 2.5, 4});
