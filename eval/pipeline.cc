@@ -19,7 +19,7 @@ namespace {
 DetectorOptions TestDetector(const EvalJob& job, const std::string& name) {
   DetectorOptions d = job.detector;
   d.name = name;
-  if (name != "superpoint") d.precision = "fp32";  // bf16 is SuperPoint's only
+  if (!HasBf16(name)) d.precision = "fp32";  // sift: fp32 only
   if (job.options.max_keypoints > 0) d.max_keypoints = job.options.max_keypoints;
   return d;
 }
@@ -45,8 +45,7 @@ DetectorOptions SrposeDetector(const EvalJob& job, const Checkpoint& checkpoint)
   DetectorOptions d = ServingDetector(checkpoint, job.checkpoint, job.user_config);
   if (job.options.max_keypoints > 0) d.max_keypoints = job.options.max_keypoints;
   d.device = job.device;
-  if (!job.detector_precision.empty() && d.name == "superpoint")
-    d.precision = job.detector_precision;
+  if (!job.detector_precision.empty() && HasBf16(d.name)) d.precision = job.detector_precision;
   return d;
 }
 

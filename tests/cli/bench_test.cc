@@ -101,8 +101,7 @@ TEST(BenchCli, PrecisionIsReportedAndRefusedWhereItDoesNotApply) {
   EXPECT_NE(testing::RunCommand(
                 testing::SrposeBinary() + " bench --what sift --runs 1 --precision bf16", &out),
             0);
-  EXPECT_NE(out.find("detector.precision: bf16 is implemented for superpoint only"),
-            std::string::npos)
+  EXPECT_NE(out.find("detector.precision: bf16 is for superpoint and disk"), std::string::npos)
       << out;
   EXPECT_NE(
       testing::RunCommand(

@@ -6,6 +6,7 @@
 #include <torch/torch.h>
 
 #include "features/detector_fixtures.h"
+#include "srpose/core/config.h"
 #include "srpose/core/error.h"
 
 namespace srpose {
@@ -46,6 +47,19 @@ INSTANTIATE_TEST_SUITE_P(
         // 512 asked, fewer maxima: topk fills up with zero-score pixels
         AlikedCase{"aliked_n16_fewer_64x48.npz", "aliked-n16", "aliked_n16.ckpt"}),
     [](const auto& info) { return info.param.file.substr(0, info.param.file.find('.')); });
+
+TEST(AlikedBf16, IsRefusedWithItsReason) {
+  DetectorOptions options;
+  options.name = "aliked";
+  options.precision = "bf16";
+  try {
+    options.Check();
+    ADD_FAILURE() << "aliked in bf16 was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("bf16 is for superpoint and disk"), std::string::npos)
+        << e.what();
+  }
+}
 
 TEST(AlikedCli, DetectWritesTheReleasedKeypointsScoresAndDescriptors) {
   const auto c = testing::LoadDetectorCase("aliked_n16_io.npz");

@@ -44,8 +44,9 @@ inline DetectorCase LoadDetectorCase(const std::string& file) {
 // The case's detector on its image as the fixture ran it: no resize, its max keypoints,
 // threshold 0, weights from tests/data/detectors/`weights`.
 inline Features RunCase(const DetectorCase& c, const std::string& name, const std::string& model,
-                        const std::string& weights) {
+                        const std::string& weights, const std::string& precision = "fp32") {
   DetectorOptions options;
+  options.precision = precision;
   options.name = name;
   options.aliked_model = model.empty() ? options.aliked_model : model;
   options.resize = "none";
@@ -108,6 +109,29 @@ inline void ExpectParity(const std::string& what, const Parity& p) {
   EXPECT_LE(p.keypoint, 1e-3) << what;
   EXPECT_LE(p.score, 5e-5) << what;
   EXPECT_LE(p.descriptor, 1e-4) << what;
+}
+
+// bf16 against the released float32 output of a case: the share of bf16 keypoints within
+// 1 px of a reference one and the cosine of their descriptors (printed; the bounds sit below
+// what the fixtures measured).
+inline void ExpectBf16Agreement(const std::string& what, const Features& got,
+                                const DetectorCase& c) {
+  const auto want_k = c.Get("keypoints").to(torch::kFloat32);
+  const auto want_d = c.Get("descriptors").to(torch::kFloat32);
+  const auto [nearest, index] = torch::cdist(got.keypoints, want_k).min(1);
+  const auto matched = nearest <= 1.0;
+  const double share = matched.to(torch::kFloat64).mean().item<double>();
+  const auto cosine =
+      (got.descriptors * want_d.index_select(0, index)).sum(1).masked_select(matched);
+  std::printf(
+      "bf16 %s: %lld of %lld keypoints within 1 px of fp32 (%.1f%%), descriptor "
+      "cosine mean %.4f, min %.4f\n",
+      what.c_str(), static_cast<long long>(matched.sum().item<int64_t>()),
+      static_cast<long long>(got.size()), 100 * share, cosine.mean().item<double>(),
+      cosine.min().item<double>());
+  EXPECT_GE(got.size(), 0.95 * want_k.size(0)) << what;  // DISK keeps the maxima it finds
+  EXPECT_GT(share, 0.85) << what;
+  EXPECT_GT(cosine.mean().item<double>(), 0.98) << what;
 }
 
 }  // namespace srpose::testing

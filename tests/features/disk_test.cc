@@ -29,6 +29,11 @@ TEST_P(DiskReference, MatchesTheReleasedImplementation) {
   EXPECT_TRUE(torch::equal(f.keypoints, f.keypoints.round()));
 }
 
+TEST(DiskBf16, KeepsMostKeypointsAndTheirDescriptors) {
+  const auto c = testing::LoadDetectorCase("disk_io.npz");
+  testing::ExpectBf16Agreement("DISK", testing::RunCase(c, "disk", "", "disk.ckpt", "bf16"), c);
+}
+
 // The shared gray 320x240 case, a colour image of an odd size (padded to 208x160), and one
 // with fewer candidates than asked (kornia then drops the weakest: 49 of 50).
 INSTANTIATE_TEST_SUITE_P(Fixtures, DiskReference,

@@ -59,7 +59,7 @@ Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
                              DetectorOptions* detector) {
   if (!args.Has("precision")) return ParsePrecision(model.precision, "model.precision");
   const Precision precision = ParsePrecision(args.Get("precision"), "--precision");
-  if (detector->name == "superpoint")
+  if (HasBf16(detector->name))
     detector->precision = precision == Precision::kBf16 ? "bf16" : "fp32";
   return precision;
 }

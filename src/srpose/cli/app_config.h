@@ -72,7 +72,7 @@ CommonFlags ReadCommonFlags(const Args& args);
 // --precision of infer and eval: fp32, tf32 or bf16.
 void DeclarePrecisionFlag(Args* args);
 // The regressor's precision: --precision, else model.precision. --precision also sets the
-// detector's where it has one (superpoint: fp32 or bf16; tf32 there is fp32).
+// detector's where it has one (superpoint, disk: fp32 or bf16; tf32 there is fp32).
 Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
                              DetectorOptions* detector);
 

@@ -54,7 +54,7 @@ int RunEval(int argc, char** argv) {
   job.checkpoint = args.Get("checkpoint");
   job.device = flags.device.empty() ? "cpu" : flags.device;
   job.detector.device = job.device;
-  DetectorOptions served;  // --precision's detector half applies to SRPose's SuperPoint only
+  DetectorOptions served;  // --precision's detector half: SRPose's detector (HasBf16)
   job.precision = ApplyPrecisionFlag(args, config.model, &served);
   if (args.Has("precision")) job.detector_precision = served.precision;
   job.out_dir = args.Get("out", "runs/eval");

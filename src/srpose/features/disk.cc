@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "srpose/core/precision.h"
 #include "srpose/features/network_detector.h"
 
 namespace srpose {
@@ -145,7 +146,12 @@ class DiskDetector : public RgbNetworkDetector {
     const auto padded =
         F::pad(images, F::PadFuncOptions({0, (kDivisor - W % kDivisor) % kDivisor, 0,
                                           (kDivisor - H % kDivisor) % kDivisor}));
-    const auto out = net_.ptr()->forward(padded).narrow(2, 0, H).narrow(3, 0, W);
+    torch::Tensor dense_out;
+    {
+      const ScopedAutocast autocast(Autocast());
+      dense_out = net_.ptr()->forward(padded);
+    }
+    const auto out = AtLeastFloat32(dense_out).narrow(2, 0, H).narrow(3, 0, W);
     const auto dense = out.narrow(1, 0, disk::kDescriptorDim);
     const auto found = disk::SelectKeypoints(out.select(1, disk::kDescriptorDim),
                                              options().max_keypoints, options().threshold);

@@ -65,7 +65,10 @@ bool IsFlatRgb(const torch::Tensor& rgb) {
 
 RgbNetworkDetector::RgbNetworkDetector(const DetectorOptions& options, const TensorMap& weights,
                                        const std::string& convert_script)
-    : options_(options), device_(ParseDevice(options.DeviceName())) {
+    : options_(options),
+      device_(ParseDevice(options.DeviceName())),
+      precision_(ParsePrecision(options.precision, "detector.precision")) {
+  CheckPrecision(precision_, device_, "detector.precision");
   SRPOSE_CHECK(!weights.empty(), options.name,
                ": no weights (set detector.weights or --checkpoint to a file from scripts/",
                convert_script, ")");

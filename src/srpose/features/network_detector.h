@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "srpose/core/precision.h"
 #include "srpose/features/detector.h"
 
 namespace srpose {
@@ -41,7 +42,8 @@ class RgbNetworkDetector : public Detector {
   std::string fingerprint() const override { return fingerprint_; }
 
  protected:
-  // Checks that there are weights (naming `convert_script` otherwise) and fingerprints them.
+  // Checks that there are weights (naming `convert_script` otherwise) and the precision
+  // (detector.precision: bf16 needs AVX512_BF16 on the CPU), and fingerprints them.
   RgbNetworkDetector(const DetectorOptions& options, const TensorMap& weights,
                      const std::string& convert_script);
   // images [B, 3, h, w] on device() -> per image keypoints [N, 2] (x, y) in pixels of the
@@ -50,10 +52,14 @@ class RgbNetworkDetector : public Detector {
 
   const DetectorOptions& options() const { return options_; }
   torch::Device device() const { return device_; }
+  // Autocast for the dense network of RunBatch (bf16: the convolutions); the keypoint
+  // selection and sampling after it read float32 (AtLeastFloat32).
+  AutocastState Autocast() const { return AutocastState::For(precision_, device_.type()); }
 
  private:
   DetectorOptions options_;
   torch::Device device_;
+  Precision precision_;
   std::string fingerprint_;
 };
 

@@ -6,6 +6,8 @@
 
 namespace srpose {
 
+bool HasBf16(const std::string& name) { return name == "superpoint" || name == "disk"; }
+
 std::pair<int, int> DetectorOptions::ResizeTarget() const {
   if (resize == "none") return {0, 0};
   int w = 0, h = 0;
@@ -45,8 +47,9 @@ void DetectorOptions::Check() const {
            "must be aliked-n16, aliked-t16, aliked-n16rot or aliked-n32");
   CheckKey(precision == "fp32" || precision == "bf16", "precision", precision,
            "must be fp32 or bf16");
-  CheckKey(precision == "fp32" || name == "superpoint", "precision", precision,
-           "bf16 is implemented for superpoint only (" + name + " runs in fp32)");
+  CheckKey(precision == "fp32" || HasBf16(name), "precision", precision,
+           "bf16 is for superpoint and disk (" + name +
+               " runs in fp32; aliked in bf16 kept only 70% of its keypoints within 1 px)");
   ResizeTarget();
 }
 

@@ -6,6 +6,11 @@
 
 namespace srpose {
 
+// The detectors that run under bf16 autocast with detector.precision bf16: superpoint and
+// disk. The OpenCV ones are fp32 only, and so is aliked: in bf16 its small encoder moved 30%
+// of the keypoints of its fixture by more than a pixel (DISK 3.5%, SuperPoint 3.3%).
+bool HasBf16(const std::string& name);
+
 struct DetectorOptions {
   std::string name = "superpoint";
   // 1024 for training, 2048 for evaluation in the paper.
@@ -30,8 +35,9 @@ struct DetectorOptions {
   std::string trainable = "none";
   // ALIKED variant (the released weight files aliked-t16.pth ... aliked-n32.pth).
   std::string aliked_model = "aliked-n16";
-  // fp32, or bf16 (SuperPoint: its convolutions under autocast, the score softmax, NMS,
-  // top-k and descriptor sampling in float32); core/precision.h.
+  // fp32, or bf16 for superpoint and disk (HasBf16): their convolutions under
+  // autocast; scores, NMS, top-k, normalisation and descriptor sampling in float32
+  // (core/precision.h).
   std::string precision = "fp32";
 
   template <class V>
@@ -51,7 +57,7 @@ struct DetectorOptions {
     v.Choice("aliked_model", aliked_model,
              {"aliked-n16", "aliked-t16", "aliked-n16rot", "aliked-n32"}, "ALIKED variant");
     v.Choice("precision", precision, {"fp32", "bf16"},
-             "fp32, or bf16 (superpoint: convolutions in bfloat16 where the CPU has it)");
+             "fp32, or bf16 (superpoint, disk: convolutions in bfloat16 where the CPU has it)");
   }
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
