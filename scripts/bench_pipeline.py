@@ -59,9 +59,9 @@ def run_json(command):
 
 
 def srpose_bench(args, what, keypoints, extra=()):
-    return run_json([args.srpose, "bench", "--what", what, "--keypoints", str(keypoints),
-                     "--runs", str(args.runs), "--threads", str(args.threads), "--json",
-                     *extra])
+    sized = ["--keypoints", str(keypoints)] if keypoints else []
+    return run_json([args.srpose, "bench", "--what", what, *sized, "--runs", str(args.runs),
+                     "--threads", str(args.threads), "--json", *extra])
 
 
 ROWS = [  # label, bench kind, extra flags
@@ -99,13 +99,14 @@ def main(argv):
                 "decode_ms": released.get("decode", {}).get("median_ms"),
                 "detect_ms": released.get("detect", {}).get("median_ms"),
                 "regress_ms": released.get("regress", {}).get("median_ms"),
+                "found": released.get("found"),
                 "error": released.get("error")}, base))
     raw["sgemm_after"] = srpose_bench(args, "sgemm", 0)
     rates = [raw[s].get("gflops") for s in ("sgemm_before", "sgemm_after")]
     print(f"sgemm 2048: {' / '.join('%.0f' % r if r else '-' for r in rates)} GFLOP/s "
           f"(before / after), {args.threads} threads, {args.runs} runs per row, medians")
     print()
-    print("| pipeline | keypoints | pair ms | decode | detect | regress | vs released |")
+    print("| pipeline | keypoints (found) | pair ms | decode | detect | regress | vs released |")
     print("|---|---|---|---|---|---|---|")
 
     def ms(r, key):
@@ -117,7 +118,9 @@ def main(argv):
             print(f"| {label} | {k} | failed: {r['error']} | | | | |")
             continue
         ratio = f"{r['median_ms'] / base:.2f}x" if base and r.get("median_ms") else "-"
-        print(f"| {label} | {k} | {ms(r, 'median_ms')} | {ms(r, 'decode_ms')} | "
+        found = r.get("found")
+        kp = f"{k} ({'/'.join(str(n) for n in found)})" if found else str(k)
+        print(f"| {label} | {kp} | {ms(r, 'median_ms')} | {ms(r, 'decode_ms')} | "
               f"{ms(r, 'detect_ms')} | {ms(r, 'regress_ms')} | {ratio} |")
     if args.json:
         with open(args.json, "w") as f:

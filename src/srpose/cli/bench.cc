@@ -272,6 +272,7 @@ BenchResult RunPair(BenchContext& c) {
   (*c.json)["detect_ms"] = Median(detect);
   (*c.json)["regress_ms"] = Median(regress);
   (*c.json)["other_ms"] = Median(other);  // input checks, model input, copies
+  (*c.json)["found"] = {runs.front().num_keypoints0, runs.front().num_keypoints1};
   return r;
 }
 

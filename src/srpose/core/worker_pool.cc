@@ -1,5 +1,9 @@
 #include "srpose/core/worker_pool.h"
 
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
+
 #include <dlfcn.h>
 #include <torch/torch.h>
 #include <unistd.h>
@@ -10,6 +14,16 @@ namespace srpose {
 namespace {
 
 using SetIntFn = void (*)(int);
+
+// Subnormal floats as zero, in this thread (x86 MXCSR flush-to-zero and
+// denormals-are-zero). Arithmetic on them goes through microcode assists: RootSIFT
+// features made the fused regressor 1.6x slower at 2048 keypoints; as zeros they change
+// no float32 sum they enter beyond its last bit.
+void FlushSubnormals() {
+#if defined(__SSE__)
+  _mm_setcsr(_mm_getcsr() | 0x8040);
+#endif
+}
 
 }  // namespace
 
@@ -50,6 +64,7 @@ void WorkerPool::Work(int worker, bool serial_ops) {
   }
   std::optional<torch::NoGradGuard> no_grad;
   if (serial_ops) no_grad.emplace();
+  if (serial_ops) FlushSubnormals();
   uint64_t seen = 0;
   std::unique_lock<std::mutex> lock(mutex_);
   while (true) {

@@ -19,8 +19,9 @@ namespace srpose {
 
 class WorkerPool {
  public:
-  // serial_ops: each worker runs LibTorch (OpenMP) single-threaded and without autograd,
-  // for tasks that are themselves the parallel split of one computation.
+  // serial_ops: each worker runs LibTorch (OpenMP) single-threaded, without autograd and
+  // with subnormal floats flushed to zero, for tasks that are themselves the parallel
+  // split of one inference computation (the fused regressor).
   explicit WorkerPool(int workers, bool serial_ops = false);
   ~WorkerPool();
   WorkerPool(const WorkerPool&) = delete;
