@@ -15,11 +15,12 @@ table of medians: pair, decode, detect, regress, and the pair's ratio to the rel
 pipeline at the same keypoint count. Random weights of the released shapes throughout:
 dense networks take the same time whatever their values.
 """
-import argparse
 import json
 import os
 import subprocess
 import sys
+
+from make_reference_fixtures import OneLineParser
 
 PROG = "bench_pipeline"
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -31,7 +32,7 @@ def fail(message):
 
 
 def parse_args(argv):
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.strip().splitlines()[0])
+    p = OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
     p.add_argument("--srpose", default=os.path.join(os.path.dirname(HERE), "build", "srpose"))
     p.add_argument("--released-srpose", help="checkout of frickyinn/SRPose")
     p.add_argument("--released-lightglue", help="checkout of cvg/LightGlue")
@@ -40,6 +41,8 @@ def parse_args(argv):
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", help="also write every row's raw JSON here")
     a = p.parse_args(argv)
+    if a.runs < 1 or a.threads < 1:
+        fail("--runs and --threads must be >= 1")
     if not os.access(a.srpose, os.X_OK):
         fail(f"--srpose {a.srpose}: not an executable (build first: scripts/setup.sh)")
     if bool(a.released_srpose) != bool(a.released_lightglue):

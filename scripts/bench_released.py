@@ -19,7 +19,6 @@ Prints one line per stage (median / min / max ms over --runs, after --warmup unt
 or one JSON object with --json. Runs on Debian's python3 with python3-torch and
 python3-opencv.
 """
-import argparse
 import json
 import os
 import statistics
@@ -33,18 +32,11 @@ PROG = "bench_released"
 
 
 def fail(message):
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    sys.exit(1)
-
-
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f"{PROG}: error: {message} (see --help)", file=sys.stderr)
-        sys.exit(2)
+    released.fail(message, PROG)
 
 
 def parse_args(argv):
-    p = OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
+    p = released.OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
     p.add_argument("--srpose-repo", required=True, help="checkout of frickyinn/SRPose")
     p.add_argument("--lightglue-repo", required=True, help="checkout of cvg/LightGlue")
     p.add_argument("--keypoints", type=int, default=1024, help="keypoints per image (1024)")

@@ -43,14 +43,16 @@ OUTPUTS = ("parity_small.ckpt", "parity_small_io.npz", "superpoint_small_io.npz"
            "superpoint_small_input.png")
 
 
-def fail(message):
-    print(f"{PROG}: error: {message}", file=sys.stderr)
+def fail(message, prog=PROG):
+    print(f"{prog}: error: {message}", file=sys.stderr)
     sys.exit(1)
 
 
 class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line naming the script (its `prog`), exit status 2."""
+
     def error(self, message):
-        print(f"{PROG}: error: {message} (see --help)", file=sys.stderr)
+        print(f"{self.prog}: error: {message} (see --help)", file=sys.stderr)
         sys.exit(2)
 
 

@@ -35,6 +35,9 @@ add_test(NAME Scripts.PaperTablesMatchSource
 add_test(NAME Scripts.OneCycleMatchesPyTorch
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/one_cycle_test.py
           $<TARGET_FILE:srpose>)
+add_test(NAME Scripts.BenchPipeline
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/bench_pipeline_test.py
+          $<TARGET_FILE:srpose>)
 add_test(NAME Scripts.ConvertDetectors
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
