@@ -38,6 +38,9 @@ add_test(NAME Scripts.OneCycleMatchesPyTorch
 add_test(NAME Scripts.BenchPipeline
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/bench_pipeline_test.py
           $<TARGET_FILE:srpose>)
+add_test(NAME Scripts.GpuCheckRunsOnTheCpu
+  COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/gpu_check.sh --device cpu --small
+          --srpose $<TARGET_FILE:srpose>)
 add_test(NAME Scripts.ConvertDetectors
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink

@@ -182,13 +182,16 @@ BenchResult TimeFn(const std::function<void()>& fn, const TimingOptions& timing)
   return r;
 }
 
-// One image through a detector.
+// --batch images (default 1) through one Detect call: one network batch per size.
 BenchResult RunDetector(BenchContext& c, const std::string& name) {
   const auto detector = BenchDetector(c, name);
-  const cv::Mat image = SyntheticPair(0).first;
-  BenchResult r = TimeFn([&] { detector->Detect({image}); }, c.timing);
-  r.flops = DetectorFlops(BenchDetectorOptions(c, name), c.keypoints);
+  const std::vector<cv::Mat> images(c.batch, SyntheticPair(0).first);
+  BenchResult r = TimeFn([&] { detector->Detect(images); }, c.timing);
+  r.flops = DetectorFlops(BenchDetectorOptions(c, name), c.keypoints) * c.batch;
   r.gflops = r.flops / (r.timing.median_ms * 1e6);
+  r.items_per_s = c.batch * 1e3 / r.timing.median_ms;
+  (*c.json)["batch"] = c.batch;
+  (*c.json)["images_per_s"] = r.items_per_s;
   return r;
 }
 
@@ -422,7 +425,9 @@ int RunBench(int argc, char** argv) {
   args.Flag("what", "what to time: " + KindNames())
       .Flag("keypoints", "keypoints per view / image (default 2048; train-step 1024)")
       .Flag("layers", "model layers (default 6, or the config's model.n_layers)")
-      .Flag("batch", "pairs per forward (regressor: 1, train-step: 32)")
+      .Flag("batch",
+            "pairs per forward (regressor: 1, train-step: 32), images per detector call "
+            "(1)")
       .Flag("size", "sgemm: the matrices are size x size (default 2048)")
       .Flag("runs", "timed runs (default 5)")
       .Flag("warmup", "untimed runs before them (default 1)")
