@@ -4,6 +4,7 @@
 #include <torch/torch.h>
 
 #include <chrono>
+#include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "eval/qualitative.h"
@@ -35,14 +36,6 @@ PairResult NewResult(const std::string& method, const PairSample& sample) {
   return r;
 }
 
-cv::Matx33d Matx(const Eigen::Matrix3d& K) {
-  cv::Matx33d out;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) out(i, j) = K(i, j);
-  }
-  return out;
-}
-
 std::vector<cv::Point2f> Points(const Features& f) {
   std::vector<cv::Point2f> out;
   if (f.size() == 0) return out;
@@ -65,7 +58,7 @@ class SrposeMethod : public Method {
     PairResult r = NewResult(name(), sample);
     PairRequest request;
     request.pixels0 = ViewImage(sample.view0), request.pixels1 = ViewImage(sample.view1);
-    request.K0 = Matx(sample.view0.K), request.K1 = Matx(sample.view1.K);
+    request.K0 = ToMatx(sample.view0.K), request.K1 = ToMatx(sample.view1.K);
     if (sample.bbox0 && estimator_->object_task()) {
       const Eigen::Vector4d& b = *sample.bbox0;
       request.box0 = Box{b[0], b[1], b[2], b[3]};
@@ -196,6 +189,12 @@ PairResult RunSafely(Method& method, const PairSample& sample, uint64_t seed, Me
 }
 
 }  // namespace
+
+cv::Matx33d ToMatx(const Eigen::Matrix3d& m) {
+  cv::Matx33d out;
+  cv::eigen2cv(m, out);
+  return out;
+}
 
 cv::Mat ViewImage(const PairView& view) {
   if (!view.image.empty()) return view.image;

@@ -15,14 +15,6 @@
 namespace srpose::eval {
 namespace {
 
-cv::Matx33d Matx(const Eigen::Matrix3d& M) {
-  cv::Matx33d out;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) out(i, j) = M(i, j);
-  }
-  return out;
-}
-
 void Label(cv::Mat* image, const std::string& text) {
   cv::putText(*image, text, {10, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.7, cv::Scalar(0, 0, 0), 4,
               cv::LINE_AA);
@@ -34,7 +26,7 @@ cv::Mat Epipolar(const PairSample& s, const MethodTrace& trace, const Eigen::Mat
                  const Eigen::Vector3d& t) {
   viz::EpipolarScene scene;
   scene.image0 = ViewImage(s.view0), scene.image1 = ViewImage(s.view1);
-  scene.K0 = Matx(s.view0.K), scene.K1 = Matx(s.view1.K), scene.R_0to1 = Matx(R);
+  scene.K0 = ToMatx(s.view0.K), scene.K1 = ToMatx(s.view1.K), scene.R_0to1 = ToMatx(R);
   scene.t_0to1 = cv::Vec3d(t.x(), t.y(), t.z());
   scene.keypoints0 = trace.keypoints0, scene.keypoints1 = trace.keypoints1;
   if (s.bbox0) scene.box0 = cv::Vec4d((*s.bbox0)[0], (*s.bbox0)[1], (*s.bbox0)[2], (*s.bbox0)[3]);

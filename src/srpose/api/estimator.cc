@@ -1,7 +1,7 @@
 // PoseEstimator: checkpoint + detector loaded once; detection, input checks and the SRPose
-// forward pass per call (see srpose/srpose.h for the contract). Estimate, EstimateBatch
-// and eval's SRPose all go through RunBatch: images read and detected once each (ahead of
-// the regressor on a loader thread), then one forward per pair.
+// forward pass per call (see srpose/srpose.h for the contract). Estimate and eval's SRPose
+// go through EstimateBatch: images read and detected once each (ahead of the regressor on
+// a loader thread), then one forward per pair.
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
@@ -97,7 +97,7 @@ struct ImageSlot {
   std::string path;  // the file to read, or "" for given (maybe empty) pixels
   cv::Mat pixels;
   std::string label;  // names the image in messages
-  size_t first_pair = 0, last_pair = 0;
+  size_t last_pair = 0;
   Features features;
   double decode_ms = 0, detect_ms = 0;
   std::exception_ptr error;
@@ -106,6 +106,7 @@ struct ImageSlot {
 struct BatchPlan {
   std::vector<ImageSlot> images;
   std::vector<std::array<size_t, 2>> pair_images;  // slots of each pair's two views
+  std::vector<std::vector<size_t>> new_images;     // the slots each pair is first to need
 };
 
 // Distinct images in order of first use: a file path, or the key of given pixels; given
@@ -116,6 +117,7 @@ BatchPlan PlanBatch(const std::vector<PairRequest>& pairs) {
   for (size_t i = 0; i < pairs.size(); ++i) {
     const PairRequest& p = pairs[i];
     std::array<size_t, 2> slots{};
+    plan.new_images.emplace_back();
     for (int v = 0; v < 2; ++v) {
       const std::string& key = v == 0 ? p.image0 : p.image1;
       const cv::Mat& pixels = v == 0 ? p.pixels0 : p.pixels1;
@@ -127,8 +129,8 @@ BatchPlan PlanBatch(const std::vector<PairRequest>& pairs) {
         slot.path = pixels.empty() ? key : "";  // no pixels and no path: CheckImage says so
         slot.pixels = pixels;
         slot.label = key.empty() ? internal::Concat("image ", v) : key;
-        slot.first_pair = i;
         slots[v] = plan.images.size();
+        plan.new_images.back().push_back(slots[v]);
         if (!key.empty()) by_key.emplace(key, slots[v]);
         plan.images.push_back(std::move(slot));
       }
@@ -194,12 +196,7 @@ class ImageLoader {
 
  private:
   void LoadPair(size_t p) {
-    for (size_t s : plan_->pair_images[p]) {
-      if (plan_->images[s].first_pair == p && !loaded_slot_[s]) {
-        LoadSlot(detector_, device_, &plan_->images[s]);
-        loaded_slot_[s] = true;
-      }
-    }
+    for (size_t s : plan_->new_images[p]) LoadSlot(detector_, device_, &plan_->images[s]);
   }
   void Run() {
     at::init_num_threads();  // this thread's OpenMP team: the size the caller set
@@ -222,7 +219,6 @@ class ImageLoader {
   const Detector& detector_;
   torch::Device device_;
   size_t lookahead_;
-  std::vector<bool> loaded_slot_ = std::vector<bool>(plan_->images.size(), false);
   std::mutex mutex_;
   std::condition_variable changed_;
   size_t loaded_ = 0, done_ = 0;  // pairs loaded / regressed
@@ -248,8 +244,8 @@ struct PoseEstimator::Impl {
   PoseResult Regress(const Features& f0, const Features& f1, const cv::Matx33d& K0,
                      const cv::Matx33d& K1, const std::optional<Box>& box0,
                      bool attention = false) const;
-  PoseResult RunPair(const PairRequest& request, const ImageSlot& a, const ImageSlot& b,
-                     size_t index, const BatchOptions& options) const;
+  PoseResult RunPair(const PairRequest& request, const BatchPlan& plan, size_t index,
+                     const BatchOptions& options) const;
   void CheckCall(const cv::Matx33d& K0, const cv::Matx33d& K1, const std::optional<Box>& box0,
                  const cv::Size& size0) const {
     geometry::CheckIntrinsics(ToEigen(K0), "K0");
@@ -331,9 +327,10 @@ PoseEstimator::~PoseEstimator() = default;
 PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
 PoseEstimator& PoseEstimator::operator=(PoseEstimator&&) noexcept = default;
 
-PoseResult PoseEstimator::Impl::RunPair(const PairRequest& request, const ImageSlot& a,
-                                        const ImageSlot& b, size_t index,
-                                        const BatchOptions& options) const {
+PoseResult PoseEstimator::Impl::RunPair(const PairRequest& request, const BatchPlan& plan,
+                                        size_t index, const BatchOptions& options) const {
+  const ImageSlot& a = plan.images[plan.pair_images[index][0]];
+  const ImageSlot& b = plan.images[plan.pair_images[index][1]];
   PoseResult r;
   try {
     for (const ImageSlot* slot : {&a, &b}) {
@@ -348,10 +345,9 @@ PoseResult PoseEstimator::Impl::RunPair(const PairRequest& request, const ImageS
     r.refused = true;
     r.reason = message;
   }
-  for (const ImageSlot* slot : {&a, &b}) {
-    if (slot->first_pair != index || (slot == &b && &a == &b)) continue;
-    r.decode_ms += slot->decode_ms;
-    r.detect_ms += slot->detect_ms;
+  for (size_t s : plan.new_images[index]) {
+    r.decode_ms += plan.images[s].decode_ms;
+    r.detect_ms += plan.images[s].detect_ms;
   }
   return r;
 }
@@ -379,8 +375,7 @@ std::vector<PoseResult> PoseEstimator::EstimateBatch(
   results.reserve(pairs.size());
   for (size_t i = 0; i < pairs.size(); ++i) {
     loader.WaitFor(i);
-    const auto& [s0, s1] = plan.pair_images[i];
-    results.push_back(impl_->RunPair(pairs[i], plan.images[s0], plan.images[s1], i, options));
+    results.push_back(impl_->RunPair(pairs[i], plan, i, options));
     loader.Done(i);
     if (on_result) on_result(i, results.back());
   }

@@ -34,6 +34,7 @@
 #include "srpose/features/disk.h"
 #include "srpose/features/superpoint.h"
 #include "srpose/geometry/camera.h"
+#include "srpose/metrics/statistics.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
 #include "srpose/srpose.h"
@@ -202,11 +203,10 @@ PoseEstimator BenchEstimator(const BenchContext& c, const std::string& name) {
   Checkpoint ck;
   ck.features = name;
   ck.model = c.model;
-  ck.model.descriptor_dim =
-      MakeDetector(detector, DetectorWeights(detector, c.args.Get("checkpoint")))->descriptor_dim();
+  ck.model.descriptor_dim = detector.DescriptorDim();
+  ck.extractor_state = DetectorWeights(detector, c.args.Get("checkpoint"));
   torch::manual_seed(0);
   ck.model_state = StateDict(*SRPose(ck.model, ck.model.descriptor_dim));
-  ck.extractor_state = DetectorWeights(detector, c.args.Get("checkpoint"));
   (*c.json)["detector"] = name;
   (*c.json)["image"] = "640x480 jpg";
   (*c.json)["precision"] = detector.precision;
@@ -238,11 +238,6 @@ std::string BenchTempDir(const std::string& what) {
       .string();
 }
 
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
-
 // Two JPEG files to a pose through PoseEstimator::EstimateBatch (the path of `infer` and
 // eval): the median of each stage over the timed runs, and what the stages leave out.
 BenchResult RunPair(BenchContext& c) {
@@ -271,10 +266,11 @@ BenchResult RunPair(BenchContext& c) {
     regress.push_back(runs[i].regress_ms);
     other.push_back(r.timing.ms[i] - decode[i] - detect[i] - regress[i]);
   }
-  (*c.json)["decode_ms"] = Median(decode);
-  (*c.json)["detect_ms"] = Median(detect);
-  (*c.json)["regress_ms"] = Median(regress);
-  (*c.json)["other_ms"] = Median(other);  // input checks, model input, copies
+  // Medians as median_ms takes them (numpy's: the mean of the two middle runs).
+  (*c.json)["decode_ms"] = metrics::NumpyMedian(decode);
+  (*c.json)["detect_ms"] = metrics::NumpyMedian(detect);
+  (*c.json)["regress_ms"] = metrics::NumpyMedian(regress);
+  (*c.json)["other_ms"] = metrics::NumpyMedian(other);  // input checks, model input, copies
   (*c.json)["found"] = {runs.front().num_keypoints0, runs.front().num_keypoints1};
   return r;
 }
@@ -326,9 +322,7 @@ BenchResult RunRender(BenchContext& c) {
 // The feature cache: a hit (read back from disk) against the miss that computed it.
 BenchResult RunCache(BenchContext& c) {
   const auto detector = BenchDetector(c, c.config.detector.name);
-  const std::string dir = (std::filesystem::temp_directory_path() /
-                           ("srpose_bench_cache_" + std::to_string(::getpid())))
-                              .string();
+  const std::string dir = BenchTempDir("cache");
   std::filesystem::create_directories(dir);
   const std::string image = dir + "/image.png";
   SRPOSE_CHECK(cv::imwrite(image, SyntheticPair(0).first), image, ": cannot write");

@@ -304,9 +304,8 @@ int InferPairs(const Args& args, const CommonFlags& flags, const Checkpoint& che
     }
   }
   SRPOSE_CHECK(!lines.empty() || !skipped.empty(), file, ": no pairs");
-  EnsureWritableDir(std::filesystem::path(out_path).parent_path().empty()
-                        ? "."
-                        : std::filesystem::path(out_path).parent_path().string());
+  const std::filesystem::path out_dir = std::filesystem::path(out_path).parent_path();
+  EnsureWritableDir(out_dir.empty() ? "." : out_dir.string());
   const PoseEstimator estimator = ServingEstimator(args, flags, checkpoint);
   std::vector<PairRequest> requests;
   for (const auto& p : lines) requests.push_back(p.request);
