@@ -5,6 +5,7 @@
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "srpose/core/error.h"
 
@@ -28,35 +29,66 @@ void MotionBlur(cv::Mat* image, std::mt19937_64* rng) {
   cv::filter2D(*image, *image, -1, kernel);
 }
 
-void Brightness(cv::Mat* f, double factor) { *f *= factor; }
+// The transforms below run on bands of rows with buffers of one band: whole-image float
+// temporaries (15 MB each at 1296 x 968) made the loader page-fault and miss the cache more
+// than it computed.
+constexpr int kBandRows = 16;
 
-void Contrast(cv::Mat* f, double factor) {
-  cv::Mat gray;
-  cv::cvtColor(*f, gray, cv::COLOR_BGR2GRAY);
-  const double mean = cv::mean(gray)[0];
-  *f = (*f - cv::Scalar::all(mean)) * factor + cv::Scalar::all(mean);
+template <class F>
+void ForBands(const cv::Mat& image, F&& f) {
+  for (int r = 0; r < image.rows; r += kBandRows) {
+    f(image.rowRange(r, std::min(image.rows, r + kBandRows)));
+  }
 }
 
+void Brightness(cv::Mat* f, double factor) { f->convertTo(*f, -1, factor); }
+
+// (f - mean) * factor + mean with the mean of the gray image.
+void Contrast(cv::Mat* f, double factor) {
+  cv::Mat gray;
+  double sum = 0;
+  ForBands(*f, [&](const cv::Mat& band) {
+    cv::cvtColor(band, gray, cv::COLOR_BGR2GRAY);
+    sum += cv::sum(gray)[0];
+  });
+  const double mean = sum / static_cast<double>(f->total());
+  f->convertTo(*f, -1, factor, mean * (1 - factor));
+}
+
+// gray + (f - gray) * factor.
 void Saturation(cv::Mat* f, double factor) {
   cv::Mat gray, gray3;
-  cv::cvtColor(*f, gray, cv::COLOR_BGR2GRAY);
-  cv::cvtColor(gray, gray3, cv::COLOR_GRAY2BGR);
-  *f = gray3 + (*f - gray3) * factor;
+  ForBands(*f, [&](cv::Mat band) {
+    cv::cvtColor(band, gray, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(gray, gray3, cv::COLOR_GRAY2BGR);
+    cv::addWeighted(band, factor, gray3, 1 - factor, 0, band);
+  });
+}
+
+// An angle in degrees brought into [0, 360) (the shifts are far below a turn, so a
+// compare and an add replace fmod, which dominated the per-pixel loops).
+float WrapDegrees(float h) {
+  if (h < 0) h += 360.0f;
+  if (h >= 360.0f) h -= 360.0f;
+  return h;
 }
 
 // shift in fractions of the hue circle.
 void Hue(cv::Mat* f, double shift) {
+  const auto degrees = static_cast<float>(shift * 360.0);
   cv::Mat clipped, hsv;
-  cv::max(cv::min(*f, 255.0), 0.0, clipped);
-  cv::cvtColor(clipped / 255.0, hsv, cv::COLOR_BGR2HSV);  // float: H in degrees
-  for (int r = 0; r < hsv.rows; ++r) {
-    auto* row = hsv.ptr<cv::Vec3f>(r);
-    for (int c = 0; c < hsv.cols; ++c) {
-      row[c][0] = static_cast<float>(std::fmod(row[c][0] + shift * 360.0 + 360.0, 360.0));
+  ForBands(*f, [&](cv::Mat band) {
+    cv::min(band, 255.0, clipped);
+    cv::max(clipped, 0.0, clipped);
+    clipped.convertTo(clipped, -1, 1.0 / 255.0);
+    cv::cvtColor(clipped, hsv, cv::COLOR_BGR2HSV);  // float: H in degrees
+    for (int r = 0; r < hsv.rows; ++r) {
+      auto* row = hsv.ptr<cv::Vec3f>(r);
+      for (int c = 0; c < hsv.cols; ++c) row[c][0] = WrapDegrees(row[c][0] + degrees);
     }
-  }
-  cv::cvtColor(hsv, *f, cv::COLOR_HSV2BGR);
-  *f *= 255.0;
+    cv::cvtColor(hsv, clipped, cv::COLOR_HSV2BGR);
+    clipped.convertTo(band, -1, 255.0);
+  });
 }
 
 void ColorJitter(cv::Mat* image, std::mt19937_64* rng) {
@@ -82,25 +114,85 @@ void Jpeg(cv::Mat* image, std::mt19937_64* rng) {
   *image = cv::imdecode(bytes, cv::IMREAD_COLOR);
 }
 
-void IsoNoise(cv::Mat* image, std::mt19937_64* rng) {
-  const double color_shift = Uniform(rng, 0.01, 0.05), intensity = Uniform(rng, 0.1, 0.5);
-  cv::Mat f, hls;
-  image->convertTo(f, CV_32FC3, 1.0 / 255.0);
-  cv::cvtColor(f, hls, cv::COLOR_BGR2HLS);  // H degrees, L and S in [0, 1]
-  cv::Scalar mean, stddev;
-  cv::meanStdDev(hls, mean, stddev);
-  const double lambda = std::max(stddev[1] * 255.0 * intensity, 1e-6);
-  std::poisson_distribution<int> luminance(lambda);
-  std::normal_distribution<double> hue(0.0, color_shift * 360.0 * intensity);
-  for (int r = 0; r < hls.rows; ++r) {
-    auto* row = hls.ptr<cv::Vec3f>(r);
-    for (int c = 0; c < hls.cols; ++c) {
-      row[c][0] = static_cast<float>(std::fmod(row[c][0] + hue(*rng) + 720.0, 360.0));
-      row[c][1] += static_cast<float>(luminance(*rng) / 255.0 * (1.0 - row[c][1]));
+// Exact Poisson(lambda) draws by the inverse CDF from uniforms in [0, 1): the CDF up to
+// where its tail is below 1e-12, and a guide table (the first k whose CDF reaches j / M)
+// from which a draw is usually found in one compare.
+class PoissonSampler {
+ public:
+  explicit PoissonSampler(double lambda) {
+    double p = std::exp(-lambda), sum = 0;
+    for (int k = 0; sum < 1 - 1e-12 && k < lambda + 40 * std::sqrt(lambda) + 40; ++k) {
+      sum += p;
+      cdf_.push_back(sum);
+      p *= lambda / (k + 1);
+    }
+    cdf_.back() = 1.0;  // the truncated tail goes to the last value
+    guide_.resize(kGuide);
+    size_t k = 0;
+    for (int j = 0; j < kGuide; ++j) {
+      while (cdf_[k] < static_cast<double>(j) / kGuide) ++k;
+      guide_[j] = static_cast<uint32_t>(k);
     }
   }
-  cv::cvtColor(hls, f, cv::COLOR_HLS2BGR);
-  f.convertTo(*image, CV_8UC3, 255.0);
+  int Draw(double u) const {
+    size_t k = guide_[static_cast<size_t>(u * kGuide)];
+    while (cdf_[k] <= u) ++k;  // smallest k with u < CDF(k)
+    return static_cast<int>(k);
+  }
+
+ private:
+  static constexpr int kGuide = 1024;
+  std::vector<double> cdf_;
+  std::vector<uint32_t> guide_;
+};
+
+// The population standard deviation of HLS lightness, (max + min) / 2 of B, G, R in [0, 1],
+// in exact integer sums.
+double LightnessStd(const cv::Mat& bgr) {
+  int64_t sum = 0, squares = 0;
+  for (int r = 0; r < bgr.rows; ++r) {
+    const auto* row = bgr.ptr<cv::Vec3b>(r);
+    for (int c = 0; c < bgr.cols; ++c) {
+      const int v = std::max({row[c][0], row[c][1], row[c][2]}) +
+                    std::min({row[c][0], row[c][1], row[c][2]});  // 2 * 255 * L
+      sum += v;
+      squares += v * v;
+    }
+  }
+  const double n = static_cast<double>(bgr.total()), mean = sum / n;
+  return std::sqrt(std::max(0.0, squares / n - mean * mean)) / 510.0;
+}
+
+// Per pixel: hue += N(0, color_shift * 360 * intensity) degrees, lightness L += k / 255 *
+// (1 - L) with k ~ Poisson(std(L) * 255 * intensity). The draws come from a generator
+// seeded by `rng` (so the same seed gives the same noise): OpenCV's vectorised fills and
+// the Poisson inverse CDF, where one std:: distribution call per pixel was 0.2 s on a
+// 1296 x 968 image.
+void IsoNoise(cv::Mat* image, std::mt19937_64* rng) {
+  const double color_shift = Uniform(rng, 0.01, 0.05), intensity = Uniform(rng, 0.1, 0.5);
+  const PoissonSampler luminance(std::max(LightnessStd(*image) * 255.0 * intensity, 1e-6));
+  const double sigma = color_shift * 360.0 * intensity;
+  cv::RNG noise(static_cast<uint64_t>((*rng)()));
+  cv::Mat f, hls, hue, uniform;
+  ForBands(*image, [&](cv::Mat band) {
+    band.convertTo(f, CV_32FC3, 1.0 / 255.0);
+    cv::cvtColor(f, hls, cv::COLOR_BGR2HLS);  // H degrees, L and S in [0, 1]
+    hue.create(band.size(), CV_32F);
+    uniform.create(band.size(), CV_64F);
+    noise.fill(hue, cv::RNG::NORMAL, 0.0, sigma);
+    noise.fill(uniform, cv::RNG::UNIFORM, 0.0, 1.0);
+    for (int r = 0; r < hls.rows; ++r) {
+      auto* row = hls.ptr<cv::Vec3f>(r);
+      const float* h = hue.ptr<float>(r);
+      const double* u = uniform.ptr<double>(r);
+      for (int c = 0; c < hls.cols; ++c) {
+        row[c][0] = WrapDegrees(row[c][0] + h[c]);
+        row[c][1] += static_cast<float>(luminance.Draw(u[c]) / 255.0 * (1.0 - row[c][1]));
+      }
+    }
+    cv::cvtColor(hls, f, cv::COLOR_HLS2BGR);
+    f.convertTo(band, CV_8UC3, 255.0);
+  });
 }
 
 void ToGray(cv::Mat* image) {

@@ -1,11 +1,10 @@
 #include "train/feature_source.h"
 
 #include <array>
-#include <atomic>
-#include <exception>
+#include <map>
+#include <memory>
 #include <mutex>
 #include <random>
-#include <thread>
 
 namespace srpose {
 
@@ -22,8 +21,6 @@ PairFeatures SyntheticKeypointSource::Get(size_t index) const {
   return MakeSyntheticKeypointPair(options_, split_, index);
 }
 
-namespace {}  // namespace
-
 std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
                                      const std::vector<size_t>& indices, WorkerPool* workers) {
   std::vector<PairFeatures> out(indices.size());
@@ -35,10 +32,6 @@ std::vector<PairFeatures> FeatureSource::GetBatch(const std::vector<size_t>& ind
                                                   WorkerPool* workers) const {
   return FetchPairs(*this, indices, workers);
 }
-
-}  // namespace srpose
-
-namespace srpose {
 
 namespace {
 
@@ -137,17 +130,17 @@ EndToEndFeatureSource::LoadedPair EndToEndFeatureSource::Load(size_t index) cons
   return pair;
 }
 
-std::vector<PairFeatures> EndToEndFeatureSource::GetBatch(const std::vector<size_t>& indices,
-                                                          WorkerPool* workers) const {
+EndToEndFeatureSource::Prepared EndToEndFeatureSource::Prepare(const std::vector<size_t>& indices,
+                                                               WorkerPool* workers,
+                                                               bool pin) const {
   std::vector<LoadedPair> pairs(indices.size());
   ParallelFor(workers, indices.size(), [&](size_t i) { pairs[i] = Load(indices[i]); });
-  // One SuperPoint forward per detection size; slot = 2 * pair + view.
   std::map<std::pair<int, int>, std::vector<size_t>> by_size;
   for (size_t slot = 0; slot < 2 * pairs.size(); ++slot) {
     const cv::Mat& gray = pairs[slot / 2].gray[slot % 2];
     by_size[{gray.cols, gray.rows}].push_back(slot);
   }
-  std::vector<Features> found(2 * pairs.size());
+  auto batch = std::make_shared<LoadedBatch>();
   for (const auto& [size, slots] : by_size) {
     std::vector<cv::Mat> gray;
     std::vector<cv::Size> originals;
@@ -155,15 +148,26 @@ std::vector<PairFeatures> EndToEndFeatureSource::GetBatch(const std::vector<size
       gray.push_back(pairs[slot / 2].gray[slot % 2]);
       originals.push_back(pairs[slot / 2].original[slot % 2]);
     }
-    std::vector<Features> f = detector_.Detect(gray, originals);
-    for (size_t k = 0; k < slots.size(); ++k) found[slots[k]] = std::move(f[k]);
+    batch->stacks.push_back(TrainableSuperPoint::StackImages(gray, originals, pin));
+    batch->slots.push_back(slots);
+  }
+  for (LoadedPair& pair : pairs) batch->samples.push_back(std::move(pair.sample));
+  return {{}, [this, batch] { return Detect(*batch); }};
+}
+
+// One SuperPoint forward per detection size.
+std::vector<PairFeatures> EndToEndFeatureSource::Detect(const LoadedBatch& batch) const {
+  std::vector<Features> found(2 * batch.samples.size());
+  for (size_t s = 0; s < batch.stacks.size(); ++s) {
+    std::vector<Features> f = detector_.Detect(batch.stacks[s]);
+    for (size_t k = 0; k < f.size(); ++k) found[batch.slots[s][k]] = std::move(f[k]);
   }
   std::vector<PairFeatures> out;
-  for (size_t i = 0; i < pairs.size(); ++i) {
+  for (size_t i = 0; i < batch.samples.size(); ++i) {
     const Features &f0 = found[2 * i], &f1 = found[2 * i + 1];
-    SRPOSE_CHECK(f0.size() > 0 && f1.size() > 0, "pair ", pairs[i].sample.id,
+    SRPOSE_CHECK(f0.size() > 0 && f1.size() > 0, "pair ", batch.samples[i].id,
                  ": the detector found no keypoints in view ", f0.size() == 0 ? 0 : 1);
-    out.push_back(MakePairFeatures(pairs[i].sample, f0.keypoints, f0.descriptors, f1.keypoints,
+    out.push_back(MakePairFeatures(batch.samples[i], f0.keypoints, f0.descriptors, f1.keypoints,
                                    f1.descriptors));
   }
   return out;

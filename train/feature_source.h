@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -29,6 +30,18 @@ class FeatureSource {
   // Pairs `indices` in order, fetched on `workers` (default: Get per pair; null: inline).
   virtual std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
                                              WorkerPool* workers) const;
+  // GetBatch in two halves, so that a trainer can run the first ahead of the step: the
+  // loading half does all that does not depend on trained weights (`pin`: its tensors in
+  // pinned memory, for asynchronous copies to a GPU); `finish`, when set, is the rest
+  // (detection by a detector the step trains). Default: everything in the loading half.
+  struct Prepared {
+    std::vector<PairFeatures> features;
+    std::function<std::vector<PairFeatures>()> finish;
+  };
+  virtual Prepared Prepare(const std::vector<size_t>& indices, WorkerPool* workers,
+                           bool /*pin*/) const {
+    return {GetBatch(indices, workers), {}};
+  }
   // Called by the trainer before each epoch: pairs marked for augmentation get that epoch's
   // pixels from then on (sources of images; the others have nothing to augment).
   virtual void StartEpoch(uint64_t /*seed*/, int64_t /*epoch*/) const {}
@@ -129,7 +142,13 @@ class EndToEndFeatureSource : public FeatureSource {
   size_t Size() const override { return dataset_->Size(); }
   PairFeatures Get(size_t index) const override { return GetBatch({index}, nullptr).front(); }
   std::vector<PairFeatures> GetBatch(const std::vector<size_t>& indices,
-                                     WorkerPool* workers) const override;
+                                     WorkerPool* workers) const override {
+    return Prepare(indices, workers, /*pin=*/false).finish();
+  }
+  // Loading: each pair's images read (or rendered, augmented), checked, resized to the
+  // detection frame and stacked per size; finish: SuperPoint on the stacks.
+  Prepared Prepare(const std::vector<size_t>& indices, WorkerPool* workers,
+                   bool pin) const override;
   std::vector<std::pair<size_t, size_t>> Subsets() const override { return dataset_->Subsets(); }
   int SamplesPerSubset() const override { return samples_per_subset_; }
   int descriptor_dim() const override { return superpoint::kDescriptorDim; }
@@ -142,6 +161,13 @@ class EndToEndFeatureSource : public FeatureSource {
     cv::Size original[2];
   };
   LoadedPair Load(size_t index) const;
+  // A batch's images stacked per detection size; slot = 2 * pair + view.
+  struct LoadedBatch {
+    std::vector<PairSample> samples;
+    std::vector<TrainableSuperPoint::Stack> stacks;
+    std::vector<std::vector<size_t>> slots;  // of each stack's images
+  };
+  std::vector<PairFeatures> Detect(const LoadedBatch& batch) const;
 
   std::unique_ptr<PairDataset> dataset_;
   const TrainableSuperPoint& detector_;

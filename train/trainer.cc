@@ -127,15 +127,6 @@ struct Accumulator {
   }
 };
 
-// trainer.workers, 0 = the cores shared by the processes on this machine (torchrun's
-// LOCAL_WORLD_SIZE).
-int LoaderThreads(int workers) {
-  if (workers > 0) return workers;
-  const char* local = std::getenv("LOCAL_WORLD_SIZE");
-  const int processes = local ? std::max(1, std::atoi(local)) : 1;
-  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / processes);
-}
-
 std::string Fmt(double v) {
   std::ostringstream s;
   s.precision(6);
@@ -156,8 +147,7 @@ class Run {
                  static_cast<uint64_t>(setup.trainer.seed)),
         loader_(LoaderThreads(setup.trainer.workers)) {
     CheckPrecision(precision_, device_, "trainer.precision");
-    // A trainable detector's forward needs the weights the running step changes.
-    prefetch_ = setup.trainer.prefetch && !setup.detector;
+    prefetch_ = setup.trainer.prefetch;
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
     rank_ = s_.distributed ? s_.distributed->rank() : 0;
     const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
@@ -312,26 +302,38 @@ class Run {
 
   using Shard = std::shared_ptr<const std::vector<size_t>>;
 
-  // Batch `in_epoch` of the epoch's shard, read, collated and on the device.
-  PairBatch LoadBatch(const std::vector<size_t>& shard, int64_t in_epoch) {
+  // A batch as its loading half leaves it: collated and on the device, or (a detector the
+  // step trains) the call that finishes it.
+  struct LoadedBatch {
+    PairBatch batch;
+    std::function<std::vector<PairFeatures>()> finish;
+  };
+
+  // The loading half of batch `in_epoch` of the epoch's shard (FeatureSource::Prepare).
+  LoadedBatch LoadBatch(const std::vector<size_t>& shard, int64_t in_epoch) {
     std::vector<size_t> indices;
     const int64_t B = s_.trainer.batch_size;
     for (int64_t k = 0; k < B; ++k) indices.push_back(shard[(in_epoch * B + k) % shard.size()]);
-    return ToDevice(Collate(s_.train->GetBatch(indices, &loader_)), device_);
+    FeatureSource::Prepared prepared = s_.train->Prepare(indices, &loader_, device_.is_cuda());
+    if (prepared.finish) return {PairBatch{}, std::move(prepared.finish)};
+    return {ToDevice(Collate(std::move(prepared.features)), device_), {}};
   }
 
-  // Step `in_epoch`'s batch (prefetched during the previous step when it could be), and
-  // the next one of the epoch started on a background thread. Sources give the same
-  // features for an index on any thread, so the batches are those of loading in line.
+  // Step `in_epoch`'s batch (loaded during the previous step when it could be), and the
+  // loading half of the next one of the epoch started on a background thread. Sources give
+  // the same features for an index on any thread, and the half that runs ahead never reads
+  // trained weights, so the batches are those of loading in line.
   PairBatch NextBatch(const Shard& shard, int64_t in_epoch) {
-    PairBatch batch = pending_.valid() && pending_step_ == in_epoch ? pending_.get()
-                                                                    : LoadBatch(*shard, in_epoch);
+    LoadedBatch loaded = pending_.valid() && pending_step_ == in_epoch
+                             ? pending_.get()
+                             : LoadBatch(*shard, in_epoch);
     if (prefetch_ && in_epoch + 1 < steps_per_epoch_) {
       pending_step_ = in_epoch + 1;
       pending_ = std::async(std::launch::async,
                             [this, shard, in_epoch] { return LoadBatch(*shard, in_epoch + 1); });
     }
-    return batch;
+    if (!loaded.finish) return std::move(loaded.batch);
+    return ToDevice(Collate(loaded.finish()), device_);
   }
 
   PoseOutput Forward(const PoseInput& input) {
@@ -527,8 +529,8 @@ class Run {
   int64_t steps_per_epoch_ = 1, total_steps_ = 1, step_ = 0;
   double lr_ = 0, last_loss_ = 0, best_auc20_ = -1;
   MetricsLog metrics_;
-  WorkerPool loader_;               // fetches the pairs of a batch (trainer.workers)
-  std::future<PairBatch> pending_;  // the next batch, loading (joined before what it uses)
+  WorkerPool loader_;                 // fetches the pairs of a batch (trainer.workers)
+  std::future<LoadedBatch> pending_;  // the next batch, loading (joined before what it uses)
   int64_t pending_step_ = -1;
   std::string last_checkpoint_;
 };
@@ -566,6 +568,13 @@ std::string Run::WriteCurves() {
 }
 
 }  // namespace
+
+int LoaderThreads(int workers) {
+  if (workers > 0) return workers;
+  const char* local = std::getenv("LOCAL_WORLD_SIZE");
+  const int processes = local ? std::max(1, std::atoi(local)) : 1;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / processes);
+}
 
 TrainResult Train(const TrainSetup& setup) {
   SRPOSE_CHECK(setup.train && setup.train->Size() > 0, "training: the train split is empty");

@@ -59,6 +59,10 @@ class DivergedError : public Error {
 
 TrainResult Train(const TrainSetup& setup);
 
+// The trainer's loading threads for trainer.workers: `workers`, or for 0 the cores shared
+// by the processes on this machine (torchrun's LOCAL_WORLD_SIZE).
+int LoaderThreads(int workers);
+
 // Validation numbers of a model on a feature source (error path (a) of docs/DATA.md 9.1).
 struct ValidationResult {
   double loss = 0, auc5 = 0, auc10 = 0, auc20 = 0;

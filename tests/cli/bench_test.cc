@@ -11,6 +11,7 @@
 #include "srpose/core/precision.h"
 #include "srpose/features/aliked.h"
 #include "srpose/features/disk.h"
+#include "testing/dataset_fixtures.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -157,6 +158,38 @@ TEST(BenchCli, PairSplitsItsTimeForEveryDetectorAndPairsTimesASequence) {
     EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --runs 1 " + std::string(flags),
                                   &out),
               2)
+        << flags << ": " << out;
+  }
+}
+
+// The loading half of an end-to-end batch: a generated map-free scene of JPEG files by
+// default, the config's dataset when it has image files; pairs/s per worker.
+TEST(BenchCli, LoaderTimesTheImagePathPerWorker) {
+  const auto j = Bench("--what loader --image-size 160x120 --batch 4 --workers 2 --runs 2");
+  ExpectTimingFields(j, 2);
+  EXPECT_EQ(j["data"], "generated mapfree scene");
+  EXPECT_EQ(j["image"], "160x120 jpg");
+  EXPECT_EQ(j["resize"], "640x480");
+  EXPECT_EQ(j["augment"], true);
+  EXPECT_EQ(j["batch"], 4);
+  EXPECT_EQ(j["workers"], 2);
+  EXPECT_EQ(j["pin_memory"], false);
+  EXPECT_NEAR(j["pairs_per_s"].get<double>(), 4e3 / j["median_ms"].get<double>(), 1e-9);
+  EXPECT_NEAR(j["pairs_per_s_per_worker"].get<double>(), j["pairs_per_s"].get<double>() / 2, 1e-9);
+  EXPECT_NEAR(j["pairs_per_cpu_s"].get<double>(), 4e3 / j["cpu_median_ms"].get<double>(), 1e-9);
+  const std::string root = testing::WriteMatterportPairs(testing::TempDir(), 3);
+  const auto matterport = Bench(
+      "--what loader --batch 2 --workers 1 --runs 1 --set data.name=matterport data.root=" + root);
+  EXPECT_EQ(matterport["data"], "matterport");
+  EXPECT_FALSE(matterport.contains("image"));
+  EXPECT_EQ(matterport["workers"], 1);
+  std::string out;
+  for (const std::string& flags : std::vector<std::string>{
+           "--what loader --workers 0", "--what loader --image-size 8x8",
+           "--what loader --image-size 640", "--what pair --workers 2",
+           "--what regressor --image-size 64x64",
+           "--what loader --image-size 64x64 --set data.name=matterport data.root=" + root}) {
+    EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --runs 1 " + flags, &out), 2)
         << flags << ": " << out;
   }
 }

@@ -89,6 +89,33 @@ TEST(Augment, EachTransformDoesWhatItSays) {
   }
 }
 
+// ISO noise on a gray picture (saturation 0: the hue noise changes nothing, gray stays gray):
+// a pixel of lightness L rises by k / 255 * (1 - L) with k ~ Poisson(std(L) * 255 *
+// intensity), intensity in [0.1, 0.5]; a Poisson's variance equals its mean.
+TEST(Augment, IsoNoiseLightnessNoiseIsPoisson) {
+  cv::Mat image(120, 160, CV_8UC3, cv::Scalar::all(200));
+  image.colRange(0, 80).setTo(cv::Scalar::all(50));  // std(L) = 75 / 255
+  for (uint64_t seed : {11, 12, 13}) {
+    cv::Mat noisy = image.clone();
+    std::mt19937_64 rng(seed);
+    AugmentImage(&noisy, &rng, Only(&AugmentOptions::iso_noise));
+    double sum = 0, squares = 0;
+    for (int r = 0; r < noisy.rows; ++r) {
+      for (int c = 0; c < 80; ++c) {
+        const cv::Vec3b v = noisy.at<cv::Vec3b>(r, c);
+        ASSERT_TRUE(v[0] == v[1] && v[1] == v[2]) << r << " " << c;
+        const double k = (v[0] - 50) / (1 - 50 / 255.0);
+        sum += k;
+        squares += k * k;
+      }
+    }
+    const double n = 120 * 80, mean = sum / n, var = squares / n - mean * mean;
+    EXPECT_GT(mean, 0.9 * 7.5) << seed;
+    EXPECT_LT(mean, 1.1 * 37.5) << seed;
+    EXPECT_NEAR(var / mean, 1.0, 0.1) << seed << ": mean " << mean << " variance " << var;
+  }
+}
+
 TEST(Augment, OptionsAreProbabilities) {
   AugmentOptions o;
   EXPECT_EQ(o.motion_blur, 0.25);

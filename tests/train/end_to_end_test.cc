@@ -114,6 +114,28 @@ double MaxChange(const TensorMap& before, const TensorMap& after, const std::str
   return change;
 }
 
+// trainer.prefetch reads, decodes and stacks batch k + 1's images during step k (they do
+// not depend on the weights); SuperPoint still runs in the step. Training equals loading in
+// line bit for bit, the trained detector included.
+TEST(EndToEnd, PrefetchedImagesTrainBitIdenticallyToLoadingInLine) {
+  const std::string dir = testing::TempDir();
+  Checkpoint runs[2];
+  for (int prefetch = 0; prefetch < 2; ++prefetch) {
+    EndToEnd all("all", 8);
+    TrainSetup s = TinySetup(all.source.get(), dir + "/" + std::to_string(prefetch));
+    s.detector = &all.detector;
+    s.trainer.prefetch = prefetch == 1;
+    s.trainer.workers = 2;
+    Train(s);
+    runs[prefetch] = LoadCheckpoint(s.out_dir + "/last.ckpt");
+  }
+  EXPECT_EQ(runs[1].train_values.at("step"), 4);
+  ExpectEqualTensors(runs[0].model_state, runs[1].model_state);
+  ExpectEqualTensors(runs[0].extractor_state, runs[1].extractor_state);
+  ExpectEqualTensors(runs[0].train_tensors, runs[1].train_tensors);
+  EXPECT_GT(MaxChange(RandomSuperPointWeights(), runs[1].extractor_state, "conv1a"), 0);
+}
+
 TEST(EndToEnd, DetectorWeightsStepAtTheScaledLearningRate) {
   const std::string dir = testing::TempDir();
   EndToEnd head("descriptor_head", 4);

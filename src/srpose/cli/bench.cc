@@ -26,6 +26,7 @@
 #include "srpose/core/build_info.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/npz.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/aliked.h"
@@ -33,11 +34,14 @@
 #include "srpose/features/detector.h"
 #include "srpose/features/disk.h"
 #include "srpose/features/superpoint.h"
+#include "srpose/features/trainable_superpoint.h"
 #include "srpose/geometry/camera.h"
 #include "srpose/metrics/statistics.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
 #include "srpose/srpose.h"
+#include "train/feature_source.h"
+#include "train/trainer.h"
 
 namespace srpose::cli {
 namespace {
@@ -335,6 +339,95 @@ BenchResult RunCache(BenchContext& c) {
   return r;
 }
 
+// A map-free training scene under `dir`: frames + 1 textured JPEG files of `size` (each a
+// small homography of the previous one), pairs (i, i + 1) in overlaps.npz; the data
+// options that read it (K native, augmentation as `data` has it).
+DataOptions WriteLoaderScene(const std::string& dir, const cv::Size& size, int pairs,
+                             DataOptions data) {
+  const std::string scene = dir + "/train/s00000";
+  std::filesystem::create_directories(scene + "/seq0");
+  cv::Mat image;
+  cv::resize(SyntheticPair(0).first, image, size, 0, 0, cv::INTER_LINEAR);
+  std::string poses, intrinsics;
+  torch::Tensor idxs = torch::zeros({pairs, 4}, torch::kInt64);
+  for (int i = 0; i <= pairs; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "seq0/frame_%05d.jpg", i);
+    const std::string path = scene + "/" + name;
+    SRPOSE_CHECK(cv::imwrite(path, image, {cv::IMWRITE_JPEG_QUALITY, 95}), path, ": cannot write");
+    poses += std::string(name) + " 1 0 0 0 " + std::to_string(0.1 * i) + " 0 0\n";
+    intrinsics += std::string(name) + " 500 500 " + std::to_string(size.width / 2) + " " +
+                  std::to_string(size.height / 2) + " " + std::to_string(size.width) + " " +
+                  std::to_string(size.height) + "\n";
+    if (i < pairs) idxs[i][1] = i, idxs[i][3] = i + 1;
+    const cv::Matx33d H(0.99, 0.02, 6.0, -0.015, 0.995, 4.0, 1e-5, -1e-5, 1.0);
+    cv::warpPerspective(image, image, H, image.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  }
+  WriteFileAtomic(scene + "/poses.txt", poses);
+  WriteFileAtomic(scene + "/intrinsics.txt", intrinsics);
+  WriteNpz(scene + "/overlaps.npz",
+           {{"idxs", FromTensor(idxs)}, {"overlaps", FromTensor(torch::full({pairs}, 0.5))}});
+  data.name = "mapfree";
+  data.root = dir;
+  data.mapfree.width = size.width;
+  data.mapfree.height = size.height;
+  return data;
+}
+
+// The loading half of an end-to-end training batch (EndToEndFeatureSource::Prepare: read,
+// decode, augment, resize to detector.resize, gray, stack per size; pinned on CUDA) on
+// --workers threads, from the config's dataset when it has image files, else from a
+// generated map-free training scene of --image-size JPEGs (default 1296x968, ScanNet's
+// stored size) with the config's augmentation. Each run is the next --batch pairs.
+BenchResult RunLoader(BenchContext& c) {
+  const int workers = c.args.GetInt("workers", LoaderThreads(c.config.trainer.workers));
+  if (workers < 1) throw UsageError("--workers must be >= 1");
+  DataOptions data = c.config.data;
+  const bool generated = data.name == "synthetic" || data.name == "synthetic_keypoints";
+  const std::string dir = BenchTempDir("loader");
+  if (generated) {
+    const std::string size = c.args.Get("image-size", "1296x968");
+    int w = 0, h = 0;
+    char x = 0, extra = 0;
+    if (std::sscanf(size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 16 ||
+        h < 16 || w > 8192 || h > 8192) {
+      throw UsageError("--image-size must be WxH with 16 <= W, H <= 8192 (got '" + size + "')");
+    }
+    data = WriteLoaderScene(dir, cv::Size(w, h), 8, data);
+    (*c.json)["image"] = size + " jpg";
+  } else if (c.args.Has("image-size")) {
+    throw UsageError("--image-size is for the generated scene (data.name synthetic)");
+  }
+  DetectorOptions detector = BenchDetectorOptions(c, "superpoint");
+  detector.trainable = "none";
+  const TrainableSuperPoint superpoint(detector, SuperPointWeights(""));
+  const auto source = MakeEndToEndSource(data, "train", superpoint);
+  source->StartEpoch(static_cast<uint64_t>(c.config.trainer.seed), 0);
+  WorkerPool pool(workers);
+  const bool pin = c.timing.device.is_cuda();
+  size_t next = 0;
+  BenchResult r = TimeFn(
+      [&] {
+        std::vector<size_t> indices;
+        for (int64_t k = 0; k < c.batch; ++k) indices.push_back(next++ % source->Size());
+        source->Prepare(indices, &pool, pin);
+      },
+      c.timing);
+  std::filesystem::remove_all(dir);
+  r.items_per_s = c.batch * 1e3 / r.timing.median_ms;
+  (*c.json)["data"] = generated ? "generated mapfree scene" : data.name;
+  (*c.json)["augment"] = data.augment;
+  (*c.json)["resize"] = detector.resize;
+  (*c.json)["batch"] = c.batch;
+  (*c.json)["workers"] = workers;
+  (*c.json)["pin_memory"] = pin;
+  (*c.json)["pairs_per_s"] = r.items_per_s;
+  (*c.json)["pairs_per_s_per_worker"] = r.items_per_s / workers;
+  // OpenCV runs its own threads inside a worker: CPU time says how many cores feed a GPU.
+  (*c.json)["pairs_per_cpu_s"] = c.batch * 1e3 / r.timing.cpu_median_ms;
+  return r;
+}
+
 struct BenchKind {
   const char* name;
   std::function<BenchResult(BenchContext&)> run;
@@ -355,6 +448,7 @@ const std::vector<BenchKind>& Kinds() {
       {"ransac", RunRansac},
       {"render", RunRender},
       {"cache", RunCache},
+      {"loader", RunLoader},
   };
   return kinds;
 }
@@ -435,6 +529,8 @@ int RunBench(int argc, char** argv) {
       .Flag("detector", "pair(s): superpoint (default), disk, aliked or sift")
       .Flag("pairs", "pairs: how many pairs in the batch (default 8)")
       .Flag("lookahead", "pairs: pairs detected ahead of the regressor (default 1)")
+      .Flag("workers", "loader: loading threads (default trainer.workers, 0: the cores)")
+      .Flag("image-size", "loader: WxH of the generated JPEG scene (default 1296x968)")
       .Flag("json", "print one JSON object on stdout", true);
   DeclareCommonFlags(&args);
   args.Parse(argc, argv, 2);
@@ -443,6 +539,11 @@ int RunBench(int argc, char** argv) {
                                  [&](const BenchKind& k) { return what == k.name; });
   if (kind == Kinds().end())
     throw UsageError("--what " + what + ": expected one of " + KindNames());
+  for (const char* flag : {"workers", "image-size"}) {
+    if (args.Has(flag) && what != "loader") {
+      throw UsageError(std::string("--") + flag + " is for --what loader");
+    }
+  }
   for (const char* flag : {"detector", "pairs", "lookahead"}) {
     const bool pairs_only = std::string(flag) != "detector";
     if (args.Has(flag) && what != "pairs" && (pairs_only || what != "pair")) {
@@ -458,10 +559,14 @@ int RunBench(int argc, char** argv) {
   if (args.Has("layers")) c.model.n_layers = args.GetInt("layers", c.model.n_layers);
   c.model.Check();
   c.keypoints = args.GetInt("keypoints", train ? 1024 : 2048);
-  c.batch = args.GetInt("batch", train ? 32 : 1);
+  c.batch = args.GetInt("batch", train              ? 32
+                                 : what == "loader" ? flags.config.trainer.batch_size
+                                                    : 1);
   if (c.keypoints < 1 || c.batch < 1) throw UsageError("--keypoints and --batch must be >= 1");
   c.json = &j;
-  if (what != "sgemm" && what != "render" && what != "cache") j["keypoints"] = c.keypoints;
+  if (what != "sgemm" && what != "render" && what != "cache" && what != "loader") {
+    j["keypoints"] = c.keypoints;
+  }
   if (what == "regressor" || train) j["layers"] = c.model.n_layers;
   const BenchResult r = kind->run(c);
   AddTiming(r, c.timing, &j);

@@ -81,34 +81,45 @@ std::vector<Features> TrainableSuperPoint::DetectTensor(const torch::Tensor& ima
   return out;
 }
 
-std::vector<Features> TrainableSuperPoint::Detect(const std::vector<cv::Mat>& gray,
-                                                  const std::vector<cv::Size>& originals) const {
+TrainableSuperPoint::Stack TrainableSuperPoint::StackImages(const std::vector<cv::Mat>& gray,
+                                                            const std::vector<cv::Size>& originals,
+                                                            bool pin) {
   SRPOSE_CHECK(gray.size() == originals.size(), "superpoint: ", gray.size(), " images but ",
                originals.size(), " original sizes");
-  std::vector<Features> out(gray.size());
+  Stack stack;
+  stack.originals = originals;
   std::vector<torch::Tensor> inputs;
-  std::vector<size_t> live;
   for (size_t i = 0; i < gray.size(); ++i) {
     SRPOSE_CHECK(
         gray[i].type() == CV_32FC1 && gray[i].isContinuous() && gray[i].size() == gray[0].size(),
         "superpoint: image ", i, " must be continuous CV_32F of the batch's size");
-    if (features::IsFlat(gray[i])) {
-      out[i] = features::NoFeatures(superpoint::kDescriptorDim, originals[i]);
-      continue;
-    }
+    if (features::IsFlat(gray[i])) continue;
     inputs.push_back(
         torch::from_blob(gray[i].data, {1, gray[i].rows, gray[i].cols}, torch::kFloat32));
-    live.push_back(i);
+    stack.live.push_back(i);
   }
-  if (live.empty()) return out;
-  std::vector<Features> found = DetectTensor(torch::stack(inputs).to(device_));
-  for (size_t k = 0; k < live.size(); ++k) {
+  if (inputs.empty()) return stack;
+  stack.images = torch::stack(inputs);  // a copy: the images may go
+  if (pin) stack.images = stack.images.pin_memory();
+  return stack;
+}
+
+std::vector<Features> TrainableSuperPoint::Detect(const Stack& stack) const {
+  std::vector<Features> out;
+  for (const cv::Size& size : stack.originals) {
+    out.push_back(features::NoFeatures(superpoint::kDescriptorDim, size));
+  }
+  if (stack.live.empty()) return out;
+  const torch::Tensor images = stack.images.to(device_, /*non_blocking=*/true);
+  const cv::Size frame(static_cast<int>(images.size(3)), static_cast<int>(images.size(2)));
+  std::vector<Features> found = DetectTensor(images);
+  for (size_t k = 0; k < stack.live.size(); ++k) {
     Features& f = found[k];
-    const size_t i = live[k];
-    f.keypoints = features::ScaleToOriginal(f.keypoints, gray[i].size(), originals[i]);
-    f.width = originals[i].width;
-    f.height = originals[i].height;
-    out[i] = std::move(f);
+    const cv::Size& original = stack.originals[stack.live[k]];
+    f.keypoints = features::ScaleToOriginal(f.keypoints, frame, original);
+    f.width = original.width;
+    f.height = original.height;
+    out[stack.live[k]] = std::move(f);
   }
   return out;
 }

@@ -22,12 +22,28 @@ class TrainableSuperPoint {
   // options.trainable picks the trained weights ("none": every weight frozen).
   TrainableSuperPoint(const DetectorOptions& options, const TensorMap& weights);
 
-  // Gray float images in the detection frame (CV_32F [0, 1], one size) -> features with
-  // keypoints scaled to `originals` (w, h of each original image). Descriptors carry
-  // gradients when grad mode is on and a descriptor weight is trainable. Flat images give
-  // no keypoints, as the frozen detector does.
+  // Images of one detection size ready for the net: the non-flat ones stacked into one
+  // [n, 1, H, W] float tensor on the CPU (in pinned memory when `pin`, so that the copy to
+  // a GPU is asynchronous), which images they are, and every image's original size. It
+  // needs no weights, so the loading threads build it ahead of the step.
+  struct Stack {
+    torch::Tensor images;
+    std::vector<size_t> live;  // image i of the batch is images[k] for i = live[k]
+    std::vector<cv::Size> originals;
+  };
+  // Gray float images in the detection frame (CV_32F [0, 1], one size); `originals` are
+  // the w, h of each original image.
+  static Stack StackImages(const std::vector<cv::Mat>& gray, const std::vector<cv::Size>& originals,
+                           bool pin);
+
+  // Features with keypoints scaled to the original sizes. Descriptors carry gradients when
+  // grad mode is on and a descriptor weight is trainable. Flat images give no keypoints,
+  // as the frozen detector does.
+  std::vector<Features> Detect(const Stack& stack) const;
   std::vector<Features> Detect(const std::vector<cv::Mat>& gray,
-                               const std::vector<cv::Size>& originals) const;
+                               const std::vector<cv::Size>& originals) const {
+    return Detect(StackImages(gray, originals, /*pin=*/false));
+  }
   // The same on an image batch [B, 1, H, W] of the net's dtype, keypoints in the
   // detection frame (the double-precision gradient tests use this). Each image is its own
   // forward within the batch's graph.
