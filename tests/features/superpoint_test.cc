@@ -247,6 +247,25 @@ TEST(SuperPointNms, KeepsTheLargerOfTwoCloseMaximaAndBothOfTwoFarOnes) {
   EXPECT_FLOAT_EQ(kept[0][10][20].item<float>(), 0.5f);
 }
 
+// The CPU loops equal the tensor-operation form exactly, on plateaus and ties (scores in
+// eighths), maps narrower than the window, continuous scores and a batch.
+TEST(SuperPointNms, CpuLoopsEqualTheTensorOperations) {
+  torch::manual_seed(3);
+  const std::vector<std::vector<int64_t>> shapes = {{2, 37, 53}, {1, 3, 2}, {1, 1, 9}, {3, 64, 48}};
+  for (const auto& shape : shapes) {
+    for (int radius : {1, 2, 4}) {
+      const auto ties = torch::randint(0, 8, shape).to(torch::kFloat32) / 8;
+      const auto smooth = torch::rand(shape);
+      for (const auto& s : {ties, smooth}) {
+        const auto fast = superpoint::SimpleNms(s, radius);
+        EXPECT_TRUE(torch::equal(fast, superpoint::SimpleNmsOps(s, radius)))
+            << shape << " radius " << radius;
+        EXPECT_GT(fast.gt(0).sum().item<int64_t>(), 0);
+      }
+    }
+  }
+}
+
 TEST(SuperPointNms, NoKeptPointHasALargerKeptPointWithinTheRadius) {
   // Round 0 keeps window maxima; later rounds only add points outside the radius of kept
   // ones that are maxima of the remaining scores: so kept points never crowd a larger one.

@@ -2,8 +2,10 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <map>
 #include <tuple>
+#include <vector>
 
 #include "srpose/core/error.h"
 #include "srpose/core/precision.h"
@@ -32,6 +34,50 @@ torch::Tensor MaxPool(const torch::Tensor& x, int radius) {
       F::max_pool2d(x.unsqueeze(1), F::MaxPool2dFuncOptions({1, k}).stride(1).padding({0, radius}));
   return F::max_pool2d(rows, F::MaxPool2dFuncOptions({k, 1}).stride(1).padding({radius, 0}))
       .squeeze(1);
+}
+
+// out = the maximum of `in` over the (2r + 1)^2 window around each pixel, clipped at the
+// image's edges (max_pool2d's -inf padding), as a row pass into `rows` and a column pass:
+// plain loops over whole rows that the compiler vectorises.
+void WindowMax(const float* in, float* rows, float* out, int64_t H, int64_t W, int r) {
+  for (int64_t y = 0; y < H; ++y) {
+    const float* a = in + y * W;
+    float* t = rows + y * W;
+    std::copy(a, a + W, t);
+    for (int64_t d = 1; d <= r && d < W; ++d) {
+      for (int64_t x = 0; x + d < W; ++x) t[x] = a[x + d] > t[x] ? a[x + d] : t[x];
+      for (int64_t x = d; x < W; ++x) t[x] = a[x - d] > t[x] ? a[x - d] : t[x];
+    }
+  }
+  for (int64_t y = 0; y < H; ++y) {
+    float* o = out + y * W;
+    std::copy(rows + y * W, rows + (y + 1) * W, o);
+    for (int64_t d = 1; d <= r; ++d) {
+      for (const int64_t yy : {y - d, y + d}) {
+        if (yy < 0 || yy >= H) continue;
+        const float* t = rows + yy * W;
+        for (int64_t x = 0; x < W; ++x) o[x] = t[x] > o[x] ? t[x] : o[x];
+      }
+    }
+  }
+}
+
+// SimpleNms on one float map: SimpleNmsOps' steps on buffers of the image's size (its
+// pooling and masks were ~30 ms of a 640 x 480 detection; these loops take a few).
+void NmsImage(const float* s, float* out, int64_t H, int64_t W, int r) {
+  const auto n = static_cast<size_t>(H * W);
+  std::vector<float> keep(n), pooled(n), rows(n), suppressed(n), rest(n);
+  WindowMax(s, rows.data(), pooled.data(), H, W, r);
+  for (size_t i = 0; i < n; ++i) keep[i] = s[i] == pooled[i] ? 1.0f : 0.0f;
+  for (int round = 0; round < 2; ++round) {
+    WindowMax(keep.data(), rows.data(), suppressed.data(), H, W, r);
+    for (size_t i = 0; i < n; ++i) rest[i] = suppressed[i] > 0 ? 0.0f : s[i];
+    WindowMax(rest.data(), rows.data(), pooled.data(), H, W, r);
+    for (size_t i = 0; i < n; ++i) {
+      if (rest[i] == pooled[i] && suppressed[i] == 0) keep[i] = 1.0f;
+    }
+  }
+  for (size_t i = 0; i < n; ++i) out[i] = keep[i] > 0 ? s[i] : 0.0f;
 }
 
 }  // namespace
@@ -95,6 +141,20 @@ void LoadWeights(torch::nn::Module& net, const TensorMap& weights) {
 }
 
 torch::Tensor SimpleNms(const torch::Tensor& scores, int radius) {
+  if (radius <= 0) return scores;
+  if (!scores.is_cpu() || scores.scalar_type() != torch::kFloat32) {
+    return SimpleNmsOps(scores, radius);
+  }
+  const auto in = scores.contiguous();
+  auto out = torch::empty_like(in);
+  const int64_t B = in.size(0), H = in.size(1), W = in.size(2);
+  const float* src = in.data_ptr<float>();
+  float* dst = out.data_ptr<float>();
+  for (int64_t b = 0; b < B; ++b) NmsImage(src + b * H * W, dst + b * H * W, H, W, radius);
+  return out;
+}
+
+torch::Tensor SimpleNmsOps(const torch::Tensor& scores, int radius) {
   if (radius <= 0) return scores;
   const auto zeros = torch::zeros_like(scores);
   auto keep = scores == MaxPool(scores, radius);

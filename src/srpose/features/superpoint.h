@@ -44,8 +44,11 @@ constexpr int kDescriptorDim = 256;
 void LoadWeights(torch::nn::Module& net, const TensorMap& weights);
 
 // keep = s == maxpool(s), then two rounds of suppression around kept maxima (docs/MODEL.md);
-// scores [B, H, W] -> same shape with non-maxima set to 0.
+// scores [B, H, W] -> same shape with non-maxima set to 0. Float32 maps on the CPU go
+// through plain loops, any other through SimpleNmsOps; both give the same values.
 torch::Tensor SimpleNms(const torch::Tensor& scores, int radius);
+// The same with tensor operations (max pooling and masks), on any device and dtype.
+torch::Tensor SimpleNmsOps(const torch::Tensor& scores, int radius);
 // Keypoints [N, 2] (x, y) of one score map [H, W]: NMS'ed scores > threshold, outside
 // the border, top `max_keypoints` by score (descending). Returns {keypoints, scores}.
 std::pair<torch::Tensor, torch::Tensor> SelectKeypoints(const torch::Tensor& scores,
