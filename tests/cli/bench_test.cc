@@ -64,6 +64,33 @@ TEST(BenchCli, SgemmReportsItsRate) {
   EXPECT_NEAR(j["gflop"].get<double>(), 2.0 * 128 * 128 * 128 / 1e9, 1e-9);
 }
 
+// One product shape in fp32 or bf16: its FLOPs are 2 m k n.
+TEST(BenchCli, GemmTimesOneShapeInEitherPrecision) {
+  const auto j = Bench("--what gemm --shape 64x32x128 --runs 2");
+  ExpectTimingFields(j, 2);
+  EXPECT_EQ(j["m"], 64);
+  EXPECT_EQ(j["k"], 32);
+  EXPECT_EQ(j["n"], 128);
+  EXPECT_EQ(j["precision"], "fp32");
+  EXPECT_DOUBLE_EQ(j["gflop"].get<double>(), 2.0 * 64 * 32 * 128 / 1e9);
+  EXPECT_NEAR(j["gflops"].get<double>(),
+              j["gflop"].get<double>() * 1e3 / j["median_ms"].get<double>(), 1e-9);
+  std::string out;
+  if (CpuHasBf16()) {
+    EXPECT_EQ(Bench("--what gemm --shape 64x32x128 --runs 1 --precision bf16")["precision"],
+              "bf16");
+  } else {
+    EXPECT_NE(testing::RunCommand(
+                  testing::SrposeBinary() + " bench --what gemm --runs 1 --precision bf16", &out),
+              0);
+  }
+  for (const char* flags : {"--what gemm --shape 64x32", "--what gemm --shape 0x4x4",
+                            "--what gemm --shape 100000x100000x1", "--what sgemm --shape 4x4x4"}) {
+    EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --runs 1 " + flags, &out), 2)
+        << flags << ": " << out;
+  }
+}
+
 TEST(BenchCli, TrainStepReportsPairsPerSecond) {
   const auto j = Bench("--what train-step --keypoints 32 --batch 2 --layers 1 --runs 1");
   ExpectTimingFields(j, 1);

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "model/model_testing.h"
+#include "srpose/core/precision.h"
 #include "srpose/geometry/rotation.h"
 #include "srpose/model/srpose_model.h"
 #include "testing/testing.h"
@@ -177,17 +178,25 @@ struct Case {
   bool masks;
 };
 
-class FusedForward : public ::testing::TestWithParam<Case> {};
+// A case's perturbed model in eval mode and its input.
+class FusedForward : public ::testing::TestWithParam<Case> {
+ protected:
+  void SetUp() override {
+    const Case& c = GetParam();
+    options = Options(c.d, c.heads, c.layers);
+    model = SRPose(options, c.d);
+    Perturb(model);
+    model->eval();
+    in = c.masks ? MaskedInput(c.B, c.M, c.N, c.d) : testing::RandomInput(c.B, c.M, c.N, c.d);
+  }
+  ModelOptions options;
+  SRPose model{nullptr};
+  PoseInput in;
+};
 
 TEST_P(FusedForward, MatchesPlainReferenceAndAutogradPath) {
   const Case c = GetParam();
-  const ModelOptions o = Options(c.d, c.heads, c.layers);
-  SRPose model(o, c.d);
-  Perturb(model);
-  model->eval();
-  const PoseInput in =
-      c.masks ? MaskedInput(c.B, c.M, c.N, c.d) : testing::RandomInput(c.B, c.M, c.N, c.d);
-  const Reference ref = MakeReference(model, o);
+  const Reference ref = MakeReference(model, options);
   const PoseOutput expected = ref.Forward(in, c.layers);
   for (int threads : {1, 2, 3}) {
     at::set_num_threads(threads);
@@ -203,6 +212,38 @@ INSTANTIATE_TEST_SUITE_P(Sizes, FusedForward,
                                            Case{64, 2, 1, 1, 300, 129, false},
                                            Case{256, 4, 1, 2, 130, 260, true},
                                            Case{256, 4, 2, 1, 257, 7, true}));
+
+// Under CPU bf16 autocast the fused path takes bf16 operands in its products (float32
+// residual stream, softmax, LayerNorm): it follows the generic bf16 layers (the autograd
+// path under the same autocast) as closely as they follow float32, and its attention rows
+// stay distributions.
+TEST_P(FusedForward, Bf16ProductsFollowTheGenericBf16Layers) {
+  if (!CpuHasBf16()) GTEST_SKIP() << "this CPU has no AVX512_BF16: bf16 is refused";
+  PoseOutput fp32, generic, fused;
+  {
+    torch::NoGradGuard no_grad;
+    fp32 = model->forward(in, true);
+  }
+  {
+    const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
+    generic = model->forward(in, true);  // gradients on: the generic layers
+    torch::NoGradGuard no_grad;
+    fused = model->forward(in, true);
+  }
+  ASSERT_EQ(fused.rotation.scalar_type(), torch::kFloat32);
+  EXPECT_FALSE(torch::equal(fused.rotation, fp32.rotation)) << "bf16 did not apply";
+  EXPECT_FALSE(torch::equal(fused.rotation, generic.rotation)) << "the fused path did not run";
+  const double generic_error = MaxAbsDiff(generic.translation, fp32.translation) +
+                               MaxAbsDiff(generic.rotation, fp32.rotation);
+  const double fused_error =
+      MaxAbsDiff(fused.translation, fp32.translation) + MaxAbsDiff(fused.rotation, fp32.rotation);
+  EXPECT_LT(fused_error, 3 * generic_error + 1e-3)
+      << "fused " << fused_error << " generic " << generic_error;
+  EXPECT_LT(fused_error, 5e-2);
+  const auto rows = fused.cross_attention01.sum(-1);
+  const auto valid = in.mask0.defined() ? in.mask0 : torch::ones_like(rows, torch::kBool);
+  EXPECT_LT((rows - 1).abs().masked_select(valid).max().item<double>(), 1e-4);
+}
 
 TEST(FusedForward, SecondSelfBlockAblationAndNoPositionEncodingMatchTheAutogradPath) {
   ModelOptions o = Options(32, 4, 2);

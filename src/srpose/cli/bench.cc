@@ -158,6 +158,23 @@ BenchResult RunSgemm(BenchContext& c) {
   return BenchSgemm(size, c.timing);
 }
 
+// --shape MxKxN in the run's precision (fp32, or bf16 where the CPU has it).
+BenchResult RunGemm(BenchContext& c) {
+  const std::string shape = c.args.Get("shape", "2048x2048x2048");
+  long long m = 0, k = 0, n = 0;
+  char x1 = 0, x2 = 0, extra = 0;
+  if (std::sscanf(shape.c_str(), "%lld%c%lld%c%lld%c", &m, &x1, &k, &x2, &n, &extra) != 5 ||
+      x1 != 'x' || x2 != 'x' || m < 1 || k < 1 || n < 1 || m * k > (1LL << 28) ||
+      k * n > (1LL << 28) || m * n > (1LL << 28)) {
+    throw UsageError("--shape must be MxKxN with each matrix at most 2^28 elements (got '" + shape +
+                     "')");
+  }
+  const bool bf16 = c.timing.precision == Precision::kBf16;
+  (*c.json)["m"] = m, (*c.json)["k"] = k, (*c.json)["n"] = n;
+  const ScopedMatmulPrecision tf32(c.timing.precision, c.timing.device);  // TF32 on CUDA
+  return BenchGemm(m, k, n, bf16 ? torch::kBFloat16 : torch::kFloat32, c.timing);
+}
+
 DetectorOptions BenchDetectorOptions(const BenchContext& c, const std::string& name) {
   DetectorOptions detector = c.config.detector;
   detector.name = name;
@@ -437,6 +454,7 @@ const std::vector<BenchKind>& Kinds() {
   static const std::vector<BenchKind> kinds = {
       {"regressor", RunRegressor},
       {"sgemm", RunSgemm},
+      {"gemm", RunGemm},
       {"train-step", RunTrainStepKind},
       {"superpoint", [](BenchContext& c) { return RunDetector(c, "superpoint"); }},
       {"sift", [](BenchContext& c) { return RunDetector(c, "sift"); }},
@@ -517,6 +535,7 @@ int RunBench(int argc, char** argv) {
             "pairs per forward (regressor: 1, train-step: 32), images per detector call "
             "(1)")
       .Flag("size", "sgemm: the matrices are size x size (default 2048)")
+      .Flag("shape", "gemm: MxKxN, C [M, N] = A [M, K] B [K, N] (default 2048x2048x2048)")
       .Flag("runs", "timed runs (default 5)")
       .Flag("warmup", "untimed runs before them (default 1)")
       .Flag("precision",
@@ -539,6 +558,7 @@ int RunBench(int argc, char** argv) {
                                  [&](const BenchKind& k) { return what == k.name; });
   if (kind == Kinds().end())
     throw UsageError("--what " + what + ": expected one of " + KindNames());
+  if (args.Has("shape") && what != "gemm") throw UsageError("--shape is for --what gemm");
   for (const char* flag : {"workers", "image-size"}) {
     if (args.Has(flag) && what != "loader") {
       throw UsageError(std::string("--") + flag + " is for --what loader");
@@ -564,7 +584,8 @@ int RunBench(int argc, char** argv) {
                                                     : 1);
   if (c.keypoints < 1 || c.batch < 1) throw UsageError("--keypoints and --batch must be >= 1");
   c.json = &j;
-  if (what != "sgemm" && what != "render" && what != "cache" && what != "loader") {
+  if (what != "sgemm" && what != "gemm" && what != "render" && what != "cache" &&
+      what != "loader") {
     j["keypoints"] = c.keypoints;
   }
   if (what == "regressor" || train) j["layers"] = c.model.n_layers;

@@ -137,18 +137,26 @@ BenchResult BenchRegressor(const ModelOptions& options, int descriptor_dim, int6
   return r;
 }
 
-BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed) {
-  SRPOSE_CHECK(size >= 1, "bench: sgemm size must be >= 1, got ", size);
+BenchResult BenchGemm(int64_t m, int64_t k, int64_t n, torch::ScalarType dtype,
+                      const TimingOptions& timing, uint64_t seed) {
+  SRPOSE_CHECK(m >= 1 && k >= 1 && n >= 1, "bench: gemm sizes must be >= 1, got ", m, "x", k, "x",
+               n);
   auto generator = torch::make_generator<torch::CPUGeneratorImpl>(seed);
-  const auto a = torch::randn({size, size}, generator).to(timing.device);
-  const auto b = torch::randn({size, size}, generator).to(timing.device);
-  auto c = torch::empty({size, size}, a.options());
+  const auto a = torch::randn({m, k}, generator).to(timing.device, dtype);
+  const auto b = torch::randn({k, n}, generator).to(timing.device, dtype);
+  auto c = torch::empty({m, n}, a.options());
   torch::NoGradGuard no_grad;
   BenchResult r;
-  r.what = "sgemm";
+  r.what = "gemm";
   r.timing = TimeRuns([&] { torch::mm_out(c, a, b); }, timing);
-  r.flops = MatmulFlops(size, size, size);
+  r.flops = MatmulFlops(m, k, n);
   r.gflops = r.flops / (r.timing.median_ms * 1e6);
+  return r;
+}
+
+BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed) {
+  BenchResult r = BenchGemm(size, size, size, torch::kFloat32, timing, seed);
+  r.what = "sgemm";
   return r;
 }
 

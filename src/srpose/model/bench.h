@@ -63,6 +63,10 @@ BenchResult BenchRegressor(const ModelOptions& options, int descriptor_dim, int6
 
 // size x size @ size x size float32 product through LibTorch (at::mm).
 BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed = 0);
+// C [m, n] = A [m, k] B [k, n] in `dtype` (float32 or bfloat16): the rate of one product
+// shape, e.g. the regressor's per-head attention products (k or n = head dim).
+BenchResult BenchGemm(int64_t m, int64_t k, int64_t n, torch::ScalarType dtype,
+                      const TimingOptions& timing, uint64_t seed = 0);
 
 // One optimisation step on cached features: zero_grad, forward, PoseLoss, backward, AdamW.
 // Nothing else (no data loading, no logging, no host syncs beyond the loss) is on the path.

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 
@@ -52,6 +53,10 @@ class ScopedSingleThreadBlas {
 // optional key bias [Lk] (0 or kMaskedLogit), context out [Lq, H dh].
 struct AttentionJob {
   torch::Tensor q, k, v, prior, bias, out;
+  // bf16 GEMMs: q16 [H, Lq, dh], k16 and v16 [H, Lk, dh], each head's rows contiguous:
+  // on row-strided operands LibTorch 1.13's oneDNN leaves its AMX kernels for ones 2-10x
+  // slower.
+  torch::Tensor q16, k16, v16;
   torch::Tensor attention;  // optional [Lq, Lk]: accumulates the head-averaged softmax
   double scale = 1.0;       // applied to q k^T inside the product
 };
@@ -77,6 +82,63 @@ struct FusedInference {
   torch::Tensor ffn_in, ffn_hidden;  // [workers, kBlockRows, 2d] ffn rows (contiguous)
   torch::Tensor ffn_mean, ffn_rstd;  // [workers, kBlockRows, 1] LayerNorm statistics
   torch::Tensor scores;              // [workers, kTileRows * max(M, N)] score tiles
+  // bf16 GEMM operands (CPU autocast): everything else stays float32 (residual stream,
+  // softmax, LayerNorm, GELU); products round their results to bf16 as autocast's do.
+  torch::ScalarType gemm = torch::kFloat32;
+  torch::Tensor heads16;                    // [3, B L d] storage of the three below
+  torch::Tensor q_heads, k_heads, v_heads;  // [B, H, L, dh] views: qkv's columns by head
+  torch::Tensor a16, o16;  // [workers, kBlockRows * 3d] a block's operand and product
+  torch::Tensor s16;       // [workers, kTileRows * max(M, N)] a tile's scores / weights
+  torch::Tensor c16;       // [workers, kTileRows * dh_max] a tile's context of one head
+
+  bool Bf16() const { return gemm == torch::kBFloat16; }
+  torch::Tensor Operand(const torch::Tensor& t) const { return Bf16() ? t.to(gemm) : t; }
+  static torch::Tensor Slot(const torch::Tensor& buffer, int worker, int64_t rows, int64_t cols) {
+    return buffer[worker].narrow(0, 0, rows * cols).view({rows, cols});
+  }
+
+  // out = a wt + bias, or out += a wt + bias (`accumulate`), for one row block on `worker`;
+  // with bf16 operands the product is rounded to bf16 and widened into out.
+  void Linear(torch::Tensor out, const torch::Tensor& bias, const torch::Tensor& a,
+              const torch::Tensor& wt, int worker, bool accumulate) {
+    if (!Bf16()) {
+      if (accumulate) {
+        out.addmm_(a, wt).add_(bias);
+      } else {
+        at::addmm_out(out, bias, a, wt);
+      }
+      return;
+    }
+    auto a_16 = Slot(a16, worker, a.size(0), a.size(1));
+    a_16.copy_(a);
+    auto product = Slot(o16, worker, a.size(0), wt.size(1));
+    at::addmm_out(product, bias, a_16, wt);
+    if (accumulate) {
+      out.add_(product);
+    } else {
+      out.copy_(product);
+    }
+  }
+
+  // The bf16 operands of the attention products: q_heads, k_heads and v_heads = qkv's
+  // columns [q0, q0 + d), [k0, k0 + d) and [v0, v0 + d) by head (k_heads shares q_heads'
+  // storage when k0 == q0, as in the cross block). bf16 only.
+  void MirrorOperands(int64_t q0, int64_t k0, int64_t v0, int64_t heads) {
+    if (!Bf16()) return;
+    const int64_t dh = d / heads;
+    const auto by_head = [&](int i) { return heads16[i].view({B, heads, L, dh}); };
+    q_heads = by_head(0);
+    k_heads = k0 == q0 ? q_heads : by_head(1);
+    v_heads = by_head(2);
+    std::vector<std::pair<torch::Tensor, int64_t>> parts = {{q_heads, q0}, {v_heads, v0}};
+    if (k0 != q0) parts.emplace_back(k_heads, k0);
+    const int64_t per_part = B * heads;
+    pool->Run(static_cast<int64_t>(parts.size()) * per_part, [&](int64_t job, int) {
+      const auto& [part, column] = parts[job / per_part];
+      const int64_t b = job % per_part / heads, h = job % heads;
+      part[b][h].copy_(qkv[b].narrow(1, column + h * dh, dh));
+    });
+  }
 
   int64_t Start(int view) const { return view == 0 ? 0 : M; }
   int64_t Length(int view) const { return view == 0 ? M : N; }
@@ -94,12 +156,11 @@ struct FusedInference {
   // out = X W^T + bias, by row blocks; then per_block(rows [begin, begin + n)) if given.
   void Project(const torch::Tensor& weight, const torch::Tensor& bias, int64_t width,
                const std::function<void(int64_t, int64_t)>& per_block) {
-    const auto x = X.view({B * L, d}), wt = weight.t();
+    const auto x = X.view({B * L, d}), wt = Operand(weight).t(), b = Operand(bias);
     auto out = qkv.view({B * L, -1}).narrow(1, 0, width);
-    pool->Run(Blocks(), [&](int64_t block, int) {
+    pool->Run(Blocks(), [&](int64_t block, int worker) {
       const int64_t begin = block * kBlockRows, n = BlockRows(block);
-      auto o = out.narrow(0, begin, n);
-      at::addmm_out(o, bias, x.narrow(0, begin, n), wt);
+      Linear(out.narrow(0, begin, n), b, x.narrow(0, begin, n), wt, worker, false);
       if (per_block) per_block(begin, n);
     });
   }
@@ -121,16 +182,35 @@ struct FusedInference {
       const auto q = job.q.narrow(0, tile.row0, tile.rows);
       const auto out = job.out.narrow(0, tile.row0, tile.rows);
       for (int64_t h = 0; h < heads; ++h) {
-        at::addmm_out(s, s, q.narrow(1, h * dh, dh), job.k.narrow(1, h * dh, dh).t(),
-                      /*beta=*/0, /*alpha=*/job.scale);
-        if (job.prior.defined()) s.mul_(job.prior.narrow(0, tile.row0, tile.rows));
+        if (Bf16()) {
+          auto s_16 = Slot(s16, worker, tile.rows, keys);
+          at::addmm_out(s_16, s_16, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(),
+                        /*beta=*/0, /*alpha=*/job.scale);
+          if (job.prior.defined()) {
+            at::mul_out(s, s_16, job.prior.narrow(0, tile.row0, tile.rows));  // widened
+          } else {
+            s.copy_(s_16);
+          }
+        } else {
+          at::addmm_out(s, s, q.narrow(1, h * dh, dh), job.k.narrow(1, h * dh, dh).t(),
+                        /*beta=*/0, /*alpha=*/job.scale);
+        }
+        if (job.prior.defined() && !Bf16()) s.mul_(job.prior.narrow(0, tile.row0, tile.rows));
         if (job.bias.defined()) s.add_(job.bias);
         at::_softmax_out(s, s, 1, false);
         if (job.attention.defined()) {
           job.attention.narrow(0, tile.row0, tile.rows).add_(s, 1.0 / heads);
         }
         auto o = out.narrow(1, h * dh, dh);
-        at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+        if (Bf16()) {
+          auto weights = Slot(s16, worker, tile.rows, keys);
+          weights.copy_(s);
+          auto context = Slot(c16, worker, tile.rows, dh);
+          at::mm_out(context, weights, job.v16[h]);
+          o.copy_(context);
+        } else {
+          at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+        }
       }
     });
   }
@@ -141,7 +221,9 @@ struct FusedInference {
     const auto& norm = *ffn->ptr(1)->as<torch::nn::LayerNormImpl>();  // a subclass
     const auto& l3 = *ffn->ptr<torch::nn::LinearImpl>(3);
     const auto x = X.view({B * L, d}), c = ctx.view({B * L, d});
-    const auto wo = out_proj->weight.t(), w0 = l0.weight.t(), w3 = l3.weight.t();
+    const auto wo = Operand(out_proj->weight).t(), w0 = Operand(l0.weight).t(),
+               w3 = Operand(l3.weight).t();
+    const auto bo = Operand(out_proj->bias), b0 = Operand(l0.bias), b3 = Operand(l3.bias);
     const double eps = norm.options.eps();
     pool->Run(Blocks(), [&](int64_t block, int worker) {
       const int64_t begin = block * kBlockRows, n = BlockRows(block);
@@ -149,12 +231,11 @@ struct FusedInference {
       auto in = ffn_in[worker].narrow(0, 0, n), hidden = ffn_hidden[worker].narrow(0, 0, n);
       auto mean = ffn_mean[worker].narrow(0, 0, n), rstd = ffn_rstd[worker].narrow(0, 0, n);
       in.narrow(1, 0, d).copy_(rows);
-      auto message = in.narrow(1, d, d);
-      at::addmm_out(message, out_proj->bias, c.narrow(0, begin, n), wo);
-      at::addmm_out(hidden, l0.bias, in, w0);
+      Linear(in.narrow(1, d, d), bo, c.narrow(0, begin, n), wo, worker, false);
+      Linear(hidden, b0, in, w0, worker, false);
       at::native_layer_norm_out(in, mean, rstd, hidden, {2 * d}, norm.weight, norm.bias, eps);
       at::gelu_(in);
-      rows.addmm_(in, w3).add_(l3.bias);
+      Linear(rows, b3, in, w3, worker, true);
     });
   }
 
@@ -177,6 +258,7 @@ struct FusedInference {
       rows.narrow(1, 0, d).view({n, H, dh}).add_(e);
       rows.narrow(1, d, d).view({n, H, dh}).add_(e);
     });
+    MirrorOperands(0, d, 2 * d, H);
     const auto q = qkv.narrow(2, 0, d), k = qkv.narrow(2, d, d), v = qkv.narrow(2, 2 * d, d);
     std::vector<AttentionJob> jobs;
     for (int64_t b = 0; b < B; ++b) {
@@ -185,6 +267,11 @@ struct FusedInference {
         job.q = Rows(q, b, view);
         job.k = Rows(k, b, view);
         job.v = Rows(v, b, view);
+        if (Bf16()) {
+          job.q16 = q_heads[b].narrow(1, Start(view), Length(view));
+          job.k16 = k_heads[b].narrow(1, Start(view), Length(view));
+          job.v16 = v_heads[b].narrow(1, Start(view), Length(view));
+        }
         job.bias = Bias(b, view);
         job.out = Rows(ctx, b, view);
         job.scale = 1.0 / std::sqrt(double(dh));
@@ -204,6 +291,7 @@ struct FusedInference {
     const double scale = std::pow(double(dh), -0.25);
     Project(weight, bias, 2 * d,
             [&](int64_t begin, int64_t n) { all.narrow(0, begin, n).narrow(1, 0, d).mul_(scale); });
+    MirrorOperands(0, 0, d, H);
     const auto a = qkv.narrow(2, 0, d), values = qkv.narrow(2, d, d);
     if (attention01) *attention01 = torch::zeros({B, M, N}, X.options());
     std::vector<AttentionJob> jobs;
@@ -214,6 +302,11 @@ struct FusedInference {
         job.q = Rows(a, b, view);
         job.k = Rows(a, b, other);
         job.v = Rows(values, b, other);
+        if (Bf16()) {
+          job.q16 = q_heads[b].narrow(1, Start(view), Length(view));
+          job.k16 = k_heads[b].narrow(1, Start(other), Length(other));
+          job.v16 = v_heads[b].narrow(1, Start(other), Length(other));
+        }
         if (prior.defined()) job.prior = view == 0 ? prior[b] : prior_t[b];
         job.bias = Bias(b, other);
         job.out = Rows(ctx, b, view);
@@ -227,9 +320,14 @@ struct FusedInference {
 };
 
 bool UseFusedPath(const torch::Tensor& x) {
-  // Its kernels are float32: under bf16 autocast the generic layers run instead.
-  return !torch::GradMode::is_enabled() && x.device().is_cpu() &&
-         x.scalar_type() == torch::kFloat32 && !AutocastEnabled(at::kCPU);
+  // float32 tokens, or bf16 ones from layers under CPU bf16 autocast (then its products
+  // take bf16 operands).
+  if (torch::GradMode::is_enabled() || !x.device().is_cpu()) return false;
+  if (AutocastEnabled(at::kCPU)) {
+    return AutocastDtype(at::kCPU) == at::kBFloat16 &&
+           (x.scalar_type() == torch::kFloat32 || x.scalar_type() == torch::kBFloat16);
+  }
+  return x.scalar_type() == torch::kFloat32;
 }
 
 namespace {
@@ -244,13 +342,15 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
                     torch::Tensor* attention01, WorkerPool* pool) {
   ScopedSingleThreadBlas single_thread_blas;
   FusedInference f;
+  f.gemm = AutocastEnabled(at::kCPU) ? torch::kBFloat16 : torch::kFloat32;
+  const ScopedAutocast explicit_types(AutocastState{});  // the products choose their types
   f.B = t->x0.size(0);
   f.M = t->x0.size(1);
   f.N = t->x1.size(1);
   f.L = f.M + f.N;
   f.d = d_model;
-  f.X = torch::cat({t->x0, t->x1}, 1);
-  if (t->e0.defined()) f.encoding = torch::cat({t->e0, t->e1}, 1);
+  f.X = torch::cat({t->x0, t->x1}, 1).to(torch::kFloat32);
+  if (t->e0.defined()) f.encoding = torch::cat({t->e0, t->e1}, 1).to(torch::kFloat32);
   if (t->mask0.defined() || t->mask1.defined()) {
     const auto all0 = torch::ones({f.B, f.M}, torch::kBool),
                all1 = torch::ones({f.B, f.N}, torch::kBool);
@@ -270,6 +370,14 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
   f.ffn_mean = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.ffn_rstd = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
+  if (f.Bf16()) {
+    const auto bf16 = f.X.options().dtype(torch::kBFloat16);
+    f.heads16 = torch::empty({3, f.B * f.L * f.d}, bf16);
+    f.a16 = torch::empty({workers, kBlockRows * 3 * f.d}, bf16);
+    f.o16 = torch::empty({workers, kBlockRows * 3 * f.d}, bf16);
+    f.s16 = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, bf16);
+    f.c16 = torch::empty({workers, kTileRows * f.d}, bf16);
+  }
   for (size_t l = 0; l < layers.size(); ++l) {
     f.Self(*layers[l].self_attn);
     if (layers[l].cross_attn) {

@@ -1,6 +1,7 @@
-// The fused CPU inference of the SRPose layers: float32 CPU inputs with gradients off run
-// here instead of the blocks' plain forward (same math, docs/PERFORMANCE.md; equal to the
-// plain path to ~1e-6, tests/model/fused_forward_test.cc).
+// The fused CPU inference of the SRPose layers: CPU inputs with gradients off (float32, or
+// under bf16 autocast with bf16 products) run here instead of the blocks' plain forward
+// (same math, docs/PERFORMANCE.md; in float32 equal to the plain path to ~1e-6,
+// tests/model/fused_forward_test.cc).
 #pragma once
 
 #include <torch/types.h>
@@ -29,7 +30,8 @@ struct FusedTokens {
   torch::Tensor x0, x1, e0, e1, prior, mask0, mask1;
 };
 
-// True for tensors the fused path takes (float32 on the CPU with gradients off).
+// True for tensors the fused path takes (CPU, gradients off; float32, or float32 / bf16
+// under CPU bf16 autocast).
 bool UseFusedPath(const torch::Tensor& x);
 
 // Runs the layers on tokens->x0 / x1 (replaced by the outputs) with the pool's workers;
