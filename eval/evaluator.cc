@@ -36,15 +36,6 @@ PairResult NewResult(const std::string& method, const PairSample& sample) {
   return r;
 }
 
-std::vector<cv::Point2f> Points(const Features& f) {
-  std::vector<cv::Point2f> out;
-  if (f.size() == 0) return out;
-  const auto k = f.keypoints.to(torch::kCPU, torch::kFloat32).contiguous();
-  const float* p = k.data_ptr<float>();
-  for (int64_t i = 0; i < k.size(0); ++i) out.emplace_back(p[2 * i], p[2 * i + 1]);
-  return out;
-}
-
 // SRPose through the C++ API's one inference path (PoseEstimator::EstimateBatch), so eval
 // scores what `infer` and the API return.
 class SrposeMethod : public Method {
@@ -118,7 +109,8 @@ class MatcherMethod : public Method {
       r.failed = true;
       r.failure = "too few matches or degenerate (" + std::to_string(matches.size()) + " matches)";
     }
-    if (trace) trace->keypoints0 = Points(f0), trace->keypoints1 = Points(f1);
+    if (trace)
+      trace->keypoints0 = features::ToPoints(f0), trace->keypoints1 = features::ToPoints(f1);
     return r;
   }
 

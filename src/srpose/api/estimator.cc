@@ -58,14 +58,6 @@ RegressorView View(const Features& f, const cv::Matx33d& K) {
   return {f.keypoints, f.descriptors, ToEigen(K), f.width, f.height};
 }
 
-std::vector<cv::Point2f> Points(const torch::Tensor& keypoints) {
-  std::vector<cv::Point2f> out(keypoints.size(0));
-  const auto kp = keypoints.contiguous();
-  const auto at = kp.accessor<float, 2>();
-  for (size_t i = 0; i < out.size(); ++i) out[i] = {at[i][0], at[i][1]};
-  return out;
-}
-
 Features ToFeatures(const ViewFeatures& view, int descriptor_dim, const char* name) {
   const int64_t n = static_cast<int64_t>(view.keypoints.size());
   const cv::Mat& d = view.descriptors;
@@ -263,8 +255,8 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
   PoseResult r;
   r.num_keypoints0 = static_cast<int>(f0.size());
   r.num_keypoints1 = static_cast<int>(f1.size());
-  r.keypoints0 = Points(f0.keypoints);
-  r.keypoints1 = Points(f1.keypoints);
+  r.keypoints0 = features::ToPoints(f0);
+  r.keypoints1 = features::ToPoints(f1);
   for (const auto& [n, which] : {std::pair{r.num_keypoints0, 0}, std::pair{r.num_keypoints1, 1}}) {
     if (n == 0) {
       r.reason = internal::Concat("no keypoints in image ", which, " (flat or textureless?)");

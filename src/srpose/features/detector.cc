@@ -63,6 +63,15 @@ bool IsFlat(const cv::Mat& gray) {
   return low == high;
 }
 
+std::vector<cv::Point2f> ToPoints(const Features& f) {
+  std::vector<cv::Point2f> out;
+  if (f.size() == 0) return out;
+  const auto k = f.keypoints.to(torch::kCPU, torch::kFloat32).contiguous();
+  const float* p = k.data_ptr<float>();
+  for (int64_t i = 0; i < k.size(0); ++i) out.emplace_back(p[2 * i], p[2 * i + 1]);
+  return out;
+}
+
 Features NoFeatures(int descriptor_dim, const cv::Size& size) {
   Features f;
   f.keypoints = torch::zeros({0, 2});

@@ -104,6 +104,8 @@ cv::Mat ToGrayFloat(const cv::Mat& image);
 bool IsFlat(const cv::Mat& gray);
 // Zero keypoints ([0, 2], [0], [0, dim]) of a w x h image.
 Features NoFeatures(int descriptor_dim, const cv::Size& size);
+// The keypoints as OpenCV points (any device or floating dtype), for drawing and RANSAC.
+std::vector<cv::Point2f> ToPoints(const Features& f);
 // Keypoints [N, 2] from the detection frame (w, h = `used`) back to the original image.
 torch::Tensor ScaleToOriginal(const torch::Tensor& keypoints, const cv::Size& used,
                               const cv::Size& original);
