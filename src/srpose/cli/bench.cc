@@ -237,19 +237,28 @@ PoseEstimator BenchEstimator(const BenchContext& c, const std::string& name) {
   return PoseEstimator(ck, "bench", detector, c.timing.precision);
 }
 
-// `count` + 1 synthetic 640 x 480 JPEG files (each a small homography of the previous one)
-// in a fresh temporary folder; returns their paths.
-std::vector<std::string> WriteBenchImages(int count, const std::string& dir) {
-  std::filesystem::create_directories(dir);
-  std::vector<std::string> paths;
-  cv::Mat image = SyntheticPair(0).first;
+// `count` + 1 synthetic JPEG files of `size` (the textured image, each frame a small
+// homography of the previous one) at the paths path_of(i), quality 95.
+void WriteBenchFrames(int count, const cv::Size& size,
+                      const std::function<std::string(int)>& path_of) {
+  cv::Mat image;
+  cv::resize(SyntheticPair(0).first, image, size, 0, 0, cv::INTER_LINEAR);  // 640x480: a copy
   for (int i = 0; i <= count; ++i) {
-    paths.push_back(dir + "/" + std::to_string(i) + ".jpg");
-    SRPOSE_CHECK(cv::imwrite(paths.back(), image, {cv::IMWRITE_JPEG_QUALITY, 95}), paths.back(),
-                 ": cannot write");
+    const std::string path = path_of(i);
+    SRPOSE_CHECK(cv::imwrite(path, image, {cv::IMWRITE_JPEG_QUALITY, 95}), path, ": cannot write");
     const cv::Matx33d H(0.99, 0.02, 6.0, -0.015, 0.995, 4.0, 1e-5, -1e-5, 1.0);
     cv::warpPerspective(image, image, H, image.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
   }
+}
+
+// `count` + 1 of them at 640 x 480 in a fresh temporary folder; returns their paths.
+std::vector<std::string> WriteBenchImages(int count, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  std::vector<std::string> paths;
+  WriteBenchFrames(count, cv::Size(640, 480), [&](int i) {
+    paths.push_back(dir + "/" + std::to_string(i) + ".jpg");
+    return paths.back();
+  });
   return paths;
 }
 
@@ -363,23 +372,18 @@ DataOptions WriteLoaderScene(const std::string& dir, const cv::Size& size, int p
                              DataOptions data) {
   const std::string scene = dir + "/train/s00000";
   std::filesystem::create_directories(scene + "/seq0");
-  cv::Mat image;
-  cv::resize(SyntheticPair(0).first, image, size, 0, 0, cv::INTER_LINEAR);
   std::string poses, intrinsics;
   torch::Tensor idxs = torch::zeros({pairs, 4}, torch::kInt64);
-  for (int i = 0; i <= pairs; ++i) {
+  WriteBenchFrames(pairs, size, [&](int i) {
     char name[32];
     std::snprintf(name, sizeof(name), "seq0/frame_%05d.jpg", i);
-    const std::string path = scene + "/" + name;
-    SRPOSE_CHECK(cv::imwrite(path, image, {cv::IMWRITE_JPEG_QUALITY, 95}), path, ": cannot write");
     poses += std::string(name) + " 1 0 0 0 " + std::to_string(0.1 * i) + " 0 0\n";
     intrinsics += std::string(name) + " 500 500 " + std::to_string(size.width / 2) + " " +
                   std::to_string(size.height / 2) + " " + std::to_string(size.width) + " " +
                   std::to_string(size.height) + "\n";
     if (i < pairs) idxs[i][1] = i, idxs[i][3] = i + 1;
-    const cv::Matx33d H(0.99, 0.02, 6.0, -0.015, 0.995, 4.0, 1e-5, -1e-5, 1.0);
-    cv::warpPerspective(image, image, H, image.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
-  }
+    return scene + "/" + name;
+  });
   WriteFileAtomic(scene + "/poses.txt", poses);
   WriteFileAtomic(scene + "/intrinsics.txt", intrinsics);
   WriteNpz(scene + "/overlaps.npz",
@@ -405,9 +409,7 @@ BenchResult RunLoader(BenchContext& c) {
   if (generated) {
     const std::string size = c.args.Get("image-size", "1296x968");
     int w = 0, h = 0;
-    char x = 0, extra = 0;
-    if (std::sscanf(size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 16 ||
-        h < 16 || w > 8192 || h > 8192) {
+    if (!ParseWxH(size, &w, &h) || w < 16 || h < 16 || w > 8192 || h > 8192) {
       throw UsageError("--image-size must be WxH with 16 <= W, H <= 8192 (got '" + size + "')");
     }
     data = WriteLoaderScene(dir, cv::Size(w, h), 8, data);

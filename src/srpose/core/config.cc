@@ -1,11 +1,17 @@
 #include "srpose/core/config.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 namespace srpose {
+
+bool ParseWxH(const std::string& text, int* w, int* h) {
+  char x = 0, extra = 0;
+  return std::sscanf(text.c_str(), "%d%c%d%c", w, &x, h, &extra) == 3 && x == 'x';
+}
 namespace {
 
 namespace fs = std::filesystem;

@@ -47,6 +47,10 @@ struct ConfigSource {
 };
 
 // Reads `path` and the chain of `base:` files it extends (cycles refused).
+// "WxH" (two integers joined by 'x', nothing after) into *w, *h; false if it is not that.
+// Callers check the bounds.
+bool ParseWxH(const std::string& text, int* w, int* h);
+
 ConfigSource LoadConfigFile(const std::string& path);
 // Parses YAML text (e.g. a config saved in a checkpoint); `name` is used in messages.
 ConfigSource LoadConfigText(const std::string& text, const std::string& name);

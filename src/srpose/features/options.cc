@@ -1,7 +1,5 @@
 #include "srpose/features/options.h"
 
-#include <cstdio>
-
 #include "srpose/core/config.h"
 
 namespace srpose {
@@ -11,9 +9,7 @@ bool HasBf16(const std::string& name) { return name == "superpoint" || name == "
 std::pair<int, int> DetectorOptions::ResizeTarget() const {
   if (resize == "none") return {0, 0};
   int w = 0, h = 0;
-  char x = 0, extra = 0;
-  if (std::sscanf(resize.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 8 ||
-      h < 8 || w > 16384 || h > 16384) {
+  if (!ParseWxH(resize, &w, &h) || w < 8 || h < 8 || w > 16384 || h > 16384) {
     throw ConfigError("resize",
                       "must be WxH with 8 <= W, H <= 16384, or none (got '" + resize + "')");
   }

@@ -99,8 +99,11 @@ TrainableSuperPoint::Stack TrainableSuperPoint::StackImages(const std::vector<cv
     stack.live.push_back(i);
   }
   if (inputs.empty()) return stack;
-  stack.images = torch::stack(inputs);  // a copy: the images may go
-  if (pin) stack.images = stack.images.pin_memory();
+  // A copy (the images may go), made straight into pinned memory when asked.
+  const cv::Size frame = gray[0].size();
+  stack.images = torch::empty({static_cast<int64_t>(inputs.size()), 1, frame.height, frame.width},
+                              torch::TensorOptions().dtype(torch::kFloat32).pinned_memory(pin));
+  at::stack_out(stack.images, inputs);
   return stack;
 }
 

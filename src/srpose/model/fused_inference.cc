@@ -89,7 +89,7 @@ struct FusedInference {
   torch::Tensor q_heads, k_heads, v_heads;  // [B, H, L, dh] views: qkv's columns by head
   torch::Tensor a16, o16;  // [workers, kBlockRows * 3d] a block's operand and product
   torch::Tensor s16;       // [workers, kTileRows * max(M, N)] a tile's scores / weights
-  torch::Tensor c16;       // [workers, kTileRows * dh_max] a tile's context of one head
+  torch::Tensor c16;       // [workers, kTileRows * d] a tile's context of one head
 
   bool Bf16() const { return gemm == torch::kBFloat16; }
   torch::Tensor Operand(const torch::Tensor& t) const { return Bf16() ? t.to(gemm) : t; }
@@ -194,8 +194,8 @@ struct FusedInference {
         } else {
           at::addmm_out(s, s, q.narrow(1, h * dh, dh), job.k.narrow(1, h * dh, dh).t(),
                         /*beta=*/0, /*alpha=*/job.scale);
+          if (job.prior.defined()) s.mul_(job.prior.narrow(0, tile.row0, tile.rows));
         }
-        if (job.prior.defined() && !Bf16()) s.mul_(job.prior.narrow(0, tile.row0, tile.rows));
         if (job.bias.defined()) s.add_(job.bias);
         at::_softmax_out(s, s, 1, false);
         if (job.attention.defined()) {
