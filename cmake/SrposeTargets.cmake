@@ -58,24 +58,35 @@ function(srpose_library name)
   srpose_compile_options(${name})
 endfunction()
 
+# LABELS go on every test of the binary (ctest -L): "cpu" marks the tests whose kernels or
+# refusals depend on the CPU class, which .ci/run reruns under SRPOSE_CPU_PROFILE=avx2.
 function(srpose_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_test_main GTest::gtest)
   target_precompile_headers(${name} REUSE_FROM srpose_pch)
   srpose_compile_options(${name})
   # Fixture and binary locations are compiled into srpose_testing (tests/CMakeLists.txt).
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  if(ARG_LABELS)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
-# srpose_tests(DEPS ...): one gtest binary per *_test.cc of the calling folder, named
-# <folder>_<file> (e.g. model_checkpoint_test).
+# srpose_tests(DEPS ... [CPU_SENSITIVE file ...]): one gtest binary per *_test.cc of the
+# calling folder, named <folder>_<file> (e.g. model_checkpoint_test); the CPU_SENSITIVE
+# files (names without .cc) are labelled "cpu".
 function(srpose_tests)
-  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "DEPS;CPU_SENSITIVE" ${ARGN})
   get_filename_component(layer ${CMAKE_CURRENT_SOURCE_DIR} NAME)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
   foreach(test ${tests})
     get_filename_component(base ${test} NAME_WE)
-    srpose_test(${layer}_${base} SOURCES ${test} DEPS ${ARG_DEPS})
+    set(labels "")
+    if(base IN_LIST ARG_CPU_SENSITIVE)
+      set(labels cpu)
+    endif()
+    srpose_test(${layer}_${base} SOURCES ${test} DEPS ${ARG_DEPS} LABELS ${labels})
   endforeach()
 endfunction()

@@ -2,6 +2,7 @@
 #include <map>
 
 #include "datasets/common.h"
+#include "datasets/feature_pairs.h"
 #include "datasets/loaders.h"
 #include "datasets/synthetic/synthetic.h"
 
@@ -19,6 +20,7 @@ std::unique_ptr<PairDataset> MakeDataset(const DataOptions& options, const std::
       {"linemod", MakeLinemodDataset},
       {"mapfree", MakeMapFreeDataset},
       {"colmap", MakeColmapDataset},
+      {"features", MakeFeaturePairsDataset},
   };
   data::CheckSplit(split);
   const auto it = makers.find(options.name);

@@ -180,8 +180,8 @@ struct DataOptions {
   template <class V>
   void Visit(V& v) {
     v.Choice("name", name,
-             {"synthetic", "synthetic_keypoints", "scannet", "matterport", "megadepth", "ho3d",
-              "linemod", "mapfree", "colmap"},
+             {"synthetic", "synthetic_keypoints", "features", "scannet", "matterport", "megadepth",
+              "ho3d", "linemod", "mapfree", "colmap"},
              "dataset loader");
     v.Field("root", root, "dataset folder");
     v.Field("index", index, "index folder or file");
@@ -198,6 +198,9 @@ struct DataOptions {
     v.Section("augmentation", augmentation, "training augmentation probabilities");
   }
   void Check() const {}
+  // Whether the pairs come with images to detect on: not keypoint-level synthetic pairs,
+  // not precomputed feature pairs (data.name features).
+  bool HasImages() const { return name != "synthetic_keypoints" && name != "features"; }
 };
 
 }  // namespace srpose

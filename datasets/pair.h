@@ -6,6 +6,8 @@
 // its keypoints back). Translation is in metres except on MegaDepth (SfM units).
 #pragma once
 
+#include <torch/types.h>
+
 #include <Eigen/Core>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -27,6 +29,9 @@ struct PairView {
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // intrinsics of the original image
   cv::Mat depth;           // optional CV_32F metres (0 = unknown), same size as the image
   std::string depth_path;  // optional depth file on disk (baselines only; not read by loaders)
+  // Precomputed features (data.name features: no image): [N, 2] keypoints in pixels of the
+  // original image and [N, D] descriptors, float32; undefined for datasets of images.
+  torch::Tensor keypoints, descriptors;
 };
 
 struct PairSample {

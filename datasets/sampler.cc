@@ -9,8 +9,11 @@
 namespace srpose {
 
 EpochSampler::EpochSampler(std::vector<std::pair<size_t, size_t>> subsets, int samples_per_subset,
-                           uint64_t seed)
-    : subsets_(std::move(subsets)), samples_per_subset_(samples_per_subset), seed_(seed) {
+                           uint64_t seed, bool shuffle)
+    : subsets_(std::move(subsets)),
+      samples_per_subset_(shuffle ? samples_per_subset : 0),
+      seed_(seed),
+      shuffle_(shuffle) {
   SRPOSE_CHECK(samples_per_subset_ >= 0, "sampler: samples per subset must be >= 0 (got ",
                samples_per_subset_, ")");
   for (size_t s = 0; s < subsets_.size(); ++s) {
@@ -43,7 +46,7 @@ std::vector<size_t> EpochSampler::Epoch(int64_t epoch) const {
     std::uniform_int_distribution<size_t> draw(begin, end - 1);
     for (int k = 0; k < samples_per_subset_; ++k) indices.push_back(draw(rng));
   }
-  std::shuffle(indices.begin(), indices.end(), rng);
+  if (shuffle_) std::shuffle(indices.begin(), indices.end(), rng);
   return indices;
 }
 

@@ -6,6 +6,9 @@
 // every index (Matterport, custom data). Draws come from std::mt19937_64 seeded with
 // (seed, epoch), so an epoch is reproducible on its own (resuming needs no stream state).
 //
+// With shuffle off (trainer.shuffle: false) the epoch is every index in order, each once,
+// whatever samples_per_subset says: the released training's order for a fixed dataset.
+//
 // Distributed training: rank r of W takes positions r, r + W, r + 2W, ... of the shuffled
 // epoch, so the shards are disjoint and together cover the epoch; their sizes differ by at
 // most one.
@@ -23,7 +26,7 @@ class PairDataset;
 class EpochSampler {
  public:
   EpochSampler(std::vector<std::pair<size_t, size_t>> subsets, int samples_per_subset,
-               uint64_t seed);
+               uint64_t seed, bool shuffle = true);
   // The dataset's own subsets and draws per subset.
   EpochSampler(const PairDataset& dataset, uint64_t seed);
 
@@ -36,6 +39,7 @@ class EpochSampler {
   std::vector<std::pair<size_t, size_t>> subsets_;
   int samples_per_subset_;
   uint64_t seed_;
+  bool shuffle_;
 };
 
 }  // namespace srpose

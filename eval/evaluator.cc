@@ -7,6 +7,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "datasets/collate.h"
 #include "eval/qualitative.h"
 #include "srpose/core/error.h"
 #include "srpose/core/progress.h"
@@ -34,6 +35,17 @@ PairResult NewResult(const std::string& method, const PairSample& sample) {
       slash == std::string::npos || slash == 0 ? std::string::npos : name.rfind('/', slash - 1);
   r.query_name = prev == std::string::npos ? name : name.substr(prev + 1);
   return r;
+}
+
+// A view's precomputed features (data.name features), or an Error naming the pair.
+Features GivenFeatures(const PairView& view, const std::string& id) {
+  SRPOSE_CHECK(view.keypoints.defined() && view.descriptors.defined(), "pair ", id,
+               ": the view has no features (this method runs on data.name features)");
+  Features f;
+  f.keypoints = view.keypoints;
+  f.descriptors = view.descriptors;
+  f.width = view.width, f.height = view.height;
+  return f;
 }
 
 // SRPose through the C++ API's one inference path (PoseEstimator::EstimateBatch), so eval
@@ -81,6 +93,54 @@ class SrposeMethod : public Method {
   std::shared_ptr<const PoseEstimator> estimator_;
 };
 
+// SRPose on the pair's own features (data.name features): the regressor alone, on the input
+// PoseEstimator::EstimateFromFeatures builds from the same features.
+class RegressorMethod : public Method {
+ public:
+  RegressorMethod(SRPose model, Precision precision)
+      : model_(std::move(model)), precision_(precision) {}
+  std::string name() const override { return "srpose"; }
+  bool is_baseline() const override { return false; }
+
+  PairResult Run(const PairSample& sample, uint64_t, MethodTrace* trace) override {
+    PairResult r = NewResult(name(), sample);
+    const Features f0 = GivenFeatures(sample.view0, sample.id),
+                   f1 = GivenFeatures(sample.view1, sample.id);
+    r.keypoints0 = static_cast<int>(f0.size()), r.keypoints1 = static_cast<int>(f1.size());
+    SRPOSE_CHECK(r.keypoints0 > 0 && r.keypoints1 > 0, "pair ", sample.id, ": no keypoints in ",
+                 r.keypoints0 == 0 ? "view 0" : "view 1");
+    RegressorPair pair =
+        MakePairFeatures(sample, f0.keypoints, f0.descriptors, f1.keypoints, f1.descriptors)
+            .ToRegressorPair();
+    if (!model_->options().object_task()) pair.box0.reset();
+    const torch::Device device = model_->parameters().front().device();
+    const PoseInput in = MakePoseInput({pair}, device);
+    torch::NoGradGuard no_grad;
+    const auto start = Clock::now();
+    const PoseOutput out = ForwardAt(*model_, in, precision_);
+    r.regress_ms = Ms(start, Clock::now());
+    const auto R = out.rotation[0].to(torch::kCPU, torch::kFloat64).contiguous();
+    const auto t = out.translation[0].to(torch::kCPU, torch::kFloat64).contiguous();
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) r.R(i, j) = R[i][j].item<double>();
+      r.t[i] = t[i].item<double>();
+    }
+    if (trace) {
+      trace->keypoints0 = features::ToPoints(f0), trace->keypoints1 = features::ToPoints(f1);
+      const PoseOutput traced = ForwardAt(*model_, in, precision_, /*want_attention=*/true);
+      const auto rows = traced.valid0[0].nonzero().flatten();
+      trace->attention01 =
+          traced.cross_attention01[0].index_select(0, rows).to(torch::kCPU, torch::kFloat32);
+      trace->index0 = out.index0[0].masked_select(out.valid0[0]).cpu();
+    }
+    return r;
+  }
+
+ private:
+  SRPose model_;
+  Precision precision_;
+};
+
 class MatcherMethod : public Method {
  public:
   MatcherMethod(std::string name, std::shared_ptr<const Detector> detector, MatcherOptions options)
@@ -90,10 +150,9 @@ class MatcherMethod : public Method {
 
   PairResult Run(const PairSample& sample, uint64_t seed, MethodTrace* trace) override {
     PairResult r = NewResult(name_, sample);
-    const cv::Mat image0 = ViewImage(sample.view0), image1 = ViewImage(sample.view1);
     const auto t0 = Clock::now();
-    const Features f0 = detector_->DetectOne(image0);
-    const Features f1 = detector_->DetectOne(image1);
+    const Features f0 = ViewFeatures(sample.view0, sample.id);
+    const Features f1 = ViewFeatures(sample.view1, sample.id);
     const auto t1 = Clock::now();
     r.keypoints0 = static_cast<int>(f0.size()), r.keypoints1 = static_cast<int>(f1.size());
     const auto matches = Match(f0, f1, sample);
@@ -115,6 +174,12 @@ class MatcherMethod : public Method {
   }
 
  private:
+  // The view's own features (data.name features), else the detector's on its image.
+  Features ViewFeatures(const PairView& view, const std::string& id) const {
+    if (view.keypoints.defined() || !detector_) return GivenFeatures(view, id);
+    return detector_->DetectOne(ViewImage(view));
+  }
+
   // Mutual NN; for the object task only view-0 keypoints inside the box take part.
   std::vector<std::pair<int, int>> Match(const Features& f0, const Features& f1,
                                          const PairSample& sample) const {
@@ -196,6 +261,10 @@ cv::Mat ViewImage(const PairView& view) {
 
 std::unique_ptr<Method> MakeSrposeMethod(std::shared_ptr<const PoseEstimator> estimator) {
   return std::make_unique<SrposeMethod>(std::move(estimator));
+}
+
+std::unique_ptr<Method> MakeRegressorMethod(SRPose model, Precision precision) {
+  return std::make_unique<RegressorMethod>(std::move(model), precision);
 }
 
 std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,

@@ -41,6 +41,8 @@ class Method {
 
 // SRPose as the C++ API serves it (PoseEstimator: its detector, then the regressor).
 std::unique_ptr<Method> MakeSrposeMethod(std::shared_ptr<const PoseEstimator> estimator);
+// SRPose on pairs that carry their features (data.name features): the regressor alone.
+std::unique_ptr<Method> MakeRegressorMethod(SRPose model, Precision precision);
 
 struct MatcherOptions {
   double ratio = 0.0;
@@ -48,7 +50,8 @@ struct MatcherOptions {
   bool depth_procrustes = true;  // object task with depth: metric pose
   ProcrustesOptions procrustes;
 };
-// Detect, mutual-NN match, then essential RANSAC (or depth + Procrustes).
+// Detect, mutual-NN match, then essential RANSAC (or depth + Procrustes); on pairs that carry
+// their features (data.name features) those are matched, and `detector` may be null.
 std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,
                                           std::shared_ptr<const Detector> detector,
                                           const MatcherOptions& options);

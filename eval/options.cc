@@ -2,6 +2,8 @@
 
 #include <sstream>
 
+#include "eval/results.h"
+
 namespace srpose {
 
 std::vector<std::string> EvalOptions::MethodList() const {
@@ -40,6 +42,13 @@ void EvalOptions::Check() const {
   CheckKey(superpoint_ratio >= 0 && superpoint_ratio <= 1, "superpoint_ratio", superpoint_ratio,
            "must be in [0, 1]");
   CheckKey(procrustes_inlier_m > 0, "procrustes_inlier_m", procrustes_inlier_m, "must be > 0");
+  if (!benchmark.empty()) {
+    try {
+      eval::ParseBenchmark(benchmark);
+    } catch (const Error& e) {
+      throw ConfigError("benchmark", e.what());
+    }
+  }
 }
 
 }  // namespace srpose

@@ -29,6 +29,9 @@ struct EvalOptions {
   bool depth_procrustes = true;   // object task with depth: metric pose by Procrustes
   double procrustes_inlier_m = 0.01;
   int64_t seed = 0;
+  // The metrics table: "" = the dataset's own; one of results.h's names (pose-auc,
+  // matterport, object, mapfree, ...) e.g. for feature pairs exported from that dataset.
+  std::string benchmark;
 
   template <class V>
   void Visit(V& v) {
@@ -47,6 +50,8 @@ struct EvalOptions {
     v.Field("depth_procrustes", depth_procrustes, "object task with depth: Procrustes pose");
     v.Field("procrustes_inlier_m", procrustes_inlier_m, "Procrustes RANSAC inlier distance (m)");
     v.Field("seed", seed, "seed of the RANSAC samplers");
+    v.Field("benchmark", benchmark,
+            "metrics table ('' = the dataset's; e.g. matterport for its exported feature pairs)");
   }
   void Check() const;
   std::vector<std::string> MethodList() const;

@@ -65,8 +65,20 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
   if (!job.checkpoint.empty())
     checkpoint = std::make_unique<Checkpoint>(LoadCheckpoint(job.checkpoint));
   std::vector<std::unique_ptr<Method>> methods;
+  // Feature pairs carry their features: SRPose is the regressor alone and the baselines
+  // match what is given (with their own ratio test), no detector runs.
+  const bool given = !job.data.HasImages();
   for (const auto& name : job.options.MethodList()) {
-    if (name == "srpose") {
+    const double ratio =
+        name == "sift-ransac" ? job.options.sift_ratio : job.options.superpoint_ratio;
+    if (given && name == "srpose") {
+      SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
+      CheckPrecision(job.precision, ParseDevice(job.device), "--precision");
+      methods.push_back(MakeRegressorMethod(
+          LoadFrozenModel(*checkpoint, job.checkpoint, ParseDevice(job.device)), job.precision));
+    } else if (given) {
+      methods.push_back(MakeMatcherMethod(name, nullptr, Matcher(job.options, ratio)));
+    } else if (name == "srpose") {
       SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
       methods.push_back(MakeSrposeMethod(std::make_shared<const PoseEstimator>(
           *checkpoint, job.checkpoint, SrposeDetector(job, *checkpoint), job.precision)));
@@ -93,7 +105,9 @@ EvalReport RunEvalJob(const EvalJob& job) {
   const auto dataset = MakeDataset(job.data, job.options.split);
   const auto methods = BuildMethods(job);
   EvalSettings settings;
-  settings.benchmark = BenchmarkFor(job.data.name, job.data.synthetic.task);
+  settings.benchmark = job.options.benchmark.empty()
+                           ? BenchmarkFor(job.data.name, job.data.synthetic.task)
+                           : ParseBenchmark(job.options.benchmark);
   settings.options = job.options;
   settings.out_dir = job.out_dir;
   settings.progress = job.progress;

@@ -54,8 +54,8 @@ def parse_args(argv):
     return a
 
 
-def run_json(command):
-    done = subprocess.run(command, capture_output=True, text=True)
+def run_json(command, env=None):
+    done = subprocess.run(command, capture_output=True, text=True, env=env)
     if done.returncode != 0:
         return {"error": (done.stderr.strip().splitlines() or ["exit %d" % done.returncode])[-1]}
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -67,7 +67,7 @@ def srpose_bench(args, what, keypoints, extra=()):
                      "--threads", str(args.threads), "--json", *extra])
 
 
-ROWS = [  # label, bench kind, extra flags
+ROWS = [  # label, bench kind, extra flags (bf16 rows name "bf16" in their label)
     ("SuperPoint fp32", "pair", ["--detector", "superpoint"]),
     ("SuperPoint bf16, regressor fp32", "pair",
      ["--detector", "superpoint", "--set", "detector.precision=bf16"]),
@@ -79,9 +79,27 @@ ROWS = [  # label, bench kind, extra flags
 ]
 
 
+def cpu_line(cpu):
+    """The CPU the rows ran on and the ISA each library ran with (SRPOSE_CPU_PROFILE caps)."""
+    return (f"CPU: {cpu['model']} (family {cpu['family']}, model {cpu['model_number']}), "
+            f"ISA {' '.join(cpu['isa']) or '-'}; profile {cpu['profile']}: oneDNN "
+            f"{cpu['onednn'] or '-'}, OpenBLAS {cpu['openblas'] or '-'}, ATen "
+            f"{cpu['aten'] or 'its own choice'}, native bf16 {'yes' if cpu['native_bf16'] else 'no'}")
+
+
+def released_env(cpu):
+    """The environment of the released code's process: the same caps as srpose's."""
+    env = dict(os.environ)
+    env.update(cpu.get("caps", {}))
+    return env
+
+
 def main(argv):
     args = parse_args(argv)
     raw = {"sgemm_before": srpose_bench(args, "sgemm", 0)}
+    if "error" in raw["sgemm_before"]:
+        fail(f"srpose bench --what sgemm: {raw['sgemm_before']['error']}")
+    cpu = raw["sgemm_before"]["cpu"]
     table = []
     for k in args.keypoints:
         released = None
@@ -89,7 +107,8 @@ def main(argv):
             released = run_json(["/usr/bin/python3", os.path.join(HERE, "bench_released.py"),
                                  "--srpose-repo", args.released_srpose, "--lightglue-repo",
                                  args.released_lightglue, "--keypoints", str(k), "--runs",
-                                 str(args.runs), "--threads", str(args.threads), "--json"])
+                                 str(args.runs), "--threads", str(args.threads), "--json"],
+                                env=released_env(cpu))
             raw[f"released_{k}"] = released
         base = released["pair"]["median_ms"] if released and "pair" in released else None
         for label, what, extra in ROWS:
@@ -106,6 +125,7 @@ def main(argv):
                 "error": released.get("error")}, base))
     raw["sgemm_after"] = srpose_bench(args, "sgemm", 0)
     rates = [raw[s].get("gflops") for s in ("sgemm_before", "sgemm_after")]
+    print(cpu_line(cpu))
     print(f"sgemm 2048: {' / '.join('%.0f' % r if r else '-' for r in rates)} GFLOP/s "
           f"(before / after), {args.threads} threads, {args.runs} runs per row, medians")
     print()
@@ -118,7 +138,9 @@ def main(argv):
 
     for label, k, r, base in table:
         if r.get("error"):
-            print(f"| {label} | {k} | failed: {r['error']} | | | | |")
+            # bf16 where the CPU (or its profile) has no native bf16 is refused, not failed.
+            refused = "bf16" in label and not cpu["native_bf16"] and "AVX512_BF16" in r["error"]
+            print(f"| {label} | {k} | {'refused' if refused else 'failed'}: {r['error']} | | | | |")
             continue
         ratio = f"{r['median_ms'] / base:.2f}x" if base and r.get("median_ms") else "-"
         found = r.get("found")

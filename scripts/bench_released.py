@@ -3,14 +3,18 @@
 
 Usage: /usr/bin/python3 scripts/bench_released.py --srpose-repo PATH --lightglue-repo PATH
            [--keypoints 1024] [--layers 6] [--runs 5] [--warmup 1] [--threads 2] [--json]
+       /usr/bin/python3 scripts/bench_released.py --what train-step --srpose-repo PATH
+           [--batch 8] [--keypoints 1024] [--layers 6] [--precision fp32|bf16] [--lr 1e-4]
+           [--runs 3] [--warmup 1] [--threads 2] [--json]
 
-What is timed is the released PL_RelPose.predict_one_data without its data loader: two JPEG
-files decoded (cv2.imread, as LightGlue's load_image), LightGlue's SuperPoint
-(max_num_keypoints = --keypoints, detection_threshold 0, as PL_RelPose builds it) on each
-image, then the released RelPose (features superpoint, scene task, --layers layers, 4 heads)
-on the two keypoint sets, all in float32 under torch.no_grad. The weights are seeded random
-ones of the released shapes (no download): the time of a dense network does not depend on
-its values, and the detection threshold 0 keeps exactly --keypoints keypoints per image.
+--what pair (the default): what is timed is the released PL_RelPose.predict_one_data
+without its data loader: two JPEG files decoded (cv2.imread, as LightGlue's load_image),
+LightGlue's SuperPoint (max_num_keypoints = --keypoints, detection_threshold 0, as
+PL_RelPose builds it) on each image, then the released RelPose (features superpoint, scene
+task, --layers layers, 4 heads) on the two keypoint sets, all in float32 under
+torch.no_grad. The weights are seeded random ones of the released shapes (no download): the
+time of a dense network does not depend on its values, and the detection threshold 0 keeps
+exactly --keypoints keypoints per image.
 The images are blurred noise and a small homography of it, as `srpose bench --what pair`
 uses. The released code is imported as scripts/make_reference_fixtures.py does it (neither
 checkout is installed or modified).
@@ -18,9 +22,25 @@ checkout is installed or modified).
 Prints one line per stage (median / min / max ms over --runs, after --warmup untimed runs),
 or one JSON object with --json. Runs on Debian's python3 with python3-torch and
 python3-opencv.
+
+--what train-step: the released training step, as scripts/released_train.py runs it (its
+import_released_training and shared_forward_step: the loss lines of PL_RelPose, checked
+against the checkout's model/pl_trainer.py): the released RelPose (features superpoint,
+256-d descriptors, scene task, --layers layers, 4 heads, seeded random weights) in train()
+mode on a batch of --batch pairs of --keypoints random keypoints a view (pixels of a 640x480
+view, unit-norm random descriptors, a plausible K a view, random ground-truth rotations and
+translations), loss = loss_r + loss_ta + loss_t + loss_tn, then zero_grad(set_to_none=True),
+backward and one step of AdamW(module.parameters(), --lr), made once before the runs.
+--precision bf16 is released_train.py's --bf16, the release's "bf16-mixed": CPU bf16
+autocast around training_step (forward and loss; backward and the optimizer step outside,
+as Lightning does it), which the released RelPose.forward turns off for itself, so the
+model computes in float32 and only the loss lines autocast. Prints the step's median / min
+/ max ms over --runs (default 3 here) after --warmup, pairs/s (batch / median seconds) and
+the process's peak RSS, or one JSON object with --json. --lightglue-repo is not needed.
 """
 import json
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -37,26 +57,53 @@ def fail(message):
 
 def parse_args(argv):
     p = released.OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
+    p.add_argument("--what", choices=("pair", "train-step"), default="pair",
+                   help="the pair pipeline (default) or the training step")
     p.add_argument("--srpose-repo", required=True, help="checkout of frickyinn/SRPose")
-    p.add_argument("--lightglue-repo", required=True, help="checkout of cvg/LightGlue")
+    p.add_argument("--lightglue-repo", help="checkout of cvg/LightGlue (--what pair)")
     p.add_argument("--keypoints", type=int, default=1024, help="keypoints per image (1024)")
     p.add_argument("--layers", type=int, default=6, help="RelPose layers (6, the paper's)")
-    p.add_argument("--runs", type=int, default=5, help="timed runs (5)")
+    p.add_argument("--batch", type=int, help="train-step: pairs per step (8)")
+    p.add_argument("--precision", choices=("fp32", "bf16"),
+                   help="train-step: fp32 (default) or bf16 (the released bf16-mixed)")
+    p.add_argument("--lr", type=float,
+                   help="train-step: AdamW's lr (1e-4, configs/scannet.yaml's)")
+    p.add_argument("--runs", type=int, help="timed runs (pair: 5, train-step: 3)")
     p.add_argument("--warmup", type=int, default=1, help="untimed runs first (1)")
     p.add_argument("--threads", type=int, default=2, help="torch threads (2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     a = p.parse_args(argv)
-    for name in ("keypoints", "layers", "runs", "threads"):
+    train_only = {"batch": 8, "precision": "fp32", "lr": 1e-4}
+    if a.what == "pair":
+        if a.lightglue_repo is None:
+            p.error("the following arguments are required: --lightglue-repo")
+        for name in train_only:
+            if getattr(a, name) is not None:
+                p.error(f"argument --{name}: is for --what train-step")
+    for name, default in train_only.items():
+        if getattr(a, name) is None:
+            setattr(a, name, default)
+    if a.runs is None:
+        a.runs = 5 if a.what == "pair" else 3
+    for name in ("keypoints", "layers", "runs", "threads", "batch"):
         if getattr(a, name) < 1:
             p.error(f"argument --{name}: must be >= 1, got {getattr(a, name)}")
     if a.warmup < 0:
         p.error(f"argument --warmup: must be >= 0, got {a.warmup}")
-    for flag, repo, path in (("--srpose-repo", a.srpose_repo, "model/relpose.py"),
-                             ("--lightglue-repo", a.lightglue_repo, "lightglue/superpoint.py")):
+    if not a.lr > 0:
+        p.error(f"argument --lr: must be > 0, got {a.lr}")
+    checks = [("--srpose-repo", a.srpose_repo, "model/relpose.py")]
+    if a.what == "train-step":
+        checks += [("--srpose-repo", a.srpose_repo, f)
+                   for f in ("model/pl_trainer.py", "utils/metrics.py", "utils/transform.py")]
+    if a.lightglue_repo is not None:
+        checks.append(("--lightglue-repo", a.lightglue_repo, "lightglue/superpoint.py"))
+    for flag, repo, path in checks:
         if not os.path.isfile(os.path.join(repo, path)):
             fail(f"{flag} {repo}: has no {path}: not a checkout of the released code")
-    a.srpose_repo, a.lightglue_repo = (os.path.abspath(a.srpose_repo),
-                                       os.path.abspath(a.lightglue_repo))
+    a.srpose_repo = os.path.abspath(a.srpose_repo)
+    if a.lightglue_repo is not None:
+        a.lightglue_repo = os.path.abspath(a.lightglue_repo)
     return a
 
 
@@ -80,8 +127,104 @@ def summary(ms):
             "runs_ms": ms}
 
 
+def peak_rss_mb():
+    """The process's peak resident set so far, MB (ru_maxrss is in KiB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def train_batch(args, np, torch):
+    """--batch pairs of --keypoints keypoints a view, as released_train.py's batches() gives
+    them (rotation and translation beside the features), seeded."""
+    rng = np.random.default_rng(0)
+    b, n = args.batch, args.keypoints
+    size = np.array([released.IMAGE_W - 1, released.IMAGE_H - 1])
+    view = lambda: {"keypoints": rng.uniform(0, 1, (b, n, 2)) * size,
+                    "descriptors": released.unit(rng.standard_normal((b, n, 256)), np),
+                    "intrinsics": np.stack([released.random_intrinsics(rng, np)
+                                            for _ in range(b)])}
+    v0, v1 = view(), view()
+    rotation = np.stack([released.axis_angle(released.unit(rng.standard_normal(3), np),
+                                             rng.uniform(0, np.pi), np) for _ in range(b)])
+    translation = (released.unit(rng.standard_normal((b, 3)), np)
+                   * rng.uniform(0.2, 1.0, (b, 1)))
+    arrays = {f"{k}{i}": v[k] for i, v in enumerate((v0, v1)) for k in v}
+    arrays.update(rotation=rotation, translation=translation)
+    return {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32))
+            for k, v in arrays.items()}
+
+
+PRECISION_NOTE = ("bf16-mixed as released: bf16 autocast around forward + loss; the released "
+                  "RelPose.forward turns it off, so the model computes in float32 and only "
+                  "the loss lines autocast")
+
+
+def train_step(args):
+    """--what train-step: the released training step (scripts/released_train.py's)."""
+    try:
+        import numpy as np
+        import torch
+    except ImportError as e:
+        fail(f"{e}; run with Debian's /usr/bin/python3 (python3-torch, python3-numpy)")
+    import warnings
+
+    import released_train
+
+    released_train.PROG = PROG  # its one-line errors name this script
+    warnings.filterwarnings("ignore", message="FlashAttention is not available")
+    # RelPose.forward enters torch.autocast(device_type="cuda", enabled=False): on a
+    # CPU-only build that warns on every call.
+    warnings.filterwarnings("ignore", message="User provided device_type of 'cuda'")
+    torch.set_num_threads(args.threads)
+    released_train.check_released_recipe(args.srpose_repo)
+    relpose, metrics = released_train.import_released_training(args.srpose_repo)
+    torch.manual_seed(0)
+    module = relpose.RelPose(features="superpoint", task="scene", n_layers=args.layers,
+                             num_heads=4)
+    module.train()
+    criterion = torch.nn.HuberLoss()
+    optimizer = torch.optim.AdamW(module.parameters(), lr=args.lr)
+    batch = train_batch(args, np, torch)
+    bf16 = args.precision == "bf16"
+    ms, losses = [], []
+    for run in range(args.warmup + args.runs):
+        t0 = time.perf_counter()
+        with released_train.precision(bf16):
+            terms, _ = released_train.shared_forward_step(module, criterion, metrics, batch,
+                                                          "scene")
+        optimizer.zero_grad(set_to_none=True)
+        terms[0].backward()
+        optimizer.step()
+        t1 = time.perf_counter()
+        if run >= args.warmup:
+            ms.append((t1 - t0) * 1e3)
+            losses.append(float(terms[0]))
+    s = summary(ms)
+    result = {"what": "released-train-step", "keypoints": args.keypoints, "batch": args.batch,
+              "layers": args.layers, "heads": 4, "features": "superpoint", "task": "scene",
+              "threads": args.threads, "torch": torch.__version__, "precision": args.precision,
+              "lr": args.lr, "runs": args.runs, "warmup": args.warmup, **s,
+              "pairs_per_s": args.batch / (s["median_ms"] / 1e3), "peak_rss_mb": peak_rss_mb(),
+              "loss": losses}
+    if bf16:
+        result["precision_note"] = PRECISION_NOTE
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"released train step, batch {args.batch} x {args.keypoints} keypoints, "
+          f"{args.layers} layers, {args.precision}, {args.threads} threads, "
+          f"torch {torch.__version__}")
+    if bf16:
+        print(f"({PRECISION_NOTE})")
+    print(f"step     median {s['median_ms']:9.1f} ms  min {s['min_ms']:9.1f}  "
+          f"max {s['max_ms']:9.1f}")
+    print(f"pairs/s  {result['pairs_per_s']:.3f}; peak RSS {result['peak_rss_mb']:.0f} MB")
+    return 0
+
+
 def main(argv):
     args = parse_args(argv)
+    if args.what == "train-step":
+        return train_step(args)
     try:
         import cv2
         import numpy as np

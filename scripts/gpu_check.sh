@@ -59,6 +59,9 @@ bench_row() {
     row "$label" "$($PYTHON -c "import json; j=json.loads(open('$WORK/b.json').read().splitlines()[-1]); print($result)")" \
       "$($PYTHON -c "import json; j=json.loads(open('$WORK/b.json').read().splitlines()[-1]); print(round(j['median_ms'], 1))")" \
       "$($PYTHON -c "import json; j=json.loads(open('$WORK/b.json').read().splitlines()[-1]); print(j.get('gpu_peak_mb', '-'))")"
+  elif [[ $DEVICE == cpu ]] && grep -q "bf16 needs a CPU with AVX512_BF16" "$WORK/b.err"; then
+    # A CPU without native bf16 (or SRPOSE_CPU_PROFILE hiding it) refuses bf16: not a failure.
+    row "$label" "refused: $(tail -n 1 "$WORK/b.err" | tr '|' '/')" "-" "-"
   else
     fail_row "$label" "$WORK/b.err"
   fi

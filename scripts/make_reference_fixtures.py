@@ -3,6 +3,8 @@
 
 Usage: /usr/bin/python3 scripts/make_reference_fixtures.py --srpose-repo PATH
            --lightglue-repo PATH --out DIR [--seed N] [--image PNG] [--force]
+       /usr/bin/python3 scripts/make_reference_fixtures.py --train-parity --srpose-repo PATH
+           [--out DIR] [--seed N] [--force]
 
 --srpose-repo is a checkout of frickyinn/SRPose (model/relpose.py), --lightglue-repo one of
 cvg/LightGlue (lightglue/superpoint.py). Neither is installed: both go on sys.path, and only
@@ -19,6 +21,13 @@ Writes into DIR (created; existing files are kept unless --force):
   parity_small_io.npz        RelPose inputs and the released forward's (R, t), float32
   superpoint_small_io.npz    the released SuperPoint's output on --image (top-k 512, thr 0)
   superpoint_small_input.png a copy of --image (the tests read it next to the npz)
+
+--train-parity writes the training fixtures instead, into DIR (default
+tests/data/train_parity; needs no LightGlue): scene/ and object/, each with feature pairs
+train/NNNN.npz and val/NNNN.npz, a seeded random released RelPose as init.ckpt (released
+Lightning layout, no extractor), and what scripts/released_train.py writes when it trains
+init.ckpt on them with the released recipe (released_steps.csv, released_val.csv,
+final.ckpt, recipe.json); with --force, existing scene/ and object/ folders are replaced.
 tests/data/README.md describes each file. Runs on Debian's python3 with python3-torch 1.13.
 """
 import argparse
@@ -26,6 +35,7 @@ import importlib
 import importlib.util
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import types
@@ -41,6 +51,18 @@ HPARAMS = {"task": TASK, "lr": 1e-4, "epochs": 500, "pct_start": 0.3, "num_keypo
 IMAGE_W, IMAGE_H, N0, N1 = 640, 480, 300, 260
 OUTPUTS = ("parity_small.ckpt", "parity_small_io.npz", "superpoint_small_io.npz",
            "superpoint_small_input.png")
+
+# --train-parity: per task, pairs of 640 x 480 views with TP_KEYPOINTS keypoints each (one
+# count for every view, as the released top-k detector gives), 128-d descriptors ("disk").
+# The model is the released RelPose at d_model 64 (PL_RelPose always builds 256; RelPose
+# takes descriptor_dim as a conf key) so that each checkpoint stays under 1 MB.
+TP_TASKS = ("scene", "object")
+TP_FEATURES, TP_D_MODEL, TP_N_LAYERS, TP_NUM_HEADS = "disk", 64, 2, 4
+TP_KEYPOINTS, TP_DESCRIPTOR_DIM, TP_TRAIN_PAIRS, TP_VAL_PAIRS = 64, 128, 10, 4
+# The recipe released_train.py runs: 10 pairs in batches of 4 make 3 steps an epoch, the
+# last one of 2 pairs (the released DataLoader keeps it); 4 epochs give OneCycleLR a warm-up
+# epoch (pct_start * epochs - 1 = 0.2 >= 0) and three annealing ones.
+TP_RECIPE = {"epochs": 4, "batch_size": 4, "lr": 1e-3, "pct_start": 0.3, "threads": 1}
 
 
 def fail(message, prog=PROG):
@@ -59,9 +81,12 @@ class OneLineParser(argparse.ArgumentParser):
 def parse_args(argv):
     here = os.path.dirname(os.path.abspath(__file__))
     p = OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
+    p.add_argument("--train-parity", action="store_true",
+                   help="write the training fixtures (scene/, object/) instead")
     p.add_argument("--srpose-repo", required=True, help="checkout of frickyinn/SRPose")
-    p.add_argument("--lightglue-repo", required=True, help="checkout of cvg/LightGlue")
-    p.add_argument("--out", required=True, help="output folder (created)")
+    p.add_argument("--lightglue-repo", help="checkout of cvg/LightGlue (not with --train-parity)")
+    p.add_argument("--out", help="output folder (created; with --train-parity default "
+                                 "tests/data/train_parity)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights and inputs (default 0)")
     p.add_argument("--image", default=os.path.join(os.path.dirname(here), "tests", "data",
                                                     "superpoint_small_input.png"),
@@ -71,22 +96,38 @@ def parse_args(argv):
     a = p.parse_args(argv)
     if a.seed < 0 or a.seed >= 2**63:
         p.error(f"argument --seed: {a.seed} is not in [0, 2^63)")
-    for flag, repo, files in (("--srpose-repo", a.srpose_repo,
-                               ("model/relpose.py", "utils/transform.py")),
-                              ("--lightglue-repo", a.lightglue_repo,
-                               ("lightglue/superpoint.py", "lightglue/utils.py"))):
-        if not os.path.isdir(repo):
-            fail(f"{flag} {repo}: no such folder")
-        for f in files:
-            if not os.path.isfile(os.path.join(repo, f)):
-                fail(f"{flag} {repo}: has no {f}: not a checkout of the released code")
-    if not os.path.isfile(a.image):
+    if a.train_parity:
+        if a.lightglue_repo is not None:
+            p.error("argument --lightglue-repo: not used with --train-parity")
+        if a.out is None:
+            a.out = os.path.join(os.path.dirname(here), "tests", "data", "train_parity")
+    else:
+        for flag, value in (("--lightglue-repo", a.lightglue_repo), ("--out", a.out)):
+            if value is None:
+                p.error(f"the following arguments are required: {flag}")
+    checks = [("--srpose-repo", a.srpose_repo, ("model/relpose.py", "utils/transform.py"))]
+    if not a.train_parity:
+        checks.append(("--lightglue-repo", a.lightglue_repo,
+                       ("lightglue/superpoint.py", "lightglue/utils.py")))
+    for flag, repo, files in checks:
+        check_checkout(flag, repo, files)
+    if not a.train_parity and not os.path.isfile(a.image):
         fail(f"--image {a.image}: no such file")
     if os.path.exists(a.out) and not os.path.isdir(a.out):
         fail(f"--out {a.out}: exists and is not a folder")
-    a.srpose_repo, a.lightglue_repo = (os.path.abspath(a.srpose_repo),
-                                       os.path.abspath(a.lightglue_repo))
+    a.srpose_repo = os.path.abspath(a.srpose_repo)
+    if a.lightglue_repo is not None:
+        a.lightglue_repo = os.path.abspath(a.lightglue_repo)
     return a
+
+
+def check_checkout(flag, repo, files, prog=PROG):
+    """Fails unless folder `repo` (given as `flag`) holds each of `files`."""
+    if not os.path.isdir(repo):
+        fail(f"{flag} {repo}: no such folder", prog)
+    for f in files:
+        if not os.path.isfile(os.path.join(repo, f)):
+            fail(f"{flag} {repo}: has no {f}: not a checkout of the released code", prog)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -138,10 +179,23 @@ def _package(name, path):
 
 
 def import_released(srpose_repo, lightglue_repo):
-    for name in ("model", "utils", "lightglue"):
+    relpose = import_relpose(srpose_repo)
+    if "lightglue" in sys.modules:
+        del sys.modules["lightglue"]
+    sys.path.insert(1, lightglue_repo)
+    # LightGlue: lightglue/superpoint.py and its .utils, not the other extractors.
+    _package("lightglue", os.path.join(lightglue_repo, "lightglue"))
+    superpoint = importlib.import_module("lightglue.superpoint")
+    check_origin(superpoint, lightglue_repo)
+    return relpose, superpoint
+
+
+def import_relpose(srpose_repo, prog=PROG):
+    """SRPose's model/relpose.py (and the utils/transform.py it needs) from the checkout."""
+    for name in ("model", "utils"):
         if name in sys.modules:
             del sys.modules[name]
-    sys.path[:0] = [srpose_repo, lightglue_repo]
+    sys.path.insert(0, srpose_repo)
     # SRPose: model/relpose.py does `from utils import rotation_matrix_from_ortho6d`; the
     # function lives in utils/transform.py (torch + numpy), re-exported by utils/__init__.py.
     utils = _package("utils", os.path.join(srpose_repo, "utils"))
@@ -150,13 +204,14 @@ def import_released(srpose_repo, lightglue_repo):
     utils.rotation_matrix_from_ortho6d = transform.rotation_matrix_from_ortho6d
     _package("model", os.path.join(srpose_repo, "model"))
     relpose = importlib.import_module("model.relpose")  # flash_attn: optional there
-    # LightGlue: lightglue/superpoint.py and its .utils, not the other extractors.
-    _package("lightglue", os.path.join(lightglue_repo, "lightglue"))
-    superpoint = importlib.import_module("lightglue.superpoint")
-    for mod, repo in ((relpose, srpose_repo), (superpoint, lightglue_repo)):
-        if not os.path.abspath(mod.__file__).startswith(repo + os.sep):
-            fail(f"imported {mod.__name__} from {mod.__file__}, not from {repo}")
-    return relpose, superpoint
+    check_origin(relpose, srpose_repo, prog)
+    return relpose
+
+
+def check_origin(module, repo, prog=PROG):
+    """Fails unless `module` was loaded from the checkout `repo` (not an installed copy)."""
+    if not os.path.abspath(module.__file__).startswith(repo + os.sep):
+        fail(f"imported {module.__name__} from {module.__file__}, not from {repo}", prog)
 
 
 def offline_superpoint(superpoint_module, **conf):
@@ -190,6 +245,8 @@ def offline_superpoint(superpoint_module, **conf):
 def attribute_dict_class():
     """lightning.fabric.utilities.data.AttributeDict, or a stand-in with that class path."""
     name = "lightning.fabric.utilities.data"
+    if name in sys.modules:  # Lightning's, or a stand-in registered before: one class only
+        return sys.modules[name].AttributeDict
     if not _missing("lightning"):
         try:
             return importlib.import_module(name).AttributeDict
@@ -216,6 +273,68 @@ def attribute_dict_class():
         sys.modules.setdefault(parent, types.ModuleType(parent))
     sys.modules[name] = data
     return AttributeDict
+
+
+def released_state_dict(parts, torch):
+    """PL_RelPose's state_dict: the (prefix, module) parts in order ("extractor.",
+    "module."), then its two unused loss-weight parameters s_r and s_t (both 0)."""
+    state_dict = {}
+    for prefix, m in parts:
+        for k, v in m.state_dict().items():
+            state_dict[prefix + k] = v.detach().clone().contiguous()
+    state_dict["s_r"] = torch.zeros(1)
+    state_dict["s_t"] = torch.zeros(1)
+    return state_dict
+
+
+def lightning_checkpoint(state_dict, hparams, n_params, epoch, global_step):
+    """What Lightning 2.2 saves for PL_RelPose, less the optimizer's moments: AdamW's one
+    param group over the RelPose's n_params parameters (configure_optimizers optimises
+    self.module only), no scheduler state, hyper_parameters as Lightning's AttributeDict."""
+    return {
+        "epoch": epoch,
+        "global_step": global_step,
+        "pytorch-lightning_version": "2.2.1",
+        "state_dict": state_dict,
+        "loops": {},
+        "callbacks": {},
+        "optimizer_states": [{"state": {}, "param_groups": [
+            {"lr": hparams["lr"], "params": list(range(n_params))}]}],
+        "lr_schedulers": [],
+        "hparams_name": "kwargs",
+        "hyper_parameters": attribute_dict_class()(hparams),
+    }
+
+
+def refuse_existing(out, names, force, prog=PROG):
+    """Fails if any of `names` exists in `out`, unless `force`."""
+    existing = [f for f in names if os.path.lexists(os.path.join(out, f))]
+    if existing and not force:
+        fail(f"--out {out}: already holds {', '.join(existing)} (use --force to overwrite)",
+             prog)
+
+
+def write_outputs(out, names, write, prog=PROG):
+    """Calls write(tmp) to make `names` (files or folders) in a temporary folder under `out`,
+    then moves each into place, replacing what is there: a failure leaves `out` as it was.
+    Files keep their final names throughout, since torch.save names the archive after the
+    file."""
+    try:
+        os.makedirs(out, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix=f".{prog}.", dir=out)
+    except OSError as e:
+        fail(f"--out {out}: cannot create ({e.strerror or e})", prog)
+    try:
+        write(tmp)
+        for f in names:
+            target = os.path.join(out, f)
+            if os.path.isdir(target) and not os.path.islink(target):
+                shutil.rmtree(target)  # os.replace cannot replace a folder that holds files
+            os.replace(os.path.join(tmp, f), target)
+    except OSError as e:
+        fail(f"--out {out}: cannot write ({e.strerror or e})", prog)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -264,30 +383,38 @@ def _dense_scores(net, image, torch):
     return s.permute(0, 1, 3, 2, 4).reshape(b, h * 8, w * 8)
 
 
+def unit(x, np):
+    """x with each row scaled to unit L2 norm."""
+    return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+
+def random_intrinsics(rng, np):
+    """K of a 640 x 480 view: fx, fy 480 to 700 px, the principal point within 8 px of the
+    centre."""
+    f = rng.uniform(480.0, 700.0)
+    return np.array([[f * rng.uniform(0.99, 1.01), 0.0, IMAGE_W / 2 + rng.uniform(-8, 8)],
+                     [0.0, f, IMAGE_H / 2 + rng.uniform(-8, 8)],
+                     [0.0, 0.0, 1.0]])
+
+
+def axis_angle(axis, angle, np):
+    """The rotation by `angle` radians about the unit vector `axis` (Rodrigues)."""
+    A = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * A + (1 - np.cos(angle)) * A @ A
+
+
 def make_pose_inputs(rng, np):
     """Plausible two-view features: 640 x 480 views, K of a 50 to 67 degree field of view,
     about two thirds of view 1's keypoints are view-0 points seen after a small camera
     motion, with noisy copies of their descriptors; all descriptors unit L2 norm; keypoints
     (x, y) pixels inside [0, 639] x [0, 479]."""
-
-    def intrinsics():
-        f = rng.uniform(480.0, 700.0)
-        return np.array([[f * rng.uniform(0.99, 1.01), 0.0, IMAGE_W / 2 + rng.uniform(-8, 8)],
-                         [0.0, f, IMAGE_H / 2 + rng.uniform(-8, 8)],
-                         [0.0, 0.0, 1.0]])
-
-    def unit(x):
-        return x / np.linalg.norm(x, axis=-1, keepdims=True)
-
-    K0, K1 = intrinsics(), intrinsics()
+    K0, K1 = random_intrinsics(rng, np), random_intrinsics(rng, np)
     kp0 = np.stack([rng.uniform(0, IMAGE_W - 1, N0), rng.uniform(0, IMAGE_H - 1, N0)], -1)
-    d0 = unit(rng.standard_normal((N0, 256)))
+    d0 = unit(rng.standard_normal((N0, 256)), np)
     # A small motion X1 = R X0 + t (about 8 degrees, 0.3 units) of points 3 to 10 units away.
-    axis = unit(rng.standard_normal(3))
-    angle = np.deg2rad(rng.uniform(5.0, 10.0))
-    A = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    R = np.eye(3) + np.sin(angle) * A + (1 - np.cos(angle)) * A @ A
-    t = unit(rng.standard_normal(3)) * 0.3
+    axis = unit(rng.standard_normal(3), np)
+    R = axis_angle(axis, np.deg2rad(rng.uniform(5.0, 10.0)), np)
+    t = unit(rng.standard_normal(3), np) * 0.3
     X0 = (np.linalg.inv(K0) @ np.c_[kp0, np.ones(N0)].T) * rng.uniform(3.0, 10.0, N0)
     x1 = K1 @ (R @ X0 + t[:, None])
     proj = (x1[:2] / x1[2]).T
@@ -300,12 +427,187 @@ def make_pose_inputs(rng, np):
                                     rng.uniform(0, IMAGE_H - 1, n_new)], -1)])
     kp1 = np.clip(kp1, 0, [IMAGE_W - 1, IMAGE_H - 1])
     d1 = unit(np.concatenate([unit(d0[matched] + 0.5 * unit(rng.standard_normal(
-        (len(matched), 256)))), rng.standard_normal((n_new, 256))]))
+        (len(matched), 256)), np), np), rng.standard_normal((n_new, 256))]), np)
     order = rng.permutation(N1)
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)[None]
     return {"keypoints0": f32(kp0), "descriptors0": f32(d0),
             "keypoints1": f32(kp1[order]), "descriptors1": f32(d1[order]),
             "intrinsics0": f32(K0), "intrinsics1": f32(K1)}, len(matched)
+
+
+# ---------------------------------------------------------------------------------------------
+# --train-parity: feature pairs, a random released RelPose, and the released recipe run on them.
+
+def make_train_pair(rng, np, task):
+    """One pair in the format of srpose's `features` dataset (tests/data/README.md):
+    TP_KEYPOINTS keypoints a view, n_seen of them points that both cameras see after a 3 to
+    30 degree, 0.2 to 1 unit motion X1 = R X0 + t (at their projections, view 1's with 0.7 px
+    noise, and with noisy copies of view 0's descriptors), the others anywhere in the view
+    with descriptors of their own; each view in its own random order. Scene: the seen points
+    cover view 0, 2 to 8 units away. Object: they are a blob 40 to 100 px across in view 0,
+    about 3 units away, n_seen varies (12 to 40), and bbox0 is their box widened by 4 px."""
+    K0, K1 = random_intrinsics(rng, np), random_intrinsics(rng, np)
+    n_seen = TP_KEYPOINTS * 5 // 8 if task == "scene" else int(rng.integers(12, 41))
+    anywhere = lambda n: np.stack([rng.uniform(0, IMAGE_W - 1, n),
+                                   rng.uniform(0, IMAGE_H - 1, n)], -1)
+    while True:  # draw motions until one keeps n_seen of 400 candidate points in view 1
+        R = axis_angle(unit(rng.standard_normal(3), np), np.deg2rad(rng.uniform(3.0, 30.0)), np)
+        t = unit(rng.standard_normal(3), np) * rng.uniform(0.2, 1.0)
+        if task == "scene":
+            px, depth = anywhere(400), rng.uniform(2.0, 8.0, 400)
+        else:
+            radius = rng.uniform(20.0, 50.0) * np.sqrt(rng.uniform(0.0, 1.0, 400))
+            phi = rng.uniform(0.0, 2 * np.pi, 400)
+            centre = np.array([rng.uniform(160.0, 480.0), rng.uniform(120.0, 360.0)])
+            px = centre + radius[:, None] * np.stack([np.cos(phi), np.sin(phi)], -1)
+            depth = rng.uniform(2.5, 3.5) + rng.uniform(-0.1, 0.1, 400)
+        x1 = K1 @ (R @ ((np.linalg.inv(K0) @ np.c_[px, np.ones(400)].T) * depth) + t[:, None])
+        proj = (x1[:2] / x1[2]).T
+        seen = np.flatnonzero((x1[2] > 0.1) & (proj[:, 0] >= 0) & (proj[:, 0] <= IMAGE_W - 1)
+                              & (proj[:, 1] >= 0) & (proj[:, 1] <= IMAGE_H - 1))[:n_seen]
+        if len(seen) == n_seen:
+            break
+    n_other = TP_KEYPOINTS - n_seen
+    kp0 = np.concatenate([px[seen], anywhere(n_other)])
+    kp1 = np.clip(np.concatenate([proj[seen] + rng.normal(0, 0.7, (n_seen, 2)),
+                                  anywhere(n_other)]), 0, [IMAGE_W - 1, IMAGE_H - 1])
+    d0 = unit(rng.standard_normal((TP_KEYPOINTS, TP_DESCRIPTOR_DIM)), np)
+    d1 = unit(np.concatenate([
+        unit(d0[:n_seen] + 0.5 * unit(rng.standard_normal((n_seen, TP_DESCRIPTOR_DIM)), np), np),
+        rng.standard_normal((n_other, TP_DESCRIPTOR_DIM))]), np)
+    o0, o1 = rng.permutation(TP_KEYPOINTS), rng.permutation(TP_KEYPOINTS)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)
+    size = f32([IMAGE_W, IMAGE_H])
+    pair = {"keypoints0": f32(kp0[o0]), "keypoints1": f32(kp1[o1]),
+            "descriptors0": f32(d0[o0]), "descriptors1": f32(d1[o1]),
+            "intrinsics0": f32(K0), "intrinsics1": f32(K1),
+            "image_size0": size, "image_size1": size.copy(), "T_0to1": f32(T)}
+    if task == "object":
+        lo = np.maximum(px[seen].min(0) - 4, 0)
+        hi = np.minimum(px[seen].max(0) + 4, [IMAGE_W - 1, IMAGE_H - 1])
+        pair["bbox0"] = f32(np.concatenate([lo, hi]))
+    return pair
+
+
+def in_box_counts(pairs, np):
+    """Per pair, how many view-0 keypoints the released prompt keeps (inside bbox0, edges
+    included), and whether keypoint 0 is one of them."""
+    counts, first = [], []
+    for p in pairs:
+        (x, y), (x0, y0, x1, y1) = p["keypoints0"].T, p["bbox0"]
+        inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        counts.append(int(inside.sum()))
+        first.append(bool(inside[0]))
+    return counts, first
+
+
+def check_prompts(splits, batch_size, seed, np):
+    """The object fixtures must exercise the released prompt's quirks: every batch mixes
+    in-box counts (the shorter rows are padded with keypoint 0, which the released code
+    zeroes and does not mask in attention), and keypoint 0 is inside some boxes, outside
+    others."""
+    firsts = []
+    for pairs in splits:
+        counts, first = in_box_counts(pairs, np)
+        firsts += first
+        for b in range(0, len(pairs), batch_size):
+            if len(set(counts[b:b + batch_size])) == 1:
+                fail(f"seed {seed}: a batch of object pairs has one in-box count; "
+                     "try another --seed")
+    if len(set(firsts)) != 2:
+        fail(f"seed {seed}: keypoint 0 is always {'in' if firsts[0] else 'out'}side the box; "
+             "try another --seed")
+
+
+def released_hparams(task, n_layers, num_heads, features, lr, epochs, pct_start,
+                     num_keypoints):
+    """hyper_parameters as PL_RelPose.save_hyperparameters() stores them (its argument
+    order)."""
+    return {"task": task, "lr": lr, "epochs": epochs, "pct_start": pct_start,
+            "num_keypoints": num_keypoints, "n_layers": n_layers, "num_heads": num_heads,
+            "features": features}
+
+
+def init_checkpoint(relpose, hparams, d_model, seed, torch):
+    """The released RelPose of `hparams` (released_hparams: task, n_layers, num_heads,
+    features) at width d_model, with its own initialisation under torch.manual_seed(seed), in
+    the released layout without extractor (the features dataset needs none, and
+    convert_official_checkpoint.py does not ask for one)."""
+    import warnings
+
+    torch.manual_seed(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "FlashAttention is not available" on torch < 2
+        module = relpose.RelPose(features=hparams["features"], task=hparams["task"],
+                                 n_layers=hparams["n_layers"], num_heads=hparams["num_heads"],
+                                 descriptor_dim=d_model)
+    return lightning_checkpoint(released_state_dict((("module.", module),), torch), hparams,
+                                len(list(module.parameters())), epoch=0, global_step=0)
+
+
+def train_parity_init(relpose, task, seed, torch):
+    """init_checkpoint of the --train-parity model (TP_*) for `task`, TP_RECIPE's hparams."""
+    r = TP_RECIPE
+    hparams = released_hparams(task, TP_N_LAYERS, TP_NUM_HEADS, TP_FEATURES, r["lr"],
+                               r["epochs"], r["pct_start"], TP_KEYPOINTS)
+    return init_checkpoint(relpose, hparams, TP_D_MODEL, seed, torch)
+
+
+def released_train_command(srpose_repo, folder):
+    """The scripts/released_train.py command line that trains folder/init.ckpt on
+    folder/train (validating on folder/val) with TP_RECIPE and writes into folder."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    r = TP_RECIPE
+    return [sys.executable, os.path.join(here, "released_train.py"),
+            "--srpose-repo", srpose_repo, "--data", folder,
+            "--init", os.path.join(folder, "init.ckpt"), "--out", folder,
+            "--epochs", str(r["epochs"]), "--batch-size", str(r["batch_size"]),
+            "--lr", repr(r["lr"]), "--pct-start", repr(r["pct_start"]),
+            "--threads", str(r["threads"])]
+
+
+def write_task_fixtures(folder, task, args, relpose, np, torch):
+    """folder/: the pairs, init.ckpt, and what released_train.py makes of them; returns the
+    pairs."""
+    rng = np.random.default_rng([args.seed, TP_TASKS.index(task)])
+    splits = {name: [make_train_pair(rng, np, task) for _ in range(n)]
+              for name, n in (("train", TP_TRAIN_PAIRS), ("val", TP_VAL_PAIRS))}
+    if task == "object":
+        check_prompts(splits.values(), TP_RECIPE["batch_size"], args.seed, np)
+    for name, pairs in splits.items():
+        os.makedirs(os.path.join(folder, name))
+        for k, pair in enumerate(pairs):
+            np.savez(os.path.join(folder, name, f"{k:04d}.npz"), **pair)
+    torch.save(train_parity_init(relpose, task, args.seed, torch),
+               os.path.join(folder, "init.ckpt"))
+    done = subprocess.run(released_train_command(args.srpose_repo, folder))
+    if done.returncode != 0:
+        fail(f"scripts/released_train.py failed on the {task} pairs "
+             f"(exit status {done.returncode})")
+    return splits
+
+
+def write_train_parity(args, np, torch):
+    relpose = import_relpose(args.srpose_repo)
+    refuse_existing(args.out, TP_TASKS, args.force)
+    torch.set_num_threads(1)
+    splits = {}
+
+    def write(tmp):
+        for task in TP_TASKS:
+            splits[task] = write_task_fixtures(os.path.join(tmp, task), task, args, relpose,
+                                               np, torch)
+
+    write_outputs(args.out, TP_TASKS, write)
+    print(f"released code: SRPose {args.srpose_repo}; torch {torch.__version__}, seed {args.seed}")
+    for task in TP_TASKS:
+        print(f"wrote {os.path.join(args.out, task)}: {TP_TRAIN_PAIRS} train + {TP_VAL_PAIRS} val "
+              "pairs, init.ckpt, released_steps.csv, released_val.csv, metrics.csv, final.ckpt, "
+              "recipe.json")
+    counts = {name: in_box_counts(pairs, np)[0] for name, pairs in splits["object"].items()}
+    print(f"object: view-0 keypoints inside bbox0: train {counts['train']}, val {counts['val']}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -317,21 +619,26 @@ def main(argv):
         import torch
     except ImportError as e:
         fail(f"{e}; run with Debian's /usr/bin/python3 (python3-torch, python3-numpy)")
+    if args.train_parity:
+        write_train_parity(args, np, torch)
+        return
     try:
         from PIL import Image
     except ImportError:
         Image = None
 
-    existing = [f for f in OUTPUTS if os.path.lexists(os.path.join(args.out, f))]
-    if existing and not args.force:
-        fail(f"--out {args.out}: already holds {', '.join(existing)} (use --force to overwrite)")
+    refuse_existing(args.out, OUTPUTS, args.force)
 
     # The image as the released pipeline feeds it: uint8 -> float / 255, [1, 1, H, W].
     if Image is not None:
         with Image.open(args.image) as im:
             mode, gray = im.mode, np.array(im)
     else:
-        import cv2
+        try:
+            import cv2
+        except ImportError:
+            fail(f"--image {args.image}: reading it needs PIL (python3-pil) or cv2 "
+                 "(python3-opencv)")
         gray = cv2.imread(args.image, cv2.IMREAD_UNCHANGED)
         mode = "L" if gray is not None and gray.ndim == 2 and gray.dtype == np.uint8 else "?"
     if mode != "L" or gray.dtype != np.uint8 or gray.ndim != 2:
@@ -429,40 +736,15 @@ def main(argv):
     io["translation"] = tr.numpy().astype(np.float32)
 
     # --- parity_small.ckpt: what Lightning 2.2 saves for PL_RelPose (no optimizer steps).
-    AttributeDict = attribute_dict_class()
-    state_dict = {}
-    for prefix, m in (("extractor.", extractor), ("module.", module)):
-        for k, v in m.state_dict().items():
-            state_dict[prefix + k] = v.detach().clone().contiguous()
-    state_dict["s_r"] = torch.zeros(1)
-    state_dict["s_t"] = torch.zeros(1)
-    n_params = len(list(module.parameters()))  # configure_optimizers: AdamW(self.module...)
-    ckpt = {
-        "epoch": 3,
-        "global_step": 1200,
-        "pytorch-lightning_version": "2.2.1",
-        "state_dict": state_dict,
-        "loops": {},
-        "callbacks": {},
-        "optimizer_states": [{"state": {}, "param_groups": [
-            {"lr": HPARAMS["lr"], "params": list(range(n_params))}]}],
-        "lr_schedulers": [],
-        "hparams_name": "kwargs",
-        "hyper_parameters": AttributeDict(HPARAMS),
-    }
+    state_dict = released_state_dict((("extractor.", extractor), ("module.", module)), torch)
+    ckpt = lightning_checkpoint(state_dict, HPARAMS, len(list(module.parameters())),
+                                epoch=3, global_step=1200)
     sp_io = {"image": image[0, 0].numpy().astype(np.float32),
              "keypoints": kp.numpy().astype(np.float32),
              "scores": sc.numpy().astype(np.float32),
              "descriptors": desc.numpy().astype(np.float32)}
 
-    # Write into a temporary folder under --out (torch.save names the archive after the
-    # file), check what was written, then move each file into place.
-    try:
-        os.makedirs(args.out, exist_ok=True)
-        tmp = tempfile.mkdtemp(prefix=".make_reference_fixtures.", dir=args.out)
-    except OSError as e:
-        fail(f"--out {args.out}: cannot create ({e.strerror or e})")
-    try:
+    def write(tmp):  # and check that the checkpoint reads back as written
         torch.save(ckpt, os.path.join(tmp, "parity_small.ckpt"))
         np.savez(os.path.join(tmp, "parity_small_io.npz"), **io)
         np.savez(os.path.join(tmp, "superpoint_small_io.npz"), **sp_io)
@@ -472,12 +754,8 @@ def main(argv):
                 or set(back["state_dict"]) != set(state_dict)
                 or not all(torch.equal(back["state_dict"][k], v) for k, v in state_dict.items())):
             fail("parity_small.ckpt does not read back as written")
-        for f in OUTPUTS:
-            os.replace(os.path.join(tmp, f), os.path.join(args.out, f))
-    except OSError as e:
-        fail(f"--out {args.out}: cannot write ({e.strerror or e})")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+
+    write_outputs(args.out, OUTPUTS, write)
 
     shapes = lambda d: ", ".join(f"{k} {list(v.shape)}" for k, v in d.items())
     print(f"released code: SRPose {args.srpose_repo}, LightGlue {args.lightglue_repo}; "

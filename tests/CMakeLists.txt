@@ -52,3 +52,5 @@ set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
 add_test(NAME Scripts.SafePickle
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)
 set_tests_properties(Scripts.SafePickle PROPERTIES TIMEOUT 400)
+# Their bf16 rows are refused where the CPU has no native bf16: rerun under the avx2 profile.
+set_tests_properties(Scripts.BenchPipeline Scripts.GpuCheckRunsOnTheCpu PROPERTIES LABELS cpu)

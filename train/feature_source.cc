@@ -21,6 +21,20 @@ PairFeatures SyntheticKeypointSource::Get(size_t index) const {
   return MakeSyntheticKeypointPair(options_, split_, index);
 }
 
+GivenFeatureSource::GivenFeatureSource(std::unique_ptr<PairDataset> dataset)
+    : dataset_(std::move(dataset)),
+      descriptor_dim_(static_cast<int>(dataset_->Get(0).view0.descriptors.size(1))) {}
+
+PairFeatures GivenFeatureSource::Get(size_t index) const {
+  const PairSample sample = dataset_->Get(index);
+  PairFeatures f = MakePairFeatures(sample, sample.view0.keypoints, sample.view0.descriptors,
+                                    sample.view1.keypoints, sample.view1.descriptors);
+  SRPOSE_CHECK(f.descriptors0.size(1) == descriptor_dim_, "pair ", sample.id, ": ",
+               f.descriptors0.size(1), "-d descriptors, the split's first pair has ",
+               descriptor_dim_, "-d");
+  return f;
+}
+
 std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
                                      const std::vector<size_t>& indices, WorkerPool* workers) {
   std::vector<PairFeatures> out(indices.size());
@@ -175,8 +189,8 @@ std::vector<PairFeatures> EndToEndFeatureSource::Detect(const LoadedBatch& batch
 
 std::unique_ptr<FeatureSource> MakeEndToEndSource(const DataOptions& data, const std::string& split,
                                                   const TrainableSuperPoint& detector) {
-  SRPOSE_CHECK(data.name != "synthetic_keypoints",
-               "detector.trainable needs images; data.name synthetic_keypoints has none");
+  SRPOSE_CHECK(data.HasImages(), "detector.trainable needs images; data.name ", data.name,
+               " has none");
   auto dataset = MakeDataset(data, split);
   const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;
   return std::make_unique<EndToEndFeatureSource>(std::move(dataset), detector, per_subset,
@@ -189,6 +203,8 @@ std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const 
   if (data.name == "synthetic_keypoints") {
     return std::make_unique<SyntheticKeypointSource>(data.keypoints, split);
   }
+  if (data.name == "features")
+    return std::make_unique<GivenFeatureSource>(MakeDataset(data, split));
   SRPOSE_CHECK(detector, "data.name ", data.name, " needs a detector");
   auto dataset = MakeDataset(data, split);
   const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;

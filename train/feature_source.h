@@ -59,6 +59,20 @@ class SyntheticKeypointSource : public FeatureSource {
   std::string split_;
 };
 
+// Pairs that carry their own features (data.name features: PairView::keypoints and
+// descriptors), read when asked for; no detector.
+class GivenFeatureSource : public FeatureSource {
+ public:
+  explicit GivenFeatureSource(std::unique_ptr<PairDataset> dataset);
+  size_t Size() const override { return dataset_->Size(); }
+  PairFeatures Get(size_t index) const override;
+  int descriptor_dim() const override { return descriptor_dim_; }
+
+ private:
+  std::unique_ptr<PairDataset> dataset_;
+  int descriptor_dim_;
+};
+
 // Fetches pairs `indices` on `workers` (null: on the calling thread), in order.
 std::vector<PairFeatures> FetchPairs(const FeatureSource& source,
                                      const std::vector<size_t>& indices, WorkerPool* workers);
@@ -175,12 +189,12 @@ class EndToEndFeatureSource : public FeatureSource {
   mutable EpochAugmentation augmentation_;
 };
 
-// The feature source `data` describes for a split: synthetic_keypoints directly, every
-// other dataset through `detector` (which must then be non-null).
+// The feature source `data` describes for a split: synthetic_keypoints and features
+// directly, every other dataset through `detector` (which must then be non-null).
 std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const std::string& split,
                                                  const Detector* detector,
                                                  const std::string& cache_dir);
-// The end-to-end source of a split (any dataset with images, not synthetic_keypoints).
+// The end-to-end source of a split (any dataset with images: DataOptions::HasImages).
 std::unique_ptr<FeatureSource> MakeEndToEndSource(const DataOptions& data, const std::string& split,
                                                   const TrainableSuperPoint& detector);
 

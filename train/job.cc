@@ -24,6 +24,13 @@ struct RunDetector {
 RunDetector MakeRunDetector(const TrainJob& job, const DetectorOptions& options) {
   RunDetector d;
   if (job.data.name == "synthetic_keypoints") return d;
+  // Feature pairs were detected elsewhere; the detector's weights, when given, are kept in
+  // the checkpoints so that the model serves images.
+  if (!job.data.HasImages()) {
+    if (options.HasWeights() && !options.weights.empty())
+      d.extractor = LoadExtractorWeights(options.weights);
+    return d;
+  }
   if (options.HasWeights()) {
     SRPOSE_CHECK(!options.weights.empty(), "detector.weights: ", options.name,
                  " needs a checkpoint with extractor weights (scripts/convert_", options.name,
@@ -91,6 +98,11 @@ TrainResult RunTrainJob(const TrainJob& job) {
   if (model.descriptor_dim == 0) model.descriptor_dim = train->descriptor_dim();
   SRPOSE_CHECK(model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
                model.descriptor_dim, " does not match the detector's ", train->descriptor_dim());
+  // The checkpoint records detector.name as the extractor of feature pairs: it must fit.
+  SRPOSE_CHECK(job.data.name != "features" || job.detector.DescriptorDim() == model.descriptor_dim,
+               "detector.name: the feature pairs' descriptors are ", model.descriptor_dim,
+               "-d but ", job.detector.name, " gives ", job.detector.DescriptorDim(),
+               "-d; set detector.name to the extractor that made them");
 
   TrainSetup setup;
   setup.trainer = job.trainer;

@@ -40,7 +40,7 @@ const std::vector<Column>& Columns() {
 std::string Cell(double v) {
   if (std::isnan(v)) return "";
   std::ostringstream s;
-  s.precision(6);
+  s.precision(9);  // a float32 loss exactly: per-step parity with the released training
   s << v;
   return s.str();
 }

@@ -31,7 +31,7 @@ class MetricsLog {
  public:
   void Add(const MetricsRow& row) { rows_.push_back(row); }
   const std::vector<MetricsRow>& rows() const { return rows_; }
-  // The header line and one line per row (6 significant digits).
+  // The header line and one line per row (9 significant digits).
   std::string Csv() const;
   // Reads what Csv wrote (the header names the columns); `what` names it in errors.
   static MetricsLog FromCsv(const std::string& text, const std::string& what);

@@ -34,6 +34,7 @@ struct TrainerOptions {
   double eps = 1e-8;
   double grad_clip = 0.0;      // max gradient norm; 0 = off
   int samples_per_subset = 0;  // per-scene draws per epoch; 0 = the dataset's own rule
+  bool shuffle = true;         // false: every epoch is the pairs in order (datasets/sampler.h)
   int log_every = 10;          // steps between metrics.csv rows
   int checkpoint_every = 0;    // epochs between epoch_XXXX.ckpt files; 0 = only last / best
   int val_pairs = 0;           // validation pairs per epoch; 0 = the whole split
@@ -76,6 +77,7 @@ struct TrainerOptions {
     v.Field("grad_clip", grad_clip, "max global gradient norm (0: off)");
     v.Field("samples_per_subset", samples_per_subset,
             "draws per scene per epoch (0: dataset rule)");
+    v.Field("shuffle", shuffle, "shuffle each epoch (false: the pairs in order, each once)");
     v.Field("log_every", log_every, "steps between logged rows");
     v.Field("checkpoint_every", checkpoint_every, "epochs between kept checkpoints (0: off)");
     v.Field("val_pairs", val_pairs, "validation pairs per epoch (0: all)");

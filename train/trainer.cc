@@ -144,15 +144,22 @@ class Run {
         sampler_(setup.train->Subsets(),
                  setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
                                                   : setup.train->SamplesPerSubset(),
-                 static_cast<uint64_t>(setup.trainer.seed)),
+                 static_cast<uint64_t>(setup.trainer.seed), setup.trainer.shuffle),
         loader_(LoaderThreads(setup.trainer.workers)) {
     CheckPrecision(precision_, device_, "trainer.precision");
     prefetch_ = setup.trainer.prefetch;
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
     rank_ = s_.distributed ? s_.distributed->rank() : 0;
     const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
-    steps_per_epoch_ =
-        std::max<int64_t>(1, static_cast<int64_t>(sampler_.EpochLength()) / global_batch);
+    const auto pairs = static_cast<int64_t>(sampler_.EpochLength());
+    // Shuffled epochs drop the remainder (batches wrap round the shard); in-order epochs
+    // keep a short last batch, as the released DataLoader (drop_last false) does.
+    steps_per_epoch_ = s_.trainer.shuffle ? std::max<int64_t>(1, pairs / global_batch)
+                                          : (pairs + global_batch - 1) / global_batch;
+    SRPOSE_CHECK(
+        s_.trainer.shuffle || pairs / world_ > (steps_per_epoch_ - 1) * s_.trainer.batch_size,
+        "trainer.shuffle false: ", pairs, " pairs in batches of ", s_.trainer.batch_size, " x ",
+        world_, " processes leave a process no pair in the last batch");
     total_steps_ = steps_per_epoch_ * s_.trainer.epochs;
   }
 
@@ -313,7 +320,11 @@ class Run {
   LoadedBatch LoadBatch(const std::vector<size_t>& shard, int64_t in_epoch) {
     std::vector<size_t> indices;
     const int64_t B = s_.trainer.batch_size;
-    for (int64_t k = 0; k < B; ++k) indices.push_back(shard[(in_epoch * B + k) % shard.size()]);
+    for (int64_t k = 0; k < B; ++k) {
+      const auto at = static_cast<size_t>(in_epoch * B + k);
+      if (!s_.trainer.shuffle && at >= shard.size()) break;  // the epoch's short last batch
+      indices.push_back(shard[at % shard.size()]);
+    }
     FeatureSource::Prepared prepared = s_.train->Prepare(indices, &loader_, device_.is_cuda());
     if (prepared.finish) return {PairBatch{}, std::move(prepared.finish)};
     return {ToDevice(Collate(std::move(prepared.features)), device_), {}};
@@ -342,7 +353,6 @@ class Run {
   }
 
   void TrainStep(const Shard& shard, int64_t in_epoch, Accumulator* acc) {
-    const int64_t B = s_.trainer.batch_size;
     const OneCycleValues schedule = ScheduledOneCycle(s_.trainer, step_, steps_per_epoch_);
     SetSchedule(schedule);
     optimizer_->zero_grad();
@@ -371,7 +381,7 @@ class Run {
     optimizer_->step();
     ++step_;
     lr_ = schedule.lr;
-    acc->Add(terms, B * world_);
+    acc->Add(terms, batch.rotation.size(0) * world_);
   }
 
   void LogTrain(int64_t epoch, Accumulator* acc) {

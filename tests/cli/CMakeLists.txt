@@ -1,1 +1,1 @@
-srpose_tests(DEPS srpose_cli srpose_api)
+srpose_tests(DEPS srpose_cli srpose_api CPU_SENSITIVE cpu_profile_test infer_test)

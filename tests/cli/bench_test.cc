@@ -121,6 +121,17 @@ TEST(BenchCli, PrecisionIsReportedAndRefusedWhereItDoesNotApply) {
     EXPECT_EQ(pair["regressor_precision"], "bf16");
   }
   std::string out;
+  if (!CpuHasBf16()) {  // every kind that would run bf16 is refused, naming the feature
+    for (const char* what : {"train-step", "regressor", "superpoint", "disk", "pair"}) {
+      EXPECT_EQ(testing::RunCommand(testing::SrposeBinary() + " bench --what " + what +
+                                        " --keypoints 32 --layers 1 --runs 1 --precision bf16",
+                                    &out),
+                1)
+          << what;
+      EXPECT_NE(out.find("--precision: bf16 needs a CPU with AVX512_BF16"), std::string::npos)
+          << what << ": " << out;
+    }
+  }
   EXPECT_NE(testing::RunCommand(
                 testing::SrposeBinary() + " bench --what sgemm --size 64 --runs 1 --precision bf16",
                 &out),

@@ -53,30 +53,30 @@ TEST_F(InferCli, ReproducesTheReleasedPose) {
 // an unknown precision is one line.
 TEST_F(InferCli, Bf16PrecisionIsCloseToFp32AndBadValuesAreRefused) {
   int status = 0;
-  const std::string fp32 = Infer(testing::DataPath("parity_small_io.npz"), &status);
-  ASSERT_EQ(status, 0) << fp32;
-  const std::string bf16 =
-      Infer(testing::DataPath("parity_small_io.npz") + " --precision bf16", &status);
-  if (!CpuHasBf16()) {
-    EXPECT_NE(status, 0);
-    EXPECT_NE(bf16.find("AVX512_BF16"), std::string::npos) << bf16;
-  } else {
-    ASSERT_EQ(status, 0) << bf16;
-    const auto a = nlohmann::json::parse(fp32.substr(fp32.find('{')))["poses"][0];
-    const auto b = nlohmann::json::parse(bf16.substr(bf16.find('{')))["poses"][0];
-    EXPECT_NE(a, b);
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) {
-        EXPECT_NEAR(a["rotation"][i][j].get<double>(), b["rotation"][i][j].get<double>(), 1e-2);
-      }
-      EXPECT_NEAR(a["translation"][i].get<double>(), b["translation"][i].get<double>(), 1e-3);
-    }
-  }
   const std::string bad =
       Infer(testing::DataPath("parity_small_io.npz") + " --precision fp16", &status);
   EXPECT_NE(status, 0);
   EXPECT_NE(bad.find("--precision: must be fp32, tf32 or bf16 (got 'fp16')"), std::string::npos)
       << bad;
+  const std::string fp32 = Infer(testing::DataPath("parity_small_io.npz"), &status);
+  ASSERT_EQ(status, 0) << fp32;
+  const std::string bf16 =
+      Infer(testing::DataPath("parity_small_io.npz") + " --precision bf16", &status);
+  if (!CpuHasBf16()) {
+    EXPECT_EQ(status, 1);
+    EXPECT_NE(bf16.find("bf16 needs a CPU with AVX512_BF16"), std::string::npos) << bf16;
+    GTEST_SKIP() << testing::NoNativeBf16Reason();
+  }
+  ASSERT_EQ(status, 0) << bf16;
+  const auto a = nlohmann::json::parse(fp32.substr(fp32.find('{')))["poses"][0];
+  const auto b = nlohmann::json::parse(bf16.substr(bf16.find('{')))["poses"][0];
+  EXPECT_NE(a, b);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_NEAR(a["rotation"][i][j].get<double>(), b["rotation"][i][j].get<double>(), 1e-2);
+    }
+    EXPECT_NEAR(a["translation"][i].get<double>(), b["translation"][i].get<double>(), 1e-3);
+  }
 }
 
 TEST_F(InferCli, BatchedAndUnbatchedInputsAgree) {

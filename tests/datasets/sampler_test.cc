@@ -78,5 +78,16 @@ TEST(EpochSampler, UsesTheDatasetSubsets) {
   EXPECT_EQ(sampler.Epoch(0).size(), 14u);
 }
 
+// trainer.shuffle false: every index once, in order, whatever the subsets' draws say.
+TEST(EpochSampler, WithoutShuffleEveryEpochIsTheIndicesInOrder) {
+  const EpochSampler sampler({{0, 3}, {3, 7}}, /*samples_per_subset=*/10, /*seed=*/5,
+                             /*shuffle=*/false);
+  EXPECT_EQ(sampler.EpochLength(), 7u);
+  const std::vector<size_t> in_order = {0, 1, 2, 3, 4, 5, 6};
+  EXPECT_EQ(sampler.Epoch(0), in_order);
+  EXPECT_EQ(sampler.Epoch(3), in_order);
+  EXPECT_EQ(sampler.Shard(1, 1, 2), (std::vector<size_t>{1, 3, 5}));
+}
+
 }  // namespace
 }  // namespace srpose

@@ -1,1 +1,1 @@
-srpose_tests(DEPS srpose_features)
+srpose_tests(DEPS srpose_features CPU_SENSITIVE superpoint_test disk_test)

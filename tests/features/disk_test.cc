@@ -31,6 +31,7 @@ TEST_P(DiskReference, MatchesTheReleasedImplementation) {
 
 TEST(DiskBf16, KeepsMostKeypointsAndTheirDescriptors) {
   const auto c = testing::LoadDetectorCase("disk_io.npz");
+  SRPOSE_BF16_OR_SKIP(testing::RunCase(c, "disk", "", "disk.ckpt", "bf16"));
   testing::ExpectBf16Agreement("DISK", testing::RunCase(c, "disk", "", "disk.ckpt", "bf16"), c);
 }
 

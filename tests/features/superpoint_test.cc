@@ -126,6 +126,7 @@ TEST_F(SuperPointReference, Bf16KeepsMostKeypointsAndTheirDescriptors) {
   options.resize = "none";
   options.max_keypoints = 512;
   options.precision = "bf16";
+  SRPOSE_BF16_OR_SKIP(MakeDetector(options, LoadExtractorWeights(Checkpoint())));
   const Features f = MakeDetector(options, LoadExtractorWeights(Checkpoint()))->DetectOne(png);
   const auto want_k = ToTensor(ref.at("keypoints"), "keypoints").to(torch::kFloat32);
   const auto want_d = ToTensor(ref.at("descriptors"), "descriptors").to(torch::kFloat32);

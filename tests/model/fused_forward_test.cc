@@ -218,7 +218,7 @@ INSTANTIATE_TEST_SUITE_P(Sizes, FusedForward,
 // path under the same autocast) as closely as they follow float32, and its attention rows
 // stay distributions.
 TEST_P(FusedForward, Bf16ProductsFollowTheGenericBf16Layers) {
-  if (!CpuHasBf16()) GTEST_SKIP() << "this CPU has no AVX512_BF16: bf16 is refused";
+  SRPOSE_BF16_OR_SKIP(CheckPrecision(Precision::kBf16, torch::kCPU, "precision"));
   PoseOutput fp32, generic, fused;
   {
     torch::NoGradGuard no_grad;

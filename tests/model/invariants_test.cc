@@ -111,6 +111,50 @@ TEST(ModelInvariants, ObjectBatchWithDifferentInBoxCountsEqualsEachAlone) {
   }
 }
 
+// The box test reads keypoint 0 where it is, before the prompt zeroes it (as released): in
+// the box it is kept, outside it is not.
+TEST(ModelInvariants, KeypointZeroIsKeptWhereItLiesInTheBox) {
+  SRPose model(testing::SmallOptions("object"), 16);
+  PoseInput in = testing::RandomInput(1, 40, 30, 16);
+  in.keypoints0[0][0][0] = 150.0f;
+  in.keypoints0[0][0][1] = 120.0f;
+  for (const bool inside : {true, false}) {
+    in.bbox0 = inside ? torch::tensor({{100.0f, 100.0f, 200.0f, 200.0f}})
+                      : torch::tensor({{300.0f, 300.0f, 400.0f, 400.0f}});
+    const PoseOutput out = Forward(model, in);
+    const auto kept = out.index0[0].masked_select(out.valid0[0]);
+    EXPECT_EQ((kept == 0).any().item<bool>(), inside);
+  }
+}
+
+// model.released_box_padding: the prompt's padding copies attend, as in the released code,
+// so the pair with fewer in-box keypoints gets another pose in the batch than alone (the
+// other one, unpadded, keeps its pose; the same weights either way).
+TEST(ModelInvariants, ReleasedBoxPaddingAttendsSoTheShorterPairDependsOnItsBatch) {
+  ModelOptions options = testing::SmallOptions("object");
+  torch::manual_seed(3);
+  SRPose masked(options, 16);
+  options.released_box_padding = true;
+  SRPose released(options, 16);
+  torch::NoGradGuard no_grad;
+  for (size_t i = 0; i < masked->parameters().size(); ++i)
+    released->parameters()[i].copy_(masked->parameters()[i]);
+  PoseInput in = testing::RandomInput(2, 60, 50, 16);
+  in.bbox0 = torch::tensor({{100.0f, 100.0f, 400.0f, 350.0f}, {0.0f, 0.0f, 200.0f, 150.0f}});
+  const PoseOutput a = Forward(masked, in), b = Forward(released, in);
+  const auto counts = a.valid0.sum(1);
+  const int64_t shorter = counts[0].item<int64_t>() < counts[1].item<int64_t>() ? 0 : 1;
+  EXPECT_TRUE(torch::equal(a.valid0, b.valid0));
+  EXPECT_TRUE(torch::equal(a.index0, b.index0));
+  EXPECT_GT(MaxAbsDiff(a.translation[shorter], b.translation[shorter]), 1e-4);
+  EXPECT_LT(MaxAbsDiff(a.translation[1 - shorter], b.translation[1 - shorter]), 1e-5);
+  PoseInput one = in;
+  for (auto* t : {&one.keypoints0, &one.descriptors0, &one.keypoints1, &one.descriptors1,
+                  &one.intrinsics0, &one.intrinsics1, &one.bbox0})
+    *t = t->narrow(0, shorter, 1);
+  EXPECT_LT(MaxAbsDiff(Forward(masked, one).translation, Forward(released, one).translation), 1e-6);
+}
+
 TEST(ModelInvariants, SixDRotationIsOrthonormalWithDetOne) {
   const auto r6 = torch::randn({1000, 6}, torch::kFloat64) * 3;
   const auto R = geometry::Rotation6dToMatrix(r6);
@@ -126,7 +170,8 @@ TEST(ModelInvariants, AblationsChangeTheComputationAndStayFinite) {
   PoseInput in = testing::RandomInput(1, 20, 20, 16);
   in.image_size0 = torch::tensor({{640.0f, 480.0f}});
   in.image_size1 = torch::tensor({{640.0f, 480.0f}});
-  for (const char* flag : {"guidance", "cross_attention", "position_encoding", "intrinsic_calibration"}) {
+  for (const char* flag :
+       {"guidance", "cross_attention", "position_encoding", "intrinsic_calibration"}) {
     ModelOptions o = testing::SmallOptions();
     torch::manual_seed(7);
     SRPose full(o, 16);
@@ -194,8 +239,8 @@ TEST(Loss, GradientsMatchFiniteDifferences) {
   loss_value().backward();
   int checked = 0;
   for (auto& p : model->named_parameters()) {
-    if (p.key().find("regressor") == std::string::npos && p.key().find("posenc") == std::string::npos &&
-        p.key().find("to_qk") == std::string::npos) {
+    if (p.key().find("regressor") == std::string::npos &&
+        p.key().find("posenc") == std::string::npos && p.key().find("to_qk") == std::string::npos) {
       continue;
     }
     auto flat = p.value().view(-1);
@@ -209,7 +254,8 @@ TEST(Loss, GradientsMatchFiniteDifferences) {
       const double down = loss_value().item<double>();
       flat[i] = orig;
       const double numeric = (up - down) / (2 * eps);
-      EXPECT_NEAR(grad[i].item<double>(), numeric, 1e-6 + 1e-4 * std::abs(numeric)) << p.key() << "[" << i << "]";
+      EXPECT_NEAR(grad[i].item<double>(), numeric, 1e-6 + 1e-4 * std::abs(numeric))
+          << p.key() << "[" << i << "]";
       ++checked;
     }
   }
@@ -226,7 +272,8 @@ TEST(Loss, ZeroAtGroundTruthAndWeightsApply) {
   EXPECT_NEAR(zero.translation.item<double>(), 0.0, 1e-12);
   const auto R2 = geometry::Rotation6dToMatrix(torch::randn({4, 6}, torch::kFloat64));
   LossOptions only_rotation;
-  only_rotation.translation_angle = only_rotation.translation = only_rotation.translation_direction = 0;
+  only_rotation.translation_angle = only_rotation.translation =
+      only_rotation.translation_direction = 0;
   const LossTerms terms = PoseLoss(R2, t * 2, R, t, only_rotation);
   EXPECT_NEAR(terms.total.item<double>(), terms.rotation_angle.item<double>(), 1e-12);
   EXPECT_GT(terms.translation.item<double>(), 0.0);

@@ -60,6 +60,7 @@ TEST(Parity, ConvertedReleasedCheckpointReproducesReleasedOutputs) {
 // the rotation angle between the two and the translation difference, printed, within
 // about twice what this fixture measured (0.23 deg; 3.3e-4 for a translation of norm 0.18).
 TEST(Parity, Bf16ForwardStaysWithinItsToleranceOfTheReleasedFp32) {
+  SRPOSE_BF16_OR_SKIP(CheckPrecision(Precision::kBf16, torch::kCPU, "precision"));
   ParityRun r = LoadParityRun(testing::TempDir() + "/parity.ckpt");
   torch::NoGradGuard no_grad;
   PoseOutput pose;

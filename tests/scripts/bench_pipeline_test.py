@@ -28,19 +28,74 @@ class BenchPipelineTest(unittest.TestCase):
             done = run("bench_pipeline.py", "--srpose", SRPOSE, "--keypoints", "64",
                        "--runs", "1", "--json", raw)
             self.assertEqual(done.returncode, 0, done.stderr)
+            with open(raw) as f:
+                measured = json.load(f)
+            cpu = measured["sgemm_before"]["cpu"]
             rows = [line for line in done.stdout.splitlines() if line.startswith("| ")]
             self.assertEqual(rows[0].split("|")[1].strip(), "pipeline")
             labels = [r.split("|")[1].strip() for r in rows[1:]]
             self.assertEqual(len(labels), 7, done.stdout)  # no released pipeline asked
             self.assertNotIn("failed", done.stdout)
-            for row in rows[1:]:
+            for label, row in zip(labels, rows[1:]):
                 pair_ms = row.split("|")[3].strip()
-                self.assertGreater(float(pair_ms), 0, row)
-            self.assertRegex(done.stdout.splitlines()[0], r"^sgemm 2048: \d+ / \d+ GFLOP/s")
-            with open(raw) as f:
-                measured = json.load(f)
+                if "bf16" in label and not cpu["native_bf16"]:  # refused, naming the feature
+                    self.assertRegex(pair_ms, r"^refused: .*AVX512_BF16", row)
+                else:
+                    self.assertGreater(float(pair_ms), 0, row)
+            lines = done.stdout.splitlines()
+            self.assertEqual(lines[0], f"CPU: {cpu['model']} (family {cpu['family']}, model "
+                             f"{cpu['model_number']}), ISA {' '.join(cpu['isa'])}; profile "
+                             f"{cpu['profile']}: oneDNN {cpu['onednn'] or '-'}, OpenBLAS "
+                             f"{cpu['openblas'] or '-'}, ATen {cpu['aten'] or 'its own choice'}, "
+                             f"native bf16 {'yes' if cpu['native_bf16'] else 'no'}")
+            self.assertRegex(lines[1], r"^sgemm 2048: \d+ / \d+ GFLOP/s")
             self.assertEqual(measured["SuperPoint fp32_64"]["found"], [64, 64])
             self.assertEqual(measured["DISK fp32_64"]["detector"], "disk")
+
+    def test_train_step_rows_without_the_released_code(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            raw = os.path.join(tmp, "rows.json")
+            done = run("bench_train_step.py", "--srpose", SRPOSE, "--batch", "2",
+                       "--keypoints", "32", "--layers", "1", "--runs", "1", "--json", raw)
+            self.assertEqual(done.returncode, 0, done.stderr)
+            with open(raw) as f:
+                measured = json.load(f)
+        self.assertEqual(sorted(measured), ["srpose_bf16", "srpose_fp32"])  # no released rows
+        fp32 = measured["srpose_fp32"]
+        self.assertNotIn("error", fp32)
+        cpu = fp32["cpu"]
+        lines = done.stdout.splitlines()
+        self.assertTrue(lines[0].startswith(f"CPU: {cpu['model']} (family {cpu['family']}, "),
+                        lines[0])
+        self.assertTrue(lines[0].endswith(f"native bf16 {'yes' if cpu['native_bf16'] else 'no'}"),
+                        lines[0])
+        rows = [line for line in lines if line.startswith("| ")]
+        self.assertEqual([c.strip() for c in rows[0].split("|")[1:-1]],
+                         ["code", "precision", "step ms (median)", "min", "max", "pairs/s",
+                          "peak RSS MB", "vs released same precision"])
+        cells = {tuple(c.strip() for c in r.split("|")[1:3]): [c.strip() for c in
+                                                               r.split("|")[3:-1]]
+                 for r in rows[1:]}
+        self.assertEqual(sorted(cells), [("srpose", "bf16"), ("srpose", "fp32")], done.stdout)
+        step, low, high, pairs_per_s, rss, ratio = cells[("srpose", "fp32")]
+        self.assertGreater(float(step), 0, done.stdout)
+        self.assertLessEqual(float(low), float(step))
+        self.assertGreaterEqual(float(high), float(step))
+        self.assertGreater(float(pairs_per_s), 0, done.stdout)
+        self.assertGreater(float(rss), 0, done.stdout)
+        self.assertEqual(ratio, "-")  # no released step to compare with
+        bf16 = cells[("srpose", "bf16")][0]
+        if cpu["native_bf16"]:
+            self.assertGreater(float(bf16), 0, done.stdout)
+        else:  # refused, naming the feature
+            self.assertRegex(bf16, r"^refused: .*AVX512_BF16", done.stdout)
+        self.assertNotIn("failed", done.stdout)
+        half = run("bench_train_step.py", "--srpose", SRPOSE, "--released-srpose", "/x")
+        self.assertEqual(half.returncode, 1)
+        self.assertEqual(half.stderr.strip(),
+                         "bench_train_step: error: --released-srpose and --released-lightglue "
+                         "go together")
+        self.assertEqual(half.stdout, "")
 
     def test_refusals_are_one_line(self):
         half = run("bench_pipeline.py", "--srpose", SRPOSE, "--released-srpose", "/x")

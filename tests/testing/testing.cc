@@ -12,6 +12,8 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "srpose/core/cpu_profile.h"
+
 namespace srpose::testing {
 
 namespace fs = std::filesystem;
@@ -88,6 +90,24 @@ int FreePort() {
   EXPECT_EQ(::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len), 0);
   ::close(fd);
   return ntohs(addr.sin_port);
+}
+
+void ExpectBf16Refused(const std::function<void()>& bf16_path) {
+  try {
+    bf16_path();
+    ADD_FAILURE() << "bf16 ran on a CPU without native bf16 instead of being refused";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("bf16 needs a CPU with AVX512_BF16"), std::string::npos)
+        << e.what();
+  }
+}
+
+std::string NoNativeBf16Reason() {
+  const CpuProfile profile = ActiveCpuProfile();
+  return profile == CpuProfile::kNative
+             ? "this CPU has no AVX512_BF16: bf16 is refused (tested), its accuracy not measured"
+             : "SRPOSE_CPU_PROFILE=" + CpuProfileName(profile) +
+                   " hides AVX512_BF16: bf16 is refused (tested), its accuracy not measured";
 }
 
 }  // namespace srpose::testing

@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 #include <torch/types.h>
 
+#include <functional>
 #include <string>
+
+#include "srpose/core/precision.h"
 
 namespace srpose::testing {
 
@@ -40,4 +43,18 @@ int FreePort();
 // in *out.
 int ConvertParityCheckpoint(const std::string& path, std::string* out);
 
+// Runs `bf16_path` (what builds or runs a bf16 computation) on a CPU without native bf16
+// and expects the one-line refusal naming AVX512_BF16 (core/precision.h).
+void ExpectBf16Refused(const std::function<void()>& bf16_path);
+// Why a bf16 accuracy test skips here: the missing feature, or the CPU profile that hides it.
+std::string NoNativeBf16Reason();
+
 }  // namespace srpose::testing
+
+// The first lines of a bf16 accuracy test: where the CPU (or SRPOSE_CPU_PROFILE) has no native
+// bf16, `bf16_path` must be refused, and the test's accuracy part is skipped, naming why.
+#define SRPOSE_BF16_OR_SKIP(bf16_path)                        \
+  if (!::srpose::CpuHasBf16()) {                              \
+    ::srpose::testing::ExpectBf16Refused([&] { bf16_path; }); \
+    GTEST_SKIP() << ::srpose::testing::NoNativeBf16Reason();  \
+  }

@@ -1,1 +1,1 @@
-srpose_tests(DEPS srpose_train)
+srpose_tests(DEPS srpose_train CPU_SENSITIVE end_to_end_test)

@@ -1,6 +1,7 @@
 // Training through the detector (detector.trainable): with nothing trainable it equals the
-// frozen path bit for bit, the detector's weights step at the scaled learning rate, and resume
-// restores them and their optimizer state exactly.
+// frozen path bit for bit (by construction: the same weight layout, hence the same
+// convolution kernels on any CPU class), the detector's weights step at the scaled learning rate,
+// and resume restores them and their optimizer state exactly.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 

@@ -184,10 +184,7 @@ TEST(Trainer, Bf16LearnsWithFloat32MasterWeights) {
   TrainSetup bf16 = fp32;
   bf16.out_dir = b;
   bf16.trainer.precision = "bf16";
-  if (!CpuHasBf16()) {
-    EXPECT_THROW(Train(bf16), ConfigError);
-    GTEST_SKIP() << "this CPU has no AVX512_BF16: bf16 is refused";
-  }
+  SRPOSE_BF16_OR_SKIP(Train(bf16));
   Train(fp32);
   Train(bf16);
   const auto loss32 = Column(a + "/metrics.csv", "train", 4);

@@ -40,9 +40,8 @@ struct AppConfig {
     v.Field("cache_dir", cache_dir, "on-disk feature cache folder");
   }
   void Check() const {
-    CheckKey(detector.trainable == "none" || data.name != "synthetic_keypoints",
-             "detector.trainable", detector.trainable,
-             "needs images to detect on; data.name synthetic_keypoints has none");
+    CheckKey(detector.trainable == "none" || data.HasImages(), "detector.trainable",
+             detector.trainable, "needs images to detect on; data.name " + data.name + " has none");
   }
 };
 

@@ -13,6 +13,7 @@
 #include <functional>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <tuple>
@@ -24,6 +25,7 @@
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/build_info.h"
+#include "srpose/core/cpu_profile.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/npz.h"
@@ -450,6 +452,7 @@ BenchResult RunLoader(BenchContext& c) {
 struct BenchKind {
   const char* name;
   std::function<BenchResult(BenchContext&)> run;
+  const char* detector = nullptr;  // the detector it times, if it times one alone
 };
 
 const std::vector<BenchKind>& Kinds() {
@@ -458,11 +461,11 @@ const std::vector<BenchKind>& Kinds() {
       {"sgemm", RunSgemm},
       {"gemm", RunGemm},
       {"train-step", RunTrainStepKind},
-      {"superpoint", [](BenchContext& c) { return RunDetector(c, "superpoint"); }},
-      {"sift", [](BenchContext& c) { return RunDetector(c, "sift"); }},
-      {"orb", [](BenchContext& c) { return RunDetector(c, "orb"); }},
-      {"disk", [](BenchContext& c) { return RunDetector(c, "disk"); }},
-      {"aliked", [](BenchContext& c) { return RunDetector(c, "aliked"); }},
+      {"superpoint", [](BenchContext& c) { return RunDetector(c, "superpoint"); }, "superpoint"},
+      {"sift", [](BenchContext& c) { return RunDetector(c, "sift"); }, "sift"},
+      {"orb", [](BenchContext& c) { return RunDetector(c, "orb"); }, "orb"},
+      {"disk", [](BenchContext& c) { return RunDetector(c, "disk"); }, "disk"},
+      {"aliked", [](BenchContext& c) { return RunDetector(c, "aliked"); }, "aliked"},
       {"pair", RunPair},
       {"pairs", RunPairs},
       {"ransac", RunRansac},
@@ -522,8 +525,32 @@ TimingOptions TimingFromFlags(const Args& args, const CommonFlags& flags, bool t
   const std::string precision =
       args.Get("precision", train ? flags.config.trainer.precision : std::string("fp32"));
   timing.precision = ParsePrecision(precision, "--precision");
-  CheckPrecision(timing.precision, timing.device, "--precision");
   return timing;
+}
+
+// The CPU the numbers were taken on and the instruction sets each library ran with
+// (SRPOSE_CPU_PROFILE caps them: core/cpu_profile.h).
+nlohmann::json CpuJson() {
+  const CpuReport r = ReadCpuReport();
+  std::vector<std::string> opencv;
+  for (const int id : {CV_CPU_AVX2, CV_CPU_AVX_512F, CV_CPU_AVX512_SKX}) {
+    if (cv::checkHardwareSupport(id)) opencv.push_back(cv::getHardwareFeatureName(id));
+  }
+  nlohmann::json caps = nlohmann::json::object();  // what scripts give the released code too
+  for (const auto& [name, value] : CpuProfileEnvironment(ActiveCpuProfile())) caps[name] = value;
+  return {{"model", r.model},
+          {"vendor", r.vendor},
+          {"family", r.family},
+          {"model_number", r.model_number},
+          {"stepping", r.stepping},
+          {"isa", r.isa},
+          {"profile", r.profile},
+          {"caps", caps},
+          {"native_bf16", r.native_bf16},
+          {"aten", r.aten},
+          {"onednn", r.onednn},
+          {"openblas", r.openblas},
+          {"opencv", opencv}};
 }
 
 }  // namespace
@@ -591,11 +618,15 @@ int RunBench(int argc, char** argv) {
     j["keypoints"] = c.keypoints;
   }
   if (what == "regressor" || train) j["layers"] = c.model.n_layers;
+  // What no CPU runs (bf16 SIFT) is refused before what this CPU does not run.
+  if (kind->detector) BenchDetectorOptions(c, kind->detector);
+  CheckPrecision(c.timing.precision, c.timing.device, "--precision");
   const BenchResult r = kind->run(c);
   AddTiming(r, c.timing, &j);
   const BuildInfo build = ReadBuildInfo();
   j["libtorch_version"] = build.libtorch_version;
   j["cuda_compiled"] = build.cuda_compiled;
+  j["cpu"] = CpuJson();
   if (args.Has("json")) {
     std::cout << j.dump() << std::endl;
   } else {

@@ -1,4 +1,5 @@
-// srpose data: lists the pairs of a dataset split as JSON lines, optionally checking them.
+// srpose data: lists the pairs of a dataset split as JSON lines, optionally checking them,
+// drawing them, or exporting their features as feature pair files (data.name features).
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -16,6 +17,7 @@
 #include "srpose/core/file_io.h"
 #include "srpose/features/detector.h"
 #include "srpose/viz/grid.h"
+#include "train/export_features.h"
 
 namespace srpose::cli {
 
@@ -71,20 +73,38 @@ int RunData(int argc, char** argv) {
       .Flag("limit", "only the first N pairs")
       .Flag("out", "JSON lines file, one pair per line (written atomically)")
       .Flag("check", "verify files, poses and intrinsics; print pairs per scene", true)
-      .Flag("grid", "PNG of the first pairs (--limit, default 4), one row each");
+      .Flag("grid", "PNG of the first pairs (--limit, default 4), one row each")
+      .Flag("export-features",
+            "DIR: each pair's features by the config's detector (feature cache honoured) as "
+            "DIR/<split>/NNNNNN.npz for data.name features; a stopped export resumes")
+      .Flag("no-progress", "no progress bar", true);
   args.Parse(argc, argv, 2);
-  if (!args.Has("out") && !args.Has("check") && !args.Has("grid")) {
-    throw UsageError("data needs --out FILE, --check or --grid FILE.png");
+  if (!args.Has("out") && !args.Has("check") && !args.Has("grid") && !args.Has("export-features")) {
+    throw UsageError("data needs --out FILE, --check, --grid FILE.png or --export-features DIR");
   }
   const int limit = args.GetInt("limit", 0);
   if (limit < 0) throw UsageError("--limit must be >= 0");
   const AppConfig config = ResolveConfig(args.Get("config"), args.All("set"), nullptr);
-  const auto dataset = MakeDataset(config.data, args.Get("split", "test"));
-  spdlog::info("{} {}: {} pairs in {} subsets", config.data.name, args.Get("split", "test"),
-               dataset->Size(), dataset->Subsets().size());
-  if (args.Has("check")) ReportCheck(CheckDataset(*dataset, static_cast<size_t>(limit)));
-  if (args.Has("out")) WriteListing(*dataset, static_cast<size_t>(limit), args.Get("out"));
-  if (args.Has("grid")) WriteGrid(*dataset, limit > 0 ? limit : 4, args.Get("grid"));
+  // Keypoint-level synthetic pairs are no pair dataset: they can only be exported.
+  if (args.Has("check") || args.Has("out") || args.Has("grid")) {
+    const auto dataset = MakeDataset(config.data, args.Get("split", "test"));
+    spdlog::info("{} {}: {} pairs in {} subsets", config.data.name, args.Get("split", "test"),
+                 dataset->Size(), dataset->Subsets().size());
+    if (args.Has("check")) ReportCheck(CheckDataset(*dataset, static_cast<size_t>(limit)));
+    if (args.Has("out")) WriteListing(*dataset, static_cast<size_t>(limit), args.Get("out"));
+    if (args.Has("grid")) WriteGrid(*dataset, limit > 0 ? limit : 4, args.Get("grid"));
+  }
+  if (args.Has("export-features")) {
+    FeatureExport job;
+    job.data = config.data;
+    job.detector = config.detector;
+    job.cache_dir = config.cache_dir;
+    job.split = args.Get("split", "test");
+    job.out_dir = args.Get("export-features");
+    job.limit = static_cast<size_t>(limit);
+    job.progress = !args.Has("no-progress");
+    ExportFeaturePairs(job);
+  }
   return 0;
 }
 

@@ -12,6 +12,7 @@
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/build_info.h"
+#include "srpose/core/cpu_profile.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
 
@@ -53,7 +54,12 @@ void PrintError(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  srpose::ReexecWithThreadPolicy(argv);
+  try {
+    srpose::EnterProcessEnvironment(argv);
+  } catch (const std::exception& e) {
+    PrintError(e.what());
+    return 2;
+  }
   srpose::TuneAllocator();
   spdlog::set_pattern("[%H:%M:%S %^%l%$] %v");
   // OpenCV's own warnings (e.g. an image header it refuses) would add lines to stderr;

@@ -4,6 +4,7 @@
 #include <ATen/autocast_mode.h>
 
 #include "srpose/core/config.h"
+#include "srpose/core/cpu_profile.h"
 #include "srpose/core/error.h"
 #include "srpose/core/torch_compat.h"
 
@@ -28,20 +29,18 @@ std::string PrecisionName(Precision precision) {
   return "fp32";
 }
 
-bool CpuHasBf16() {
-#if defined(__x86_64__) && defined(__GNUC__)
-  return __builtin_cpu_supports("avx512bf16") != 0;
-#else
-  return false;
-#endif
-}
+bool CpuHasBf16() { return CpuProfileAllowsBf16(); }
 
 void CheckPrecision(Precision precision, const torch::Device& device, const std::string& key,
                     bool cpu_has_bf16) {
   if (precision != Precision::kBf16 || !device.is_cpu() || cpu_has_bf16) return;
-  throw ConfigError(key,
-                    "bf16 needs a CPU with AVX512_BF16 (this one would emulate it, slower than "
-                    "fp32); use fp32 here");
+  const CpuProfile profile = ActiveCpuProfile();
+  throw ConfigError(key, "bf16 needs a CPU with AVX512_BF16 (" +
+                             (profile == CpuProfile::kNative
+                                  ? std::string("this one would emulate it, slower than fp32")
+                                  : "SRPOSE_CPU_PROFILE=" + CpuProfileName(profile) +
+                                        " runs as a CPU without it") +
+                             "); use fp32 here");
 }
 
 torch::Tensor AtLeastFloat32(const torch::Tensor& t) {

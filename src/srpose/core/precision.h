@@ -19,7 +19,8 @@ enum class Precision { kFp32, kTf32, kBf16 };
 Precision ParsePrecision(const std::string& name, const std::string& key);
 std::string PrecisionName(Precision precision);
 
-// Whether this CPU computes bfloat16 dot products natively (AVX512_BF16 or AMX-BF16).
+// Whether this CPU computes bfloat16 dot products natively (AVX512_BF16; AMX-BF16 CPUs have
+// it too) and the CPU profile (cpu_profile.h) lets srpose use them.
 bool CpuHasBf16();
 
 // Refuses what cannot run with one line naming `key`: bf16 on a CPU without native bf16

@@ -95,23 +95,10 @@ void WarnIfReferenceBlas() {
   });
 }
 
-void ReexecWithThreadPolicy(char** argv) {
+std::vector<std::pair<std::string, std::string>> ThreadPolicyEnvironment() {
   // Passive: OpenMP workers sleep between parallel regions; a short OpenBLAS timeout: its
   // workers stop spinning soon after a product.
-  static const char* const kPolicy[][2] = {{"OMP_WAIT_POLICY", "PASSIVE"},
-                                           {"OPENBLAS_THREAD_TIMEOUT", "4"}};
-  constexpr const char* kMarker = "SRPOSE_THREAD_POLICY_SET";
-  if (std::getenv(kMarker)) return;
-  bool changed = false;
-  for (const auto& [name, value] : kPolicy) {
-    if (std::getenv(name)) continue;
-    setenv(name, value, 0);
-    changed = true;
-  }
-  setenv(kMarker, "1", 1);
-  if (!changed) return;
-  execv("/proc/self/exe", argv);
-  spdlog::debug("re-exec with the thread policy failed; running with the default one");
+  return {{"OMP_WAIT_POLICY", "PASSIVE"}, {"OPENBLAS_THREAD_TIMEOUT", "4"}};
 }
 
 void TuneAllocator() {

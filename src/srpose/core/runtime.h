@@ -4,6 +4,8 @@
 #include <torch/types.h>
 
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace srpose {
 
@@ -29,9 +31,8 @@ void WarnIfReferenceBlas();
 // Two idle-thread policies that suit a CPU shared by LibTorch's OpenMP pool and OpenBLAS's
 // pthread pool: without them each pool's spinning workers steal the cores the other one
 // needs (the train step ran 3x slower). Both are read when the libraries load, so
-// ReexecWithThreadPolicy sets any the user has not set and re-executes the program once;
-// it returns only when nothing needed changing (or exec failed).
-void ReexecWithThreadPolicy(char** argv);
+// EnterProcessEnvironment (cpu_profile.h) sets any the user has not set and re-executes.
+std::vector<std::pair<std::string, std::string>> ThreadPolicyEnvironment();
 // Keeps freed tensor buffers (up to 32 MiB) in the heap instead of returning them to the
 // kernel, so each step does not page-fault its activations in afresh.
 void TuneAllocator();

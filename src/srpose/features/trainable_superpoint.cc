@@ -4,6 +4,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/network_detector.h"
 
 namespace srpose {
 
@@ -25,6 +26,9 @@ TrainableSuperPoint::TrainableSuperPoint(const DetectorOptions& options, const T
     item.value().set_requires_grad(IsTrainableSuperPointWeight(item.key(), options_.trainable));
   }
   net_->to(device_);
+  // Nothing trains: the frozen detector's weight layout, hence its convolution kernels (on
+  // AVX2 oneDNN picks other kernels for NCHW weights: other float sums).
+  if (options_.trainable == "none") features::UseChannelsLastKernels(*net_);
 }
 
 void TrainableSuperPoint::LoadWeights(const TensorMap& weights) {

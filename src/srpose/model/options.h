@@ -30,6 +30,13 @@ struct ModelOptions {
   // trivial pose for 1000 steps without it; with 20 and token_position it reached 2.9
   // degrees median rotation error in 1000 steps (docs/RESULTS.md; either alone did not).
   double cross_init_logit = 0;
+  // Object task, batches of several pairs: the box prompt pads each pair's view 0 to the
+  // batch's largest in-box count with copies of keypoint 0. The released code lets those
+  // copies take part in attention (a pair's pose then depends on its batch mates) and
+  // leaves them out of the pooling only; off, srpose masks them in attention too, so a
+  // pair gets the pose it would get alone. Identical for one pair. On: the released
+  // training exactly (tests/cli/train_parity_test.cc).
+  bool released_box_padding = false;
   // Inference precision of the regressor (infer, eval, the API; training has
   // trainer.precision): fp32, tf32 (CUDA) or bf16 (autocast, core/precision.h). How a model
   // is run, not what it is: checkpoints do not record it.
@@ -51,6 +58,8 @@ struct ModelOptions {
             "extension: add Linear(2, d) of the calibrated keypoint to the input tokens");
     v.Field("cross_init_logit", cross_init_logit,
             "extension: cross-attention scores start raised by this (0: default init)");
+    v.Field("released_box_padding", released_box_padding,
+            "object batches: the box prompt's padding attends, as released (off: masked)");
     v.Choice("precision", precision, {"fp32", "tf32", "bf16"},
              "inference precision of the regressor (training: trainer.precision)");
   }

@@ -255,6 +255,12 @@ namespace {
 void PromptWithBox(const torch::Tensor& bbox0, torch::Tensor* kpts0, torch::Tensor* desc0,
                    torch::Tensor* prior, torch::Tensor* mask0, torch::Tensor* index0) {
   const int64_t B = kpts0->size(0);
+  // Which keypoints the box holds, at their given positions (keypoint 0 too, before the
+  // zeroing below, as released).
+  const auto x = kpts0->select(2, 0), y = kpts0->select(2, 1);
+  const auto box = bbox0.to(kpts0->dtype());
+  auto inside = (x >= box.select(1, 0).unsqueeze(1)) & (x <= box.select(1, 2).unsqueeze(1)) &
+                (y >= box.select(1, 1).unsqueeze(1)) & (y <= box.select(1, 3).unsqueeze(1));
   // Released quirk: keypoint 0 of view 0 is zeroed (descriptor, position, row of S) and
   // doubles as the padding entry.
   *kpts0 = kpts0->clone();
@@ -263,10 +269,6 @@ void PromptWithBox(const torch::Tensor& bbox0, torch::Tensor* kpts0, torch::Tens
   kpts0->select(1, 0).zero_();
   desc0->select(1, 0).zero_();
   prior->select(1, 0).zero_();
-  const auto x = kpts0->select(2, 0), y = kpts0->select(2, 1);
-  const auto box = bbox0.to(kpts0->dtype());
-  auto inside = (x >= box.select(1, 0).unsqueeze(1)) & (x <= box.select(1, 2).unsqueeze(1)) &
-                (y >= box.select(1, 1).unsqueeze(1)) & (y <= box.select(1, 3).unsqueeze(1));
   if (mask0->defined()) inside = inside & *mask0;
   const auto counts = inside.sum(1);
   const int64_t kept = std::max<int64_t>(1, counts.max().item<int64_t>());
@@ -384,6 +386,12 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
                    .expand({B, M});
   if (options_.object_task()) PromptWithBox(in.bbox0, &kpts0, &desc0, &prior, &mask0, &out.index0);
   if (!options_.guidance) prior = torch::Tensor();
+  // Which view-0 tokens attention sees: the valid ones, or (released_box_padding) the box
+  // prompt's padding copies too; the pooling always takes the valid ones only.
+  torch::Tensor attend0 = mask0;
+  if (options_.object_task() && options_.released_box_padding) {
+    attend0 = in.mask0.defined() ? in.mask0.gather(1, out.index0) : torch::Tensor();
+  }
 
   const auto p0 = Calibrate(kpts0, in.intrinsics0, in.image_size0);
   const auto p1 = Calibrate(kpts1, in.intrinsics1, in.image_size1);
@@ -399,13 +407,13 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
     x1 = x1 + token_posenc(p1);
   }
   if (UseFusedPath(x0) && UseFusedPath(x1) && (!e0.defined() || UseFusedPath(e0))) {
-    FusedTokens tokens{x0, x1, e0, e1, prior, mask0, mask1};
+    FusedTokens tokens{x0, x1, e0, e1, prior, attend0, mask1};
     RunFusedLayers(FusedLayers(), options_.d_model, &tokens,
                    want_attention ? &out.cross_attention01 : nullptr, FusedPool());
     x0 = tokens.x0;
     x1 = tokens.x1;
   } else {
-    RunLayers(x0, x1, e0, e1, prior, mask0, mask1, want_attention, &out);
+    RunLayers(x0, x1, e0, e1, prior, attend0, mask1, want_attention, &out);
   }
   const auto pooled = torch::cat({MaskedMean(x0, mask0), MaskedMean(x1, mask1)}, -1);
   const ScopedAutocast fp32(AutocastState{});  // the pose head is small: float32 always
