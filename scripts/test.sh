@@ -22,6 +22,9 @@ fi
 
 scripts/setup.sh
 cd build
+# srpose's thread policy (core/runtime.h), set here so that the ~400 test processes need no
+# re-exec to get it (each would load LibTorch twice).
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE} OPENBLAS_THREAD_TIMEOUT=${OPENBLAS_THREAD_TIMEOUT:-4}
 run_ctest() { ctest --output-on-failure -j "${SRPOSE_TEST_JOBS:-2}" --timeout 1200 "$@"; }
 
 if [ -n "$PROFILE" ]; then
