@@ -20,6 +20,7 @@ import os
 import subprocess
 import sys
 
+import make_reference_fixtures
 from make_reference_fixtures import OneLineParser
 
 PROG = "bench_pipeline"
@@ -27,15 +28,19 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def fail(message):
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    sys.exit(1)
+    make_reference_fixtures.fail(message, PROG)
+
+
+def add_binary_arguments(p):
+    """The srpose binary and the released checkouts: the flags of every side-by-side bench."""
+    p.add_argument("--srpose", default=os.path.join(os.path.dirname(HERE), "build", "srpose"))
+    p.add_argument("--released-srpose", help="checkout of frickyinn/SRPose")
+    p.add_argument("--released-lightglue", help="checkout of cvg/LightGlue")
 
 
 def parse_args(argv):
     p = OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
-    p.add_argument("--srpose", default=os.path.join(os.path.dirname(HERE), "build", "srpose"))
-    p.add_argument("--released-srpose", help="checkout of frickyinn/SRPose")
-    p.add_argument("--released-lightglue", help="checkout of cvg/LightGlue")
+    add_binary_arguments(p)
     p.add_argument("--keypoints", default="1024,2048")
     p.add_argument("--runs", type=int, default=3)
     p.add_argument("--threads", type=int, default=2)

@@ -21,7 +21,8 @@ import json
 import os
 import sys
 
-from bench_pipeline import cpu_line, released_env, run_json
+import make_reference_fixtures
+from bench_pipeline import add_binary_arguments, cpu_line, released_env, run_json
 from make_reference_fixtures import OneLineParser
 
 PROG = "bench_train_step"
@@ -31,15 +32,12 @@ REFUSAL = "bf16 needs a CPU with AVX512_BF16"
 
 
 def fail(message):
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    sys.exit(1)
+    make_reference_fixtures.fail(message, PROG)
 
 
 def parse_args(argv):
     p = OneLineParser(prog=PROG, description=__doc__.strip().splitlines()[0])
-    p.add_argument("--srpose", default=os.path.join(os.path.dirname(HERE), "build", "srpose"))
-    p.add_argument("--released-srpose", help="checkout of frickyinn/SRPose")
-    p.add_argument("--released-lightglue", help="checkout of cvg/LightGlue")
+    add_binary_arguments(p)
     p.add_argument("--batch", type=int, default=8, help="pairs per step (8)")
     p.add_argument("--keypoints", type=int, default=1024, help="keypoints per view (1024)")
     p.add_argument("--layers", type=int, default=6, help="model layers (6)")
