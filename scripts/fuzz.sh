@@ -11,7 +11,7 @@ SECONDS_PER_TARGET=${1:-60}
 shift || true
 source scripts/sanitizer_env.sh
 srpose_sanitized_tree build-san
-ALL=(npz config checkpoint mapfree_poses mapfree_intrinsics colmap_text colmap_binary
+ALL=(npz feature_pair config checkpoint mapfree_poses mapfree_intrinsics colmap_text colmap_binary
   scannet_npz megadepth_json matterport_json ho3d_json linemod_json)
 TARGETS=("$@")
 [ $# -gt 0 ] || TARGETS=("${ALL[@]}")

@@ -9,7 +9,7 @@ srpose_compile_options(srpose_fuzz_targets)
 srpose_tests(DEPS srpose_fuzz_targets)
 
 if(SRPOSE_FUZZ)
-  set(SRPOSE_FUZZ_TARGETS npz config checkpoint mapfree_poses mapfree_intrinsics colmap_text
+  set(SRPOSE_FUZZ_TARGETS npz feature_pair config checkpoint mapfree_poses mapfree_intrinsics colmap_text
       colmap_binary scannet_npz megadepth_json matterport_json ho3d_json linemod_json)
   foreach(target ${SRPOSE_FUZZ_TARGETS})
     add_executable(fuzz_${target} fuzz_main.cc)

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <vector>
 
+#include "datasets/feature_pairs.h"
 #include "datasets/loaders.h"
 #include "datasets/options.h"
 #include "srpose/core/config.h"
@@ -39,6 +40,13 @@ const std::string& Scratch() {
 void Write(const std::string& path, const std::string& bytes) {
   fs::create_directories(fs::path(path).parent_path());
   std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+}
+
+// One feature pair file (data.name features): read and every key checked.
+void FuzzFeaturePair(const uint8_t* data, size_t size) {
+  const std::string path = Scratch() + "/features/pair.npz";
+  Write(path, Bytes(data, size));
+  ReadFeaturePair(path);
 }
 
 void FuzzNpz(const uint8_t* data, size_t size) {
@@ -265,6 +273,7 @@ void FuzzLinemodJson(const uint8_t* data, size_t size) {
 const std::map<std::string, Entry>& Targets() {
   static const std::map<std::string, Entry> targets = {
       {"npz", FuzzNpz},
+      {"feature_pair", FuzzFeaturePair},
       {"config", FuzzConfig},
       {"checkpoint", FuzzCheckpoint},
       {"mapfree_poses", FuzzMapFreePoses},
