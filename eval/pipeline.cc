@@ -60,6 +60,12 @@ MatcherOptions Matcher(const EvalOptions& o, double ratio) {
   return m;
 }
 
+std::unique_ptr<Method> RegressorOnGivenFeatures(const EvalJob& job, const Checkpoint& checkpoint) {
+  const torch::Device device = ParseDevice(job.device);
+  CheckPrecision(job.precision, device, "--precision");
+  return MakeRegressorMethod(LoadFrozenModel(checkpoint, job.checkpoint, device), job.precision);
+}
+
 std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
   std::unique_ptr<Checkpoint> checkpoint;
   if (!job.checkpoint.empty())
@@ -69,28 +75,24 @@ std::vector<std::unique_ptr<Method>> BuildMethods(const EvalJob& job) {
   // match what is given (with their own ratio test), no detector runs.
   const bool given = !job.data.HasImages();
   for (const auto& name : job.options.MethodList()) {
-    const double ratio =
-        name == "sift-ransac" ? job.options.sift_ratio : job.options.superpoint_ratio;
-    if (given && name == "srpose") {
+    if (name == "srpose") {
       SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
-      CheckPrecision(job.precision, ParseDevice(job.device), "--precision");
-      methods.push_back(MakeRegressorMethod(
-          LoadFrozenModel(*checkpoint, job.checkpoint, ParseDevice(job.device)), job.precision));
-    } else if (given) {
-      methods.push_back(MakeMatcherMethod(name, nullptr, Matcher(job.options, ratio)));
-    } else if (name == "srpose") {
-      SRPOSE_CHECK(checkpoint, "eval: method srpose needs --checkpoint");
-      methods.push_back(MakeSrposeMethod(std::make_shared<const PoseEstimator>(
-          *checkpoint, job.checkpoint, SrposeDetector(job, *checkpoint), job.precision)));
-    } else if (name == "sift-ransac") {
-      methods.push_back(MakeMatcherMethod(name, MakeDetector(TestDetector(job, "sift"), {}),
-                                          Matcher(job.options, job.options.sift_ratio)));
-    } else {
-      const TensorMap weights = SuperPointWeights(job, checkpoint.get());
-      methods.push_back(MakeMatcherMethod(name,
-                                          MakeDetector(TestDetector(job, "superpoint"), weights),
-                                          Matcher(job.options, job.options.superpoint_ratio)));
+      methods.push_back(given ? RegressorOnGivenFeatures(job, *checkpoint)
+                              : MakeSrposeMethod(std::make_shared<const PoseEstimator>(
+                                    *checkpoint, job.checkpoint, SrposeDetector(job, *checkpoint),
+                                    job.precision)));
+      continue;
     }
+    const bool sift = name == "sift-ransac";
+    std::shared_ptr<const Detector> detector;
+    if (!given) {
+      detector = sift ? MakeDetector(TestDetector(job, "sift"), {})
+                      : MakeDetector(TestDetector(job, "superpoint"),
+                                     SuperPointWeights(job, checkpoint.get()));
+    }
+    methods.push_back(MakeMatcherMethod(
+        name, detector,
+        Matcher(job.options, sift ? job.options.sift_ratio : job.options.superpoint_ratio)));
   }
   return methods;
 }

@@ -5,6 +5,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <map>
 
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
@@ -74,22 +75,23 @@ std::string OpenCvDisabled(CpuProfile profile) {
   return list;
 }
 
-std::string CpuInfoField(const std::string& key) {
+// The first processor's /proc/cpuinfo fields (every core reports the same model), read once.
+std::map<std::string, std::string> CpuInfo() {
+  std::map<std::string, std::string> fields;
   std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line)) {
+  for (std::string line; std::getline(in, line) && !line.empty();) {
     const size_t colon = line.find(':');
     if (colon == std::string::npos) continue;
     std::string name = line.substr(0, colon);
     name.erase(name.find_last_not_of(" \t") + 1);
-    if (name == key) return line.substr(std::min(line.size(), colon + 2));
+    fields[name] = line.substr(std::min(line.size(), colon + 2));
   }
-  return "";
+  return fields;
 }
 
-int CpuInfoInt(const std::string& key) {
-  const std::string value = CpuInfoField(key);
-  return value.empty() ? 0 : std::atoi(value.c_str());
+int Number(const std::map<std::string, std::string>& info, const std::string& key) {
+  const auto it = info.find(key);
+  return it == info.end() ? 0 : std::atoi(it->second.c_str());
 }
 
 std::string OneDnnIsa() {
@@ -154,7 +156,7 @@ void CheckCpuRunsProfile(CpuProfile profile) {
                     (profile == CpuProfile::kAvx512 &&
                      HasAll({"avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl"}));
   SRPOSE_CHECK(runs, kProfileVariable, "=", CpuProfileName(profile), ": this CPU (",
-               CpuInfoField("model name"), ") lacks ",
+               CpuInfo()["model name"], ") lacks ",
                profile == CpuProfile::kAvx2 ? "AVX2 or FMA" : "AVX-512 F/CD/BW/DQ/VL");
 }
 
@@ -182,11 +184,12 @@ bool CpuProfileAllowsBf16() {
 
 CpuReport ReadCpuReport() {
   CpuReport r;
-  r.model = CpuInfoField("model name");
-  r.vendor = CpuInfoField("vendor_id");
-  r.family = CpuInfoInt("cpu family");
-  r.model_number = CpuInfoInt("model");
-  r.stepping = CpuInfoInt("stepping");
+  std::map<std::string, std::string> info = CpuInfo();
+  r.model = info["model name"];
+  r.vendor = info["vendor_id"];
+  r.family = Number(info, "cpu family");
+  r.model_number = Number(info, "model");
+  r.stepping = Number(info, "stepping");
   for (const char* f : ReportedFeatures()) {
     if (Has(f)) r.isa.push_back(f);
   }
