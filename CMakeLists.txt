@@ -14,6 +14,9 @@ option(SRPOSE_WERROR "Treat warnings as errors in srpose code" ON)
 option(SRPOSE_NATIVE "Optimise for the build machine (-march=native); off in what ships" OFF)
 set(SRPOSE_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
 option(SRPOSE_FUZZ "libFuzzer binaries of the parsers (clang only; scripts/fuzz.sh)" OFF)
+option(SRPOSE_PYTHON "The srpose Python module (python/; needs pybind11)" ON)
+# The Python module links every layer's static library into one shared object.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # Torch: Debian's libtorch-dev by default, any LibTorch (CUDA included) via CMAKE_PREFIX_PATH.
 find_package(Torch REQUIRED)
@@ -54,11 +57,15 @@ find_package(Threads REQUIRED)
 include(cmake/SrposeTargets.cmake)
 
 foreach(layer src/srpose/core src/srpose/geometry src/srpose/features src/srpose/model
-              src/srpose/metrics src/srpose/viz datasets train eval src/srpose/api src/srpose/cli)
+              src/srpose/metrics src/srpose/viz datasets train eval src/srpose/api src/srpose/jobs src/srpose/cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
     add_subdirectory(${layer})
   endif()
 endforeach()
+
+if(SRPOSE_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/examples/CMakeLists.txt)
   add_subdirectory(examples)

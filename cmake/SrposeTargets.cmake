@@ -3,6 +3,13 @@ set(SRPOSE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 
 function(srpose_compile_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  # Every library is position-independent (the Python module links them); executables
+  # compile the same way (-fPIC, not -fPIE) so that they share the precompiled header.
+  get_target_property(type ${target} TYPE)
+  if(type STREQUAL "EXECUTABLE")
+    set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+    target_compile_options(${target} PRIVATE -fPIC)
+  endif()
   if(SRPOSE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

@@ -2,7 +2,9 @@
 //
 //   build/estimate_pose CHECKPOINT IMAGE0 IMAGE1 fx fy cx cy [MAX_KEYPOINTS]
 //
-// Both images share the intrinsics given (pixels of the original images).
+// Both images share the intrinsics given (pixels of the original images). The detector is
+// the one the checkpoint records (SuperPoint, RootSIFT, ...), with MAX_KEYPOINTS changed
+// when given.
 #include <cstdio>
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
@@ -17,8 +19,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    srpose::DetectorOptions detector;  // SuperPoint on 640x480 copies, as the paper
-    detector.max_keypoints = argc == 9 ? std::atoi(argv[8]) : 2048;
+    srpose::DetectorOverrides detector;  // what the checkpoint records, unless changed here
+    if (argc == 9) detector.max_keypoints(std::atoi(argv[8]));
     const srpose::PoseEstimator estimator(argv[1], detector);
     const cv::Mat image0 = cv::imread(argv[2], cv::IMREAD_UNCHANGED);
     const cv::Mat image1 = cv::imread(argv[3], cv::IMREAD_UNCHANGED);

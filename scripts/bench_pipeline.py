@@ -8,7 +8,8 @@ Usage: /usr/bin/python3 scripts/bench_pipeline.py [--srpose build/srpose]
 Runs, in one process tree and one time window: sgemm (the machine's rate, before and
 after), `srpose bench --what pair` (two 640x480 JPEG files through the C++ API) for
 SuperPoint in fp32, with a bf16 SuperPoint, and bf16 throughout, for DISK, ALIKED-n16 and
-SIFT in fp32, `srpose bench --what ransac` (SIFT + mutual nearest neighbours + essential
+SIFT in fp32, the SuperPoint pair through the Python module beside the C++ API in one
+process (scripts/bench_python.py), `srpose bench --what ransac` (SIFT + mutual nearest neighbours + essential
 RANSAC, the matcher baseline) and, given the two checkouts, scripts/bench_released.py
 (LightGlue's SuperPoint + the released RelPose, Debian's python3-torch). Prints a markdown
 table of medians: pair, decode, detect, regress, and the pair's ratio to the released
@@ -84,6 +85,23 @@ ROWS = [  # label, bench kind, extra flags (bf16 rows name "bf16" in their label
 ]
 
 
+def python_row(args, keypoints, raw, base):
+    """SuperPoint fp32 through the Python module (scripts/bench_python.py): its median as the
+    pair, beside the C++ API's own time for the same call in the same process."""
+    module = os.path.join(os.path.dirname(os.path.abspath(args.srpose)), "python")
+    label = "SuperPoint fp32, Python API"
+    if not os.path.isdir(os.path.join(module, "srpose")):
+        return label, keypoints, {"error": f"no Python module in {module}"}, base
+    r = run_json(["/usr/bin/python3", os.path.join(HERE, "bench_python.py"), "--srpose",
+                  args.srpose, "--module", module, "--keypoints", str(keypoints), "--runs",
+                  str(args.runs), "--threads", str(args.threads), "--json"])
+    raw[f"{label}_{keypoints}"] = r
+    if "error" not in r:
+        r["median_ms"] = r["python_median_ms"]
+        label += f" (C++ API, same process: {r['cpp_median_ms']:.0f} ms, x{r['ratio']:.3f})"
+    return label, keypoints, r, base
+
+
 def cpu_line(cpu):
     """The CPU the rows ran on and the ISA each library ran with (SRPOSE_CPU_PROFILE caps)."""
     return (f"CPU: {cpu['model']} (family {cpu['family']}, model {cpu['model_number']}), "
@@ -120,6 +138,7 @@ def main(argv):
             r = srpose_bench(args, what, k, extra)
             raw[f"{label}_{k}"] = r
             table.append((label, k, r, base))
+        table.append(python_row(args, k, raw, base))
         if released:
             table.append(("released Python (LightGlue SuperPoint + RelPose)", k, {
                 "median_ms": released.get("pair", {}).get("median_ms"),

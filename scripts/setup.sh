@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Installs (idempotently) every Debian package srpose needs and builds it.
-# Usage: scripts/setup.sh [--cuda] [extra cmake args...]
+# Usage: scripts/setup.sh [--python] [--cuda] [extra cmake args...]
 #   (no flag)  Debian's LibTorch 1.13 (CPU) into build/: the default build, and CI's.
+#   --python   then `pip install .` into .venv/ (a venv over Debian's python3, which has numpy
+#              and python3-torch): the srpose Python module, built in the same build folder,
+#              so only the module compiles. Use it with .venv/bin/python, or activate .venv.
 #   --cuda     LibTorch 2.11 with CUDA 13.0 from PyPI's torch wheel and the nvidia-* wheels
 #              it links (pinned with hashes in scripts/cuda_wheels.txt), unpacked into
 #              .deps/torch-2.11.0/, built into build-cuda/ against the CUDA toolkit at
@@ -11,16 +14,20 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 CUDA=0
-if [ "${1:-}" = "--cuda" ]; then
-  CUDA=1
+PYTHON=0
+while [ "${1:-}" = "--cuda" ] || [ "${1:-}" = "--python" ]; do
+  [ "$1" = "--cuda" ] && CUDA=1
+  [ "$1" = "--python" ] && PYTHON=1
   shift
-fi
+done
 
 # python3-torch: the tests check that Python reads srpose's checkpoints (and the reverse).
 PACKAGES=(build-essential cmake ninja-build pkg-config git
   libtorch-dev libopencv-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libgtest-dev
-  nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy)
+  nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy
+  pybind11-dev python3-dev python3-pytest)
 [ "$CUDA" = 1 ] && PACKAGES+=(python3-pip unzip)
+[ "$PYTHON" = 1 ] && PACKAGES+=(python3-venv python3-pip)
 
 SUDO=""
 [ "$(id -u)" -ne 0 ] && SUDO="sudo"
@@ -53,10 +60,21 @@ install_packages
 use_openblas
 JOBS=${SRPOSE_JOBS:-$(nproc)}
 
+# `pip install .` of the build folder $1 (pyproject.toml: scikit-build-core, pinned) into
+# .venv; it sees Debian's numpy, pytest and torch.
+pip_install() {
+  [ -x .venv/bin/python ] || /usr/bin/python3 -m venv --system-site-packages .venv
+  CMAKE_BUILD_PARALLEL_LEVEL=$JOBS .venv/bin/python -m pip install -q --disable-pip-version-check \
+    . --config-settings=build-dir="$1"
+  echo "setup: installed the srpose Python module into .venv ($(.venv/bin/python -c \
+    'import srpose; print(srpose.__version__, srpose.build_info()["libtorch_version"])'))"
+}
+
 if [ "$CUDA" = 0 ]; then
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release "$@"
   cmake --build build -j "$JOBS"
   echo "setup: built build/srpose"
+  [ "$PYTHON" = 1 ] && pip_install build
   exit 0
 fi
 
@@ -122,6 +140,7 @@ cmake -S . -B build-cuda -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_RPATH="$RPATH" "$@"
 cmake --build build-cuda -j "$JOBS"
 check_cuda_build
+[ "$PYTHON" = 1 ] && pip_install build-cuda
 echo "setup: built build-cuda/srpose; running the test suite on the CPU"
 cd build-cuda
 ctest --output-on-failure -j "${SRPOSE_TEST_JOBS:-2}" --timeout 1200

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs, builds and runs the whole test suite (ctest).
+# Installs, builds (the Python module too, into .venv) and runs the whole test suite (ctest).
 # Usage: scripts/test.sh [--cpu-profile native|avx512|avx2] [ctest args...]
 #   (no flag)      the suite on this CPU as it is, then the tests labelled "cpu" (kernels and
 #                  refusals that depend on the CPU class) again under SRPOSE_CPU_PROFILE=avx2,
@@ -20,7 +20,7 @@ if [ "${1:-}" = "--cpu-profile" ]; then
   esac
 fi
 
-scripts/setup.sh
+scripts/setup.sh --python  # the build, and `pip install .` into .venv (Python.Installed)
 cd build
 # srpose's thread policy (core/runtime.h), set here so that the ~400 test processes need no
 # re-exec to get it (each would load LibTorch twice).

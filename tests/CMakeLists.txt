@@ -54,3 +54,22 @@ add_test(NAME Scripts.SafePickle
 set_tests_properties(Scripts.SafePickle PROPERTIES TIMEOUT 400)
 # Their bf16 rows are refused where the CPU has no native bf16: rerun under the avx2 profile.
 set_tests_properties(Scripts.BenchPipeline Scripts.GpuCheckRunsOnTheCpu PROPERTIES LABELS cpu)
+
+# The Python module's tests (pytest, Debian's python3-pytest): each call beside its CLI
+# counterpart, importing srpose from the build folder.
+if(SRPOSE_PYTHON)
+  foreach(file estimator detect jobs examples)
+    add_test(NAME Python.${file}
+      COMMAND ${SRPOSE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+              ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${file}.py)
+    set_tests_properties(Python.${file} PROPERTIES TIMEOUT 900
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;SRPOSE_BIN=$<TARGET_FILE:srpose>")
+  endforeach()
+  # What `pip install .` put in .venv (scripts/setup.sh --python): imported from the venv's
+  # site-packages, without the build folder on the path; skipped when there is no .venv.
+  add_test(NAME Python.Installed
+    COMMAND sh -c "test -x \"$1/bin/python\" || exit 77; exec \"$1/bin/python\" -m pytest -q -p no:cacheprovider \"$2\""
+            sh ${SRPOSE_ROOT}/.venv ${CMAKE_CURRENT_SOURCE_DIR}/python/installed_test.py)
+  set_tests_properties(Python.Installed PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
+    ENVIRONMENT "SRPOSE_BIN=$<TARGET_FILE:srpose>")
+endif()

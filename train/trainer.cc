@@ -10,12 +10,12 @@
 #include <future>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
-#include <thread>
 
 #include "datasets/sampler.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/progress.h"
+#include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/geometry/pose_error.h"
 #include "srpose/metrics/statistics.h"
@@ -583,7 +583,7 @@ int LoaderThreads(int workers) {
   if (workers > 0) return workers;
   const char* local = std::getenv("LOCAL_WORLD_SIZE");
   const int processes = local ? std::max(1, std::atoi(local)) : 1;
-  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / processes);
+  return DefaultThreads(processes);
 }
 
 TrainResult Train(const TrainSetup& setup) {

@@ -105,6 +105,26 @@ struct BatchOptions {
   void Check() const;      // throws on a negative lookahead
 };
 
+// Detector options to change on the detector a checkpoint records, keeping the rest (its
+// name, hence its descriptor width, its weights): e.g. DetectorOverrides().max_keypoints(2048).
+// Each call sets one `detector.*` config key; the values are checked as a config's are when
+// the estimator is made (srpose::Error naming the key).
+class DetectorOverrides {
+ public:
+  DetectorOverrides& max_keypoints(int n);
+  DetectorOverrides& threshold(double score);
+  DetectorOverrides& resize(const std::string& wxh_or_none);
+  DetectorOverrides& device(const std::string& device);
+  DetectorOverrides& precision(const std::string& fp32_or_bf16);
+  DetectorOverrides& weights(const std::string& checkpoint);
+  // Any key of the config's detector section, its value as YAML text (e.g. "true").
+  DetectorOverrides& Set(const std::string& key, const std::string& value);
+  const std::vector<std::string>& overrides() const { return overrides_; }  // "detector.k=v"
+
+ private:
+  std::vector<std::string> overrides_;
+};
+
 class PoseEstimator {
  public:
   // Loads the checkpoint (native, or converted from a released one) and builds the
@@ -118,6 +138,9 @@ class PoseEstimator {
   explicit PoseEstimator(const std::string& checkpoint,
                          const std::optional<DetectorOptions>& detector = std::nullopt,
                          Precision precision = Precision::kFp32);
+  // The detector the checkpoint records with `overrides` laid over it.
+  PoseEstimator(const std::string& checkpoint, const DetectorOverrides& overrides,
+                Precision precision = Precision::kFp32);
   // The same from a checkpoint already read (srpose/model/checkpoint.h); `path` names it.
   PoseEstimator(const Checkpoint& checkpoint, const std::string& path,
                 const std::optional<DetectorOptions>& detector,

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
+#include "srpose/api/serving.h"
 #include "srpose/core/npz.h"
 #include "srpose/features/detector.h"
 #include "srpose/model/checkpoint.h"
@@ -383,6 +384,40 @@ TEST_F(Estimator, FeaturesOfTheWrongWidthAreRefused) {
               scene_->EstimateFromFeatures(v, kK, v, kK);
             }).find("view 0: descriptors must be 2 x 256 CV_32F"),
             std::string::npos);
+}
+
+// DetectorOverrides change one option of the recorded detector (SuperPoint here; the
+// RootSIFT case is in tests/cli/serving_test.cc), checked as a config key.
+TEST_F(Estimator, OverridesChangeOneOptionOfTheRecordedDetector) {
+  const PoseEstimator est(SceneCheckpoint(),
+                          DetectorOverrides().max_keypoints(64).resize("320x240").threshold(0.001));
+  const DetectorOptions recorded = RecordedDetector(LoadCheckpoint(SceneCheckpoint()), "scene");
+  EXPECT_EQ(est.detector_options().name, recorded.name);
+  EXPECT_EQ(est.detector_options().nms_radius, recorded.nms_radius);
+  EXPECT_EQ(est.detector_options().max_keypoints, 64);
+  EXPECT_EQ(est.detector_options().resize, "320x240");
+  EXPECT_DOUBLE_EQ(est.detector_options().threshold, 0.001);
+  const PoseResult r = est.Estimate(Image0(), kK, Image1(), kK);
+  EXPECT_TRUE(r.valid) << r.reason;
+  EXPECT_LE(r.num_keypoints0, 64);
+  EXPECT_NE(ErrorOf([] {
+              PoseEstimator(SceneCheckpoint(), DetectorOverrides().max_keypoints(0));
+            }).find("detector.max_keypoints"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([] {
+              PoseEstimator(SceneCheckpoint(), DetectorOverrides().Set("nope", "1"));
+            }).find("detector.nope"),
+            std::string::npos);
+  // The example program serves the checkpoint the same way.
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(testing::BuildDir() + "/estimate_pose " + SceneCheckpoint() + " " +
+                                    testing::DataPath("superpoint_small_input.png") + " " +
+                                    testing::DataPath("superpoint_small_input.png") +
+                                    " 300 310 160 120 40",
+                                &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("keypoints 40 / 40"), std::string::npos) << out;
 }
 
 }  // namespace

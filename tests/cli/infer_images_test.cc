@@ -292,7 +292,7 @@ TEST_F(InferImages, DetectWritesTheThreeArraysAndRefusesBadFlags) {
   ExpectOneErrorLine(testing::RunCommand(testing::SrposeBinary() + " detect --image " +
                                              Path("a.png") + " --out " + Path("x.npz"),
                                          &out),
-                     out, 2, "superpoint needs --checkpoint");
+                     out, 2, "superpoint needs --checkpoint (checkpoint= in Python)");
 }
 
 }  // namespace

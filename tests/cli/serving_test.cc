@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -121,6 +122,26 @@ TEST_P(AblationServing, InferAndThePoseEstimatorUseTheRecordedDetector) {
   for (int a = 0; a < 3; ++a) {
     for (int b = 0; b < 3; ++b) EXPECT_NEAR(r.R_0to1(a, b), rotation[a][b].get<double>(), 1e-5);
   }
+
+  // One option changed, the recorded detector kept: the API and the example program.
+  const PoseEstimator fewer(checkpoint, DetectorOverrides().max_keypoints(30));
+  EXPECT_EQ(fewer.detector_options().name, "sift");
+  EXPECT_TRUE(fewer.detector_options().root_sift);
+  EXPECT_EQ(fewer.detector_options().max_keypoints, 30);
+  EXPECT_LE(fewer.Estimate(cv::imread(image0_), K, cv::imread(image1_), K).num_keypoints0, 30);
+  status = testing::RunCommand(testing::BuildDir() + "/estimate_pose " + checkpoint + " " +
+                                   image0_ + " " + image1_ + " 300 300 160 120 30",
+                               &out);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("R_0to1 row 0:"), std::string::npos) << out;
+  int found0 = 0, found1 = 0;
+  ASSERT_EQ(std::sscanf(out.substr(out.find("keypoints ")).c_str(), "keypoints %d / %d", &found0,
+                        &found1),
+            2)
+      << out;
+  EXPECT_GT(found0, 0);
+  EXPECT_LE(found0, 30);
+  EXPECT_LE(found1, 30);
 }
 
 TEST_P(AblationServing, FeaturesWithoutImageSizesAreRefusedOnlyWithoutCalibration) {

@@ -34,7 +34,7 @@ class BenchPipelineTest(unittest.TestCase):
             rows = [line for line in done.stdout.splitlines() if line.startswith("| ")]
             self.assertEqual(rows[0].split("|")[1].strip(), "pipeline")
             labels = [r.split("|")[1].strip() for r in rows[1:]]
-            self.assertEqual(len(labels), 7, done.stdout)  # no released pipeline asked
+            self.assertEqual(len(labels), 8, done.stdout)  # no released pipeline asked
             self.assertNotIn("failed", done.stdout)
             for label, row in zip(labels, rows[1:]):
                 pair_ms = row.split("|")[3].strip()
@@ -51,6 +51,14 @@ class BenchPipelineTest(unittest.TestCase):
             self.assertRegex(lines[1], r"^sgemm 2048: \d+ / \d+ GFLOP/s")
             self.assertEqual(measured["SuperPoint fp32_64"]["found"], [64, 64])
             self.assertEqual(measured["DISK fp32_64"]["detector"], "disk")
+            # The Python API beside the C++ API on one estimator (scripts/bench_python.py).
+            python = measured["SuperPoint fp32, Python API_64"]
+            self.assertEqual(python["found"], [64, 64])
+            self.assertGreater(python["cpp_median_ms"], 0)
+            self.assertAlmostEqual(python["ratio"],
+                                   python["python_median_ms"] / python["cpp_median_ms"])
+            self.assertRegex(labels[7], r"^SuperPoint fp32, Python API \(C\+\+ API, same "
+                             r"process: \d+ ms, x\d\.\d{3}\)$")
 
     def test_train_step_rows_without_the_released_code(self):
         with tempfile.TemporaryDirectory() as tmp:

@@ -10,7 +10,9 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <iomanip>
 #include <mutex>
+#include <sstream>
 #include <thread>
 #include <unordered_map>
 
@@ -297,9 +299,49 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
   return r;
 }
 
+DetectorOverrides& DetectorOverrides::Set(const std::string& key, const std::string& value) {
+  overrides_.push_back("detector." + key + "=" + value);
+  return *this;
+}
+DetectorOverrides& DetectorOverrides::max_keypoints(int n) {
+  return Set("max_keypoints", std::to_string(n));
+}
+DetectorOverrides& DetectorOverrides::threshold(double score) {
+  std::ostringstream text;
+  text << std::setprecision(17) << score;
+  return Set("threshold", text.str());
+}
+DetectorOverrides& DetectorOverrides::resize(const std::string& wxh_or_none) {
+  return Set("resize", wxh_or_none);
+}
+DetectorOverrides& DetectorOverrides::device(const std::string& device) {
+  return Set("device", device);
+}
+DetectorOverrides& DetectorOverrides::precision(const std::string& fp32_or_bf16) {
+  return Set("precision", fp32_or_bf16);
+}
+DetectorOverrides& DetectorOverrides::weights(const std::string& checkpoint) {
+  return Set("weights", checkpoint);
+}
+
 PoseEstimator::PoseEstimator(const std::string& checkpoint,
                              const std::optional<DetectorOptions>& detector, Precision precision)
     : PoseEstimator(LoadCheckpoint(checkpoint), checkpoint, detector, precision) {}
+
+namespace {
+DetectorOptions OverriddenDetector(const Checkpoint& ck, const std::string& path,
+                                   const DetectorOverrides& overrides) {
+  ConfigSource user;
+  ApplyOverrides(&user, overrides.overrides());
+  return ServingDetector(ck, path, user);
+}
+}  // namespace
+
+PoseEstimator::PoseEstimator(const std::string& checkpoint, const DetectorOverrides& overrides,
+                             Precision precision) {
+  const Checkpoint ck = LoadCheckpoint(checkpoint);
+  *this = PoseEstimator(ck, checkpoint, OverriddenDetector(ck, checkpoint, overrides), precision);
+}
 
 PoseEstimator::PoseEstimator(const Checkpoint& ck, const std::string& path,
                              const std::optional<DetectorOptions>& detector, Precision precision)

@@ -21,9 +21,9 @@
 
 #include "datasets/pair.h"
 #include "eval/baselines.h"
-#include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/core/build_info.h"
 #include "srpose/core/cpu_profile.h"
 #include "srpose/core/error.h"
@@ -230,6 +230,7 @@ PoseEstimator BenchEstimator(const BenchContext& c, const std::string& name) {
   ck.extractor_state = DetectorWeights(detector, c.args.Get("checkpoint"));
   torch::manual_seed(0);
   ck.model_state = StateDict(*SRPose(ck.model, ck.model.descriptor_dim));
+  if (c.args.Has("save-checkpoint")) SaveCheckpoint(ck, c.args.Get("save-checkpoint"));
   (*c.json)["detector"] = name;
   (*c.json)["image"] = "640x480 jpg";
   (*c.json)["precision"] = detector.precision;
@@ -575,6 +576,8 @@ int RunBench(int argc, char** argv) {
             "superpoint / disk / aliked / pair(s): detector weights from this checkpoint "
             "(default random)")
       .Flag("detector", "pair(s): superpoint (default), disk, aliked or sift")
+      .Flag("save-checkpoint",
+            "pair(s): also write the served random checkpoint here (scripts/bench_python.py)")
       .Flag("pairs", "pairs: how many pairs in the batch (default 8)")
       .Flag("lookahead", "pairs: pairs detected ahead of the regressor (default 1)")
       .Flag("workers", "loader: loading threads (default trainer.workers, 0: the cores)")
@@ -593,8 +596,9 @@ int RunBench(int argc, char** argv) {
       throw UsageError(std::string("--") + flag + " is for --what loader");
     }
   }
-  for (const char* flag : {"detector", "pairs", "lookahead"}) {
-    const bool pairs_only = std::string(flag) != "detector";
+  for (const char* flag : {"detector", "save-checkpoint", "pairs", "lookahead"}) {
+    const std::string name = flag;
+    const bool pairs_only = name != "detector" && name != "save-checkpoint";
     if (args.Has(flag) && what != "pairs" && (pairs_only || what != "pair")) {
       throw UsageError(std::string("--") + flag + " is for --what " +
                        (pairs_only ? "pairs" : "pair or pairs"));

@@ -1,7 +1,7 @@
 // srpose config: prints the resolved config (defaults, --config chain, --set overrides).
 #include <iostream>
 
-#include "srpose/cli/app_config.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 

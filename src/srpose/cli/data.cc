@@ -10,7 +10,7 @@
 #include "datasets/export.h"
 #include "datasets/pair.h"
 #include "eval/evaluator.h"
-#include "srpose/cli/app_config.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"

@@ -5,14 +5,15 @@
 #include <chrono>
 #include <cstdio>
 
-#include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/cli/detector_flags.h"
 #include "srpose/core/error.h"
 #include "srpose/core/npz.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
+#include "srpose/jobs/jobs.h"
 
 namespace srpose::cli {
 
@@ -63,14 +64,7 @@ int RunDetect(int argc, char** argv) {
   const DetectorOptions options = DetectorFromFlags(args, flags.config.detector);
   const std::string image_path = args.Require("image");
   const std::string out_path = args.Require("out");
-  TensorMap weights;
-  if (options.HasWeights()) {
-    const std::string source = options.weights.empty() ? args.Get("checkpoint") : options.weights;
-    if (source.empty())
-      throw UsageError(options.name + " needs --checkpoint (or detector.weights)");
-    weights = LoadExtractorWeights(source);
-  }
-  const auto detector = MakeDetector(options, weights);
+  const auto detector = MakeStandaloneDetector(options, args.Get("checkpoint"));
   const cv::Mat image = ReadImage(image_path);
   features::CheckImage(image, image_path);
   const auto start = std::chrono::steady_clock::now();

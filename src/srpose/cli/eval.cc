@@ -1,11 +1,11 @@
 // srpose eval: SRPose and / or the matcher baselines over one split, with the paper's table.
 #include <iostream>
 
-#include "eval/pipeline.h"
-#include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/core/error.h"
+#include "srpose/jobs/jobs.h"
 
 namespace srpose::cli {
 namespace {
@@ -45,18 +45,9 @@ int RunEval(int argc, char** argv) {
   DeclarePrecisionFlag(&args);
   args.Parse(argc, argv, 2);
   const CommonFlags flags = ReadCommonFlags(args);
-  const AppConfig& config = flags.config;
-  eval::EvalJob job;
-  job.user_config = flags.user;
-  job.data = config.data;
-  job.detector = config.detector;
-  job.options = EvalFromFlags(args, config.eval);
-  job.checkpoint = args.Get("checkpoint");
-  job.device = flags.device.empty() ? "cpu" : flags.device;
-  job.detector.device = job.device;
-  DetectorOptions served;  // --precision's detector half: SRPose's detector (HasBf16)
-  job.precision = ApplyPrecisionFlag(args, config.model, &served);
-  if (args.Has("precision")) job.detector_precision = served.precision;
+  eval::EvalJob job = PrepareEvalJob(flags.config, flags.user, args.Get("checkpoint"), flags.device,
+                                     args.Get("precision"));
+  job.options = EvalFromFlags(args, job.options);
   job.out_dir = args.Get("out", "runs/eval");
   job.submission = args.Get("submission");
   job.threads = flags.threads;

@@ -15,7 +15,7 @@
 #include <sstream>
 
 #include "srpose/api/serving.h"
-#include "srpose/cli/app_config.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/cli/detector_flags.h"

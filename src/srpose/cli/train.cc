@@ -3,47 +3,21 @@
 
 #include <atomic>
 #include <csignal>
-#include <filesystem>
-#include <thread>
 
-#include "srpose/cli/app_config.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
-#include "train/job.h"
+#include "srpose/jobs/jobs.h"
 
 namespace srpose::cli {
 namespace {
-
-namespace fs = std::filesystem;
 
 // Set by SIGINT / SIGTERM; the loop saves a checkpoint at the next step boundary. A signal
 // handler can only reach process-wide state, hence this one global.
 std::atomic<bool> g_stop{false};
 
 void OnSignal(int) { g_stop = true; }
-
-// runs/<config stem>, so a fine-tuning config can name its parent's run (init:).
-std::string DefaultRunDir(const std::string& config_path) {
-  return "runs/" +
-         (config_path.empty() ? std::string("run") : fs::path(config_path).stem().string());
-}
-
-// --resume takes a run folder (its last.ckpt) or a checkpoint file.
-std::string ResumeCheckpoint(const std::string& resume) {
-  if (fs::is_directory(resume)) return (fs::path(resume) / "last.ckpt").string();
-  return resume;
-}
-
-AppConfig LoadRunConfig(const Args& args, const std::string& resume_ckpt, std::string* yaml) {
-  if (!resume_ckpt.empty() && !args.Has("config")) {
-    const Checkpoint ck = LoadCheckpoint(resume_ckpt);
-    SRPOSE_CHECK(!ck.config.empty(), resume_ckpt, ": has no saved config; pass --config");
-    return ResolveConfigText(ck.config, resume_ckpt + " (saved config)", args.All("set"), yaml);
-  }
-  return ResolveConfig(args.Get("config"), args.All("set"), yaml);
-}
 
 // torchrun's environment (or --nproc's), then the flags, which win.
 DistributedOptions DistributedFromFlags(const Args& args) {
@@ -85,26 +59,19 @@ int RunTrain(int argc, char** argv) {
   const int nproc = args.GetInt("nproc", 1);
   if (nproc > 1 && !args.Has("rank")) return LaunchLocalProcesses(nproc, argc, argv);
 
-  TrainJob job;
-  job.distributed = DistributedFromFlags(args);
-  job.resume = args.Has("resume") ? ResumeCheckpoint(args.Get("resume")) : "";
-  AppConfig config = LoadRunConfig(args, job.resume, &job.config_yaml);
-  SetThreads(args.GetInt("threads", 0) > 0
-                 ? args.GetInt("threads", 0)
-                 : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) /
-                                   job.distributed.world_size));
+  TrainRequest request;
+  request.config = args.Get("config");
+  request.overrides = args.All("set");
+  request.init = args.Get("init");
+  request.resume = args.Get("resume");
+  request.out_dir = args.Get("out");
+  request.distributed = DistributedFromFlags(args);
+  request.progress = !args.Has("no-progress");
+  request.stop = &g_stop;
+  const TrainJob job = PrepareTrainJob(request);
+  const int threads = args.GetInt("threads", 0);
+  SetThreads(threads > 0 ? threads : DefaultThreads(job.distributed.world_size));
   WarnIfReferenceBlas();
-  job.model = config.model;
-  job.detector = config.detector;
-  job.data = config.data;
-  job.trainer = config.trainer;
-  job.loss = config.loss;
-  job.init = args.Get("init", config.init);
-  job.cache_dir = config.cache_dir;
-  job.out_dir = args.Get("out", job.resume.empty() ? DefaultRunDir(args.Get("config"))
-                                                   : fs::path(job.resume).parent_path().string());
-  job.stop = &g_stop;
-  job.progress = !args.Has("no-progress");
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   const TrainResult result = RunTrainJob(job);

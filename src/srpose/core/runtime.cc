@@ -18,13 +18,17 @@
 namespace srpose {
 
 void SetThreads(int threads) {
-  const int n =
-      threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int n = threads > 0 ? threads : DefaultThreads(1);
   torch::set_num_threads(n);
   SetBlasThreads(n);
 }
 
 int Threads() { return torch::get_num_threads(); }
+
+int DefaultThreads(int processes) {
+  return std::max(1,
+                  static_cast<int>(std::thread::hardware_concurrency()) / std::max(1, processes));
+}
 
 torch::Device ParseDevice(const std::string& name) {
   if (name == "cpu") return torch::kCPU;

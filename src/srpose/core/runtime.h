@@ -12,6 +12,9 @@ namespace srpose {
 // Sets LibTorch's intra-op threads and OpenBLAS's threads; threads <= 0 means all cores.
 void SetThreads(int threads);
 int Threads();
+// The threads of one of `processes` processes sharing this machine when the caller names
+// none: all cores split evenly, at least one.
+int DefaultThreads(int processes);
 
 // OpenBLAS's own thread count (its pthread pool, separate from LibTorch's OpenMP pool);
 // 0 when the BLAS in use is not OpenBLAS. SetBlasThreads returns the previous count and

@@ -1,5 +1,5 @@
 // The whole resolved config of a run: one section per component. Key names are shared by
-// every subcommand (`--set model.n_layers=2` works everywhere).
+// every subcommand and by the Python module (`--set model.n_layers=2`, `set={...}`).
 #pragma once
 
 #include <string>
@@ -8,13 +8,12 @@
 #include "datasets/options.h"
 #include "eval/options.h"
 #include "srpose/core/config.h"
-#include "srpose/core/precision.h"
 #include "srpose/features/options.h"
 #include "srpose/model/loss.h"
 #include "srpose/model/options.h"
 #include "train/options.h"
 
-namespace srpose::cli {
+namespace srpose {
 
 struct AppConfig {
   ModelOptions model;
@@ -45,34 +44,15 @@ struct AppConfig {
   }
 };
 
-// Loads --config (optional) and --set overrides, validates, and logs the resolved YAML.
+// The config of `source` with "key=value" overrides laid over it, validated; the resolved
+// YAML goes to *resolved_yaml when given (and to the debug log).
+AppConfig ResolveConfig(ConfigSource source, const std::vector<std::string>& overrides,
+                        std::string* resolved_yaml);
+// The same from a config file (empty: the defaults alone).
 AppConfig ResolveConfig(const std::string& config_path, const std::vector<std::string>& overrides,
                         std::string* resolved_yaml);
 // The same from a config saved as text (e.g. in a checkpoint), named `name` in messages.
 AppConfig ResolveConfigText(const std::string& text, const std::string& name,
                             const std::vector<std::string>& overrides, std::string* resolved_yaml);
 
-class Args;
-
-// --config, --set, --threads and --device: the flags every job-running subcommand shares.
-void DeclareCommonFlags(Args* args);
-
-struct CommonFlags {
-  AppConfig config;           // resolved: defaults, then the config files, then --set
-  std::string resolved_yaml;  // `config` as YAML
-  ConfigSource user;          // what the user set (files and --set), without defaults
-  int threads = 0;            // --threads; 0 = all cores
-  std::string device;         // --device; empty when not given
-};
-
-// Reads the shared flags, resolves and validates the config and sets the thread count.
-CommonFlags ReadCommonFlags(const Args& args);
-
-// --precision of infer and eval: fp32, tf32 or bf16.
-void DeclarePrecisionFlag(Args* args);
-// The regressor's precision: --precision, else model.precision. --precision also sets the
-// detector's where it has one (superpoint, disk: fp32 or bf16; tf32 there is fp32).
-Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
-                             DetectorOptions* detector);
-
-}  // namespace srpose::cli
+}  // namespace srpose
