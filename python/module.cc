@@ -107,6 +107,16 @@ PoseEstimator MakeEstimator(const py::handle& checkpoint_path,
   return PoseEstimator(checkpoint, *path, served, p);
 }
 
+// What a pair needs beside its images or features: both intrinsics and the optional box.
+struct Calibration {
+  cv::Matx33d K0, K1;
+  std::optional<Box> box0;
+};
+
+Calibration CalibrationArg(const py::handle& K0, const py::handle& K1, const py::handle& bbox0) {
+  return {IntrinsicsArg(Plain(K0), "K0"), IntrinsicsArg(Plain(K1), "K1"), BoxArg(Plain(bbox0))};
+}
+
 PairRequest RequestArg(const py::handle& item, size_t index) {
   SRPOSE_CHECK(py::isinstance<py::dict>(item), "pairs[", index,
                "]: expected a dict with image0, image1, K0, K1 [, bbox0, name]");
@@ -191,11 +201,9 @@ void BindEstimator(py::module_& m) {
              const py::handle& K0, const py::handle& K1, const py::handle& bbox0) {
             const cv::Mat i0 = ImageArg(Plain(image0), "image0");
             const cv::Mat i1 = ImageArg(Plain(image1), "image1");
-            const cv::Matx33d k0 = IntrinsicsArg(Plain(K0), "K0"),
-                              k1 = IntrinsicsArg(Plain(K1), "K1");
-            const std::optional<Box> box = BoxArg(Plain(bbox0));
+            const Calibration c = CalibrationArg(K0, K1, bbox0);
             py::gil_scoped_release released;
-            return est.Estimate(i0, k0, i1, k1, box);
+            return est.Estimate(i0, c.K0, i1, c.K1, c.box0);
           },
           py::arg("image0"), py::arg("image1"), py::arg("K0"), py::arg("K1"),
           py::arg("bbox0") = py::none())
@@ -207,11 +215,9 @@ void BindEstimator(py::module_& m) {
              const py::handle& K0, const py::handle& K1, const py::handle& bbox0) {
             const ViewFeatures f0 = FeaturesArg(PlainDict(feats0), "feats0");
             const ViewFeatures f1 = FeaturesArg(PlainDict(feats1), "feats1");
-            const cv::Matx33d k0 = IntrinsicsArg(Plain(K0), "K0"),
-                              k1 = IntrinsicsArg(Plain(K1), "K1");
-            const std::optional<Box> box = BoxArg(Plain(bbox0));
+            const Calibration c = CalibrationArg(K0, K1, bbox0);
             py::gil_scoped_release released;
-            return est.EstimateFromFeatures(f0, k0, f1, k1, box);
+            return est.EstimateFromFeatures(f0, c.K0, f1, c.K1, c.box0);
           },
           py::arg("feats0"), py::arg("feats1"), py::arg("K0"), py::arg("K1"),
           py::arg("bbox0") = py::none())

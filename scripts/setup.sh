@@ -60,12 +60,18 @@ install_packages
 use_openblas
 JOBS=${SRPOSE_JOBS:-$(nproc)}
 
-# `pip install .` of the build folder $1 (pyproject.toml: scikit-build-core, pinned) into
-# .venv; it sees Debian's numpy, pytest and torch.
+# `pip install .` of the build folder $1 (pyproject.toml) into .venv, which sees Debian's
+# numpy, pytest and torch. Without build isolation scikit-build-core (pinned as in
+# pyproject.toml) stays in one place, so it keeps the folder's CMake cache (an isolated
+# build, in a new temporary environment each time, clears it: a full rebuild); CXX is the
+# compiler the folder was configured with (scikit-build-core would set Python's).
 pip_install() {
   [ -x .venv/bin/python ] || /usr/bin/python3 -m venv --system-site-packages .venv
-  CMAKE_BUILD_PARALLEL_LEVEL=$JOBS .venv/bin/python -m pip install -q --disable-pip-version-check \
-    . --config-settings=build-dir="$1"
+  .venv/bin/python -m pip install -q --disable-pip-version-check scikit-build-core==0.10.7
+  local cxx
+  cxx=$(sed -n 's/^CMAKE_CXX_COMPILER:[A-Z]*=//p' "$1/CMakeCache.txt")
+  CXX=${cxx:-c++} CMAKE_BUILD_PARALLEL_LEVEL=$JOBS .venv/bin/python -m pip install -q \
+    --disable-pip-version-check --no-build-isolation . --config-settings=build-dir="$1"
   echo "setup: installed the srpose Python module into .venv ($(.venv/bin/python -c \
     'import srpose; print(srpose.__version__, srpose.build_info()["libtorch_version"])'))"
 }
