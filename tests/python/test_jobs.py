@@ -107,6 +107,20 @@ def test_evaluate_equals_cli(trained, work):
                                      "--set", "eval.methods=srpose,nope", "--out", work / "bad_eval")
 
 
+def test_evaluate_srpose_and_a_baseline_on_rendered_pairs(trained, work):
+    run = trained[0]
+    rendered = {**DATA, "cache_dir": str(work / "cache")}
+    table = srpose.evaluate(CONFIG, checkpoint=run.last_checkpoint,
+                            methods=["srpose", "sift-ransac"], limit=2, out=work / "py_eval2",
+                            set=rendered, threads=THREADS, progress=False)
+    run_cli("eval", "--config", CONFIG, *flags(rendered), "--checkpoint", run.last_checkpoint,
+            "--method", "srpose,sift-ransac", "--limit", "2", "--out", work / "cli_eval2",
+            "--no-progress")
+    assert records(work / "py_eval2") == records(work / "cli_eval2")
+    assert [r["method"] for r in table.rows] == ["srpose", "sift-ransac"]
+    assert all(r["pairs"] == 2 for r in table.rows)
+
+
 def yaml1_2(value):
     """PyYAML reads YAML 1.1, where 1e-08 (no dot) is a string; srpose writes YAML 1.2."""
     if isinstance(value, dict):
