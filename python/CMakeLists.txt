@@ -28,6 +28,7 @@ set_target_properties(_srpose PROPERTIES
 srpose_compile_options(_srpose)
 
 file(GLOB package_files CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/srpose/*.py)
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/python/srpose)
 foreach(f ${package_files})
   get_filename_component(name ${f} NAME)
   file(CREATE_LINK ${f} ${CMAKE_BINARY_DIR}/python/srpose/${name} SYMBOLIC)
