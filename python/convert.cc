@@ -152,12 +152,14 @@ std::string OptionalPathArg(const py::handle& value, const std::string& what) {
   return *path;
 }
 
+cv::Mat ReadCheckedImage(const std::string& path) {
+  const cv::Mat image = ReadImage(path);
+  features::CheckImage(image, path);
+  return image;
+}
+
 cv::Mat ImageArg(const py::handle& value, const std::string& what) {
-  if (const auto path = PathArg(value)) {
-    const cv::Mat image = ReadImage(*path);
-    features::CheckImage(image, *path);
-    return image;
-  }
+  if (const auto path = PathArg(value)) return ReadCheckedImage(*path);
   const py::array a = py::array::ensure(value);
   const std::string expected =
       "a file path or an HxW, HxWx3 (BGR) or HxWx4 (BGRA) uint8 or uint16 array";

@@ -37,6 +37,8 @@ std::optional<std::string> PathArg(const py::handle& value);
 // A path argument that may be None (then ""); any other value throws naming `what`.
 std::string OptionalPathArg(const py::handle& value, const std::string& what);
 
+// An image file read as stored and checked, named by its path (as `srpose infer` does).
+cv::Mat ReadCheckedImage(const std::string& path);
 // An image: a path (read as stored, checked and named by its file, as `srpose infer`
 // does), or an HxW, HxWx1, HxWx3 (BGR) or HxWx4 (BGRA) uint8 or uint16 array.
 cv::Mat ImageArg(const py::handle& value, const std::string& what);

@@ -122,8 +122,8 @@ py::dict SummaryRow(const eval::MethodSummary& s) {
 // and --limit set them.
 py::dict Evaluate(const std::optional<std::string>& config, const std::string& checkpoint,
                   const py::dict& eval_keys, const py::handle& set, const std::string& out,
-                  const std::string& device, const std::string& precision, int threads,
-                  bool progress, const std::string& submission) {
+                  const std::string& device, const std::optional<std::string>& precision,
+                  int threads, bool progress, const std::string& submission) {
   ConfigSource user = config ? LoadConfigFile(*config) : ConfigSource{};
   ApplyOverrides(&user, OverridesArg(set, ""));
   ApplyOverrides(&user, OverridesArg(eval_keys, "eval."));

@@ -99,11 +99,9 @@ PoseEstimator MakeEstimator(const py::handle& checkpoint_path,
   const Checkpoint checkpoint = LoadCheckpoint(*path);
   ConfigSource user;
   ApplyOverrides(&user, OverridesArg(detector, "detector."));
+  if (device) ApplyOverrides(&user, {"detector.device=" + *device});
   DetectorOptions served = ServingDetector(checkpoint, *path, user);
-  if (device) served.device = *device;
-  CheckWithContext("detector", nullptr, [&] { served.Check(); });
-  const Precision p =
-      ResolvePrecision(precision.value_or(""), "precision", ModelOptions{}, &served);
+  const Precision p = ResolvePrecision(precision, "precision", ModelOptions{}, &served);
   return PoseEstimator(checkpoint, *path, served, p);
 }
 
@@ -164,9 +162,7 @@ std::vector<double> TimeEstimate(const PoseEstimator& est, const std::string& pa
   std::vector<double> ms;
   for (int i = 0; i < runs; ++i) {
     const auto start = std::chrono::steady_clock::now();
-    const cv::Mat image0 = ReadImage(path0), image1 = ReadImage(path1);
-    features::CheckImage(image0, path0);
-    features::CheckImage(image1, path1);
+    const cv::Mat image0 = ReadCheckedImage(path0), image1 = ReadCheckedImage(path1);
     const PoseResult r = est.Estimate(image0, k0, image1, k1);
     SRPOSE_CHECK(r.valid, "bench: ", r.reason);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)

@@ -73,6 +73,6 @@ def evaluate(config=None, checkpoint=None, methods=None, split=None, limit=None,
         None if config is None else os.fspath(config),
         "" if checkpoint is None else os.fspath(checkpoint),
         {k: v for k, v in keys.items() if v is not None}, set,
-        os.fspath(out), device or "", precision or "", threads or 0, progress,
+        os.fspath(out), device or "", precision, threads or 0, progress,
         submission or "")
     return EvalTable(report)

@@ -31,9 +31,14 @@ void DeclarePrecisionFlag(Args* args) {
              "model.precision, detector.precision)");
 }
 
+std::optional<std::string> PrecisionFlag(const Args& args) {
+  if (!args.Has("precision")) return std::nullopt;
+  return args.Get("precision");
+}
+
 Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
                              DetectorOptions* detector) {
-  return ResolvePrecision(args.Get("precision"), "--precision", model, detector);
+  return ResolvePrecision(PrecisionFlag(args), "--precision", model, detector);
 }
 
 }  // namespace srpose::cli

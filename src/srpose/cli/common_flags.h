@@ -1,6 +1,7 @@
 // The flags every job-running subcommand shares, over the config (srpose/jobs/app_config.h).
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "srpose/core/config.h"
@@ -27,6 +28,8 @@ CommonFlags ReadCommonFlags(const Args& args);
 
 // --precision of infer and eval: fp32, tf32 or bf16.
 void DeclarePrecisionFlag(Args* args);
+// --precision's value; none when the flag is not given.
+std::optional<std::string> PrecisionFlag(const Args& args);
 // ResolvePrecision (srpose/jobs/jobs.h) of --precision.
 Precision ApplyPrecisionFlag(const Args& args, const ModelOptions& model,
                              DetectorOptions* detector);

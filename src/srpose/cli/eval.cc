@@ -46,7 +46,7 @@ int RunEval(int argc, char** argv) {
   args.Parse(argc, argv, 2);
   const CommonFlags flags = ReadCommonFlags(args);
   eval::EvalJob job = PrepareEvalJob(flags.config, flags.user, args.Get("checkpoint"), flags.device,
-                                     args.Get("precision"));
+                                     PrecisionFlag(args));
   job.options = EvalFromFlags(args, job.options);
   job.out_dir = args.Get("out", "runs/eval");
   job.submission = args.Get("submission");

@@ -1,6 +1,5 @@
 #include "srpose/jobs/jobs.h"
 
-#include <algorithm>
 #include <filesystem>
 
 #include "srpose/core/error.h"
@@ -10,10 +9,10 @@ namespace srpose {
 
 namespace fs = std::filesystem;
 
-Precision ResolvePrecision(const std::string& value, const std::string& what,
+Precision ResolvePrecision(const std::optional<std::string>& value, const std::string& what,
                            const ModelOptions& model, DetectorOptions* detector) {
-  if (value.empty()) return ParsePrecision(model.precision, "model.precision");
-  const Precision precision = ParsePrecision(value, what);
+  if (!value) return ParsePrecision(model.precision, "model.precision");
+  const Precision precision = ParsePrecision(*value, what);
   if (HasBf16(detector->name))
     detector->precision = precision == Precision::kBf16 ? "bf16" : "fp32";
   return precision;
@@ -66,7 +65,7 @@ TrainJob PrepareTrainJob(const TrainRequest& request) {
 
 eval::EvalJob PrepareEvalJob(const AppConfig& config, const ConfigSource& user,
                              const std::string& checkpoint, const std::string& device,
-                             const std::string& precision) {
+                             const std::optional<std::string>& precision) {
   eval::EvalJob job;
   job.user_config = user;
   job.data = config.data;
@@ -77,7 +76,7 @@ eval::EvalJob PrepareEvalJob(const AppConfig& config, const ConfigSource& user,
   job.detector.device = job.device;
   DetectorOptions served;  // the precision's detector half: SRPose's detector (HasBf16)
   job.precision = ResolvePrecision(precision, "--precision", config.model, &served);
-  if (!precision.empty()) job.detector_precision = served.precision;
+  if (precision) job.detector_precision = served.precision;
   return job;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,10 +18,10 @@
 
 namespace srpose {
 
-// The regressor's precision: `value` ("" = model.precision); a given value also sets the
+// The regressor's precision: `value` (none: model.precision); a given value also sets the
 // detector's where it has one (superpoint, disk: fp32 or bf16; tf32 there is fp32).
 // `what` names the value in messages (e.g. "--precision").
-Precision ResolvePrecision(const std::string& value, const std::string& what,
+Precision ResolvePrecision(const std::optional<std::string>& value, const std::string& what,
                            const ModelOptions& model, DetectorOptions* detector);
 
 struct TrainRequest {
@@ -40,10 +41,10 @@ TrainJob PrepareTrainJob(const TrainRequest& request);
 
 // The evaluation job of a config: SRPose from `checkpoint` ("" for baselines only) served
 // with the detector it records under the `detector` keys the user set (`user`), on
-// `device`, at `precision` ("" = model.precision; see ResolvePrecision).
+// `device`, at `precision` (none: model.precision; see ResolvePrecision).
 eval::EvalJob PrepareEvalJob(const AppConfig& config, const ConfigSource& user,
                              const std::string& checkpoint, const std::string& device,
-                             const std::string& precision);
+                             const std::optional<std::string>& precision);
 
 // A detector on its own (`srpose detect`, srpose.detect): its weights from
 // detector.weights, else from `checkpoint` (an srpose checkpoint or extractor file).
