@@ -178,6 +178,12 @@ struct Case {
   bool masks;
 };
 
+// Names each case in ctest's list by its sizes (gtest would print its bytes, padding included).
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << "d" << c.d << "_h" << c.heads << "_l" << c.layers << "_B" << c.B << "_M" << c.M << "_N"
+      << c.N << (c.masks ? "_masked" : "");
+}
+
 // A case's perturbed model in eval mode and its input.
 class FusedForward : public ::testing::TestWithParam<Case> {
  protected:

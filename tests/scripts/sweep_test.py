@@ -32,18 +32,19 @@ def flag(name):
     return args[args.index(name) + 1] if name in args else None
 out = flag("--out")
 config = flag("--config") or ""
-if "bad" in config:
+stem = os.path.basename(config)  # the temporary folder's random name may hold "kp" or "bad"
+if "bad" in stem:
     print("srpose: error: something broke in " + config, file=sys.stderr)
     sys.exit(3)
 os.makedirs(out, exist_ok=True)
-if args[0] == "train" and "slow" in config:  # like srpose: a signal saves last.ckpt, exit 0
+if args[0] == "train" and "slow" in stem:  # like srpose: a signal saves last.ckpt, exit 0
     import signal, time
     open(os.path.join(out, "last.ckpt"), "w").close()
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     open(os.environ["FAKE_LOG"] + ".started", "w").close()
     time.sleep(60)
     sys.exit(0)
-if args[0] == "train" and "meet" in config:  # waits until the run of the other seed started
+if args[0] == "train" and "meet" in stem:  # waits until the run of the other seed started
     import time
     mine = [s for s in args if s.startswith("trainer.seed=")][0].split("=")[1]
     open(os.environ["FAKE_LOG"] + ".meet" + mine, "w").close()
@@ -56,13 +57,13 @@ if args[0] == "train" and "meet" in config:  # waits until the run of the other 
         print("srpose: error: the other seed never started", file=sys.stderr)
         sys.exit(4)
 if args[0] == "train":
-    data = "synthetic_keypoints" if "kp" in config else "synthetic"
+    data = "synthetic_keypoints" if "kp" in stem else "synthetic"
     seed = int([s for s in args if s.startswith("trainer.seed=")][0].split("=")[1]) if "--config" in args else 0
     max_steps = ([int(s.split("=")[1]) for s in args if s.startswith("trainer.max_steps=")] or [0])[0]
     with open(os.path.join(out, "config.yaml"), "w") as f:
         f.write("model:\n  name: x\ndata:\n  name: %s\n  root: \"\"\ntrainer:\n  seed: %d\n"
                 "  max_steps: %d\n" % (data, seed, max_steps))
-    if "killed" in config:  # a SIGTERM sent to srpose itself: it saves and exits 0
+    if "killed" in stem:  # a SIGTERM sent to srpose itself: it saves and exits 0
         print("[info] stopped after 3 steps; last checkpoint x")
     elif max_steps:
         print("[info] stopped after %d steps; last checkpoint x" % max_steps)
