@@ -1,6 +1,7 @@
 // One constructor per dataset layout (docs/DATA.md 2-7, custom COLMAP data); MakeDataset
-// (datasets/pair.h) dispatches on data.name. Each throws srpose::Error naming the file and
-// the reason for a missing or malformed file and for an empty split. The synthetic
+// (datasets/pair.h) dispatches on data.name through the table of datasets/registry.h. Each
+// throws srpose::Error naming the file and the reason for a missing or malformed file and
+// for an empty split. The synthetic
 // renderer has its own, MakeSyntheticDataset in datasets/synthetic/synthetic.h.
 #pragma once
 

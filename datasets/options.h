@@ -161,12 +161,15 @@ struct ColmapOptions {
   }
 };
 
+// The registered datasets' names (datasets/registry.h).
+std::vector<std::string> DatasetChoices();
+
 struct DataOptions {
-  std::string name = "synthetic";
-  std::string root;        // dataset folder
-  std::string index;       // index folder or file (dataset specific)
-  std::string test_index;  // official val / test assets folder (dataset specific)
-  bool augment = true;     // train split, Matterport and map-free only (docs/DATA.md 1.5)
+  std::string name = "synthetic";  // one of datasets/registry.h's table
+  std::string root;                // dataset folder
+  std::string index;               // index folder or file (dataset specific)
+  std::string test_index;          // official val / test assets folder (dataset specific)
+  bool augment = true;             // train split, Matterport and map-free only (docs/DATA.md 1.5)
   ScanNetOptions scannet;
   MegaDepthOptions megadepth;
   HO3DOptions ho3d;
@@ -179,10 +182,7 @@ struct DataOptions {
 
   template <class V>
   void Visit(V& v) {
-    v.Choice("name", name,
-             {"synthetic", "synthetic_keypoints", "features", "scannet", "matterport", "megadepth",
-              "ho3d", "linemod", "mapfree", "colmap"},
-             "dataset loader");
+    v.Choice("name", name, DatasetChoices(), "dataset loader");
     v.Field("root", root, "dataset folder");
     v.Field("index", index, "index folder or file");
     v.Field("test_index", test_index, "folder of the official val / test pairs");
@@ -198,9 +198,9 @@ struct DataOptions {
     v.Section("augmentation", augmentation, "training augmentation probabilities");
   }
   void Check() const {}
-  // Whether the pairs come with images to detect on: not keypoint-level synthetic pairs,
-  // not precomputed feature pairs (data.name features).
-  bool HasImages() const { return name != "synthetic_keypoints" && name != "features"; }
+  // Whether the pairs come with images to detect on (datasets/registry.h PairContent): not
+  // keypoint-level synthetic pairs, not precomputed feature pairs (data.name features).
+  bool HasImages() const;
 };
 
 }  // namespace srpose

@@ -4,6 +4,7 @@
 
 #include <opencv2/core/utility.hpp>
 
+#include "datasets/registry.h"
 #include "eval/evaluator.h"
 #include "eval/report.h"
 #include "srpose/api/serving.h"
@@ -107,17 +108,15 @@ EvalReport RunEvalJob(const EvalJob& job) {
   const auto dataset = MakeDataset(job.data, job.options.split);
   const auto methods = BuildMethods(job);
   EvalSettings settings;
-  settings.benchmark = job.options.benchmark.empty()
-                           ? BenchmarkFor(job.data.name, job.data.synthetic.task)
-                           : ParseBenchmark(job.options.benchmark);
+  settings.benchmark = job.options.benchmark.empty() ? ParseBenchmark(BenchmarkOf(job.data))
+                                                     : ParseBenchmark(job.options.benchmark);
   settings.options = job.options;
   settings.out_dir = job.out_dir;
   settings.progress = job.progress;
   const auto results = Evaluate(*dataset, methods, settings);
 
   EvalReport report;
-  report.info.dataset =
-      job.data.name == "synthetic" ? "synthetic-" + job.data.synthetic.task : job.data.name;
+  report.info.dataset = ReportNameOf(job.data);
   report.info.split = job.options.split;
   report.info.checkpoint = job.checkpoint;
   report.info.device = job.device;

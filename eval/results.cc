@@ -154,18 +154,6 @@ std::string MarkdownRow(const std::vector<std::string>& cells) {
 
 }  // namespace
 
-Benchmark BenchmarkFor(const std::string& dataset, const std::string& synthetic_task) {
-  if (dataset == "matterport") return Benchmark::kMatterport;
-  if (dataset == "ho3d" || dataset == "linemod") return Benchmark::kObject;
-  if (dataset == "mapfree") return Benchmark::kMapFree;
-  if (dataset == "synthetic") {
-    if (synthetic_task == "object") return Benchmark::kSyntheticObject;
-    if (synthetic_task == "mapfree") return Benchmark::kSyntheticMapFree;
-    return Benchmark::kSynthetic;
-  }
-  return Benchmark::kPoseAuc;  // scannet, megadepth, colmap
-}
-
 const char* BenchmarkName(Benchmark benchmark) {
   for (const auto& [b, name] : BenchmarkNames()) {
     if (b == benchmark) return name;

@@ -34,7 +34,6 @@ enum class Benchmark {
   kSyntheticObject,
   kSyntheticMapFree
 };
-Benchmark BenchmarkFor(const std::string& dataset, const std::string& synthetic_task);
 const char* BenchmarkName(Benchmark benchmark);
 Benchmark ParseBenchmark(const std::string& name);
 bool IsObjectBenchmark(Benchmark b);

@@ -14,6 +14,7 @@
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/registry.h"
 #include "srpose/viz/epipolar.h"
 
 namespace srpose::python {
@@ -183,6 +184,23 @@ py::dict BuildInfoDict() {
   return d;
 }
 
+// The table of detectors (features/registry.h), widths of their default options.
+py::list DetectorTable() {
+  py::list out;
+  for (const DetectorSpec& spec : Detectors()) {
+    DetectorOptions options;
+    options.name = spec.name;
+    py::dict d;
+    d["name"] = spec.name;
+    d["summary"] = spec.summary;
+    d["descriptor_dim"] = spec.descriptor_dim(options);
+    d["needs_weights"] = spec.needs_weights;
+    d["bf16"] = spec.bf16;
+    out.append(d);
+  }
+  return out;
+}
+
 // An 8- or 16-bit image as an HxW (one channel) or HxWxC array.
 py::array ImageArray(const cv::Mat& image) {
   SRPOSE_CHECK(image.depth() == CV_8U || image.depth() == CV_16U,
@@ -242,6 +260,7 @@ void BindDetector(py::module_& m) {
       .def_property_readonly("options", [](const StandaloneDetector& d) {
         return ConfigDict(WriteConfig(d.options));
       });
+  m.def("detectors", &DetectorTable);
 }
 
 void BindJobs(py::module_& m) {

@@ -45,9 +45,11 @@ add_test(NAME Scripts.ConvertDetectors
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/layers_test.py)
+add_test(NAME Scripts.DocsRecipesNameRealFiles
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/docs_test.py)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
   Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
-  Scripts.LayersIncludeOnlyWhatTheyLink PROPERTIES TIMEOUT 120)
+  Scripts.LayersIncludeOnlyWhatTheyLink Scripts.DocsRecipesNameRealFiles PROPERTIES TIMEOUT 120)
 # Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
 add_test(NAME Scripts.SafePickle
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)

@@ -6,6 +6,8 @@
 #include <mutex>
 #include <random>
 
+#include "datasets/registry.h"
+
 namespace srpose {
 
 SyntheticKeypointSource::SyntheticKeypointSource(SyntheticKeypointOptions options,
@@ -200,11 +202,13 @@ std::unique_ptr<FeatureSource> MakeEndToEndSource(const DataOptions& data, const
 std::unique_ptr<FeatureSource> MakeFeatureSource(const DataOptions& data, const std::string& split,
                                                  const Detector* detector,
                                                  const std::string& cache_dir) {
-  if (data.name == "synthetic_keypoints") {
+  const PairContent content = DatasetNamed(data.name).content;
+  if (content == PairContent::kKeypoints) {
     return std::make_unique<SyntheticKeypointSource>(data.keypoints, split);
   }
-  if (data.name == "features")
+  if (content == PairContent::kFeatures) {
     return std::make_unique<GivenFeatureSource>(MakeDataset(data, split));
+  }
   SRPOSE_CHECK(detector, "data.name ", data.name, " needs a detector");
   auto dataset = MakeDataset(data, split);
   const int per_subset = split == "train" ? dataset->SamplesPerSubset() : 0;

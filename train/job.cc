@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <memory>
 
+#include "datasets/registry.h"
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/runtime.h"
@@ -23,7 +24,7 @@ struct RunDetector {
 
 RunDetector MakeRunDetector(const TrainJob& job, const DetectorOptions& options) {
   RunDetector d;
-  if (job.data.name == "synthetic_keypoints") return d;
+  if (DatasetNamed(job.data.name).content == PairContent::kKeypoints) return d;
   // Feature pairs were detected elsewhere; the detector's weights, when given, are kept in
   // the checkpoints so that the model serves images.
   if (!job.data.HasImages()) {
@@ -99,10 +100,12 @@ TrainResult RunTrainJob(const TrainJob& job) {
   SRPOSE_CHECK(model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
                model.descriptor_dim, " does not match the detector's ", train->descriptor_dim());
   // The checkpoint records detector.name as the extractor of feature pairs: it must fit.
-  SRPOSE_CHECK(job.data.name != "features" || job.detector.DescriptorDim() == model.descriptor_dim,
-               "detector.name: the feature pairs' descriptors are ", model.descriptor_dim,
-               "-d but ", job.detector.name, " gives ", job.detector.DescriptorDim(),
-               "-d; set detector.name to the extractor that made them");
+  const PairContent content = DatasetNamed(job.data.name).content;
+  SRPOSE_CHECK(
+      content != PairContent::kFeatures || job.detector.DescriptorDim() == model.descriptor_dim,
+      "detector.name: the feature pairs' descriptors are ", model.descriptor_dim, "-d but ",
+      job.detector.name, " gives ", job.detector.DescriptorDim(),
+      "-d; set detector.name to the extractor that made them");
 
   TrainSetup setup;
   setup.trainer = job.trainer;
@@ -115,8 +118,7 @@ TrainResult RunTrainJob(const TrainJob& job) {
   setup.out_dir = job.out_dir;
   setup.config_yaml = job.config_yaml;
   setup.detector_yaml = WriteConfigSection("detector", job.detector);
-  setup.features =
-      job.data.name == "synthetic_keypoints" ? kKeypointLevelFeatures : job.detector.name;
+  setup.features = content == PairContent::kKeypoints ? kKeypointLevelFeatures : job.detector.name;
   setup.num_keypoints = job.detector.max_keypoints;
   setup.extractor = detector.extractor;
   setup.detector = detector.trainable.get();

@@ -20,6 +20,7 @@ from ._srpose import (  # noqa: F401
     PoseEstimator,
     TrainRun,
     build_info,
+    detectors,
     draw_epipolar_lines,
     export_features,
     get_threads,
@@ -33,7 +34,7 @@ from ._srpose import (  # noqa: F401
 __version__ = build_info()["srpose_version"]
 __all__ = [
     "Detector", "Error", "EvalTable", "Pose", "PoseEstimator", "TrainRun", "build_info",
-    "detect", "draw_epipolar_lines", "evaluate", "export_features", "get_threads",
+    "detect", "detectors", "draw_epipolar_lines", "evaluate", "export_features", "get_threads",
     "load_config", "read_image", "set_threads", "train", "write_image",
 ]
 

@@ -51,3 +51,12 @@ def test_bad_detectors_are_refused(pair):
         srpose.detect(pair[0], detector="sift", max_keypoints=-3)
     with pytest.raises(srpose.Error, match="detector.wat: expected a bool, number, string or list"):
         srpose.detect(pair[0], detector="sift", wat=object())
+
+
+def test_detectors_lists_the_table_srpose_detect_accepts():
+    table = {d["name"]: d for d in srpose.detectors()}
+    assert list(table) == ["superpoint", "sift", "orb", "disk", "aliked"]
+    assert [table[n]["descriptor_dim"] for n in table] == [256, 128, 256, 128, 128]
+    assert [n for n in table if table[n]["needs_weights"]] == ["superpoint", "disk", "aliked"]
+    assert [n for n in table if table[n]["bf16"]] == ["superpoint", "disk"]
+    assert all(d["summary"] for d in table.values())

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "datasets/pair.h"
+#include "datasets/registry.h"
 #include "eval/baselines.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
@@ -31,11 +32,9 @@
 #include "srpose/core/npz.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
-#include "srpose/features/aliked.h"
 #include "srpose/features/cache.h"
 #include "srpose/features/detector.h"
-#include "srpose/features/disk.h"
-#include "srpose/features/superpoint.h"
+#include "srpose/features/registry.h"
 #include "srpose/features/trainable_superpoint.h"
 #include "srpose/geometry/camera.h"
 #include "srpose/metrics/statistics.h"
@@ -61,50 +60,23 @@ std::pair<cv::Mat, cv::Mat> SyntheticPair(uint64_t seed) {
   return {image0, image1};
 }
 
-// SuperPoint weights of the released shapes (docs/MODEL.md), random (timing only), unless
-// --checkpoint is given.
-TensorMap SuperPointWeights(const std::string& checkpoint) {
-  if (!checkpoint.empty()) return LoadExtractorWeights(checkpoint);
-  const std::vector<std::tuple<const char*, int64_t, int64_t, int64_t>> convs = {
-      {"conv1a", 1, 64, 3},    {"conv1b", 64, 64, 3},   {"conv2a", 64, 64, 3},
-      {"conv2b", 64, 64, 3},   {"conv3a", 64, 128, 3},  {"conv3b", 128, 128, 3},
-      {"conv4a", 128, 128, 3}, {"conv4b", 128, 128, 3}, {"convPa", 128, 256, 3},
-      {"convPb", 256, 65, 1},  {"convDa", 128, 256, 3}, {"convDb", 256, 256, 1}};
-  torch::manual_seed(0);
-  TensorMap w;
-  for (const auto& [name, in, out, k] : convs) {
-    w[std::string(name) + ".weight"] =
-        torch::randn({out, in, k, k}) / std::sqrt(double(in * k * k));
-    w[std::string(name) + ".bias"] = torch::zeros({out});
-  }
-  return w;
-}
-
-// A network's freshly initialised (seeded) parameters and buffers by name.
-TensorMap StateOf(const torch::nn::Module& net) {
-  TensorMap w;
-  for (const auto& item : net.named_parameters()) w[item.key()] = item.value().detach();
-  for (const auto& item : net.named_buffers()) w[item.key()] = item.value();
-  return w;
-}
-
-// The detector's weights from --checkpoint, else random ones of its shapes (timing only).
+// The detector's weights from --checkpoint, else its registered random ones (timing only).
 TensorMap DetectorWeights(const DetectorOptions& detector, const std::string& checkpoint) {
-  if (!checkpoint.empty() || detector.name == "superpoint") return SuperPointWeights(checkpoint);
-  torch::manual_seed(0);
-  if (detector.name == "disk") return StateOf(*DiskNet());
-  if (detector.name == "aliked") return StateOf(*AlikedNet(detector.aliked_model));
-  return {};
+  if (!checkpoint.empty()) return LoadExtractorWeights(checkpoint);
+  const DetectorSpec& spec = DetectorNamed(detector.name);
+  return spec.random_weights ? spec.random_weights(detector) : TensorMap{};
 }
 
-// Convolution FLOPs of one detection on a 640 x 480 image (0 for SIFT).
+// FLOPs of one detection on a 640 x 480 image (0 where the registry counts none: SIFT, ORB).
 double DetectorFlops(const DetectorOptions& detector, int64_t keypoints) {
-  if (detector.name == "superpoint") return superpoint::ForwardFlops(640, 480);
-  if (detector.name == "disk") return disk::ForwardFlops(640, 480);
-  if (detector.name == "aliked") {
-    return aliked::ForwardFlops(detector.aliked_model, 640, 480, keypoints);
-  }
-  return 0;
+  const DetectorSpec& spec = DetectorNamed(detector.name);
+  return spec.flops ? spec.flops(detector, 640, 480, keypoints) : 0;
+}
+
+// The detector's variant (aliked: its model) into the JSON, where it has one.
+void AddVariant(const DetectorOptions& detector, nlohmann::json* j) {
+  const DetectorSpec& spec = DetectorNamed(detector.name);
+  if (spec.variant) (*j)["model"] = spec.variant(detector);
 }
 
 // The sift-ransac baseline's path on a pair: mutual nearest neighbours with the ratio test,
@@ -195,7 +167,7 @@ std::unique_ptr<Detector> BenchDetector(const BenchContext& c, const std::string
   const DetectorOptions detector = BenchDetectorOptions(c, name);
   (*c.json)["image"] = "640x480";
   (*c.json)["precision"] = detector.precision;
-  if (name == "aliked") (*c.json)["model"] = detector.aliked_model;
+  AddVariant(detector, c.json);
   return MakeDetector(detector, DetectorWeights(detector, c.args.Get("checkpoint")));
 }
 
@@ -236,7 +208,7 @@ PoseEstimator BenchEstimator(const BenchContext& c, const std::string& name) {
   (*c.json)["precision"] = detector.precision;
   (*c.json)["layers"] = ck.model.n_layers;
   (*c.json)["regressor_precision"] = PrecisionName(c.timing.precision);
-  if (name == "aliked") (*c.json)["model"] = detector.aliked_model;
+  AddVariant(detector, c.json);
   return PoseEstimator(ck, "bench", detector, c.timing.precision);
 }
 
@@ -407,7 +379,7 @@ BenchResult RunLoader(BenchContext& c) {
   const int workers = c.args.GetInt("workers", LoaderThreads(c.config.trainer.workers));
   if (workers < 1) throw UsageError("--workers must be >= 1");
   DataOptions data = c.config.data;
-  const bool generated = data.name == "synthetic" || data.name == "synthetic_keypoints";
+  const bool generated = DatasetNamed(data.name).generated;
   const std::string dir = BenchTempDir("loader");
   if (generated) {
     const std::string size = c.args.Get("image-size", "1296x968");
@@ -422,7 +394,7 @@ BenchResult RunLoader(BenchContext& c) {
   }
   DetectorOptions detector = BenchDetectorOptions(c, "superpoint");
   detector.trainable = "none";
-  const TrainableSuperPoint superpoint(detector, SuperPointWeights(""));
+  const TrainableSuperPoint superpoint(detector, DetectorWeights(detector, ""));
   const auto source = MakeEndToEndSource(data, "train", superpoint);
   source->StartEpoch(static_cast<uint64_t>(c.config.trainer.seed), 0);
   WorkerPool pool(workers);
@@ -451,35 +423,34 @@ BenchResult RunLoader(BenchContext& c) {
 }
 
 struct BenchKind {
-  const char* name;
+  std::string name;
   std::function<BenchResult(BenchContext&)> run;
-  const char* detector = nullptr;  // the detector it times, if it times one alone
+  std::string detector;  // the detector it times, if it times one alone
 };
 
-const std::vector<BenchKind>& Kinds() {
-  static const std::vector<BenchKind> kinds = {
-      {"regressor", RunRegressor},
-      {"sgemm", RunSgemm},
-      {"gemm", RunGemm},
-      {"train-step", RunTrainStepKind},
-      {"superpoint", [](BenchContext& c) { return RunDetector(c, "superpoint"); }, "superpoint"},
-      {"sift", [](BenchContext& c) { return RunDetector(c, "sift"); }, "sift"},
-      {"orb", [](BenchContext& c) { return RunDetector(c, "orb"); }, "orb"},
-      {"disk", [](BenchContext& c) { return RunDetector(c, "disk"); }, "disk"},
-      {"aliked", [](BenchContext& c) { return RunDetector(c, "aliked"); }, "aliked"},
-      {"pair", RunPair},
-      {"pairs", RunPairs},
-      {"ransac", RunRansac},
-      {"render", RunRender},
-      {"cache", RunCache},
-      {"loader", RunLoader},
-  };
+// The fixed kinds, with one kind per registered detector after train-step.
+std::vector<BenchKind> Kinds() {
+  std::vector<BenchKind> kinds = {{"regressor", RunRegressor, ""},
+                                  {"sgemm", RunSgemm, ""},
+                                  {"gemm", RunGemm, ""},
+                                  {"train-step", RunTrainStepKind, ""}};
+  for (const std::string& name : DetectorNames()) {
+    kinds.push_back({name, [name](BenchContext& c) { return RunDetector(c, name); }, name});
+  }
+  for (BenchKind kind : std::vector<BenchKind>{{"pair", RunPair, ""},
+                                               {"pairs", RunPairs, ""},
+                                               {"ransac", RunRansac, ""},
+                                               {"render", RunRender, ""},
+                                               {"cache", RunCache, ""},
+                                               {"loader", RunLoader, ""}}) {
+    kinds.push_back(std::move(kind));
+  }
   return kinds;
 }
 
 std::string KindNames() {
   std::string names;
-  for (const auto& k : Kinds()) names += (names.empty() ? "" : ", ") + std::string(k.name);
+  for (const auto& k : Kinds()) names += (names.empty() ? "" : ", ") + k.name;
   return names;
 }
 
@@ -573,9 +544,8 @@ int RunBench(int argc, char** argv) {
             "(default fp32; train-step: the config's trainer.precision); detectors and the "
             "pair's detector: fp32 or bf16 (default: detector.precision)")
       .Flag("checkpoint",
-            "superpoint / disk / aliked / pair(s): detector weights from this checkpoint "
-            "(default random)")
-      .Flag("detector", "pair(s): superpoint (default), disk, aliked or sift")
+            "a detector / pair(s): detector weights from this checkpoint (default random)")
+      .Flag("detector", "pair(s): " + DetectorNameList() + " (default superpoint)")
       .Flag("save-checkpoint",
             "pair(s): also write the served random checkpoint here (scripts/bench_python.py)")
       .Flag("pairs", "pairs: how many pairs in the batch (default 8)")
@@ -586,10 +556,10 @@ int RunBench(int argc, char** argv) {
   DeclareCommonFlags(&args);
   args.Parse(argc, argv, 2);
   const std::string what = args.Require("what");
-  const auto kind = std::find_if(Kinds().begin(), Kinds().end(),
-                                 [&](const BenchKind& k) { return what == k.name; });
-  if (kind == Kinds().end())
-    throw UsageError("--what " + what + ": expected one of " + KindNames());
+  const std::vector<BenchKind> kinds = Kinds();
+  const auto kind =
+      std::find_if(kinds.begin(), kinds.end(), [&](const BenchKind& k) { return what == k.name; });
+  if (kind == kinds.end()) throw UsageError("--what " + what + ": expected one of " + KindNames());
   if (args.Has("shape") && what != "gemm") throw UsageError("--shape is for --what gemm");
   for (const char* flag : {"workers", "image-size"}) {
     if (args.Has(flag) && what != "loader") {
@@ -623,7 +593,7 @@ int RunBench(int argc, char** argv) {
   }
   if (what == "regressor" || train) j["layers"] = c.model.n_layers;
   // What no CPU runs (bf16 SIFT) is refused before what this CPU does not run.
-  if (kind->detector) BenchDetectorOptions(c, kind->detector);
+  if (!kind->detector.empty()) BenchDetectorOptions(c, kind->detector);
   CheckPrecision(c.timing.precision, c.timing.device, "--precision");
   const BenchResult r = kind->run(c);
   AddTiming(r, c.timing, &j);

@@ -13,6 +13,7 @@
 #include "srpose/core/npz.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
+#include "srpose/features/registry.h"
 #include "srpose/jobs/jobs.h"
 
 namespace srpose::cli {
@@ -31,10 +32,8 @@ DetectorOptions DetectorFromFlags(const Args& args, DetectorOptions options) {
     }
   }
   if (args.Has("aliked-model")) options.aliked_model = args.Get("aliked-model");
-  const std::string name = options.name;
-  if (name != "superpoint" && name != "sift" && name != "orb" && name != "disk" &&
-      name != "aliked") {
-    throw UsageError("--detector " + name + ": expected superpoint, sift, orb, disk or aliked");
+  if (!FindDetector(options.name)) {
+    throw UsageError("--detector " + options.name + ": expected " + DetectorNameList());
   }
   try {
     options.Check();
@@ -45,7 +44,7 @@ DetectorOptions DetectorFromFlags(const Args& args, DetectorOptions options) {
 }
 
 void DeclareDetectorFlags(Args* args) {
-  args->Flag("detector", "superpoint, sift, orb, disk or aliked (default: config detector.name)")
+  args->Flag("detector", DetectorNameList() + " (default: config detector.name)")
       .Flag("aliked-model", "aliked-n16 (default), aliked-t16, aliked-n16rot or aliked-n32")
       .Flag("max-keypoints", "keypoints kept per image")
       .Flag("resize", "WxH to detect on a stretched copy (default 640x480), or none")

@@ -15,10 +15,7 @@
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
-#include "srpose/features/aliked.h"
-#include "srpose/features/disk.h"
-#include "srpose/features/opencv_detectors.h"
-#include "srpose/features/superpoint.h"
+#include "srpose/features/registry.h"
 
 namespace srpose {
 namespace features {
@@ -117,12 +114,7 @@ std::string HashTensors(const TensorMap& tensors) {
 
 std::unique_ptr<Detector> MakeDetector(const DetectorOptions& options, const TensorMap& weights) {
   options.Check();
-  if (options.name == "superpoint") return MakeSuperPointDetector(options, weights);
-  if (options.name == "disk") return MakeDiskDetector(options, weights);
-  if (options.name == "aliked") return MakeAlikedDetector(options, weights);
-  if (options.name == "sift") return MakeSiftDetector(options);
-  if (options.name == "orb") return MakeOrbDetector(options);
-  throw ConfigError("name", "unknown detector '" + options.name + "'");
+  return DetectorNamed(options.name).make(options, weights);
 }
 
 TensorMap LoadExtractorWeights(const std::string& path) {

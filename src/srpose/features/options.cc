@@ -1,10 +1,30 @@
 #include "srpose/features/options.h"
 
 #include "srpose/core/config.h"
+#include "srpose/core/registry.h"
+#include "srpose/features/registry.h"
 
 namespace srpose {
 
-bool HasBf16(const std::string& name) { return name == "superpoint" || name == "disk"; }
+bool HasBf16(const std::string& name) {
+  const DetectorSpec* spec = FindDetector(name);
+  return spec && spec->bf16;
+}
+
+namespace {
+
+// "superpoint and disk": the registered detectors with bf16 kernels.
+std::string Bf16Detectors() {
+  std::vector<std::string> names;
+  for (const auto& spec : Detectors()) {
+    if (spec.bf16) names.push_back(spec.name);
+  }
+  return NameList(names, " and ");
+}
+
+}  // namespace
+
+std::vector<std::string> DetectorChoices() { return DetectorNames(); }
 
 std::pair<int, int> DetectorOptions::ResizeTarget() const {
   if (resize == "none") return {0, 0};
@@ -16,10 +36,9 @@ std::pair<int, int> DetectorOptions::ResizeTarget() const {
   return {w, h};
 }
 
-int DetectorOptions::DescriptorDim() const {
-  if (name == "aliked") return aliked_model == "aliked-t16" ? 64 : 128;
-  return name == "sift" || name == "disk" ? 128 : 256;
-}
+int DetectorOptions::DescriptorDim() const { return DetectorNamed(name).descriptor_dim(*this); }
+
+bool DetectorOptions::HasWeights() const { return DetectorNamed(name).needs_weights; }
 
 std::string DetectorOptions::Fingerprint() const {
   DetectorOptions copy = *this;
@@ -30,6 +49,7 @@ std::string DetectorOptions::Fingerprint() const {
 }
 
 void DetectorOptions::Check() const {
+  DetectorNamed(name);
   CheckKey(max_keypoints >= 1 && max_keypoints <= 65536, "max_keypoints", max_keypoints,
            "must be in [1, 65536]");
   CheckKey(nms_radius >= 0 && nms_radius <= 64, "nms_radius", nms_radius, "must be in [0, 64]");
@@ -44,8 +64,7 @@ void DetectorOptions::Check() const {
   CheckKey(precision == "fp32" || precision == "bf16", "precision", precision,
            "must be fp32 or bf16");
   CheckKey(precision == "fp32" || HasBf16(name), "precision", precision,
-           "bf16 is for superpoint and disk (" + name +
-               " runs in fp32; aliked in bf16 kept only 70% of its keypoints within 1 px)");
+           "bf16 is for " + Bf16Detectors() + " (" + name + " runs in fp32)");
   ResizeTarget();
 }
 

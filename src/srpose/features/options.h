@@ -3,16 +3,18 @@
 
 #include <string>
 #include <utility>
+#include <vector>
 
 namespace srpose {
 
-// The detectors that run under bf16 autocast with detector.precision bf16: superpoint and
-// disk. The OpenCV ones are fp32 only, and so is aliked: in bf16 its small encoder moved 30%
-// of the keypoints of its fixture by more than a pixel (DISK 3.5%, SuperPoint 3.3%).
+// The registered detectors' names (features/registry.h).
+std::vector<std::string> DetectorChoices();
+
+// Whether detector `name` runs under bf16 autocast with detector.precision bf16 (registry.h).
 bool HasBf16(const std::string& name);
 
 struct DetectorOptions {
-  std::string name = "superpoint";
+  std::string name = "superpoint";  // one of features/registry.h's table
   // 1024 for training, 2048 for evaluation in the paper.
   int max_keypoints = 1024;
   // Minimum score (SuperPoint / ALIKED probability, DISK logit, SIFT / ORB response); SRPose
@@ -35,14 +37,14 @@ struct DetectorOptions {
   std::string trainable = "none";
   // ALIKED variant (the released weight files aliked-t16.pth ... aliked-n32.pth).
   std::string aliked_model = "aliked-n16";
-  // fp32, or bf16 for superpoint and disk (HasBf16): their convolutions under
+  // fp32, or bf16 for the detectors with HasBf16 (superpoint, disk): their convolutions under
   // autocast; scores, NMS, top-k, normalisation and descriptor sampling in float32
   // (core/precision.h).
   std::string precision = "fp32";
 
   template <class V>
   void Visit(V& v) {
-    v.Choice("name", name, {"superpoint", "sift", "orb", "disk", "aliked"}, "detector");
+    v.Choice("name", name, DetectorChoices(), "detector");
     v.Field("max_keypoints", max_keypoints, "keypoints kept per image (top-k by score)");
     v.Field("threshold", threshold, "minimum detection score");
     v.Field("nms_radius", nms_radius, "non-maximum suppression radius (pixels)");
@@ -62,11 +64,11 @@ struct DetectorOptions {
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
   std::pair<int, int> ResizeTarget() const;
-  // superpoint 256, sift 128, orb 256 (its 256 bits unpacked to +-1/16, so that the cosine
-  // of two ORB descriptors is 1 - 2 hamming / 256), disk 128, aliked 128 (aliked-t16 64).
+  // The registered detector's width: superpoint 256, sift 128, orb 256, disk 128, aliked
+  // 128 (aliked-t16 64).
   int DescriptorDim() const;
   // Whether the detector runs a network whose weights it needs (superpoint, disk, aliked).
-  bool HasWeights() const { return name == "superpoint" || name == "disk" || name == "aliked"; }
+  bool HasWeights() const;
   // `device`, the CPU when it is empty.
   std::string DeviceName() const { return device.empty() ? "cpu" : device; }
   // The fields that change the detector's output as one string (device, trainable and the
