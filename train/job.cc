@@ -124,6 +124,7 @@ TrainResult RunTrainJob(const TrainJob& job) {
   setup.detector = detector.trainable.get();
   setup.init = job.init;
   setup.resume = job.resume;
+  setup.resumed = job.resumed;
   setup.distributed = job.distributed.world_size > 1 ? &distributed : nullptr;
   setup.stop = job.stop;
   setup.progress = job.progress && distributed.is_main();

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <atomic>
+#include <memory>
 #include <string>
 
 #include "datasets/options.h"
@@ -27,6 +28,7 @@ struct TrainJob {
   std::string config_yaml;  // the resolved config: saved in the run folder and checkpoints
   std::string out_dir;      // the run folder
   std::string resume;       // checkpoint to continue, or empty
+  std::shared_ptr<const Checkpoint> resumed;  // `resume` as read once (PrepareTrainJob), or null
   // Which rank this process is; the job takes its timeout from trainer.dist_timeout_s.
   DistributedOptions distributed;
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and return

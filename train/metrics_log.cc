@@ -5,36 +5,55 @@
 #include <sstream>
 
 #include "srpose/core/error.h"
+#include "srpose/model/loss.h"
 
 namespace srpose {
 namespace {
 
+// A numeric column: a field of the row, or (value null) loss term `term`.
 struct Column {
-  const char* name;
-  double MetricsRow::*value;
+  std::string name;
+  double MetricsRow::*value = nullptr;
+  size_t term = 0;
 };
 
 // Every numeric column after phase, epoch and step, in file order.
 const std::vector<Column>& Columns() {
-  static const std::vector<Column> columns = {
-      {"lr", &MetricsRow::lr},
-      {"loss", &MetricsRow::loss},
-      {"loss_rotation_angle", &MetricsRow::loss_rotation_angle},
-      {"loss_translation_angle", &MetricsRow::loss_translation_angle},
-      {"loss_translation", &MetricsRow::loss_translation},
-      {"loss_translation_direction", &MetricsRow::loss_translation_direction},
-      {"err_rot_deg", &MetricsRow::err_rot_deg},
-      {"err_t_deg", &MetricsRow::err_t_deg},
-      {"err_t_m", &MetricsRow::err_t_m},
-      {"pairs_per_s", &MetricsRow::pairs_per_s},
-      {"val_auc5", &MetricsRow::val_auc5},
-      {"val_auc10", &MetricsRow::val_auc10},
-      {"val_auc20", &MetricsRow::val_auc20},
-      {"val_median_rot_deg", &MetricsRow::val_median_rot_deg},
-      {"val_median_t_deg", &MetricsRow::val_median_t_deg},
-      {"val_median_t_m", &MetricsRow::val_median_t_m},
-  };
+  static const std::vector<Column> columns = [] {
+    std::vector<Column> c = {{"lr", &MetricsRow::lr}, {"loss", &MetricsRow::loss}};
+    for (size_t i = 0; i < LossTermNames().size(); ++i) {
+      c.push_back({"loss_" + LossTermNames()[i], nullptr, i});
+    }
+    for (const auto& [name, value] : std::vector<std::pair<const char*, double MetricsRow::*>>{
+             {"err_rot_deg", &MetricsRow::err_rot_deg},
+             {"err_t_deg", &MetricsRow::err_t_deg},
+             {"err_t_m", &MetricsRow::err_t_m},
+             {"pairs_per_s", &MetricsRow::pairs_per_s},
+             {"val_auc5", &MetricsRow::val_auc5},
+             {"val_auc10", &MetricsRow::val_auc10},
+             {"val_auc20", &MetricsRow::val_auc20},
+             {"val_median_rot_deg", &MetricsRow::val_median_rot_deg},
+             {"val_median_t_deg", &MetricsRow::val_median_t_deg},
+             {"val_median_t_m", &MetricsRow::val_median_t_m}}) {
+      c.push_back({name, value});
+    }
+    return c;
+  }();
   return columns;
+}
+
+double Get(const MetricsRow& r, const Column& c) {
+  if (c.value) return r.*c.value;
+  return c.term < r.loss_terms.size() ? r.loss_terms[c.term] : MetricsRow::kNone;
+}
+
+void Set(MetricsRow* r, const Column& c, double v) {
+  if (c.value) {
+    r->*c.value = v;
+    return;
+  }
+  if (r->loss_terms.size() <= c.term) r->loss_terms.resize(c.term + 1, MetricsRow::kNone);
+  r->loss_terms[c.term] = v;
 }
 
 std::string Cell(double v) {
@@ -69,11 +88,11 @@ double ParseCell(const std::string& cell, const std::string& what, size_t line) 
 
 std::string MetricsLog::Csv() const {
   std::string text = "phase,epoch,step";
-  for (const Column& c : Columns()) text += std::string(",") + c.name;
+  for (const Column& c : Columns()) text += "," + c.name;
   text += "\n";
   for (const MetricsRow& r : rows_) {
     text += r.phase + "," + std::to_string(r.epoch) + "," + std::to_string(r.step);
-    for (const Column& c : Columns()) text += "," + Cell(r.*c.value);
+    for (const Column& c : Columns()) text += "," + Cell(Get(r, c));
     text += "\n";
   }
   return text;
@@ -112,7 +131,7 @@ MetricsLog MetricsLog::FromCsv(const std::string& text, const std::string& what)
                  " has no epoch or step");
     row.epoch = static_cast<int64_t>(epoch);
     row.step = static_cast<int64_t>(step);
-    for (const Column& c : Columns()) row.*c.value = ParseCell(cell(c.name), what, number);
+    for (const Column& c : Columns()) Set(&row, c, ParseCell(cell(c.name), what, number));
     log.Add(row);
   }
   return log;

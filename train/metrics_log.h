@@ -2,8 +2,9 @@
 // written as metrics.csv and kept in checkpoints (resume continues it).
 //
 // Columns (a cell is empty where the row's phase has no value):
-//   phase, epoch, step, lr, loss, then for train rows the loss terms, mean errors and
-//   pairs/s, for val rows the AUCs (percent) and medians.
+//   phase, epoch, step, lr, loss, then for train rows the loss terms (loss_<name>, one per
+//   model/loss.h LossTermNames()), mean errors and pairs/s, for val rows the AUCs (percent)
+//   and medians.
 #pragma once
 
 #include <cstdint>
@@ -18,10 +19,10 @@ struct MetricsRow {
   std::string phase = "train";  // "train" or "val"
   int64_t epoch = 0, step = 0;
   double lr = 0, loss = 0;
-  // Train rows: means over the interval.
-  double loss_rotation_angle = kNone, loss_translation_angle = kNone, loss_translation = kNone,
-         loss_translation_direction = kNone, err_rot_deg = kNone, err_t_deg = kNone,
-         err_t_m = kNone, pairs_per_s = kNone;
+  // Train rows: means over the interval; the loss terms in LossTermNames() order (empty or
+  // short: no value).
+  std::vector<double> loss_terms;
+  double err_rot_deg = kNone, err_t_deg = kNone, err_t_m = kNone, pairs_per_s = kNone;
   // Val rows.
   double val_auc5 = kNone, val_auc10 = kNone, val_auc20 = kNone, val_median_rot_deg = kNone,
          val_median_t_deg = kNone, val_median_t_m = kNone;

@@ -109,19 +109,17 @@ Eigen::Vector3d ToEigenVec(const torch::Tensor& t) {
 }
 
 struct Accumulator {
-  double loss = 0, rot = 0, t_angle = 0, t = 0, t_dir = 0, err_rot = 0, err_t_deg = 0, err_t_m = 0;
+  double loss = 0, err_rot = 0, err_t_deg = 0, err_t_m = 0;
+  std::vector<double> terms = std::vector<double>(LossTermNames().size(), 0.0);  // sums
   int64_t steps = 0, pairs = 0;
   std::chrono::steady_clock::time_point since = std::chrono::steady_clock::now();
 
-  void Add(const LossTerms& terms, int64_t batch) {
-    loss += terms.total.item<double>();
-    rot += terms.rotation_angle.item<double>();
-    t_angle += terms.translation_angle.item<double>();
-    t += terms.translation.item<double>();
-    t_dir += terms.translation_direction.item<double>();
-    err_rot += terms.err_rotation.mean().item<double>() * 180.0 / M_PI;
-    err_t_deg += terms.err_t_angle.mean().item<double>() * 180.0 / M_PI;
-    err_t_m += terms.err_translation.mean().item<double>();
+  void Add(const LossTerms& step, int64_t batch) {
+    loss += step.total.item<double>();
+    for (size_t i = 0; i < terms.size(); ++i) terms[i] += step.terms[i].item<double>();
+    err_rot += step.err_rotation.mean().item<double>() * 180.0 / M_PI;
+    err_t_deg += step.err_t_angle.mean().item<double>() * 180.0 / M_PI;
+    err_t_m += step.err_translation.mean().item<double>();
     ++steps;
     pairs += batch;
   }
@@ -293,7 +291,9 @@ class Run {
   }
 
   void Resume() {
-    const Checkpoint ck = LoadCheckpoint(s_.resume);
+    const std::shared_ptr<const Checkpoint> read =
+        s_.resumed ? s_.resumed : std::make_shared<const Checkpoint>(LoadCheckpoint(s_.resume));
+    const Checkpoint& ck = *read;
     LoadStateDict(*model_, ck.model_state, s_.resume);
     if (s_.detector && !ck.extractor_state.empty()) s_.detector->LoadWeights(ck.extractor_state);
     LoadOptimizer(NamedTrainables(), *optimizer_, ck, s_.resume);
@@ -389,10 +389,7 @@ class Run {
     const double n = static_cast<double>(acc->steps);
     MetricsRow row;
     row.epoch = epoch, row.step = step_, row.lr = lr_, row.loss = acc->loss / n;
-    row.loss_rotation_angle = acc->rot / n;
-    row.loss_translation_angle = acc->t_angle / n;
-    row.loss_translation = acc->t / n;
-    row.loss_translation_direction = acc->t_dir / n;
+    for (double sum : acc->terms) row.loss_terms.push_back(sum / n);
     row.err_rot_deg = acc->err_rot / n;
     row.err_t_deg = acc->err_t_deg / n;
     row.err_t_m = acc->err_t_m / n;

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <atomic>
+#include <memory>
 #include <string>
 
 #include "srpose/features/trainable_superpoint.h"
@@ -36,8 +37,10 @@ struct TrainSetup {
   // trainable weights get their own AdamW group (lr x trainer.detector_lr_scale) and are
   // saved, fine-tuned, as the checkpoints' extractor (restored by resume).
   TrainableSuperPoint* detector = nullptr;
-  std::string init;                         // checkpoint to start from (fine-tuning), or empty
-  std::string resume;                       // checkpoint to continue, or empty
+  std::string init;    // checkpoint to start from (fine-tuning), or empty
+  std::string resume;  // checkpoint to continue, or empty
+  // `resume` as already read (by the job); null: the trainer reads it.
+  std::shared_ptr<const Checkpoint> resumed;
   Distributed* distributed = nullptr;       // null: one process
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and return
   bool progress = true;

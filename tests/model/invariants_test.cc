@@ -268,15 +268,40 @@ TEST(Loss, ZeroAtGroundTruthAndWeightsApply) {
   const LossTerms zero = PoseLoss(R, t, R, t, LossOptions{});
   // Angles are floored by the 0.99999 clip: arccos(0.99999) = 0.004472 rad, Huber = x^2 / 2.
   const double floor = std::acos(0.99999);
-  EXPECT_NEAR(zero.rotation_angle.item<double>(), 0.5 * floor * floor, 1e-9);
-  EXPECT_NEAR(zero.translation.item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(zero.Term("rotation_angle").item<double>(), 0.5 * floor * floor, 1e-9);
+  EXPECT_NEAR(zero.Term("translation").item<double>(), 0.0, 1e-12);
   const auto R2 = geometry::Rotation6dToMatrix(torch::randn({4, 6}, torch::kFloat64));
   LossOptions only_rotation;
   only_rotation.translation_angle = only_rotation.translation =
       only_rotation.translation_direction = 0;
   const LossTerms terms = PoseLoss(R2, t * 2, R, t, only_rotation);
-  EXPECT_NEAR(terms.total.item<double>(), terms.rotation_angle.item<double>(), 1e-12);
-  EXPECT_GT(terms.translation.item<double>(), 0.0);
+  EXPECT_NEAR(terms.total.item<double>(), terms.Term("rotation_angle").item<double>(), 1e-12);
+  EXPECT_GT(terms.Term("translation").item<double>(), 0.0);
+  EXPECT_THROW(terms.Term("rotation"), Error);
+}
+
+TEST(Loss, TermsFollowTheirNamesAndTheWeightedSumInOrder) {
+  const auto R = geometry::Rotation6dToMatrix(torch::randn({3, 6}));
+  const auto R_gt = geometry::Rotation6dToMatrix(torch::randn({3, 6}));
+  const auto t = torch::randn({3, 3}), t_gt = torch::randn({3, 3});
+  LossOptions options;
+  options.rotation_angle = 0.5, options.translation_angle = 2, options.translation = 0.25;
+  options.translation_direction = 3;
+  const LossTerms terms = PoseLoss(R, t, R_gt, t_gt, options);
+  ASSERT_EQ(LossTermNames(), (std::vector<std::string>{"rotation_angle", "translation_angle",
+                                                       "translation", "translation_direction"}));
+  ASSERT_EQ(terms.terms.size(), 4u);
+  EXPECT_EQ(options.Weights(), (std::vector<double>{0.5, 2, 0.25, 3}));
+  // Each term by its definition (docs/MODEL.md), and the float32 total summed left to right.
+  namespace F = torch::nn::functional;
+  const auto huber = F::HuberLossFuncOptions().delta(1.0).reduction(torch::kMean);
+  const auto angle = geometry::RotationAngle(R, R_gt);
+  EXPECT_TRUE(torch::equal(terms.Term("rotation_angle"),
+                           F::huber_loss(angle, torch::zeros_like(angle), huber)));
+  EXPECT_TRUE(torch::equal(terms.Term("translation"), F::huber_loss(t, t_gt, huber)));
+  const auto expected =
+      0.5 * terms.terms[0] + 2 * terms.terms[1] + 0.25 * terms.terms[2] + 3 * terms.terms[3];
+  EXPECT_TRUE(torch::equal(terms.total, expected));
 }
 
 }  // namespace

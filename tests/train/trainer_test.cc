@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "srpose/core/config.h"
+#include "srpose/core/file_io.h"
 #include "srpose/core/precision.h"
 #include "srpose/model/checkpoint.h"
 #include "testing/testing.h"
@@ -111,6 +112,27 @@ TEST(Trainer, ResumeIsBitIdentical) {
   ExpectSameWeights(a, b);
   // The resumed run's metrics continue the interrupted one's.
   EXPECT_EQ(Column(a + "/metrics.csv", "val", 15), Column(b + "/metrics.csv", "val", 15));
+}
+
+// The job reads the resumed checkpoint once and hands it over: the trainer does not read the
+// file again (here it is overwritten with garbage first) and the run is the same.
+TEST(Trainer, ResumeFromTheCheckpointTheJobReadIsBitIdentical) {
+  SyntheticKeypointSource train(TinyData(16), "train");
+  const std::string a = testing::TempDir() + "/a", b = testing::TempDir() + "/b";
+  TrainSetup full = TinySetup(&train, nullptr, a);
+  full.trainer.epochs = 2;
+  Train(full);
+  TrainSetup first = TinySetup(&train, nullptr, b);
+  first.trainer.epochs = 2;
+  first.trainer.max_steps = 3;
+  Train(first);
+  TrainSetup rest = TinySetup(&train, nullptr, b);
+  rest.trainer.epochs = 2;
+  rest.resume = b + "/last.ckpt";
+  rest.resumed = std::make_shared<const Checkpoint>(LoadCheckpoint(rest.resume));
+  WriteFileAtomic(rest.resume, "not a checkpoint");
+  EXPECT_EQ(Train(rest).steps, 8);
+  ExpectSameWeights(a, b);
 }
 
 // trainer.recompute_layers changes what backward keeps, not what it computes.

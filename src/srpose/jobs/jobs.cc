@@ -31,12 +31,13 @@ std::string ResumeCheckpoint(const std::string& resume) {
   return resume;
 }
 
+// The run's config: the request's, else (resuming without one) the checkpoint's saved config.
 AppConfig LoadRunConfig(const TrainRequest& request, const std::string& resume_ckpt,
-                        std::string* yaml) {
-  if (!resume_ckpt.empty() && request.config.empty()) {
-    const Checkpoint ck = LoadCheckpoint(resume_ckpt);
-    SRPOSE_CHECK(!ck.config.empty(), resume_ckpt, ": has no saved config; pass a config");
-    return ResolveConfigText(ck.config, resume_ckpt + " (saved config)", request.overrides, yaml);
+                        const Checkpoint* resumed, std::string* yaml) {
+  if (resumed && request.config.empty()) {
+    SRPOSE_CHECK(!resumed->config.empty(), resume_ckpt, ": has no saved config; pass a config");
+    return ResolveConfigText(resumed->config, resume_ckpt + " (saved config)", request.overrides,
+                             yaml);
   }
   return ResolveConfig(request.config, request.overrides, yaml);
 }
@@ -47,7 +48,9 @@ TrainJob PrepareTrainJob(const TrainRequest& request) {
   TrainJob job;
   job.distributed = request.distributed;
   job.resume = ResumeCheckpoint(request.resume);
-  const AppConfig config = LoadRunConfig(request, job.resume, &job.config_yaml);
+  if (!job.resume.empty())
+    job.resumed = std::make_shared<const Checkpoint>(LoadCheckpoint(job.resume));
+  const AppConfig config = LoadRunConfig(request, job.resume, job.resumed.get(), &job.config_yaml);
   job.model = config.model;
   job.detector = config.detector;
   job.data = config.data;

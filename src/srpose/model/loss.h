@@ -6,6 +6,9 @@
 
 #include <torch/types.h>
 
+#include <string>
+#include <vector>
+
 #include "srpose/core/config.h"
 
 namespace srpose {
@@ -24,11 +27,19 @@ struct LossOptions {
     v.Field("translation_direction", translation_direction, "weight of the unit-vector term");
   }
   void Check() const;
+  // The weights in LossTermNames() order.
+  std::vector<double> Weights() const;
 };
 
+// The terms of L in the order it sums them: rotation_angle, translation_angle, translation,
+// translation_direction. The trainer logs each as metrics.csv's column loss_<name>.
+const std::vector<std::string>& LossTermNames();
+
 struct LossTerms {
-  torch::Tensor total;                                                                  // scalar
-  torch::Tensor rotation_angle, translation_angle, translation, translation_direction;  // scalars
+  torch::Tensor total;               // scalar: the weighted sum of `terms`, in their order
+  std::vector<torch::Tensor> terms;  // unweighted scalars, in LossTermNames() order
+  // The term named `name`; throws naming an unknown one.
+  const torch::Tensor& Term(const std::string& name) const;
   torch::Tensor err_rotation;     // [B] radians (clipped as the loss sees it)
   torch::Tensor err_translation;  // [B] |t - t_gt|
   torch::Tensor err_t_angle;      // [B] radians
