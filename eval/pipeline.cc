@@ -108,8 +108,8 @@ EvalReport RunEvalJob(const EvalJob& job) {
   const auto dataset = MakeDataset(job.data, job.options.split);
   const auto methods = BuildMethods(job);
   EvalSettings settings;
-  settings.benchmark = job.options.benchmark.empty() ? ParseBenchmark(BenchmarkOf(job.data))
-                                                     : ParseBenchmark(job.options.benchmark);
+  settings.benchmark =
+      ParseBenchmark(job.options.benchmark.empty() ? BenchmarkOf(job.data) : job.options.benchmark);
   settings.options = job.options;
   settings.out_dir = job.out_dir;
   settings.progress = job.progress;

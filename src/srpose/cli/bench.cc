@@ -437,14 +437,12 @@ std::vector<BenchKind> Kinds() {
   for (const std::string& name : DetectorNames()) {
     kinds.push_back({name, [name](BenchContext& c) { return RunDetector(c, name); }, name});
   }
-  for (BenchKind kind : std::vector<BenchKind>{{"pair", RunPair, ""},
-                                               {"pairs", RunPairs, ""},
-                                               {"ransac", RunRansac, ""},
-                                               {"render", RunRender, ""},
-                                               {"cache", RunCache, ""},
-                                               {"loader", RunLoader, ""}}) {
-    kinds.push_back(std::move(kind));
-  }
+  kinds.insert(kinds.end(), {{"pair", RunPair, ""},
+                             {"pairs", RunPairs, ""},
+                             {"ransac", RunRansac, ""},
+                             {"render", RunRender, ""},
+                             {"cache", RunCache, ""},
+                             {"loader", RunLoader, ""}});
   return kinds;
 }
 
