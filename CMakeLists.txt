@@ -56,10 +56,10 @@ find_package(Threads REQUIRED)
 
 include(cmake/SrposeTargets.cmake)
 
-foreach(layer src/srpose/core src/srpose/geometry src/srpose/features src/srpose/model
-              src/srpose/metrics src/srpose/viz datasets train eval src/srpose/api src/srpose/jobs src/srpose/cli)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
-    add_subdirectory(${layer})
+# The layers bottom-up: each links only layers listed before it (tests/scripts/layers_test.py).
+foreach(layer core geometry features datasets model metrics viz api train eval jobs cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/srpose/${layer}/CMakeLists.txt)
+    add_subdirectory(src/srpose/${layer})
   endif()
 endforeach()
 

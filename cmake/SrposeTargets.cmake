@@ -29,13 +29,10 @@ endfunction()
 # Each layer exports only its own headers: its include root (in the build folder) holds one
 # link to the layer's folder, e.g. build/include/srpose_model/srpose/model -> src/srpose/model,
 # so a header of a layer the target does not link is not found and the build fails.
-# Headers are included by their path from src/ (srpose/...) or from the top (datasets/...).
+# Headers are included by their path from src/ (srpose/<layer>/...).
 function(srpose_export_headers name)
   set(root ${CMAKE_BINARY_DIR}/include/${name})
   file(RELATIVE_PATH from_src ${SRPOSE_ROOT}/src ${CMAKE_CURRENT_SOURCE_DIR})
-  if(from_src MATCHES "^\\.\\.")
-    file(RELATIVE_PATH from_src ${SRPOSE_ROOT} ${CMAKE_CURRENT_SOURCE_DIR})
-  endif()
   get_filename_component(parent ${root}/${from_src} DIRECTORY)
   file(MAKE_DIRECTORY ${parent})
   file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR} ${root}/${from_src} SYMBOLIC)

@@ -15,7 +15,7 @@ target_compile_definitions(srpose_testing PRIVATE
   SRPOSE_DEFAULT_BUILD_DIR="${CMAKE_BINARY_DIR}"
   SRPOSE_DEFAULT_SOURCE_DIR="${SRPOSE_ROOT}")
 
-foreach(dir core geometry features model metrics viz datasets train eval api cli fuzz)
+foreach(dir core geometry features datasets model metrics viz api train eval jobs cli fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -8,8 +8,8 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
-#include "datasets/feature_pairs.h"
-#include "eval/results.h"
+#include "srpose/datasets/feature_pairs.h"
+#include "srpose/eval/results.h"
 #include "srpose/model/checkpoint.h"
 #include "testing/dataset_fixtures.h"
 #include "testing/testing.h"

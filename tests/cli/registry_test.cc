@@ -14,12 +14,12 @@
 #include <string>
 #include <vector>
 
-#include "datasets/registry.h"
-#include "datasets/synthetic/synthetic.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/npz.h"
+#include "srpose/datasets/registry.h"
+#include "srpose/datasets/synthetic/synthetic.h"
 #include "testing/dataset_fixtures.h"
 #include "testing/testing.h"
 

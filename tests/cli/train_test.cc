@@ -17,8 +17,8 @@
 #include <thread>
 #include <tuple>
 
-#include "datasets/options.h"
-#include "datasets/pair.h"
+#include "srpose/datasets/options.h"
+#include "srpose/datasets/pair.h"
 #include "srpose/features/detector.h"
 #include "srpose/features/superpoint.h"
 #include "srpose/model/checkpoint.h"

@@ -1,4 +1,4 @@
-#include "datasets/augment.h"
+#include "srpose/datasets/augment.h"
 
 #include <gtest/gtest.h>
 

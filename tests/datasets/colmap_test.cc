@@ -4,11 +4,11 @@
 #include <fstream>
 #include <sstream>
 
-#include "datasets/common.h"
-#include "datasets/options.h"
-#include "datasets/pair.h"
-#include "testing/testing.h"
+#include "srpose/datasets/common.h"
+#include "srpose/datasets/options.h"
+#include "srpose/datasets/pair.h"
 #include "testing/dataset_fixtures.h"
+#include "testing/testing.h"
 
 namespace srpose {
 namespace {

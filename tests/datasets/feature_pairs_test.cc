@@ -1,6 +1,6 @@
 // data.name features: pair files round-trip, are read in file-name order, and every key is
 // checked (one message naming the file and the key).
-#include "datasets/feature_pairs.h"
+#include "srpose/datasets/feature_pairs.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>

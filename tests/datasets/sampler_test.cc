@@ -1,10 +1,10 @@
-#include "datasets/sampler.h"
+#include "srpose/datasets/sampler.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
-#include "datasets/common.h"
+#include "srpose/datasets/common.h"
 #include "testing/dataset_fixtures.h"
 
 namespace srpose {

@@ -5,11 +5,11 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
-#include "datasets/common.h"
-#include "datasets/options.h"
-#include "datasets/pair.h"
-#include "testing/testing.h"
+#include "srpose/datasets/common.h"
+#include "srpose/datasets/options.h"
+#include "srpose/datasets/pair.h"
 #include "testing/dataset_fixtures.h"
+#include "testing/testing.h"
 
 namespace srpose {
 namespace {

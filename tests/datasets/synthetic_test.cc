@@ -1,6 +1,6 @@
 // The synthetic renderer: geometry of the rendered depth against T_0to1, determinism,
 // camera sampling, keypoint richness, object boxes and the map-free layout.
-#include "datasets/synthetic/synthetic.h"
+#include "srpose/datasets/synthetic/synthetic.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "eval/baselines.h"
+#include "srpose/eval/baselines.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>

@@ -1,4 +1,4 @@
-#include "eval/results.h"
+#include "srpose/eval/results.h"
 
 #include <gtest/gtest.h>
 
@@ -7,10 +7,10 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
-#include "eval/evaluator.h"
-#include "eval/report.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/eval/evaluator.h"
+#include "srpose/eval/report.h"
 #include "srpose/metrics/statistics.h"
 #include "testing/testing.h"
 

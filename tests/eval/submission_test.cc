@@ -1,4 +1,4 @@
-#include "eval/submission.h"
+#include "srpose/eval/submission.h"
 
 #include <gtest/gtest.h>
 

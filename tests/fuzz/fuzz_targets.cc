@@ -10,12 +10,12 @@
 #include <opencv2/imgcodecs.hpp>
 #include <vector>
 
-#include "datasets/feature_pairs.h"
-#include "datasets/loaders.h"
-#include "datasets/options.h"
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/npz.h"
+#include "srpose/datasets/feature_pairs.h"
+#include "srpose/datasets/loaders.h"
+#include "srpose/datasets/options.h"
 #include "srpose/model/checkpoint.h"
 
 namespace srpose::fuzz {

@@ -60,7 +60,7 @@ TEST(ModelInvariants, PaddedBatchEqualsEachPairAlone) {
   const PoseInput a = testing::RandomInput(1, 30, 25, 16);
   const PoseInput b = testing::RandomInput(1, 20, 40, 16);
   PoseInput batch;
-  // Zero rows, as datasets/collate.h pads (zero descriptors must not give a NaN prior).
+  // Zero rows, as srpose/train/collate.h pads (zero descriptors must not give a NaN prior).
   auto pad = [](const torch::Tensor& t, int64_t n) {
     return torch::cat({t, torch::zeros({1, n - t.size(1), t.size(2)})}, 1);
   };

@@ -99,7 +99,47 @@ def include_closure(header):
     return system
 
 
+LAYER_LIST = re.compile(r"foreach\(layer ([^)]*)\)")
+
+
+def layer_order(root=ROOT):
+    """The layer folders (under src/srpose/) in the order the top CMakeLists adds them."""
+    return LAYER_LIST.search(read(os.path.join(root, "CMakeLists.txt"))).group(1).split()
+
+
+def folder_arrows(libraries):
+    """{(from folder, to folder)}: the layer folders whose files include another's headers."""
+    arrows = set()
+    for name, (folder, _, _, _) in libraries.items():
+        for sub, _, files in os.walk(folder):
+            for f in files:
+                if not f.endswith((".h", ".cc")):
+                    continue
+                for header in INCLUDE.findall(read(os.path.join(sub, f))):
+                    lib = owner(libraries, header)
+                    if lib and lib != name:
+                        arrows.add((os.path.basename(folder), os.path.basename(libraries[lib][0])))
+    return arrows
+
+
 class LayersTest(unittest.TestCase):
+    def test_the_folders_are_the_layers_in_link_order(self):
+        """Every library is a folder of src/srpose/, added bottom-up: a layer links only
+        layers added before it, so the include graph drawn folder by folder points down."""
+        libraries = declared_libraries()
+        order = layer_order()
+        folders = {os.path.relpath(v[0], os.path.join(ROOT, "src", "srpose")): k
+                   for k, v in libraries.items()}
+        self.assertEqual(sorted(folders), sorted(order))
+        position = {folders[f]: i for i, f in enumerate(order)}
+        for name, (_, _, deps, _) in libraries.items():
+            for dep in deps:
+                self.assertLess(position[dep], position[name], f"{name} links {dep}, added later")
+        rank = {f: i for i, f in enumerate(order)}
+        up = sorted((a, b) for a, b in folder_arrows(libraries) if rank[b] >= rank[a])
+        self.assertEqual(up, [])
+
+
     def test_every_include_is_of_a_linked_layer(self):
         libraries = declared_libraries()
         self.assertIn("srpose_core", libraries)

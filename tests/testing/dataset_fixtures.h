@@ -17,8 +17,8 @@
 #include <sstream>
 #include <string>
 
-#include "datasets/options.h"
 #include "srpose/core/npz.h"
+#include "srpose/datasets/options.h"
 
 namespace srpose::testing {
 

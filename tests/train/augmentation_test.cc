@@ -8,9 +8,9 @@
 
 #include "srpose/features/detector.h"
 #include "srpose/features/options.h"
+#include "srpose/train/feature_source.h"
 #include "testing/dataset_fixtures.h"
 #include "testing/testing.h"
-#include "train/feature_source.h"
 
 namespace srpose {
 namespace {

@@ -1,6 +1,6 @@
 // Which rank a process is and which device it takes: torchrun's environment and the one
 // GPU per local rank rule (the collectives themselves: tests/cli/train_test.cc).
-#include "train/distributed.h"
+#include "srpose/train/distributed.h"
 
 #include <gtest/gtest.h>
 

@@ -5,13 +5,13 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "datasets/options.h"
+#include "srpose/datasets/options.h"
 #include "srpose/features/superpoint.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/srpose_model.h"
+#include "srpose/train/one_cycle.h"
+#include "srpose/train/trainer.h"
 #include "testing/testing.h"
-#include "train/one_cycle.h"
-#include "train/trainer.h"
 
 namespace srpose {
 namespace {

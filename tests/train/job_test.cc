@@ -1,6 +1,6 @@
 // train/job.h: which device a run's detector takes, and that a run detects its pairs only
 // when a batch needs them (no up-front pass over the split before the rendezvous).
-#include "train/job.h"
+#include "srpose/train/job.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // metrics.csv: its columns (the loss terms' follow model/loss.h), a lossless round trip, and
 // bad files refused naming the line.
-#include "train/metrics_log.h"
+#include "srpose/train/metrics_log.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "train/one_cycle.h"
+#include "srpose/train/one_cycle.h"
 
 #include <gtest/gtest.h>
 
@@ -23,10 +23,12 @@ TEST(OneCycle, LearningRatesAtKnownSteps) {
   EXPECT_NEAR(OneCycle(half, 0, total).beta1, 0.95, 1e-12);
   // Step 29 is just before the peak: pct = 29 / 29.3.
   const double pct = 29.0 / peak;
-  EXPECT_NEAR(OneCycle(o, 29, total).lr, 1e-3 + (initial - 1e-3) / 2 * (std::cos(M_PI * pct) + 1), 1e-15);
+  EXPECT_NEAR(OneCycle(o, 29, total).lr, 1e-3 + (initial - 1e-3) / 2 * (std::cos(M_PI * pct) + 1),
+              1e-15);
   // Down phase: step 65 has pct (65 - 29.3) / (100 - 29.3).
   const double pct2 = (65 - peak) / (100 - peak);
-  EXPECT_NEAR(OneCycle(o, 65, total).lr, final_lr + (1e-3 - final_lr) / 2 * (std::cos(M_PI * pct2) + 1), 1e-15);
+  EXPECT_NEAR(OneCycle(o, 65, total).lr,
+              final_lr + (1e-3 - final_lr) / 2 * (std::cos(M_PI * pct2) + 1), 1e-15);
   // The LR rises monotonically to the peak and then falls; beta1 moves the other way.
   for (int64_t s = 1; s < total; ++s) {
     const auto a = OneCycle(o, s - 1, total), b = OneCycle(o, s, total);

@@ -1,6 +1,6 @@
 // The training loop on keypoint-level synthetic pairs: it learns, it resumes exactly, it
 // stops cleanly, and it refuses to continue on a NaN loss.
-#include "train/trainer.h"
+#include "srpose/train/trainer.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>

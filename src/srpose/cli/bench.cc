@@ -19,9 +19,6 @@
 #include <tuple>
 #include <vector>
 
-#include "datasets/pair.h"
-#include "datasets/registry.h"
-#include "eval/baselines.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/cli/common_flags.h"
@@ -32,6 +29,9 @@
 #include "srpose/core/npz.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
+#include "srpose/datasets/pair.h"
+#include "srpose/datasets/registry.h"
+#include "srpose/eval/baselines.h"
 #include "srpose/features/cache.h"
 #include "srpose/features/detector.h"
 #include "srpose/features/registry.h"
@@ -41,8 +41,8 @@
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
 #include "srpose/srpose.h"
-#include "train/feature_source.h"
-#include "train/trainer.h"
+#include "srpose/train/feature_source.h"
+#include "srpose/train/trainer.h"
 
 namespace srpose::cli {
 namespace {

@@ -9,13 +9,13 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "eval/results.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/eval/results.h"
+#include "srpose/train/metrics_log.h"
 #include "srpose/viz/plot.h"
-#include "train/metrics_log.h"
 
 namespace srpose::cli {
 namespace {

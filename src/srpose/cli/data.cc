@@ -7,17 +7,17 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "datasets/export.h"
-#include "datasets/pair.h"
-#include "eval/evaluator.h"
-#include "srpose/cli/common_flags.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/datasets/export.h"
+#include "srpose/datasets/pair.h"
+#include "srpose/eval/evaluator.h"
 #include "srpose/features/detector.h"
+#include "srpose/train/export_features.h"
 #include "srpose/viz/grid.h"
-#include "train/export_features.h"
 
 namespace srpose::cli {
 

@@ -5,13 +5,13 @@
 #include <string>
 #include <vector>
 
-#include "datasets/options.h"
-#include "eval/options.h"
 #include "srpose/core/config.h"
+#include "srpose/datasets/options.h"
+#include "srpose/eval/options.h"
 #include "srpose/features/options.h"
 #include "srpose/model/loss.h"
 #include "srpose/model/options.h"
-#include "train/options.h"
+#include "srpose/train/options.h"
 
 namespace srpose {
 

@@ -8,13 +8,13 @@
 #include <string>
 #include <vector>
 
-#include "eval/pipeline.h"
 #include "srpose/core/precision.h"
+#include "srpose/eval/pipeline.h"
 #include "srpose/features/detector.h"
 #include "srpose/jobs/app_config.h"
-#include "train/distributed.h"
-#include "train/export_features.h"
-#include "train/job.h"
+#include "srpose/train/distributed.h"
+#include "srpose/train/export_features.h"
+#include "srpose/train/job.h"
 
 namespace srpose {
 

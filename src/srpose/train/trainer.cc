@@ -1,0 +1,594 @@
+#include "srpose/train/trainer.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <Eigen/Core>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "srpose/core/file_io.h"
+#include "srpose/core/precision.h"
+#include "srpose/core/progress.h"
+#include "srpose/core/runtime.h"
+#include "srpose/core/torch_compat.h"
+#include "srpose/datasets/sampler.h"
+#include "srpose/geometry/pose_error.h"
+#include "srpose/metrics/statistics.h"
+#include "srpose/model/checkpoint.h"
+#include "srpose/model/srpose_model.h"
+#include "srpose/train/metrics_log.h"
+#include "srpose/train/one_cycle.h"
+#include "srpose/viz/plot.h"
+
+namespace srpose {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Writes a kill -9 interrupted leave "<file>.tmp.<pid>" behind (never read); a run that
+// starts or resumes in the folder clears them.
+void RemoveStaleTemporaries(const std::string& dir) {
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    const std::string name = entry.path().filename().string();
+    const size_t at = name.rfind(".tmp.");
+    if (at == std::string::npos || at + 5 == name.size()) continue;
+    if (name.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;
+    std::error_code ec;
+    fs::remove(entry.path(), ec);
+  }
+}
+
+using NamedParameters = std::vector<std::pair<std::string, torch::Tensor>>;
+
+// AdamW moments per parameter name, so a checkpoint is independent of tensor addresses.
+void SaveOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer, Checkpoint* ck) {
+  auto& state = optimizer.state();
+  for (const auto& [name, param] : params) {
+    auto it = state.find(OptimizerStateKey(param));
+    if (it == state.end()) continue;
+    const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
+    ck->train_tensors["adamw." + name + ".exp_avg"] = s.exp_avg();
+    ck->train_tensors["adamw." + name + ".exp_avg_sq"] = s.exp_avg_sq();
+    ck->train_values["adamw." + name + ".step"] = s.step();
+  }
+}
+
+void LoadOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer,
+                   const Checkpoint& ck, const std::string& what) {
+  auto& state = optimizer.state();
+  for (const auto& [name, param] : params) {
+    const std::string key = "adamw." + name;
+    auto avg = ck.train_tensors.find(key + ".exp_avg");
+    if (avg == ck.train_tensors.end()) continue;  // never stepped
+    auto sq = ck.train_tensors.find(key + ".exp_avg_sq");
+    auto step = ck.train_values.find(key + ".step");
+    SRPOSE_CHECK(sq != ck.train_tensors.end() && step != ck.train_values.end(), what,
+                 ": incomplete optimizer state for ", name);
+    SRPOSE_CHECK(avg->second.sizes() == param.sizes(), what, ": optimizer state of ", name,
+                 " has the wrong shape");
+    auto s = std::make_unique<torch::optim::AdamWParamState>();
+    s->step(step->second);
+    s->exp_avg(avg->second.to(param.device()).clone());
+    s->exp_avg_sq(sq->second.to(param.device()).clone());
+    state[OptimizerStateKey(param)] = std::move(s);
+  }
+}
+
+// On CUDA through pinned host memory, so the copies are asynchronous: on the prefetching
+// thread they overlap the running step.
+PairBatch ToDevice(PairBatch batch, const torch::Device& device) {
+  auto move = [&](torch::Tensor& t) {
+    if (!t.defined() || t.device() == device) return;
+    t = device.is_cuda() ? t.pin_memory().to(device, /*non_blocking=*/true) : t.to(device);
+  };
+  PoseInput& in = batch.input;
+  for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1,
+                  &in.intrinsics0, &in.intrinsics1, &in.mask0, &in.mask1, &in.image_size0,
+                  &in.image_size1, &in.bbox0, &batch.rotation, &batch.translation}) {
+    move(*t);
+  }
+  return batch;
+}
+
+Eigen::Matrix3d ToEigen3(const torch::Tensor& t) {
+  const auto c = t.to(torch::kCPU, torch::kFloat64).contiguous();
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m(i, j) = c[i][j].item<double>();
+  return m;
+}
+
+Eigen::Vector3d ToEigenVec(const torch::Tensor& t) {
+  const auto c = t.to(torch::kCPU, torch::kFloat64).contiguous();
+  return Eigen::Vector3d(c[0].item<double>(), c[1].item<double>(), c[2].item<double>());
+}
+
+struct Accumulator {
+  double loss = 0, err_rot = 0, err_t_deg = 0, err_t_m = 0;
+  std::vector<double> terms = std::vector<double>(LossTermNames().size(), 0.0);  // sums
+  int64_t steps = 0, pairs = 0;
+  std::chrono::steady_clock::time_point since = std::chrono::steady_clock::now();
+
+  void Add(const LossTerms& step, int64_t batch) {
+    loss += step.total.item<double>();
+    for (size_t i = 0; i < terms.size(); ++i) terms[i] += step.terms[i].item<double>();
+    err_rot += step.err_rotation.mean().item<double>() * 180.0 / M_PI;
+    err_t_deg += step.err_t_angle.mean().item<double>() * 180.0 / M_PI;
+    err_t_m += step.err_translation.mean().item<double>();
+    ++steps;
+    pairs += batch;
+  }
+};
+
+std::string Fmt(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+class Run {
+ public:
+  explicit Run(const TrainSetup& setup)
+      : s_(setup),
+        device_(setup.trainer.device),
+        precision_(ParsePrecision(setup.trainer.precision, "trainer.precision")),
+        model_(nullptr),
+        sampler_(setup.train->Subsets(),
+                 setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
+                                                  : setup.train->SamplesPerSubset(),
+                 static_cast<uint64_t>(setup.trainer.seed), setup.trainer.shuffle),
+        loader_(LoaderThreads(setup.trainer.workers)) {
+    CheckPrecision(precision_, device_, "trainer.precision");
+    prefetch_ = setup.trainer.prefetch;
+    world_ = s_.distributed ? s_.distributed->world_size() : 1;
+    rank_ = s_.distributed ? s_.distributed->rank() : 0;
+    const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
+    const auto pairs = static_cast<int64_t>(sampler_.EpochLength());
+    // Shuffled epochs drop the remainder (batches wrap round the shard); in-order epochs
+    // keep a short last batch, as the released DataLoader (drop_last false) does.
+    steps_per_epoch_ = s_.trainer.shuffle ? std::max<int64_t>(1, pairs / global_batch)
+                                          : (pairs + global_batch - 1) / global_batch;
+    SRPOSE_CHECK(
+        s_.trainer.shuffle || pairs / world_ > (steps_per_epoch_ - 1) * s_.trainer.batch_size,
+        "trainer.shuffle false: ", pairs, " pairs in batches of ", s_.trainer.batch_size, " x ",
+        world_, " processes leave a process no pair in the last batch");
+    total_steps_ = steps_per_epoch_ * s_.trainer.epochs;
+  }
+
+  TrainResult Go() {
+    const ScopedMatmulPrecision matmul_precision(precision_, device_);
+    Setup();
+    TrainResult result;
+    ProgressBar bar("train", total_steps_, "steps", s_.progress && IsMain());
+    bar.Update(step_);
+    Accumulator acc;
+    while (step_ < total_steps_) {
+      const int64_t epoch = step_ / steps_per_epoch_;
+      s_.train->StartEpoch(static_cast<uint64_t>(s_.trainer.seed), epoch);
+      const auto shard =
+          std::make_shared<const std::vector<size_t>>(sampler_.Shard(epoch, rank_, world_));
+      for (int64_t in_epoch = step_ % steps_per_epoch_; in_epoch < steps_per_epoch_; ++in_epoch) {
+        TrainStep(shard, in_epoch, &acc);
+        bar.Update(1, "epoch " + std::to_string(epoch) + " loss " + Fmt(last_loss_) + " | " +
+                          Fmt(acc.pairs / std::max(1e-9, Seconds(acc.since))) + " pairs/s");
+        if (step_ % s_.trainer.log_every == 0 || step_ == total_steps_) LogTrain(epoch, &acc);
+        if (StopRequested()) {
+          LogTrain(epoch, &acc);
+          SaveLast();
+          result.interrupted = true;
+          return Finish(result);
+        }
+      }
+      EndEpoch(epoch);
+    }
+    return Finish(result);
+  }
+
+ private:
+  bool IsMain() const { return rank_ == 0; }
+  static double Seconds(std::chrono::steady_clock::time_point since) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+  }
+  // A signal reaches one rank (or some) first: all ranks agree after each step, so they
+  // save and stop at the same one.
+  bool StopRequested() {
+    if (s_.trainer.max_steps > 0 && step_ >= s_.trainer.max_steps) return true;
+    const bool local = s_.stop && s_.stop->load();
+    return s_.distributed ? s_.distributed->AnyRank(local) : local;
+  }
+
+  void Setup() {
+    torch::manual_seed(static_cast<uint64_t>(s_.trainer.seed));
+    model_ = SRPose(s_.model, s_.train->descriptor_dim());
+    model_->set_recompute_layers(s_.trainer.recompute_layers);
+    if (!s_.init.empty() && s_.resume.empty()) {
+      const Checkpoint init = LoadCheckpoint(s_.init);
+      LoadStateDict(*model_, init.model_state, s_.init);
+      spdlog::info("fine-tuning from {}", s_.init);
+    }
+    model_->to(device_);
+    model_->train();
+    MakeOptimizer();
+    if (!s_.resume.empty()) Resume();
+    if (s_.distributed) {
+      torch::NoGradGuard no_grad;
+      s_.distributed->Broadcast(Parameters());
+    }
+    if (IsMain()) {
+      EnsureWritableDir(s_.out_dir);
+      RemoveStaleTemporaries(s_.out_dir);
+      WriteFileAtomic(s_.out_dir + "/config.yaml", s_.config_yaml);
+      WriteCsv();
+    }
+    spdlog::info(
+        "training: {} pairs per epoch, {} steps per epoch x {} epochs, batch {} x {} process(es), "
+        "{} parameters, {} on {}, {} loading threads{}",
+        sampler_.EpochLength(), steps_per_epoch_, s_.trainer.epochs, s_.trainer.batch_size, world_,
+        NumParameters(), PrecisionName(precision_), device_.str(), loader_.size(),
+        prefetch_ ? " (next batch prefetched)" : "");
+    if (precision_ == Precision::kTf32 && device_.is_cpu())
+      spdlog::info("trainer.precision tf32 is fp32 on the CPU (TF32 is a CUDA tensor-core format)");
+  }
+
+  int64_t NumParameters() {
+    int64_t n = 0;
+    for (const auto& p : Parameters()) n += p.numel();
+    return n;
+  }
+
+  // The model's parameters, then the detector's trainable ones as "extractor.<name>".
+  NamedParameters NamedTrainables() const {
+    NamedParameters out;
+    for (const auto& item : model_->named_parameters()) out.emplace_back(item.key(), item.value());
+    if (s_.detector) {
+      for (const auto& [name, p] : s_.detector->TrainableParameters()) {
+        out.emplace_back("extractor." + name, p);
+      }
+    }
+    return out;
+  }
+
+  std::vector<torch::Tensor> Parameters() const {
+    std::vector<torch::Tensor> out;
+    for (const auto& item : NamedTrainables()) out.push_back(item.second);
+    return out;
+  }
+
+  // Group 0: the model; group 1 (when the detector trains): its weights at a scaled LR.
+  void MakeOptimizer() {
+    torch::optim::AdamWOptions options(s_.trainer.lr);
+    options.betas({s_.trainer.max_momentum, s_.trainer.beta2})
+        .eps(s_.trainer.eps)
+        .weight_decay(s_.trainer.weight_decay);
+    std::vector<torch::optim::OptimizerParamGroup> groups;
+    groups.emplace_back(model_->parameters(),
+                        std::make_unique<torch::optim::AdamWOptions>(options));
+    std::vector<torch::Tensor> detector;
+    if (s_.detector) {
+      for (const auto& item : s_.detector->TrainableParameters()) detector.push_back(item.second);
+    }
+    if (!detector.empty()) {
+      auto scaled = std::make_unique<torch::optim::AdamWOptions>(options);
+      scaled->lr(s_.trainer.lr * s_.trainer.detector_lr_scale);
+      groups.emplace_back(detector, std::move(scaled));
+    }
+    optimizer_ = std::make_unique<torch::optim::AdamW>(std::move(groups), options);
+  }
+
+  void SetSchedule(const OneCycleValues& schedule) {
+    auto& groups = optimizer_->param_groups();
+    for (size_t g = 0; g < groups.size(); ++g) {
+      auto& options = static_cast<torch::optim::AdamWOptions&>(groups[g].options());
+      options.lr(g == 0 ? schedule.lr : schedule.lr * s_.trainer.detector_lr_scale);
+      options.betas({schedule.beta1, s_.trainer.beta2});
+    }
+  }
+
+  void Resume() {
+    const std::shared_ptr<const Checkpoint> read =
+        s_.resumed ? s_.resumed : std::make_shared<const Checkpoint>(LoadCheckpoint(s_.resume));
+    const Checkpoint& ck = *read;
+    LoadStateDict(*model_, ck.model_state, s_.resume);
+    if (s_.detector && !ck.extractor_state.empty()) s_.detector->LoadWeights(ck.extractor_state);
+    LoadOptimizer(NamedTrainables(), *optimizer_, ck, s_.resume);
+    auto step = ck.train_values.find("step");
+    SRPOSE_CHECK(step != ck.train_values.end(), s_.resume, ": not a training checkpoint (no step)");
+    step_ = step->second;
+    auto best = ck.train_strings.find("best_val_auc20");
+    if (best != ck.train_strings.end()) best_auc20_ = std::stod(best->second);
+    auto rows = ck.train_strings.find("metrics_csv");
+    if (rows != ck.train_strings.end()) metrics_ = MetricsLog::FromCsv(rows->second, s_.resume);
+    spdlog::info("resumed {} at step {}", s_.resume, step_);
+  }
+
+  using Shard = std::shared_ptr<const std::vector<size_t>>;
+
+  // A batch as its loading half leaves it: collated and on the device, or (a detector the
+  // step trains) the call that finishes it.
+  struct LoadedBatch {
+    PairBatch batch;
+    std::function<std::vector<PairFeatures>()> finish;
+  };
+
+  // The loading half of batch `in_epoch` of the epoch's shard (FeatureSource::Prepare).
+  LoadedBatch LoadBatch(const std::vector<size_t>& shard, int64_t in_epoch) {
+    std::vector<size_t> indices;
+    const int64_t B = s_.trainer.batch_size;
+    for (int64_t k = 0; k < B; ++k) {
+      const auto at = static_cast<size_t>(in_epoch * B + k);
+      if (!s_.trainer.shuffle && at >= shard.size()) break;  // the epoch's short last batch
+      indices.push_back(shard[at % shard.size()]);
+    }
+    FeatureSource::Prepared prepared = s_.train->Prepare(indices, &loader_, device_.is_cuda());
+    if (prepared.finish) return {PairBatch{}, std::move(prepared.finish)};
+    return {ToDevice(Collate(std::move(prepared.features)), device_), {}};
+  }
+
+  // Step `in_epoch`'s batch (loaded during the previous step when it could be), and the
+  // loading half of the next one of the epoch started on a background thread. Sources give
+  // the same features for an index on any thread, and the half that runs ahead never reads
+  // trained weights, so the batches are those of loading in line.
+  PairBatch NextBatch(const Shard& shard, int64_t in_epoch) {
+    LoadedBatch loaded = pending_.valid() && pending_step_ == in_epoch
+                             ? pending_.get()
+                             : LoadBatch(*shard, in_epoch);
+    if (prefetch_ && in_epoch + 1 < steps_per_epoch_) {
+      pending_step_ = in_epoch + 1;
+      pending_ = std::async(std::launch::async,
+                            [this, shard, in_epoch] { return LoadBatch(*shard, in_epoch + 1); });
+    }
+    if (!loaded.finish) return std::move(loaded.batch);
+    return ToDevice(Collate(loaded.finish()), device_);
+  }
+
+  PoseOutput Forward(const PoseInput& input) {
+    const ScopedAutocast autocast(AutocastState::For(precision_, device_.type()));
+    return model_->forward(input);
+  }
+
+  void TrainStep(const Shard& shard, int64_t in_epoch, Accumulator* acc) {
+    const OneCycleValues schedule = ScheduledOneCycle(s_.trainer, step_, steps_per_epoch_);
+    SetSchedule(schedule);
+    optimizer_->zero_grad();
+    // With a trainable detector this runs SuperPoint, so it comes after zero_grad.
+    const PairBatch batch = NextBatch(shard, in_epoch);
+    const PoseOutput out = Forward(batch.input);
+    const LossTerms terms =
+        PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
+    last_loss_ = terms.total.item<double>();
+    if (!std::isfinite(last_loss_)) {
+      throw DivergedError("training diverged: the loss is " + Fmt(last_loss_) + " at step " +
+                          std::to_string(step_) + "; the last good checkpoint is " + s_.out_dir +
+                          "/last.ckpt (lower trainer.lr or set trainer.grad_clip)");
+    }
+    terms.total.backward();
+    if (s_.distributed) {
+      std::vector<torch::Tensor> grads;
+      for (const auto& p : Parameters()) {
+        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+        grads.push_back(p.grad());
+      }
+      s_.distributed->AllReduceMean(grads);
+    }
+    if (s_.trainer.grad_clip > 0)
+      torch::nn::utils::clip_grad_norm_(Parameters(), s_.trainer.grad_clip);
+    optimizer_->step();
+    ++step_;
+    lr_ = schedule.lr;
+    acc->Add(terms, batch.rotation.size(0) * world_);
+  }
+
+  void LogTrain(int64_t epoch, Accumulator* acc) {
+    if (acc->steps == 0) return;
+    const double n = static_cast<double>(acc->steps);
+    MetricsRow row;
+    row.epoch = epoch, row.step = step_, row.lr = lr_, row.loss = acc->loss / n;
+    for (double sum : acc->terms) row.loss_terms.push_back(sum / n);
+    row.err_rot_deg = acc->err_rot / n;
+    row.err_t_deg = acc->err_t_deg / n;
+    row.err_t_m = acc->err_t_m / n;
+    row.pairs_per_s = acc->pairs / std::max(1e-9, Seconds(acc->since));
+    metrics_.Add(row);
+    *acc = Accumulator{};
+    if (IsMain()) WriteCsv();
+  }
+
+  ValidationResult Validate() {
+    ValidationResult r;
+    if (!s_.val) return r;
+    torch::NoGradGuard no_grad;
+    model_->eval();
+    const size_t n = s_.trainer.val_pairs > 0
+                         ? std::min<size_t>(s_.trainer.val_pairs, s_.val->Size())
+                         : s_.val->Size();
+    std::vector<double> pose, rot, t_deg, t_m;
+    double loss = 0;
+    int batches = 0;
+    for (size_t begin = 0; begin < n; begin += s_.trainer.batch_size) {
+      std::vector<size_t> indices;
+      for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i)
+        indices.push_back(i);
+      const PairBatch batch = ToDevice(Collate(s_.val->GetBatch(indices, &loader_)), device_);
+      const PoseOutput out = Forward(batch.input);
+      loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss)
+                  .total.item<double>();
+      ++batches;
+      for (size_t b = 0; b < indices.size(); ++b) {
+        const auto e =
+            geometry::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
+                                 ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
+        pose.push_back(e.pose_deg());
+        rot.push_back(e.rot_deg);
+        t_deg.push_back(e.t_deg);
+        t_m.push_back(geometry::TranslationDistance(ToEigenVec(out.translation[b]),
+                                                    ToEigenVec(batch.translation[b])));
+      }
+    }
+    model_->train();
+    r.pairs = n;
+    r.loss = loss / std::max(1, batches);
+    const auto aucs = metrics::PoseAucs(pose, {5, 10, 20});
+    r.auc5 = aucs[0];
+    r.auc10 = aucs[1];
+    r.auc20 = aucs[2];
+    r.median_rot_deg = metrics::LowerMedian(rot);
+    r.median_t_deg = metrics::LowerMedian(t_deg);
+    r.median_t_m = metrics::LowerMedian(t_m);
+    return r;
+  }
+
+  void EndEpoch(int64_t epoch) {
+    if (IsMain() && s_.val) {
+      const ValidationResult v = Validate();
+      MetricsRow row;
+      row.phase = "val", row.epoch = epoch, row.step = step_, row.lr = lr_, row.loss = v.loss;
+      row.val_auc5 = 100 * v.auc5, row.val_auc10 = 100 * v.auc10, row.val_auc20 = 100 * v.auc20;
+      row.val_median_rot_deg = v.median_rot_deg;
+      row.val_median_t_deg = v.median_t_deg;
+      row.val_median_t_m = v.median_t_m;
+      metrics_.Add(row);
+      spdlog::info(
+          "epoch {} val: loss {:.4f}, AUC@5/10/20 {:.2f}/{:.2f}/{:.2f}, median rot {:.2f} deg, t "
+          "{:.2f} deg, {:.3f} m",
+          epoch, v.loss, 100 * v.auc5, 100 * v.auc10, 100 * v.auc20, v.median_rot_deg,
+          v.median_t_deg, v.median_t_m);
+      if (v.auc20 > best_auc20_) {
+        best_auc20_ = v.auc20;
+        SaveCheckpointTo(s_.out_dir + "/best.ckpt");
+      }
+    }
+    if (IsMain()) {
+      WriteCsv();
+      SaveLast();
+      if (s_.trainer.checkpoint_every > 0 && (epoch + 1) % s_.trainer.checkpoint_every == 0) {
+        char name[64];
+        std::snprintf(name, sizeof(name), "/epoch_%04lld.ckpt", static_cast<long long>(epoch + 1));
+        SaveCheckpointTo(s_.out_dir + name);
+      }
+    }
+    if (s_.distributed) s_.distributed->Barrier();
+  }
+
+  void SaveLast() {
+    if (IsMain()) SaveCheckpointTo(s_.out_dir + "/last.ckpt");
+  }
+
+  void SaveCheckpointTo(const std::string& path) {
+    Checkpoint ck;
+    ck.model = model_->options();
+    ck.features = s_.features;
+    ck.num_keypoints = s_.num_keypoints;
+    for (const auto& [k, v] : StateDict(*model_)) ck.model_state[k] = v.detach().to(torch::kCPU);
+    ck.config = s_.config_yaml;
+    ck.detector = s_.detector_yaml;
+    ck.extractor_state = s_.detector ? s_.detector->Weights() : s_.extractor;
+    if (s_.detector) ck.extractor_trainable = s_.detector->options().trainable;
+    SaveOptimizer(NamedTrainables(), *optimizer_, &ck);
+    ck.train_values["step"] = step_;
+    ck.train_values["steps_per_epoch"] = steps_per_epoch_;
+    ck.train_strings["best_val_auc20"] = Fmt(best_auc20_);
+    ck.train_strings["metrics_csv"] = metrics_.Csv();
+    SaveCheckpoint(ck, path);
+    last_checkpoint_ = path;
+  }
+
+  void WriteCsv() { WriteFileAtomic(s_.out_dir + "/metrics.csv", metrics_.Csv()); }
+
+  // Data parallelism must keep every rank's parameters equal; checked once at the end.
+  void CheckRanksAgree() {
+    if (!s_.distributed) return;
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> flat;
+    for (const auto& p : Parameters()) flat.push_back(p.detach().reshape(-1));
+    const auto mine = torch::cat(flat);
+    auto reference = mine.clone();
+    s_.distributed->Broadcast({reference});
+    const double diff = (mine - reference).abs().max().item<double>();
+    spdlog::info("rank {}: max parameter difference to rank 0: {:.3g}", rank_, diff);
+    SRPOSE_CHECK(diff <= 1e-5, "rank ", rank_, " diverged from rank 0 (max difference ", diff, ")");
+  }
+
+  TrainResult Finish(TrainResult result) {
+    CheckRanksAgree();
+    result.steps = step_;
+    result.best_val_auc20 = best_auc20_;
+    result.last_checkpoint = s_.out_dir + "/last.ckpt";
+    if (IsMain()) result.curves_png = WriteCurves();
+    return result;
+  }
+
+  std::string WriteCurves();
+
+  TrainSetup s_;
+  torch::Device device_;
+  Precision precision_;
+  bool prefetch_ = false;
+  SRPose model_;
+  std::unique_ptr<torch::optim::AdamW> optimizer_;
+  EpochSampler sampler_;
+  int world_ = 1, rank_ = 0;
+  int64_t steps_per_epoch_ = 1, total_steps_ = 1, step_ = 0;
+  double lr_ = 0, last_loss_ = 0, best_auc20_ = -1;
+  MetricsLog metrics_;
+  WorkerPool loader_;                 // fetches the pairs of a batch (trainer.workers)
+  std::future<LoadedBatch> pending_;  // the next batch, loading (joined before what it uses)
+  int64_t pending_step_ = -1;
+  std::string last_checkpoint_;
+};
+
+std::string Run::WriteCurves() {
+  viz::Series loss{"train loss", {}, {}}, val_loss{"val loss", {}, {}},
+      auc{"val AUC@20 (%)", {}, {}}, lr{"learning rate", {}, {}},
+      rot{"train rot err (deg)", {}, {}}, vrot{"val median rot err (deg)", {}, {}};
+  const auto add = [](viz::Series* series, double x, double y) {
+    series->xs.push_back(x), series->ys.push_back(y);
+  };
+  for (const MetricsRow& r : metrics_.rows()) {
+    const double step = static_cast<double>(r.step);
+    if (r.phase == "train") {
+      add(&loss, step, r.loss), add(&lr, step, r.lr), add(&rot, step, r.err_rot_deg);
+    } else {
+      add(&val_loss, step, r.loss), add(&auc, step, r.val_auc20);
+      add(&vrot, step, r.val_median_rot_deg);
+    }
+  }
+  viz::LinePlot p1{"loss", "step", "loss", {loss, val_loss}};
+  viz::LinePlot p2{"rotation error", "step", "degrees", {rot, vrot}};
+  viz::LinePlot p3{"validation AUC@20", "step", "percent", {auc}};
+  viz::LinePlot p4{"1cycle learning rate", "step", "lr", {lr}};
+  p3.markers = true;
+  cv::Mat top, bottom, all;
+  cv::hconcat(viz::RenderLinePlot(p1), viz::RenderLinePlot(p2), top);
+  cv::hconcat(viz::RenderLinePlot(p3), viz::RenderLinePlot(p4), bottom);
+  cv::vconcat(top, bottom, all);
+  std::vector<uchar> png;
+  cv::imencode(".png", all, png);
+  const std::string path = s_.out_dir + "/curves.png";
+  WriteFileAtomic(path, std::string(png.begin(), png.end()));
+  return path;
+}
+
+}  // namespace
+
+int LoaderThreads(int workers) {
+  if (workers > 0) return workers;
+  const char* local = std::getenv("LOCAL_WORLD_SIZE");
+  const int processes = local ? std::max(1, std::atoi(local)) : 1;
+  return DefaultThreads(processes);
+}
+
+TrainResult Train(const TrainSetup& setup) {
+  SRPOSE_CHECK(setup.train && setup.train->Size() > 0, "training: the train split is empty");
+  SRPOSE_CHECK(!setup.out_dir.empty(), "training: no output folder (--out)");
+  setup.trainer.Check();
+  Run run(setup);
+  return run.Go();
+}
+
+}  // namespace srpose
