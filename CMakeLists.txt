@@ -57,7 +57,7 @@ find_package(Threads REQUIRED)
 include(cmake/SrposeTargets.cmake)
 
 # The layers bottom-up: each links only layers listed before it (tests/scripts/layers_test.py).
-foreach(layer core geometry features datasets model metrics viz api train eval jobs cli)
+foreach(layer core geometry features datasets model metrics viz api train eval bench jobs cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/srpose/${layer}/CMakeLists.txt)
     add_subdirectory(src/srpose/${layer})
   endif()

@@ -15,7 +15,7 @@ target_compile_definitions(srpose_testing PRIVATE
   SRPOSE_DEFAULT_BUILD_DIR="${CMAKE_BINARY_DIR}"
   SRPOSE_DEFAULT_SOURCE_DIR="${SRPOSE_ROOT}")
 
-foreach(dir core geometry features datasets model metrics viz api train eval jobs cli fuzz)
+foreach(dir core geometry features datasets model metrics viz api train eval bench jobs cli fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
@@ -47,9 +47,12 @@ add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/layers_test.py)
 add_test(NAME Scripts.DocsRecipesNameRealFiles
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/docs_test.py)
+add_test(NAME Scripts.FunctionsAreShort
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/function_length_test.py)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
   Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
-  Scripts.LayersIncludeOnlyWhatTheyLink Scripts.DocsRecipesNameRealFiles PROPERTIES TIMEOUT 120)
+  Scripts.LayersIncludeOnlyWhatTheyLink Scripts.DocsRecipesNameRealFiles Scripts.FunctionsAreShort
+  PROPERTIES TIMEOUT 120)
 # Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
 add_test(NAME Scripts.SafePickle
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)

@@ -3,7 +3,7 @@ find_package(nlohmann_json REQUIRED)
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 list(FILTER cli_sources EXCLUDE REGEX "/main\\.cc$")
 srpose_library(srpose_cli SOURCES ${cli_sources}
-  DEPS srpose_model srpose_features srpose_api srpose_viz srpose_datasets srpose_train srpose_eval srpose_jobs nlohmann_json::nlohmann_json)
+  DEPS srpose_model srpose_features srpose_api srpose_viz srpose_datasets srpose_train srpose_eval srpose_bench srpose_jobs nlohmann_json::nlohmann_json)
 
 add_executable(srpose main.cc)
 target_link_libraries(srpose PRIVATE srpose_cli)

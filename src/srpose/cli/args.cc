@@ -1,6 +1,7 @@
 #include "srpose/cli/args.h"
 
 #include "srpose/core/error.h"
+#include "srpose/core/flag_parse.h"
 
 namespace srpose::cli {
 
@@ -65,15 +66,7 @@ std::string Args::Require(const std::string& name) const {
 }
 
 int Args::GetInt(const std::string& name, int fallback) const {
-  if (!Has(name)) return fallback;
-  const std::string v = Get(name);
-  try {
-    size_t used = 0;
-    const int n = std::stoi(v, &used);
-    if (used == v.size()) return n;
-  } catch (const std::exception&) {
-  }
-  throw UsageError("--" + name + " " + v + ": expected an integer");
+  return Has(name) ? ParseFlagInt(name, Get(name)) : fallback;
 }
 
 std::vector<std::string> Args::All(const std::string& name) const {

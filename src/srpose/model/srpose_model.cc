@@ -361,6 +361,21 @@ WorkerPool* SRPoseImpl::FusedPool() {
   return pool_.get();
 }
 
+namespace {
+
+// S = (cos + 1) / 2 of every descriptor pair, [B, M, N]. Clamped norms: batch padding and
+// the object prompt's zeroed keypoint have zero descriptors, which must give S = 1/2
+// (masked anyway), not NaN. Always float32 (bf16 would quantise cosines near 1, where
+// matches are told apart).
+torch::Tensor DescriptorPrior(const torch::Tensor& desc0, const torch::Tensor& desc1) {
+  const ScopedAutocast fp32(AutocastState{});
+  const auto n0 = desc0 / desc0.norm(2, -1, true).clamp_min(1e-12);
+  const auto n1 = desc1 / desc1.norm(2, -1, true).clamp_min(1e-12);
+  return (torch::matmul(n0, n1.transpose(1, 2)) + 1.0) / 2.0;
+}
+
+}  // namespace
+
 PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   CheckPoseInput(in, descriptor_dim_, options_.object_task(), !options_.intrinsic_calibration);
   auto kpts0 = in.keypoints0, desc0 = in.descriptors0;
@@ -370,15 +385,7 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   const int64_t B = kpts0.size(0), M = kpts0.size(1);
 
   torch::Tensor prior;  // S = (cos + 1) / 2 from the raw descriptors
-  if (options_.guidance || options_.object_task()) {
-    // Clamped norms: batch padding and the object prompt's zeroed keypoint have zero
-    // descriptors, which must give S = 1/2 (masked anyway), not NaN.
-    // Always float32 (bf16 would quantise cosines near 1, where matches are told apart).
-    const ScopedAutocast fp32(AutocastState{});
-    const auto n0 = desc0 / desc0.norm(2, -1, true).clamp_min(1e-12);
-    const auto n1 = desc1 / desc1.norm(2, -1, true).clamp_min(1e-12);
-    prior = (torch::matmul(n0, n1.transpose(1, 2)) + 1.0) / 2.0;
-  }
+  if (options_.guidance || options_.object_task()) prior = DescriptorPrior(desc0, desc1);
 
   PoseOutput out;
   out.index0 = torch::arange(M, torch::TensorOptions().dtype(torch::kLong).device(kpts0.device()))

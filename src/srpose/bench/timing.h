@@ -1,4 +1,4 @@
-// Benchmarks of the model layer (`srpose bench`, docs/PERFORMANCE.md): a timing loop with a
+// The timing under every `srpose bench` kind (docs/PERFORMANCE.md): a timing loop with a
 // peak-memory probe, random model inputs, and the regressor / sgemm / train-step drivers.
 #pragma once
 

@@ -1,4 +1,4 @@
-#include "srpose/model/bench.h"
+#include "srpose/bench/timing.h"
 
 #include <time.h>
 #include <torch/cuda.h>

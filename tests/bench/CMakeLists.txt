@@ -1,0 +1,1 @@
+srpose_tests(DEPS srpose_bench)
