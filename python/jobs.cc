@@ -10,6 +10,7 @@
 
 #include "bindings.h"
 #include "convert.h"
+#include "srpose/api/public_types.h"
 #include "srpose/core/build_info.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
@@ -91,18 +92,18 @@ TrainRun Train(const py::handle& config, const py::handle& set, const py::handle
   request.distributed.Check();
   request.progress = progress;
   request.stop = &g_interrupted;
-  const TrainJob job = PrepareTrainJob(request);
+  TrainJob job = PrepareTrainJob(request);
   SetThreads(threads > 0 ? threads : DefaultThreads(job.distributed.world_size));
   InterruptStopsTraining interrupt;
   TrainRun run{{}, job.out_dir};
   {
     py::gil_scoped_release released;
-    run.result = RunTrainJob(job);
+    run.result = RunTrainJob(std::move(job));  // the job's checkpoint goes with it
   }
   if (g_interrupted) {
     PyErr_SetString(PyExc_KeyboardInterrupt,
                     ("training stopped after " + std::to_string(run.result.steps) +
-                     " steps; continue with srpose.train(resume=\"" + job.out_dir + "\")")
+                     " steps; continue with srpose.train(resume=\"" + run.out_dir + "\")")
                         .c_str());
     throw py::error_already_set();
   }
@@ -220,8 +221,9 @@ py::array DrawEpipolar(const py::handle& image0, const py::handle& image1, const
   viz::EpipolarScene scene;
   scene.image0 = ImageArg(Plain(image0), "image0");
   scene.image1 = ImageArg(Plain(image1), "image1");
-  scene.K0 = IntrinsicsArg(Plain(K0), "K0"), scene.K1 = IntrinsicsArg(Plain(K1), "K1");
-  scene.R_0to1 = pose.R_0to1, scene.t_0to1 = pose.t_0to1;
+  scene.K0 = ToEigen(IntrinsicsArg(Plain(K0), "K0"));
+  scene.K1 = ToEigen(IntrinsicsArg(Plain(K1), "K1"));
+  scene.T_0to1 = PoseOf(pose);
   scene.keypoints0 = pose.keypoints0, scene.keypoints1 = pose.keypoints1;
   if (const auto box = BoxArg(Plain(bbox0))) {
     scene.box0 = cv::Vec4d(box->x0, box->y0, box->x1, box->y1);

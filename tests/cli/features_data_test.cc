@@ -95,8 +95,8 @@ TEST(FeaturesData, ExportTrainsAndEvaluatesLikeTheDatasetItself) {
     EXPECT_EQ(got[i].keypoints0, want[i].keypoints0);
     EXPECT_EQ(got[i].matches, want[i].matches);
     EXPECT_EQ(got[i].inliers, want[i].inliers);
-    EXPECT_EQ(got[i].R_gt, want[i].R_gt);
-    EXPECT_TRUE(got[i].R.isApprox(want[i].R, 1e-12) || got[i].failed);
+    EXPECT_EQ(got[i].gt.R, want[i].gt.R);
+    EXPECT_TRUE(got[i].pose.R.isApprox(want[i].pose.R, 1e-12) || got[i].failed);
     EXPECT_DOUBLE_EQ(got[i].err_rot_deg, want[i].err_rot_deg);
     EXPECT_DOUBLE_EQ(got[i].err_t_deg, want[i].err_t_deg);
   }

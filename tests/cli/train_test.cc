@@ -173,12 +173,12 @@ InferPair WritePair(const std::string& dir) {
     s << K(0, 0) << "," << K(1, 1) << "," << K(0, 2) << "," << K(1, 2);
     return s.str();
   };
-  p.K0 = flag(sample.view0.K);
-  p.K1 = flag(sample.view1.K);
-  p.K0m =
-      MakeK(sample.view0.K(0, 0), sample.view0.K(1, 1), sample.view0.K(0, 2), sample.view0.K(1, 2));
-  p.K1m =
-      MakeK(sample.view1.K(0, 0), sample.view1.K(1, 1), sample.view1.K(0, 2), sample.view1.K(1, 2));
+  p.K0 = flag(sample.view0.camera.K);
+  p.K1 = flag(sample.view1.camera.K);
+  p.K0m = MakeK(sample.view0.camera.K(0, 0), sample.view0.camera.K(1, 1),
+                sample.view0.camera.K(0, 2), sample.view0.camera.K(1, 2));
+  p.K1m = MakeK(sample.view1.camera.K(0, 0), sample.view1.camera.K(1, 1),
+                sample.view1.camera.K(0, 2), sample.view1.camera.K(1, 2));
   return p;
 }
 

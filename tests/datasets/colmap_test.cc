@@ -137,13 +137,13 @@ TEST_F(ColmapFixture, TextAndBinaryModelsGiveTheSamePairs) {
     const PairSample a = dataset->Get(0), b = dataset->Get(1);
     ExpectPair(a, 1, 2);
     ExpectPair(b, 2, 3);
-    EXPECT_EQ(a.view0.width, 640);
-    EXPECT_EQ(a.view1.height, 600);
-    EXPECT_DOUBLE_EQ(a.view1.K(0, 0), 600);
-    EXPECT_DOUBLE_EQ(a.view1.K(1, 1), 610);
-    EXPECT_DOUBLE_EQ(b.view1.K(0, 0), 700);  // SIMPLE_RADIAL: fx = fy = f
-    EXPECT_DOUBLE_EQ(b.view1.K(1, 1), 700);
-    EXPECT_DOUBLE_EQ(b.view1.K(1, 2), 384);
+    EXPECT_EQ(a.view0.camera.width, 640);
+    EXPECT_EQ(a.view1.camera.height, 600);
+    EXPECT_DOUBLE_EQ(a.view1.camera.K(0, 0), 600);
+    EXPECT_DOUBLE_EQ(a.view1.camera.K(1, 1), 610);
+    EXPECT_DOUBLE_EQ(b.view1.camera.K(0, 0), 700);  // SIMPLE_RADIAL: fx = fy = f
+    EXPECT_DOUBLE_EQ(b.view1.camera.K(1, 1), 700);
+    EXPECT_DOUBLE_EQ(b.view1.camera.K(1, 2), 384);
   }
 }
 

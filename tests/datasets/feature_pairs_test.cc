@@ -22,9 +22,9 @@ PairFeatures RandomPair(std::mt19937_64* rng, int n0, int n1, int dim, bool box)
   f.descriptors0 = torch::nn::functional::normalize(
       torch::randn({n0, dim}), torch::nn::functional::NormalizeFuncOptions().dim(1));
   f.descriptors1 = torch::randn({n1, dim});
-  f.K0 = geometry::MakeK(500.25, 510.5, 160.125, 120.0);
-  f.K1 = geometry::MakeK(450.0, 455.0, 150.0, 118.5);
-  f.width0 = 320, f.height0 = 240, f.width1 = 300, f.height1 = 236;
+  f.camera0.K = geometry::MakeK(500.25, 510.5, 160.125, 120.0);
+  f.camera1.K = geometry::MakeK(450.0, 455.0, 150.0, 118.5);
+  f.camera0.width = 320, f.camera0.height = 240, f.camera1.width = 300, f.camera1.height = 236;
   f.T_0to1.R = testing::RandomRotation(rng, 0.5);
   f.T_0to1.t = testing::RandomVector(rng, 0.7);
   if (box) f.bbox0 = Eigen::Vector4d(10.5, 20, 200, 180.25);
@@ -43,12 +43,12 @@ TEST(FeaturePairs, WriteThenReadGivesTheSamePair) {
     EXPECT_TRUE(torch::equal(s.view1.keypoints, f.keypoints1));
     EXPECT_TRUE(torch::equal(s.view0.descriptors, f.descriptors0));
     EXPECT_TRUE(torch::equal(s.view1.descriptors, f.descriptors1));
-    EXPECT_EQ(s.view0.K, f.K0);  // float64 on disk: exactly the loader's values
-    EXPECT_EQ(s.view1.K, f.K1);
+    EXPECT_EQ(s.view0.camera.K, f.camera0.K);  // float64 on disk: exactly the loader's values
+    EXPECT_EQ(s.view1.camera.K, f.camera1.K);
     EXPECT_EQ(s.T_0to1.R, f.T_0to1.R);
     EXPECT_EQ(s.T_0to1.t, f.T_0to1.t);
-    EXPECT_EQ(s.view0.width, 320);
-    EXPECT_EQ(s.view1.height, 236);
+    EXPECT_EQ(s.view0.camera.width, 320);
+    EXPECT_EQ(s.view1.camera.height, 236);
     ASSERT_EQ(s.bbox0.has_value(), box);
     if (box) {
       EXPECT_EQ(*s.bbox0, *f.bbox0);

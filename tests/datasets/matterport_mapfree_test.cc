@@ -51,11 +51,11 @@ TEST(Matterport, InvertsTheRelPoseLiterally) {
   EXPECT_EQ(a.view0.image_path, root + "/rgb/17DRP5sb8fy/0_0_0.png");
   EXPECT_EQ(a.view1.name, "rgb/17DRP5sb8fy/0_0_1.png");
   EXPECT_EQ(a.scene, "17DRP5sb8fy");
-  EXPECT_EQ(a.view0.width, 640);
-  EXPECT_DOUBLE_EQ(a.view1.K(0, 0), 517.97);
-  EXPECT_DOUBLE_EQ(a.view1.K(1, 1), 517.97);
-  EXPECT_DOUBLE_EQ(a.view0.K(0, 2), 320);
-  EXPECT_DOUBLE_EQ(a.view0.K(1, 2), 240);
+  EXPECT_EQ(a.view0.camera.width, 640);
+  EXPECT_DOUBLE_EQ(a.view1.camera.K(0, 0), 517.97);
+  EXPECT_DOUBLE_EQ(a.view1.camera.K(1, 1), 517.97);
+  EXPECT_DOUBLE_EQ(a.view0.camera.K(0, 2), 320);
+  EXPECT_DOUBLE_EQ(a.view0.camera.K(1, 2), 240);
   const Eigen::Matrix3d Ra = EigenQuat(0.9, 0.1, -0.3, 0.2);
   EXPECT_LT((a.T_0to1.R - Ra.transpose()).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((a.T_0to1.t + Ra.transpose() * Eigen::Vector3d(0.5, -1.0, 2.0)).norm(), 1e-6);
@@ -155,10 +155,10 @@ TEST_F(MapFreeFixture, TrainPairsFromOverlapsWithRelativePoses) {
   EXPECT_LT((b.T_0to1.R - q01.toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((b.T_0to1.t - (t[2] - q01 * t[0])).norm(), 1e-6);
   // Native 540x720: S is the identity.
-  EXPECT_NEAR(a.view0.K(0, 0), 590.1, 1e-12);
-  EXPECT_NEAR(a.view0.K(1, 2), 359.5, 1e-12);
-  EXPECT_EQ(a.view0.width, 540);
-  EXPECT_EQ(a.view0.height, 720);
+  EXPECT_NEAR(a.view0.camera.K(0, 0), 590.1, 1e-12);
+  EXPECT_NEAR(a.view0.camera.K(1, 2), 359.5, 1e-12);
+  EXPECT_EQ(a.view0.camera.width, 540);
+  EXPECT_EQ(a.view0.camera.height, 720);
 }
 
 TEST_F(MapFreeFixture, ValKeepsEveryFifthQueryAndRescalesK) {
@@ -188,9 +188,9 @@ TEST_F(MapFreeFixture, ValKeepsEveryFifthQueryAndRescalesK) {
   EXPECT_LT((s.T_0to1.R - q[5].toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((s.T_0to1.t - t[5]).norm(), 1e-6);
   // s = 0.5: fx' = 0.5 fx, cx' = 0.5 cx + 0.5 / 2 - 0.5.
-  EXPECT_NEAR(s.view1.K(0, 0), 300, 1e-12);
-  EXPECT_NEAR(s.view1.K(0, 2), 270 * 0.5 - 0.25, 1e-12);
-  EXPECT_NEAR(s.view1.K(1, 2), 360 * 0.5 - 0.25, 1e-12);
+  EXPECT_NEAR(s.view1.camera.K(0, 0), 300, 1e-12);
+  EXPECT_NEAR(s.view1.camera.K(0, 2), 270 * 0.5 - 0.25, 1e-12);
+  EXPECT_NEAR(s.view1.camera.K(1, 2), 360 * 0.5 - 0.25, 1e-12);
 
   // test: every query; all-zero placeholder poses give (I, 0).
   const std::string test_scene = root + "/test/s00500";

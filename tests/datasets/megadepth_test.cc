@@ -105,9 +105,9 @@ TEST_F(MegaDepthFixture, ConvertedSceneInfoGivesPosesAndOriginalIntrinsics) {
   EXPECT_FALSE(a.metric);
   EXPECT_EQ(a.scene, "0015_0.1_0.3");
   EXPECT_EQ(a.view0.image_path, root + "/train/Undistorted_SfM/0015/images/im0.jpg");
-  EXPECT_EQ(a.view1.width, 600);
-  EXPECT_EQ(a.view1.height, 800);
-  EXPECT_LT((a.view1.K - K[1]).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(a.view1.camera.width, 600);
+  EXPECT_EQ(a.view1.camera.height, 800);
+  EXPECT_LT((a.view1.camera.K - K[1]).cwiseAbs().maxCoeff(), 1e-12);
   // Pair (3, 1): idx0 > idx1 is kept as given. X_1 = R_1 R_3^T (X_3 - t_3) + t_1.
   EXPECT_EQ(b.view0.image_path, root + "/train/Undistorted_SfM/0015/images/im2.jpg");
   const Eigen::Matrix3d R3 = P[2].topLeftCorner<3, 3>(), R1 = P[1].topLeftCorner<3, 3>();
@@ -125,15 +125,16 @@ TEST_F(MegaDepthFixture, ScaledBackKeypointsAreConsistentWithOriginalK) {
   int checked = 0;
   for (double y = 30; y < 480; y += 70) {
     for (double x = 25; x < 640; x += 90) {
-      const Eigen::Vector3d pixel(x * s.view0.width / 640.0, y * s.view0.height / 480.0, 1);
-      const Eigen::Vector3d X0 = 4.0 * (s.view0.K.inverse() * pixel);
+      const Eigen::Vector3d pixel(x * s.view0.camera.width / 640.0,
+                                  y * s.view0.camera.height / 480.0, 1);
+      const Eigen::Vector3d X0 = 4.0 * (s.view0.camera.K.inverse() * pixel);
       const Eigen::Vector3d X1 = s.T_0to1.R * X0 + s.T_0to1.t;
       // The same world point through the independent cam_from_world matrices.
       const Eigen::Vector4d Xw = P[0].inverse() * X0.homogeneous();
       const Eigen::Vector3d X1_direct = (P[1] * Xw).head<3>();
       EXPECT_LT((X1 - X1_direct).norm(), 1e-4);
       const Eigen::Vector3d p = K[1] * X1_direct;
-      const Eigen::Vector3d q = s.view1.K * X1;
+      const Eigen::Vector3d q = s.view1.camera.K * X1;
       EXPECT_NEAR(q.x() / q.z(), p.x() / p.z(), 1e-3);
       ++checked;
     }

@@ -100,8 +100,8 @@ TEST_F(HO3DFixture, TrainPairsKeepGlPosesAndMaskBoxes) {
   EXPECT_EQ(a.id, "ABF10/0000_0001");
   EXPECT_EQ(b.id, "ABF10/0001_0002");
   EXPECT_EQ(a.view0.image_path, root + "/train/ABF10/rgb/0000.jpg");
-  EXPECT_NEAR(a.view1.K(0, 0), 614.6, 1e-12);
-  EXPECT_NEAR(a.view1.K(1, 2), 241.3, 1e-12);
+  EXPECT_NEAR(a.view1.camera.K(0, 0), 614.6, 1e-12);
+  EXPECT_NEAR(a.view1.camera.K(1, 2), 241.3, 1e-12);
   const Eigen::Matrix3d R1 = CvRodrigues(rvec[1]), R2 = CvRodrigues(rvec[2]);
   EXPECT_LT((b.T_0to1.R - R2 * R1.transpose()).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((b.T_0to1.t - (tvec[2] - R2 * R1.transpose() * tvec[1])).norm(), 1e-6);
@@ -188,7 +188,7 @@ TEST(Linemod, TrainTablesAnglesVisibilityAndSkipRule) {
   const PairSample s = dataset->Get(0);
   EXPECT_EQ(s.view0.image_path, scene + "/rgb/000000.jpg");
   EXPECT_EQ(s.view1.image_path, scene + "/rgb/000001.jpg");
-  EXPECT_NEAR(s.view0.K(1, 1), 573.6, 1e-12);
+  EXPECT_NEAR(s.view0.camera.K(1, 1), 573.6, 1e-12);
   EXPECT_EQ(*s.bbox0, Eigen::Vector4d(100, 50, 140, 110));
   EXPECT_LT((s.T_0to1.R - Rz(10)).cwiseAbs().maxCoeff(), 1e-6);
   // t = t_1 - R t_0 in metres.

@@ -100,10 +100,10 @@ TEST_F(ScanNetFixture, TrainPairsFilteredByScoreOneSubsetPerNpz) {
   EXPECT_EQ(a.scene, "scene0000_00");
   EXPECT_EQ(a.view0.image_path, root + "/train/scene0000_00/color/0.jpg");
   EXPECT_EQ(a.view1.image_path, root + "/train/scene0000_00/color/15.jpg");
-  EXPECT_EQ(a.view0.width, 640);
-  EXPECT_EQ(a.view0.height, 480);
-  EXPECT_LT((a.view0.K - IndexK()).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_LT((a.view1.K - IndexK()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(a.view0.camera.width, 640);
+  EXPECT_EQ(a.view0.camera.height, 480);
+  EXPECT_LT((a.view0.camera.K - IndexK()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((a.view1.camera.K - IndexK()).cwiseAbs().maxCoeff(), 1e-12);
   ExpectPose(a, 0, 15);
   ExpectPose(dataset->Get(1), 15, 30);
   EXPECT_TRUE(a.metric);
@@ -150,9 +150,9 @@ TEST_F(ScanNetFixture, DepthLiftedPixelLandsOnTheSamePlanePointInView1) {
   for (int v = 40; v < 480; v += 97) {
     for (int u = 30; u < 640; u += 131) {
       const double z0 = read0.at<uint16_t>(v, u) / 1000.0;
-      const Eigen::Vector3d X0 = z0 * (s.view0.K.inverse() * Eigen::Vector3d(u, v, 1));
+      const Eigen::Vector3d X0 = z0 * (s.view0.camera.K.inverse() * Eigen::Vector3d(u, v, 1));
       const Eigen::Vector3d X1 = s.T_0to1.R * X0 + s.T_0to1.t;
-      const Eigen::Vector3d p = s.view1.K * X1;
+      const Eigen::Vector3d p = s.view1.camera.K * X1;
       const double u1 = p.x() / p.z(), v1 = p.y() / p.z();
       if (u1 < 0 || v1 < 0 || u1 > 639 || v1 > 479) continue;
       const double z1 =
@@ -182,11 +182,11 @@ TEST_F(ScanNetFixture, TestSplitUsesTheOfficialAssetsAndRescalesKToTheStoredImag
   const auto dataset = MakeDataset(o, "test");
   ASSERT_EQ(dataset->Size(), 1u);
   const PairSample s = dataset->Get(0);
-  EXPECT_EQ(s.view0.width, 1296);
-  EXPECT_EQ(s.view0.height, 968);
+  EXPECT_EQ(s.view0.camera.width, 1296);
+  EXPECT_EQ(s.view0.camera.height, 968);
   // A 3D point projects with the stored-size K exactly where the 640x480 K puts it, scaled.
   const Eigen::Vector3d X(0.3, -0.2, 2.5);
-  const Eigen::Vector3d p640 = IndexK() * X, p = s.view0.K * X;
+  const Eigen::Vector3d p640 = IndexK() * X, p = s.view0.camera.K * X;
   EXPECT_NEAR(p.x() / p.z(), p640.x() / p640.z() * 1296.0 / 640.0, 1e-9);
   EXPECT_NEAR(p.y() / p.z(), p640.y() / p640.z() * 968.0 / 480.0, 1e-9);
   EXPECT_LT((s.T_0to1.R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-6);

@@ -49,18 +49,18 @@ Reprojection Reproject(const SyntheticPair& pair, const Eigen::Matrix3d& R,
   cv::Mat grey0, grey1;
   cv::cvtColor(v0.image, grey0, cv::COLOR_BGR2GRAY);
   cv::cvtColor(v1.image, grey1, cv::COLOR_BGR2GRAY);
-  const Eigen::Matrix3d K0_inv = v0.K.inverse();
+  const Eigen::Matrix3d K0_inv = v0.camera.K.inverse();
   Reprojection r;
-  for (int y = 0; y < v0.height; y += 5) {
-    for (int x = 0; x < v0.width; x += 5) {
+  for (int y = 0; y < v0.camera.height; y += 5) {
+    for (int x = 0; x < v0.camera.width; x += 5) {
       const float d0 = v0.depth.at<float>(y, x);
       if (d0 <= 0 || pair.object_mask0.at<uchar>(y, x) != mask_value) continue;
       ++r.samples;
       const Eigen::Vector3d X1 = R * (d0 * K0_inv * Eigen::Vector3d(x, y, 1)) + t;
       if (X1.z() < 0.05) continue;
-      const Eigen::Vector3d p = v1.K * X1 / X1.z();
+      const Eigen::Vector3d p = v1.camera.K * X1 / X1.z();
       const int u = static_cast<int>(std::lround(p.x())), v = static_cast<int>(std::lround(p.y()));
-      if (u < 0 || v < 0 || u >= v1.width || v >= v1.height) continue;
+      if (u < 0 || v < 0 || u >= v1.camera.width || v >= v1.camera.height) continue;
       ++r.in_view;
       const double d1 = v1.depth.at<float>(v, u);
       const double tol = 0.01 * X1.z() + 0.01;
@@ -69,8 +69,8 @@ Reprojection Reproject(const SyntheticPair& pair, const Eigen::Matrix3d& R,
       double nearest = 1e9;
       for (int dv = -1; dv <= 1; ++dv)
         for (int du = -1; du <= 1; ++du) {
-          const int uu = std::clamp(u + du, 0, v1.width - 1),
-                    vv = std::clamp(v + dv, 0, v1.height - 1);
+          const int uu = std::clamp(u + du, 0, v1.camera.width - 1),
+                    vv = std::clamp(v + dv, 0, v1.camera.height - 1);
           nearest = std::min(nearest, static_cast<double>(v1.depth.at<float>(vv, uu)));
         }
       if (nearest > X1.z() + tol) ++r.behind;
@@ -124,7 +124,7 @@ TEST(SyntheticObject, ObjectPixelsMoveWithTheObject) {
     const Reprojection background =
         Reproject(pair, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), 0);
     EXPECT_GT(background.consistent, 0.8 * background.samples);
-    EXPECT_EQ(s.view0.K, s.view1.K);  // one fixed camera
+    EXPECT_EQ(s.view0.camera.K, s.view1.camera.K);  // one fixed camera
   }
 }
 
@@ -196,16 +196,17 @@ TEST(SyntheticScene, CamerasDifferAndPosesRespectTheLimits) {
     EXPECT_LE(angle, 25.0 + 1e-6);
     EXPECT_LE(s.T_0to1.t.norm(), 1.5 + 1e-9);  // |t_0to1| = |c1 - c0|
     EXPECT_GE(s.T_0to1.t.norm(), o.min_translation_m - 1e-9);
-    EXPECT_GT((s.view0.K - s.view1.K).norm(), 1.0);
-    different_sizes += s.view0.width != s.view1.width || s.view0.height != s.view1.height;
+    EXPECT_GT((s.view0.camera.K - s.view1.camera.K).norm(), 1.0);
+    different_sizes += s.view0.camera.width != s.view1.camera.width ||
+                       s.view0.camera.height != s.view1.camera.height;
     for (const PairView* v : {&s.view0, &s.view1}) {
-      EXPECT_GE(v->width, 480);
-      EXPECT_LE(v->width, 800);
-      const double aspect = static_cast<double>(v->width) / v->height;
+      EXPECT_GE(v->camera.width, 480);
+      EXPECT_LE(v->camera.width, 800);
+      const double aspect = static_cast<double>(v->camera.width) / v->camera.height;
       EXPECT_GT(aspect, 4.0 / 3.0 - 0.01);
       EXPECT_LT(aspect, 16.0 / 9.0 + 0.01);
-      EXPECT_EQ(v->image.cols, v->width);
-      EXPECT_EQ(v->image.rows, v->height);
+      EXPECT_EQ(v->image.cols, v->camera.width);
+      EXPECT_EQ(v->image.rows, v->camera.height);
       EXPECT_EQ(v->image.type(), CV_8UC3);
       EXPECT_EQ(v->depth.type(), CV_32F);
       EXPECT_TRUE(v->image_path.empty());
@@ -240,15 +241,15 @@ TEST(SyntheticObject, BoxContainsTheProjectedObject) {
     EXPECT_GT(box[3] - box[1], 10);
     // Object points at view 0: X0 = E_0 X_obj is unknown here, but the object's surface is
     // what view 0 sees on its mask; every mask pixel must be inside the box.
-    for (int y = 0; y < s.view0.height; ++y)
-      for (int x = 0; x < s.view0.width; ++x)
+    for (int y = 0; y < s.view0.camera.height; ++y)
+      for (int x = 0; x < s.view0.camera.width; ++x)
         if (pair.object_mask0.at<uchar>(y, x)) {
           ASSERT_TRUE(x >= box[0] && x <= box[2] && y >= box[1] && y <= box[3]) << x << "," << y;
         }
     // And the mask fills a good part of the box (the box is tight, not the whole image).
     const double area = (box[2] - box[0] + 1) * (box[3] - box[1] + 1);
     EXPECT_GT(cv::countNonZero(pair.object_mask0), 0.2 * area);
-    EXPECT_LT(area, 0.6 * s.view0.width * s.view0.height);
+    EXPECT_LT(area, 0.6 * s.view0.camera.width * s.view0.camera.height);
   }
 }
 
@@ -259,24 +260,24 @@ TEST(SyntheticObject, ModelPointsProjectInsideTheBoxAndMatchTheMask) {
     const SyntheticPair pair = data.Render(i);
     const PairSample& s = pair.sample;
     SCOPED_TRACE(s.id);
-    const Eigen::Matrix3d& R0 = pair.R_cam_from_object[0];
-    const Eigen::Vector3d& t0 = pair.t_cam_from_object[0];
+    const Eigen::Matrix3d& R0 = pair.cam_from_object[0].R;
+    const Eigen::Vector3d& t0 = pair.cam_from_object[0].t;
     // T_0to1 = E_1 E_0^-1.
-    EXPECT_LT((pair.R_cam_from_object[1] - s.T_0to1.R * R0).norm(), 1e-9);
-    EXPECT_LT((pair.t_cam_from_object[1] - (s.T_0to1.R * t0 + s.T_0to1.t)).norm(), 1e-9);
+    EXPECT_LT((pair.cam_from_object[1].R - s.T_0to1.R * R0).norm(), 1e-9);
+    EXPECT_LT((pair.cam_from_object[1].t - (s.T_0to1.R * t0 + s.T_0to1.t)).norm(), 1e-9);
     const Eigen::Vector4d& box = *s.bbox0;
     for (const Eigen::Vector3d& p : s.object_points) {
-      const Eigen::Vector3d x = s.view0.K * (R0 * p + t0);
+      const Eigen::Vector3d x = s.view0.camera.K * (R0 * p + t0);
       EXPECT_GE(x.x() / x.z(), box[0]);
       EXPECT_LE(x.x() / x.z(), box[2]);
       EXPECT_GE(x.y() / x.z(), box[1]);
       EXPECT_LE(x.y() / x.z(), box[3]);
     }
     // Object pixels lifted with their depth and taken to the object frame lie on the model.
-    const Eigen::Matrix3d K_inv = s.view0.K.inverse();
+    const Eigen::Matrix3d K_inv = s.view0.camera.K.inverse();
     int far = 0, total = 0;
-    for (int y = 0; y < s.view0.height; y += 3) {
-      for (int x = 0; x < s.view0.width; x += 3) {
+    for (int y = 0; y < s.view0.camera.height; y += 3) {
+      for (int x = 0; x < s.view0.camera.width; x += 3) {
         if (!pair.object_mask0.at<uchar>(y, x)) continue;
         const Eigen::Vector3d X0 = s.view0.depth.at<float>(y, x) * K_inv * Eigen::Vector3d(x, y, 1);
         const Eigen::Vector3d X_obj = R0.transpose() * (X0 - t0);
@@ -303,8 +304,8 @@ TEST(SyntheticMapfree, ReferenceIsViewZeroOfEveryPairOfAScene) {
   EXPECT_EQ(a.scene, b.scene);
   EXPECT_NE(a.scene, c.scene);
   EXPECT_EQ(cv::norm(a.view0.image, b.view0.image, cv::NORM_INF), 0);
-  EXPECT_EQ(a.view0.K, b.view0.K);
-  EXPECT_EQ(a.view1.K, b.view1.K);  // the query sequence shares its camera
+  EXPECT_EQ(a.view0.camera.K, b.view0.camera.K);
+  EXPECT_EQ(a.view1.camera.K, b.view1.camera.K);  // the query sequence shares its camera
   EXPECT_GT((a.T_0to1.t - b.T_0to1.t).norm(), 1e-3);
   EXPECT_LE(AngleDeg(a.T_0to1.R), o.max_rotation_deg + 1e-6);
   EXPECT_LE(b.T_0to1.t.norm(), o.max_translation_m + 1e-9);

@@ -80,10 +80,10 @@ TEST(EssentialPose, RecoversAKnownPoseWithOutliers) {
   options.seed = 7;
   const PoseEstimate e = EstimateEssentialPose(p.x0, p.x1, p.K0, p.K1, options);
   ASSERT_TRUE(e.ok);
-  const auto err = geometry::PoseErrorB(e.R, e.t, p.R, p.t);
+  const auto err = geometry::PoseErrorB(e.pose, {p.R, p.t});
   EXPECT_LT(err.rot_deg, 2.0);
   EXPECT_LT(err.t_deg, 2.0);
-  EXPECT_NEAR(e.t.norm(), 1.0, 1e-6);  // unit direction only
+  EXPECT_NEAR(e.pose.t.norm(), 1.0, 1e-6);  // unit direction only
   // 240 true correspondences with 0.3 px noise per view: the epipolar residual has a spread
   // of ~0.42 px, so ~77% (~185) fall under 0.5 px; the 60 random ones almost never do.
   EXPECT_GT(e.inliers, 150);
@@ -91,7 +91,7 @@ TEST(EssentialPose, RecoversAKnownPoseWithOutliers) {
   // Same seed, same answer.
   const PoseEstimate again = EstimateEssentialPose(p.x0, p.x1, p.K0, p.K1, options);
   EXPECT_EQ(again.inliers, e.inliers);
-  EXPECT_TRUE(again.R.isApprox(e.R));
+  EXPECT_TRUE(again.pose.R.isApprox(e.pose.R));
 }
 
 // The sift-ransac rows must not move with what else used OpenCV's per-thread RNG, with
@@ -113,8 +113,8 @@ TEST(EssentialPose, SameAnswerWhateverTheRngStateThreadAndThreadCount) {
   others.push_back(estimate());
   cv::setNumThreads(threads);
   for (const PoseEstimate& e : others) {
-    EXPECT_EQ(e.R, first.R);
-    EXPECT_EQ(e.t, first.t);
+    EXPECT_EQ(e.pose.R, first.pose.R);
+    EXPECT_EQ(e.pose.t, first.pose.t);
     EXPECT_EQ(e.inlier_mask, first.inlier_mask);
   }
 }
@@ -138,9 +138,9 @@ TEST(ProcrustesPose, MetricPoseFromDepthWithOutliers) {
   const PoseEstimate e = EstimateProcrustesPose(p.X0, X1, options);
   ASSERT_TRUE(e.ok);
   EXPECT_EQ(e.inliers, 70);
-  EXPECT_LT(geometry::PoseErrorB(e.R, e.t, p.R, p.t).rot_deg, 0.2);
-  EXPECT_LT((e.t - p.t).norm(), 0.005);  // metric, not a direction
-  EXPECT_NEAR(e.R.determinant(), 1.0, 1e-9);
+  EXPECT_LT(geometry::PoseErrorB(e.pose, {p.R, p.t}).rot_deg, 0.2);
+  EXPECT_LT((e.pose.t - p.t).norm(), 0.005);  // metric, not a direction
+  EXPECT_NEAR(e.pose.R.determinant(), 1.0, 1e-9);
 }
 
 TEST(Backproject, InvertsTheProjection) {

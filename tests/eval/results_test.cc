@@ -30,10 +30,10 @@ PairSample Sample(int i) {
   s.scene = "s0000" + std::to_string(i % 2);
   s.view1.image_path =
       "/data/mapfree/test/" + s.scene + "/seq1/frame_0000" + std::to_string(i) + ".jpg";
-  s.view0.width = s.view1.width = 540;
-  s.view0.height = s.view1.height = 720;
-  s.view0.K << 400, 0, 270, 0, 400, 360, 0, 0, 1;
-  s.view1.K = s.view0.K;
+  s.view0.camera.width = s.view1.camera.width = 540;
+  s.view0.camera.height = s.view1.camera.height = 720;
+  s.view0.camera.K << 400, 0, 270, 0, 400, 360, 0, 0, 1;
+  s.view1.camera.K = s.view0.camera.K;
   s.T_0to1.R = Rz(10 * i);
   s.T_0to1.t = Eigen::Vector3d(0.5, 0.1 * i, 0.2);
   return s;
@@ -62,9 +62,9 @@ class FakeMethod : public Method {
     SRPOSE_CHECK(i != 3, "no keypoints");
     PairResult r;
     r.method = name_, r.id = s.id, r.scene = s.scene, r.query_name = "seq1/x.jpg";
-    r.R = Rz(i) * s.T_0to1.R;
-    r.t = baseline_ ? s.T_0to1.t.normalized()
-                    : Eigen::Vector3d(s.T_0to1.t + Eigen::Vector3d(0.01 * i, 0, 0));
+    r.pose.R = Rz(i) * s.T_0to1.R;
+    r.pose.t = baseline_ ? s.T_0to1.t.normalized()
+                         : Eigen::Vector3d(s.T_0to1.t + Eigen::Vector3d(0.01 * i, 0, 0));
     r.metric_translation = !baseline_;
     r.detect_ms = 1.0 + i, r.regress_ms = 2.0;
     return r;
@@ -78,8 +78,8 @@ class FakeMethod : public Method {
 TEST(ScorePair, ErrorsOnThePathsAndTheFailureRules) {
   const PairSample s = Sample(2);
   PairResult r;
-  r.R = Rz(12) * s.T_0to1.R;  // 12 degrees off
-  r.t = s.T_0to1.t;
+  r.pose.R = Rz(12) * s.T_0to1.R;  // 12 degrees off
+  r.pose.t = s.T_0to1.t;
   ScorePair(s, Benchmark::kPoseAuc, geometry::ErrorPath::kNumpy, false, &r);
   EXPECT_NEAR(r.err_rot_deg, 12.0, 1e-9);
   EXPECT_NEAR(r.err_t_deg, 0.0, 1e-5);
@@ -102,8 +102,8 @@ TEST(ScorePair, ErrorsOnThePathsAndTheFailureRules) {
 TEST(ScorePair, MapFreeAndObjectMetricsApplyWhereTheyBelong) {
   PairSample s = Sample(1);
   PairResult r;
-  r.R = s.T_0to1.R;
-  r.t = s.T_0to1.t + Eigen::Vector3d(0, 0, 0.1);
+  r.pose.R = s.T_0to1.R;
+  r.pose.t = s.T_0to1.t + Eigen::Vector3d(0, 0, 0.1);
   ScorePair(s, Benchmark::kMapFree, geometry::ErrorPath::kLightning, false, &r);
   ASSERT_TRUE(r.vcre_px && r.mapfree_t_m && r.mapfree_rot_deg && r.vcre_benchmark_px);
   // Camera centres c = -R^T t differ by R^T (0, 0, 0.1): 0.1 m.
@@ -120,7 +120,7 @@ TEST(ScorePair, MapFreeAndObjectMetricsApplyWhereTheyBelong) {
 TEST(Results, JsonlRoundTripKeepsEveryFieldIncludingInfinities) {
   PairResult r;
   r.method = "srpose", r.id = "a/b", r.scene = "s", r.query_name = "seq1/frame_00001.jpg";
-  r.R = Rz(33.3), r.t = Eigen::Vector3d(0.1, 1.0 / 3, -2);
+  r.pose = {Rz(33.3), Eigen::Vector3d(0.1, 1.0 / 3, -2)};
   r.err_rot_deg = 1.0 / 7, r.err_t_deg = kInf, r.err_pose_deg = kInf;
   r.err_t_m = 0.25, r.add_s_m = kInf, r.vcre_px = 12.5;
   r.failed = true, r.failure = "why";
@@ -132,8 +132,8 @@ TEST(Results, JsonlRoundTripKeepsEveryFieldIncludingInfinities) {
   const PairResult& b = back[0];
   EXPECT_EQ(b.id, r.id);
   EXPECT_EQ(b.query_name, r.query_name);
-  EXPECT_EQ(b.R, r.R);  // doubles written with round-trip precision
-  EXPECT_EQ(b.t, r.t);
+  EXPECT_EQ(b.pose.R, r.pose.R);  // doubles written with round-trip precision
+  EXPECT_EQ(b.pose.t, r.pose.t);
   EXPECT_EQ(b.err_rot_deg, r.err_rot_deg);
   EXPECT_EQ(b.err_t_deg, kInf);
   EXPECT_EQ(*b.add_s_m, kInf);
@@ -169,7 +169,7 @@ TEST(Summary, RecomputedFromResultsJsonlGivesTheSameNumbers) {
   std::vector<PairResult> rescored;
   for (PairResult r : loaded) {
     PairSample s;
-    s.T_0to1.R = r.R_gt, s.T_0to1.t = r.t_gt;
+    s.T_0to1 = r.gt;
     s.view1 = Sample(0).view1;
     const bool baseline = r.method != "srpose";
     ScorePair(s, info.benchmark, geometry::ParseErrorPath(r.error_path), baseline, &r);
@@ -250,7 +250,7 @@ TEST(Report, PrecisionCurveAndSubmissionFromRecords) {
   a.method = b.method = "srpose";
   a.scene = b.scene = "s00001";
   a.query_name = "seq1/frame_00000.jpg", b.query_name = "seq1/frame_00005.jpg";
-  a.R = Rz(90), a.t = Eigen::Vector3d(1, 2, 3);  // b failed: NaN pose -> identity
+  a.pose = {Rz(90), Eigen::Vector3d(1, 2, 3)};  // b failed: NaN pose -> identity
   const Submission sub = MakeSubmission({a, b}, "srpose");
   ASSERT_EQ(sub.at("s00001").size(), 2u);
   EXPECT_EQ(sub.at("s00001")[1].q_wxyz, Eigen::Vector4d(1, 0, 0, 0));

@@ -32,8 +32,8 @@ TEST(Add, TranslationOffsetMovesEveryPointEqually) {
   const Eigen::Vector3d t(0.1, 0.2, 0.5), offset(0.01, 0, 0);
   // (R p + t + offset) - (R p + t) = offset for every p: ADD = ADD-S = |offset| = 0.01
   // (ADD-S: the ring's nearest neighbour spacing 0.0765 m exceeds the offset).
-  EXPECT_NEAR(Add(Ring(), R, t + offset, R, t), 0.01, 1e-12);
-  EXPECT_NEAR(AddS(Ring(), R, t + offset, R, t), 0.01, 1e-12);
+  EXPECT_NEAR(Add(Ring(), {R, t + offset}, {R, t}), 0.01, 1e-12);
+  EXPECT_NEAR(AddS(Ring(), {R, t + offset}, {R, t}), 0.01, 1e-12);
 }
 
 TEST(Add, RotationAppliedInObjectModelCoordinates) {
@@ -41,21 +41,22 @@ TEST(Add, RotationAppliedInObjectModelCoordinates) {
   // (0.1 sqrt2 + 0.1 sqrt2 + 0) / 3.
   const Points3 axes = {{0.1, 0, 0}, {0, 0.1, 0}, {0, 0, 0.1}};
   const Eigen::Vector3d t(0, 0, 1);
-  EXPECT_NEAR(Add(axes, Rot(90, {0, 0, 1}), t, Eigen::Matrix3d::Identity(), t),
+  EXPECT_NEAR(Add(axes, {Rot(90, {0, 0, 1}), t}, {Eigen::Matrix3d::Identity(), t}),
               0.2 * std::sqrt(2.0) / 3, 1e-12);
   // The quirk: a model point at the object origin does not move under any rotation, even
   // though the object sits 1 m in front of camera 0 (textbook ADD would be sqrt(2) m).
-  EXPECT_NEAR(Add({{0, 0, 0}}, Rot(90, {1, 0, 0}), t, Eigen::Matrix3d::Identity(), t), 0.0, 1e-12);
+  EXPECT_NEAR(Add({{0, 0, 0}}, {Rot(90, {1, 0, 0}), t}, {Eigen::Matrix3d::Identity(), t}), 0.0,
+              1e-12);
 }
 
 TEST(AddS, SymmetricObjectHasZeroAddS) {
   const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
   const Eigen::Vector3d t(0.05, 0, 0.8);
   // Rz(45) maps the ring onto itself: ADD-S = 0, while ADD is the chord 2 r sin(22.5 deg).
-  EXPECT_NEAR(AddS(Ring(), Rot(45, {0, 0, 1}), t, I, t), 0.0, 1e-12);
-  EXPECT_NEAR(Add(Ring(), Rot(45, {0, 0, 1}), t, I, t), 0.2 * std::sin(kPi / 8), 1e-12);
+  EXPECT_NEAR(AddS(Ring(), {Rot(45, {0, 0, 1}), t}, {I, t}), 0.0, 1e-12);
+  EXPECT_NEAR(Add(Ring(), {Rot(45, {0, 0, 1}), t}, {I, t}), 0.2 * std::sin(kPi / 8), 1e-12);
   // Rz(22.5) puts every predicted point midway: nearest distance = chord 2 r sin(11.25 deg).
-  EXPECT_NEAR(AddS(Ring(), Rot(22.5, {0, 0, 1}), t, I, t), 0.2 * std::sin(kPi / 16), 1e-12);
+  EXPECT_NEAR(AddS(Ring(), {Rot(22.5, {0, 0, 1}), t}, {I, t}), 0.2 * std::sin(kPi / 16), 1e-12);
 }
 
 TEST(AddS, KdTreeMatchesBruteForce) {
@@ -80,10 +81,10 @@ TEST(AddS, KdTreeMatchesBruteForce) {
 TEST(AddS, NanPoseAndEmptyModel) {
   const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
   const Eigen::Vector3d t(0, 0, 1);
-  EXPECT_TRUE(std::isnan(AddS(Ring(), Eigen::Matrix3d::Constant(NAN), t, I, t)));
-  EXPECT_TRUE(std::isnan(Add(Ring(), Eigen::Matrix3d::Constant(NAN), t, I, t)));
-  EXPECT_THROW(Add({}, I, t, I, t), Error);
-  EXPECT_THROW(AddS({}, I, t, I, t), Error);
+  EXPECT_TRUE(std::isnan(AddS(Ring(), {Eigen::Matrix3d::Constant(NAN), t}, {I, t})));
+  EXPECT_TRUE(std::isnan(Add(Ring(), {Eigen::Matrix3d::Constant(NAN), t}, {I, t})));
+  EXPECT_THROW(Add({}, {I, t}, {I, t}), Error);
+  EXPECT_THROW(AddS({}, {I, t}, {I, t}), Error);
 }
 
 }  // namespace

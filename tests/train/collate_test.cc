@@ -14,9 +14,9 @@ PairFeatures Pair(int m, int n, int d, float base) {
   p.descriptors0 = torch::ones({m, d}) * base;
   p.keypoints1 = torch::arange(2 * n, torch::kFloat32).reshape({n, 2}) - base;
   p.descriptors1 = torch::ones({n, d}) * -base;
-  p.K0(0, 0) = 500 + base;
-  p.K1(1, 2) = 240 + base;
-  p.width0 = 640, p.height0 = 480, p.width1 = 320, p.height1 = 240;
+  p.camera0.K(0, 0) = 500 + base;
+  p.camera1.K(1, 2) = 240 + base;
+  p.camera0.width = 640, p.camera0.height = 480, p.camera1.width = 320, p.camera1.height = 240;
   p.T_0to1.t = Eigen::Vector3d(base, 0, 1);
   return p;
 }
@@ -70,14 +70,14 @@ TEST(Collate, RefusesInconsistentBatches) {
 
 TEST(Collate, TakesTheSampleFields) {
   PairSample s;
-  s.view0.K(0, 0) = 7;
-  s.view1.width = 11;
+  s.view0.camera.K(0, 0) = 7;
+  s.view1.camera.width = 11;
   s.bbox0 = Eigen::Vector4d(1, 2, 3, 4);
   s.T_0to1.t = Eigen::Vector3d(1, 2, 3);
   const PairFeatures f = MakePairFeatures(s, torch::zeros({1, 2}), torch::zeros({1, 4}),
                                           torch::zeros({2, 2}), torch::zeros({2, 4}));
-  EXPECT_EQ(f.K0(0, 0), 7);
-  EXPECT_EQ(f.width1, 11);
+  EXPECT_EQ(f.camera0.K(0, 0), 7);
+  EXPECT_EQ(f.camera1.width, 11);
   EXPECT_TRUE(f.bbox0.has_value());
   EXPECT_EQ(f.T_0to1.t.z(), 3);
 }

@@ -50,7 +50,7 @@ TEST(SyntheticKeypoints, ExactMatchesSatisfyTheEpipolarConstraint) {
     const auto p = MakeSyntheticKeypointPair(o, "train", index);
     ASSERT_NEAR((p.T_0to1.R.transpose() * p.T_0to1.R - Eigen::Matrix3d::Identity()).norm(), 0,
                 1e-9);
-    EXPECT_NE(p.width0, p.width1);  // every camera draws its own image size
+    EXPECT_NE(p.camera0.width, p.camera1.width);  // every camera draws its own image size
     const Eigen::Matrix3d E = Skew(p.T_0to1.t) * p.T_0to1.R;
     const auto cos = Cosines(p);
     const auto best = cos.max(1);
@@ -60,16 +60,16 @@ TEST(SyntheticKeypoints, ExactMatchesSatisfyTheEpipolarConstraint) {
       if (value[i].item<float>() < 1 - 1e-5) continue;
       const int64_t j = column[i].item<int64_t>();
       // Points projecting into the last pixel column / row are clamped to it.
-      if (p.keypoints1[j][0].item<float>() >= p.width1 - 1 ||
-          p.keypoints1[j][1].item<float>() >= p.height1 - 1 ||
-          p.keypoints0[i][0].item<float>() >= p.width0 - 1 ||
-          p.keypoints0[i][1].item<float>() >= p.height0 - 1)
+      if (p.keypoints1[j][0].item<float>() >= p.camera1.width - 1 ||
+          p.keypoints1[j][1].item<float>() >= p.camera1.height - 1 ||
+          p.keypoints0[i][0].item<float>() >= p.camera0.width - 1 ||
+          p.keypoints0[i][1].item<float>() >= p.camera0.height - 1)
         continue;
       const Eigen::Vector3d x0 =
-          p.K0.inverse() *
+          p.camera0.K.inverse() *
           Eigen::Vector3d(p.keypoints0[i][0].item<float>(), p.keypoints0[i][1].item<float>(), 1);
       const Eigen::Vector3d x1 =
-          p.K1.inverse() *
+          p.camera1.K.inverse() *
           Eigen::Vector3d(p.keypoints1[j][0].item<float>(), p.keypoints1[j][1].item<float>(), 1);
       EXPECT_NEAR(x1.dot(E * x0) / (x1.norm() * x0.norm()), 0, 1e-5)
           << "pair " << index << " keypoint " << i;

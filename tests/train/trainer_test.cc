@@ -6,8 +6,10 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
 #include "srpose/core/config.h"
 #include "srpose/core/file_io.h"
@@ -116,8 +118,29 @@ TEST(Trainer, ResumeIsBitIdentical) {
 
 // The job reads the resumed checkpoint once and hands it over: the trainer does not read the
 // file again (here it is overwritten with garbage first) and the run is the same.
+// A source that records, at each batch the trainer fetches, whether `watched` was released.
+class WatchingSource : public FeatureSource {
+ public:
+  WatchingSource(const FeatureSource& inner, std::weak_ptr<const Checkpoint>* watched)
+      : inner_(inner), watched_(watched) {}
+  size_t Size() const override { return inner_.Size(); }
+  PairFeatures Get(size_t index) const override {
+    held_while_training_ = held_while_training_ || !watched_->expired();
+    return inner_.Get(index);
+  }
+  int descriptor_dim() const override { return inner_.descriptor_dim(); }
+  bool held_while_training() const { return held_while_training_; }
+
+ private:
+  const FeatureSource& inner_;
+  const std::weak_ptr<const Checkpoint>* watched_;
+  mutable std::atomic<bool> held_while_training_{false};
+};
+
 TEST(Trainer, ResumeFromTheCheckpointTheJobReadIsBitIdentical) {
-  SyntheticKeypointSource train(TinyData(16), "train");
+  SyntheticKeypointSource pairs(TinyData(16), "train");
+  std::weak_ptr<const Checkpoint> watched;
+  const WatchingSource train(pairs, &watched);
   const std::string a = testing::TempDir() + "/a", b = testing::TempDir() + "/b";
   TrainSetup full = TinySetup(&train, nullptr, a);
   full.trainer.epochs = 2;
@@ -130,8 +153,11 @@ TEST(Trainer, ResumeFromTheCheckpointTheJobReadIsBitIdentical) {
   rest.trainer.epochs = 2;
   rest.resume = b + "/last.ckpt";
   rest.resumed = std::make_shared<const Checkpoint>(LoadCheckpoint(rest.resume));
+  watched = rest.resumed;
   WriteFileAtomic(rest.resume, "not a checkpoint");
-  EXPECT_EQ(Train(rest).steps, 8);
+  EXPECT_FALSE(train.held_while_training());  // the first runs had nothing to watch
+  EXPECT_EQ(Train(std::move(rest)).steps, 8);
+  EXPECT_FALSE(train.held_while_training());  // released before the first resumed batch
   ExpectSameWeights(a, b);
 }
 

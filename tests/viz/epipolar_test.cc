@@ -1,39 +1,14 @@
-// Epipolar drawing: F from a pose satisfies x1^T F x0 = 0 on projected points, lines are
-// clipped to the image, and the picture has both images side by side.
+// Epipolar drawing: lines are clipped to the image, and the picture has both images side by
+// side (F itself: tests/geometry/epipolar_test.cc).
 #include "srpose/viz/epipolar.h"
 
 #include <gtest/gtest.h>
 
-#include <opencv2/calib3d.hpp>
-#include <random>
-
-#include "testing/testing.h"
+#include "srpose/core/error.h"
+#include "srpose/geometry/camera.h"
 
 namespace srpose::viz {
 namespace {
-
-cv::Matx33d RotationAbout(const cv::Vec3d& axis_angle) {
-  cv::Matx33d R;
-  cv::Rodrigues(axis_angle, R);
-  return R;
-}
-
-TEST(FundamentalFromPose, ProjectionsOfOnePointSatisfyTheEpipolarConstraint) {
-  std::mt19937_64 rng(testing::TestSeed());
-  std::uniform_real_distribution<double> u(-1, 1);
-  const cv::Matx33d K0(500, 0, 320, 0, 510, 240, 0, 0, 1), K1(450, 0, 300, 0, 455, 250, 0, 0, 1);
-  const cv::Matx33d R_0to1 = RotationAbout({0.1, -0.2, 0.05});
-  const cv::Vec3d t_0to1(0.3, -0.1, 0.05);
-  const cv::Matx33d F = FundamentalFromPose(K0, K1, R_0to1, t_0to1);
-  for (int i = 0; i < 20; ++i) {
-    const cv::Vec3d X0(u(rng), u(rng), 3 + u(rng));
-    const cv::Vec3d X1 = R_0to1 * X0 + t_0to1;
-    const cv::Vec3d x0 = K0 * (X0 / X0[2]), x1 = K1 * (X1 / X1[2]);
-    const cv::Vec3d line1 = F * x0;
-    // Distance in pixels from x1 to the epipolar line of x0.
-    EXPECT_LT(std::abs(x1.dot(line1)) / std::hypot(line1[0], line1[1]), 1e-9);
-  }
-}
 
 TEST(ClipLine, KeepsTheSegmentInsideTheImageAndRejectsMisses) {
   cv::Point2d p, q;
@@ -55,8 +30,8 @@ TEST(DrawEpipolarLines, PutsBothImagesSideBySideAndDrawsOnThem) {
   EpipolarScene scene;
   scene.image0 = a;
   scene.image1 = b;
-  scene.K0 = scene.K1 = cv::Matx33d(100, 0, 80, 0, 100, 60, 0, 0, 1);
-  scene.t_0to1 = {1, 0, 0};  // sideways motion: horizontal epipolar lines
+  scene.K0 = scene.K1 = geometry::MakeK(100, 100, 80, 60);
+  scene.T_0to1.t = {1, 0, 0};  // sideways motion: horizontal epipolar lines
   scene.keypoints0 = {{40, 30}, {120, 90}};
   scene.keypoints1 = {{20, 50}};
   scene.box0 = cv::Vec4d(10, 10, 100, 100);

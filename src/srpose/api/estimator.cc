@@ -16,12 +16,14 @@
 #include <thread>
 #include <unordered_map>
 
+#include "srpose/api/public_types.h"
 #include "srpose/api/serving.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
 #include "srpose/geometry/camera.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
+#include "srpose/model/regressor.h"
 #include "srpose/srpose.h"
 
 namespace srpose {
@@ -48,16 +50,8 @@ void CheckBox(const Box& b, const cv::Size& image_size) {
       image_size.width, "x", image_size.height, ")");
 }
 
-Eigen::Matrix3d ToEigen(const cv::Matx33d& K) {
-  Eigen::Matrix3d m;
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) m(r, c) = K(r, c);
-  }
-  return m;
-}
-
 RegressorView View(const Features& f, const cv::Matx33d& K) {
-  return {f.keypoints, f.descriptors, ToEigen(K), f.width, f.height};
+  return {f.keypoints, f.descriptors, {ToEigen(K), f.width, f.height}};
 }
 
 Features ToFeatures(const ViewFeatures& view, int descriptor_dim, const char* name) {
@@ -231,8 +225,7 @@ struct PoseEstimator::Impl {
   bool object_task = false;
   int descriptor_dim = 0;
   torch::Device device = torch::kCPU;
-  Precision precision = Precision::kFp32;
-  SRPose model{nullptr};
+  std::unique_ptr<Regressor> regressor;
   std::unique_ptr<Detector> detector;
 
   PoseResult Regress(const Features& f0, const Features& f1, const cv::Matx33d& K0,
@@ -267,32 +260,24 @@ PoseResult PoseEstimator::Impl::Regress(const Features& f0, const Features& f1,
   }
   RegressorPair pair{View(f0, K0), View(f1, K1), std::nullopt};
   if (box0) pair.box0 = Eigen::Vector4d(box0->x0, box0->y0, box0->x1, box0->y1);
-  SRPOSE_CHECK(model->options().intrinsic_calibration || (f0.width > 0 && f1.width > 0),
-               "this checkpoint was trained without intrinsic calibration: it needs the image "
-               "sizes (ViewFeatures::image_size of both views)");
-  const PoseInput in = MakePoseInput({pair}, device);
-  torch::NoGradGuard no_grad;
-  const auto start = Clock::now();
-  const PoseOutput out = ForwardAt(*model.ptr(), in, precision);
-  r.regress_ms = MsSince(start, device);
-  const auto R = out.rotation[0].to(torch::kCPU, torch::kFloat64).contiguous();
-  const auto t = out.translation[0].to(torch::kCPU, torch::kFloat64).contiguous();
-  const auto used = out.index0[0].masked_select(out.valid0[0]).cpu();
+  SRPOSE_CHECK(
+      regressor->model()->options().intrinsic_calibration || (f0.width > 0 && f1.width > 0),
+      "this checkpoint was trained without intrinsic calibration: it needs the image "
+      "sizes (ViewFeatures::image_size of both views)");
+  const Regression regression = regressor->Run({pair}, attention);
+  const RegressedPose& p = regression.poses.front();
+  r.regress_ms = regression.regress_ms;
   if (attention) {
-    const PoseOutput traced = ForwardAt(*model.ptr(), in, precision, /*want_attention=*/true);
-    const auto rows = traced.valid0[0].nonzero().flatten();
-    const auto att =
-        traced.cross_attention01[0].index_select(0, rows).to(torch::kCPU, torch::kFloat32);
+    const torch::Tensor& att = p.attention01;
     r.attention01 = cv::Mat(static_cast<int>(att.size(0)), static_cast<int>(att.size(1)), CV_32F);
     std::copy_n(att.contiguous().data_ptr<float>(), att.numel(), r.attention01.ptr<float>());
   }
-  r.used0.assign(used.data_ptr<int64_t>(), used.data_ptr<int64_t>() + used.numel());
+  r.used0.assign(p.used0.begin(), p.used0.end());
   r.num_used0 = static_cast<int>(r.used0.size());
-  std::copy_n(R.data_ptr<double>(), 9, r.R_0to1.val);
-  std::copy_n(t.data_ptr<double>(), 3, r.t_0to1.val);
+  SetPose(p.T_0to1, &r);
   if (r.num_used0 == 0) {
     r.reason = "no keypoint of image 0 lies inside box0";
-  } else if (!torch::isfinite(R).all().item<bool>() || !torch::isfinite(t).all().item<bool>()) {
+  } else if (!geometry::IsFinite(p.T_0to1)) {
     r.reason = "the model produced a non-finite pose";
   }
   r.valid = r.reason.empty();
@@ -353,8 +338,8 @@ PoseEstimator::PoseEstimator(const Checkpoint& ck, const std::string& path,
   impl_->descriptor_dim = ck.model.descriptor_dim;
   impl_->device = ParseDevice(options.DeviceName());
   CheckPrecision(precision, impl_->device, "precision");
-  impl_->precision = precision;
-  impl_->model = LoadFrozenModel(ck, path, impl_->device);
+  impl_->regressor =
+      std::make_unique<Regressor>(LoadFrozenModel(ck, path, impl_->device), precision);
 }
 
 PoseEstimator::~PoseEstimator() = default;

@@ -61,12 +61,13 @@ std::vector<RegressorPair> ReadFeaturesNpz(const std::string& path) {
     for (int v = 0; v < 2; ++v) {
       const std::string i = std::to_string(v);
       RegressorView& view = v == 0 ? pairs[b].view0 : pairs[b].view1;
-      view = {Row(t["keypoints" + i], b), Row(t["descriptors" + i], b),
-              ToMatrix(Row(t["intrinsics" + i], b))};
+      view = {Row(t["keypoints" + i], b),
+              Row(t["descriptors" + i], b),
+              {ToMatrix(Row(t["intrinsics" + i], b))}};
       if (t.count("image_size" + i)) {
         const auto size = Row(t["image_size" + i], b);
-        view.width = static_cast<int>(size[0].item<float>());
-        view.height = static_cast<int>(size[1].item<float>());
+        view.camera.width = static_cast<int>(size[0].item<float>());
+        view.camera.height = static_cast<int>(size[1].item<float>());
       }
     }
     if (t.count("bbox0")) {

@@ -14,10 +14,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "srpose/api/public_types.h"
 #include "srpose/api/serving.h"
-#include "srpose/cli/common_flags.h"
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
+#include "srpose/cli/common_flags.h"
 #include "srpose/cli/detector_flags.h"
 #include "srpose/cli/features_io.h"
 #include "srpose/core/error.h"
@@ -27,24 +28,18 @@
 #include "srpose/features/detector.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
+#include "srpose/model/regressor.h"
 #include "srpose/srpose.h"
 #include "srpose/viz/epipolar.h"
 
 namespace srpose::cli {
 
-nlohmann::json PosesJson(const torch::Tensor& rotation, const torch::Tensor& translation) {
-  const auto R = rotation.to(torch::kCPU, torch::kFloat64);
-  const auto t = translation.to(torch::kCPU, torch::kFloat64);
+nlohmann::json PosesJson(const std::vector<geometry::Pose>& T_0to1) {
   nlohmann::json poses = nlohmann::json::array();
-  for (int64_t b = 0; b < R.size(0); ++b) {
+  for (const geometry::Pose& T : T_0to1) {
     nlohmann::json rot = nlohmann::json::array();
-    for (int i = 0; i < 3; ++i) {
-      rot.push_back(
-          {R[b][i][0].item<double>(), R[b][i][1].item<double>(), R[b][i][2].item<double>()});
-    }
-    poses.push_back({{"rotation", rot},
-                     {"translation",
-                      {t[b][0].item<double>(), t[b][1].item<double>(), t[b][2].item<double>()}}});
+    for (int i = 0; i < 3; ++i) rot.push_back({T.R(i, 0), T.R(i, 1), T.R(i, 2)});
+    poses.push_back({{"rotation", rot}, {"translation", {T.t[0], T.t[1], T.t[2]}}});
   }
   return poses;
 }
@@ -74,11 +69,7 @@ std::array<double, 4> ParseFour(const std::string& flag, const std::string& text
 }
 
 nlohmann::json PoseResultJson(const PoseResult& r) {
-  nlohmann::json rot = nlohmann::json::array();
-  for (int i = 0; i < 3; ++i) rot.push_back({r.R_0to1(i, 0), r.R_0to1(i, 1), r.R_0to1(i, 2)});
-  const nlohmann::json pose = {{"rotation", rot},
-                               {"translation", {r.t_0to1[0], r.t_0to1[1], r.t_0to1[2]}}};
-  return {{"poses", nlohmann::json::array({pose})},
+  return {{"poses", PosesJson({PoseOf(r)})},
           {"valid", r.valid},
           {"num_keypoints0", r.num_keypoints0},
           {"num_keypoints1", r.num_keypoints1},
@@ -102,10 +93,9 @@ void WriteViz(const std::string& path, const cv::Mat& image0, const cv::Mat& ima
   viz::EpipolarScene scene;
   scene.image0 = image0;
   scene.image1 = image1;
-  scene.K0 = K0;
-  scene.K1 = K1;
-  scene.R_0to1 = r.R_0to1;
-  scene.t_0to1 = r.t_0to1;
+  scene.K0 = ToEigen(K0);
+  scene.K1 = ToEigen(K1);
+  scene.T_0to1 = PoseOf(r);
   scene.keypoints0 = r.keypoints0;
   scene.keypoints1 = r.keypoints1;
   if (box0) {
@@ -171,24 +161,22 @@ int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& 
   const Precision precision = ApplyPrecisionFlag(args, flags.config.model, &unused);
   CheckPrecision(precision, device, args.Has("precision") ? "--precision" : "model.precision");
   const std::vector<RegressorPair> pairs = ReadFeaturesNpz(args.Get("features"));  // names it
-  torch::NoGradGuard no_grad;
-  const auto start = std::chrono::steady_clock::now();
   // The input builder and the model check shapes, K and keypoint counts; their messages get
   // the file name.
-  const PoseOutput out = [&] {
+  const Regression regression = [&] {
     try {
-      return ForwardAt(*model, MakePoseInput(pairs, device), precision);
+      return Regressor(model, precision).Run(pairs);
     } catch (const Error& e) {
       SRPOSE_FAIL(args.Get("features"), ": ", e.what());
     }
   }();
-  const double regress_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  SRPOSE_CHECK(torch::isfinite(out.rotation).all().item<bool>() &&
-                   torch::isfinite(out.translation).all().item<bool>(),
-               "the model produced a non-finite pose");
-  nlohmann::json result = {{"poses", PosesJson(out.rotation, out.translation)},
-                           {"regress_ms", regress_ms}};
+  std::vector<geometry::Pose> poses;
+  for (const RegressedPose& p : regression.poses) {
+    SRPOSE_CHECK(geometry::IsFinite(p.T_0to1), "the model produced a non-finite pose");
+    poses.push_back(p.T_0to1);
+  }
+  nlohmann::json result = {{"poses", PosesJson(poses)},
+                           {"regress_ms", regression.regress_ms}};
   std::cout << (args.Has("json") ? result.dump() : result.dump(2)) << std::endl;
   return 0;
 }

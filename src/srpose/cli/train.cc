@@ -68,14 +68,16 @@ int RunTrain(int argc, char** argv) {
   request.distributed = DistributedFromFlags(args);
   request.progress = !args.Has("no-progress");
   request.stop = &g_stop;
-  const TrainJob job = PrepareTrainJob(request);
+  TrainJob job = PrepareTrainJob(request);
   const int threads = args.GetInt("threads", 0);
   SetThreads(threads > 0 ? threads : DefaultThreads(job.distributed.world_size));
   WarnIfReferenceBlas();
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
-  const TrainResult result = RunTrainJob(job);
-  if (job.distributed.rank == 0) ReportResult(result, job.out_dir);
+  const bool main_rank = job.distributed.rank == 0;
+  const std::string out_dir = job.out_dir;
+  const TrainResult result = RunTrainJob(std::move(job));  // the job's checkpoint goes with it
+  if (main_rank) ReportResult(result, out_dir);
   return 0;
 }
 

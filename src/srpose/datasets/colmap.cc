@@ -315,9 +315,9 @@ PairView ColmapDataset::View(const ColmapImage& image) const {
   PairView view;
   view.name = image.name;
   view.image_path = data::JoinPath(image_dir_, image.name);
-  view.width = camera.width;
-  view.height = camera.height;
-  view.K = camera.K;
+  view.camera.width = camera.width;
+  view.camera.height = camera.height;
+  view.camera.K = camera.K;
   return view;
 }
 

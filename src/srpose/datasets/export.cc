@@ -16,9 +16,9 @@ nlohmann::json Matrix(const Eigen::Matrix3d& m) {
 
 void CheckView(const PairView& view, const std::string& id) {
   if (!view.image_path.empty()) data::RequireFile(view.image_path, id + ": image");
-  SRPOSE_CHECK(view.width > 0 && view.height > 0, id, ": image ", view.image_path, " has size ",
-               view.width, "x", view.height);
-  geometry::CheckIntrinsics(view.K, id + ": " + view.image_path);
+  SRPOSE_CHECK(view.camera.width > 0 && view.camera.height > 0, id, ": image ", view.image_path,
+               " has size ", view.camera.width, "x", view.camera.height);
+  geometry::CheckIntrinsics(view.camera.K, id + ": " + view.image_path);
 }
 
 }  // namespace
@@ -29,10 +29,10 @@ std::string PairJsonLine(const PairSample& sample) {
       {"scene", sample.scene},
       {"image0", sample.view0.image_path},
       {"image1", sample.view1.image_path},
-      {"size0", {sample.view0.width, sample.view0.height}},
-      {"size1", {sample.view1.width, sample.view1.height}},
-      {"K0", Matrix(sample.view0.K)},
-      {"K1", Matrix(sample.view1.K)},
+      {"size0", {sample.view0.camera.width, sample.view0.camera.height}},
+      {"size1", {sample.view1.camera.width, sample.view1.camera.height}},
+      {"K0", Matrix(sample.view0.camera.K)},
+      {"K1", Matrix(sample.view1.camera.K)},
       {"rotation", Matrix(sample.T_0to1.R)},
       {"translation", {sample.T_0to1.t[0], sample.T_0to1.t[1], sample.T_0to1.t[2]}},
   };

@@ -63,9 +63,9 @@ PairView ReadView(const NpzArrays& arrays, int i, const std::string& path, int64
   *dim = descriptors.size(1);
   view.keypoints = keypoints.to(torch::kFloat32);
   view.descriptors = descriptors.to(torch::kFloat32);
-  view.K = ToEigen(FloatMember(arrays, "intrinsics" + n, {3, 3}, path));
-  geometry::CheckIntrinsics(view.K, path + ": 'intrinsics" + n + "'");
-  std::tie(view.width, view.height) = ImageSizeMember(arrays, "image_size" + n, path);
+  view.camera.K = ToEigen(FloatMember(arrays, "intrinsics" + n, {3, 3}, path));
+  geometry::CheckIntrinsics(view.camera.K, path + ": 'intrinsics" + n + "'");
+  std::tie(view.camera.width, view.camera.height) = ImageSizeMember(arrays, "image_size" + n, path);
   view.name = fs::path(path).stem().string() + "/" + n;
   return view;
 }
@@ -141,10 +141,10 @@ void WriteFeaturePair(const std::string& path, const PairFeatures& pair) {
   a["keypoints1"] = Float32(pair.keypoints1);
   a["descriptors0"] = Float32(pair.descriptors0);
   a["descriptors1"] = Float32(pair.descriptors1);
-  a["intrinsics0"] = Float64(pair.K0);
-  a["intrinsics1"] = Float64(pair.K1);
-  a["image_size0"] = Size(pair.width0, pair.height0);
-  a["image_size1"] = Size(pair.width1, pair.height1);
+  a["intrinsics0"] = Float64(pair.camera0.K);
+  a["intrinsics1"] = Float64(pair.camera1.K);
+  a["image_size0"] = Size(pair.camera0.width, pair.camera0.height);
+  a["image_size1"] = Size(pair.camera1.width, pair.camera1.height);
   a["T_0to1"] = Float64(pair.T_0to1.Matrix());
   if (pair.bbox0) {
     const Eigen::Vector4d& b = *pair.bbox0;

@@ -153,9 +153,9 @@ PairSample HO3DTrainDataset::Get(size_t index) const {
     view->name = "train/" + seq.name + "/rgb/" + f->name + ".jpg";
     view->image_path = data::JoinPath(root_, view->name);
     view->depth_path = data::JoinPath(seq.dir, "depth/" + f->name + ".png");
-    view->width = kWidth;
-    view->height = kHeight;
-    view->K = f->K;
+    view->camera.width = kWidth;
+    view->camera.height = kHeight;
+    view->camera.K = f->K;
   }
   const geometry::Pose T_0to1 = geometry::RelativePose(f0.cam_from_object, f1.cam_from_object);
   sample.T_0to1.R = T_0to1.R.cast<float>().cast<double>();

@@ -71,10 +71,10 @@ PairSample ParseObjectTestPair(const nlohmann::json& r, const std::string& root,
   for (int v = 0; v < 2; ++v) {
     views[v]->name = JsonString(names[v], what + ".pair_names");
     views[v]->image_path = JoinPath(root, views[v]->name);
-    views[v]->width = width;
-    views[v]->height = height;
-    views[v]->K = Matrix3FromRowMajor(&K[9 * v]);
-    geometry::CheckIntrinsics(views[v]->K, what + ".intrinsics");
+    views[v]->camera.width = width;
+    views[v]->camera.height = height;
+    views[v]->camera.K = Matrix3FromRowMajor(&K[9 * v]);
+    geometry::CheckIntrinsics(views[v]->camera.K, what + ".intrinsics");
   }
   s.T_0to1.R =
       Matrix3FromRowMajor(JsonNumbers(JsonAt(r, "rotation", what), 9, what + ".rotation").data());

@@ -189,9 +189,9 @@ PairSample LinemodTrainDataset::Get(size_t index) const {
     view->name = dir + "rgb/" + Pad6(f->frame) + ".jpg";
     view->image_path = data::JoinPath(root_, view->name);
     view->depth_path = data::JoinPath(root_, dir + "depth/" + Pad6(f->frame) + ".png");
-    view->width = kWidth;
-    view->height = kHeight;
-    view->K = f->K;
+    view->camera.width = kWidth;
+    view->camera.height = kHeight;
+    view->camera.K = f->K;
   }
   const geometry::Pose T_0to1 = geometry::RelativePose(f0.cam_from_object, f1.cam_from_object);
   sample.T_0to1.R = T_0to1.R.cast<float>().cast<double>();

@@ -186,9 +186,9 @@ PairView MapFreeDataset::View(const MapFreeScene& scene, const std::string& name
   view.name = scene.name + "/" + name;
   view.image_path = data::JoinPath(scene.dir, name);
   view.depth_path = view.image_path.substr(0, view.image_path.size() - 4) + ".da.npy";
-  view.width = options_.width;
-  view.height = options_.height;
-  view.K = scene.frames.at(name).K;
+  view.camera.width = options_.width;
+  view.camera.height = options_.height;
+  view.camera.K = scene.frames.at(name).K;
   return view;
 }
 

@@ -50,9 +50,9 @@ PairView MatterportView(const nlohmann::json& record, const std::string& key,
       data::JsonString(data::JsonAt(image, "file_name", what + "." + key), what + ".file_name"),
       what + "." + key);
   view.image_path = data::JoinPath(root, view.name);
-  view.width = kWidth;
-  view.height = kHeight;
-  view.K = MatterportK();
+  view.camera.width = kWidth;
+  view.camera.height = kHeight;
+  view.camera.K = MatterportK();
   return view;
 }
 
@@ -71,10 +71,11 @@ PairSample MatterportPair(const nlohmann::json& record, const std::string& root,
   }
   const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   SRPOSE_CHECK(std::isfinite(norm) && norm > 0, what, ".rel_pose.rotation: not a quaternion");
-  const Eigen::Matrix3d R_q = geometry::QuaternionToMatrix(q[0], q[1], q[2], q[3]);
-  const Eigen::Vector3d position(p[0], p[1], p[2]);
-  sample.T_0to1.R = R_q.transpose().cast<float>().cast<double>();
-  sample.T_0to1.t = (-R_q.transpose() * position).cast<float>().cast<double>();
+  // rel_pose is camera 0 in camera 1's frame (cam1_from_cam0 inverted); float32 values, as
+  // the released loader's tensors hold them.
+  const geometry::Pose cam0_in_cam1{geometry::QuaternionToMatrix(q[0], q[1], q[2], q[3]),
+                                    Eigen::Vector3d(p[0], p[1], p[2])};
+  sample.T_0to1 = geometry::RoundedToFloat32(cam0_in_cam1.Inverse());
   geometry::CheckPose(sample.T_0to1, what + ".rel_pose");
   const std::string house = sample.view0.name.substr(0, sample.view0.name.rfind('/'));
   sample.scene = house.substr(house.find('/') + 1);

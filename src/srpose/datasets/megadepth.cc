@@ -23,7 +23,7 @@ struct MegaDepthImage {
   std::string path;  // relative to the image root; empty for None
   bool valid = false;
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  Eigen::Matrix4d cam_from_world = Eigen::Matrix4d::Identity();
+  geometry::Pose cam_from_world;
 };
 
 struct MegaDepthScene {
@@ -103,10 +103,9 @@ std::vector<MegaDepthImage> ParseImages(const nlohmann::json& j, const std::stri
     SRPOSE_CHECK(path.is_string(), what, ": image path is not a string");
     images[i].path = path.get<std::string>();
     images[i].K = JsonMatrix(K, 3, what + " intrinsics");
-    images[i].cam_from_world = JsonMatrix(pose, 4, what + " pose");
+    images[i].cam_from_world = geometry::PoseFromMatrix(JsonMatrix(pose, 4, what + " pose"));
     geometry::CheckIntrinsics(images[i].K, what);
-    const geometry::Pose E = geometry::PoseFromMatrix(images[i].cam_from_world);
-    geometry::CheckPose(E, what);
+    geometry::CheckPose(images[i].cam_from_world, what);
     images[i].valid = true;
   }
   return images;
@@ -152,8 +151,8 @@ PairView MegaDepthDataset::View(const MegaDepthScene& scene, uint32_t idx) const
   PairView view;
   view.name = image.path;
   view.image_path = data::JoinPath(image_root_, image.path);
-  std::tie(view.width, view.height) = data::ImageSize(view.image_path);
-  view.K = image.K;
+  std::tie(view.camera.width, view.camera.height) = data::ImageSize(view.image_path);
+  view.camera.K = image.K;
   return view;
 }
 
@@ -166,10 +165,9 @@ PairSample MegaDepthDataset::Get(size_t index) const {
   sample.id = scene.name + "/" + std::to_string(p.idx0) + "_" + std::to_string(p.idx1);
   sample.view0 = View(scene, p.idx0);
   sample.view1 = View(scene, p.idx1);
-  const Eigen::Matrix4d T_0to1 =
-      scene.images[p.idx1].cam_from_world * scene.images[p.idx0].cam_from_world.inverse();
-  sample.T_0to1.R = T_0to1.topLeftCorner<3, 3>().cast<float>().cast<double>();
-  sample.T_0to1.t = T_0to1.topRightCorner<3, 1>().cast<float>().cast<double>();
+  // float32 values, as the released loader's tensors hold them.
+  sample.T_0to1 = geometry::RoundedToFloat32(geometry::RelativePose(
+      scene.images[p.idx0].cam_from_world, scene.images[p.idx1].cam_from_world));
   sample.metric = false;
   return sample;
 }

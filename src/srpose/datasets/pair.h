@@ -16,19 +16,18 @@
 #include <utility>
 #include <vector>
 
+#include "srpose/geometry/camera.h"
 #include "srpose/geometry/pose.h"
 
 namespace srpose {
 
 struct PairView {
-  std::string image_path;  // absolute, or empty when the image is rendered in memory
-  std::string name;        // path relative to the dataset root (docs/DATA.md 1.1 pair_names)
-  cv::Mat image;           // decoded 8-bit BGR, filled by loaders that render or on request
-  int width = 0;           // original image size (pixels)
-  int height = 0;
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // intrinsics of the original image
-  cv::Mat depth;           // optional CV_32F metres (0 = unknown), same size as the image
-  std::string depth_path;  // optional depth file on disk (baselines only; not read by loaders)
+  std::string image_path;   // absolute, or empty when the image is rendered in memory
+  std::string name;         // path relative to the dataset root (docs/DATA.md 1.1 pair_names)
+  cv::Mat image;            // decoded 8-bit BGR, filled by loaders that render or on request
+  geometry::Camera camera;  // K and size of the original image
+  cv::Mat depth;            // optional CV_32F metres (0 = unknown), same size as the image
+  std::string depth_path;   // optional depth file on disk (baselines only; not read by loaders)
   // Precomputed features (data.name features: no image): [N, 2] keypoints in pixels of the
   // original image and [N, D] descriptors, float32; undefined for datasets of images.
   torch::Tensor keypoints, descriptors;

@@ -12,12 +12,8 @@ PairFeatures MakePairFeatures(const PairSample& sample, torch::Tensor keypoints0
   f.descriptors0 = std::move(descriptors0);
   f.keypoints1 = std::move(keypoints1);
   f.descriptors1 = std::move(descriptors1);
-  f.K0 = sample.view0.K;
-  f.K1 = sample.view1.K;
-  f.width0 = sample.view0.width;
-  f.height0 = sample.view0.height;
-  f.width1 = sample.view1.width;
-  f.height1 = sample.view1.height;
+  f.camera0 = sample.view0.camera;
+  f.camera1 = sample.view1.camera;
   f.bbox0 = sample.bbox0;
   f.T_0to1 = sample.T_0to1;
   return f;

@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "srpose/datasets/pair.h"
+#include "srpose/geometry/camera.h"
 #include "srpose/geometry/pose.h"
 
 namespace srpose {
@@ -18,8 +19,7 @@ namespace srpose {
 struct PairFeatures {
   torch::Tensor keypoints0, descriptors0;
   torch::Tensor keypoints1, descriptors1;
-  Eigen::Matrix3d K0 = Eigen::Matrix3d::Identity(), K1 = Eigen::Matrix3d::Identity();
-  int width0 = 0, height0 = 0, width1 = 0, height1 = 0;
+  geometry::Camera camera0, camera1;  // K and size of the original images
   std::optional<Eigen::Vector4d> bbox0;
   geometry::Pose T_0to1;  // ground truth, cam1_from_cam0
 };

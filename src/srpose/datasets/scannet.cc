@@ -142,11 +142,11 @@ PairView ScanNetDataset::View(const std::string& scene, uint32_t frame,
   view.name = base + "color/" + std::to_string(frame) + ".jpg";
   view.image_path = data::JoinPath(image_root_, view.name);
   view.depth_path = data::JoinPath(image_root_, base + "depth/" + std::to_string(frame) + ".png");
-  std::tie(view.width, view.height) = data::ImageSize(view.image_path);
+  std::tie(view.camera.width, view.camera.height) = data::ImageSize(view.image_path);
   Eigen::Matrix3d S = Eigen::Matrix3d::Identity();
-  S(0, 0) = static_cast<double>(view.width) / kIndexWidth;
-  S(1, 1) = static_cast<double>(view.height) / kIndexHeight;
-  view.K = S * K;
+  S(0, 0) = static_cast<double>(view.camera.width) / kIndexWidth;
+  S(1, 1) = static_cast<double>(view.camera.height) / kIndexHeight;
+  view.camera.K = S * K;
   return view;
 }
 

@@ -92,10 +92,10 @@ PoseEstimate EstimateEssentialPose(const std::vector<Eigen::Vector2d>& points0,
     if (inliers <= best.inliers) continue;
     best.ok = true;
     best.inliers = inliers;
-    cv::cv2eigen(R, best.R);
+    cv::cv2eigen(R, best.pose.R);
     cv::Mat t64;
     t.convertTo(t64, CV_64F);
-    best.t = Eigen::Vector3d(t64.at<double>(0), t64.at<double>(1), t64.at<double>(2));
+    best.pose.t = Eigen::Vector3d(t64.at<double>(0), t64.at<double>(1), t64.at<double>(2));
     best.inlier_mask.assign(m.begin<uint8_t>(), m.end<uint8_t>());
   }
   return best;
@@ -115,8 +115,8 @@ PoseEstimate FitRigid(const std::vector<Eigen::Vector3d>& X0,
   if (svd.singularValues()(1) < 1e-12 * std::max(1.0, svd.singularValues()(0))) return e;
   Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
   D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
-  e.R = svd.matrixV() * D * svd.matrixU().transpose();
-  e.t = c1 - e.R * c0;
+  e.pose.R = svd.matrixV() * D * svd.matrixU().transpose();
+  e.pose.t = c1 - e.pose.R * c0;
   e.ok = true;
   e.inliers = static_cast<int>(X0.size());
   e.inlier_mask.assign(X0.size(), 1);
@@ -141,7 +141,7 @@ PoseEstimate EstimateProcrustesPose(const std::vector<Eigen::Vector3d>& X0,
     std::vector<uint8_t> mask(n, 0);
     int count = 0;
     for (int i = 0; i < n; ++i) {
-      mask[i] = (guess.R * X0[i] + guess.t - X1[i]).norm() < options.inlier_m;
+      mask[i] = (guess.pose(X0[i]) - X1[i]).norm() < options.inlier_m;
       count += mask[i];
     }
     if (count > best_count) best_count = count, best_mask = mask;

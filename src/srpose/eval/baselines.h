@@ -16,6 +16,8 @@
 #include <utility>
 #include <vector>
 
+#include "srpose/geometry/pose.h"
+
 namespace srpose::eval {
 
 // Index pairs (i0, i1) whose descriptors are each other's nearest neighbour (L2), sorted
@@ -33,8 +35,7 @@ struct EssentialOptions {
 
 struct PoseEstimate {
   bool ok = false;
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  geometry::Pose pose;  // T_0to1
   int inliers = 0;
   std::vector<uint8_t> inlier_mask;  // per correspondence
 };

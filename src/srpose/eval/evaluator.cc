@@ -4,13 +4,14 @@
 #include <torch/torch.h>
 
 #include <chrono>
-#include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "srpose/api/public_types.h"
 #include "srpose/core/error.h"
 #include "srpose/core/progress.h"
 #include "srpose/eval/qualitative.h"
 #include "srpose/model/pose_input.h"
+#include "srpose/model/regressor.h"
 #include "srpose/srpose.h"
 
 namespace srpose::eval {
@@ -43,7 +44,7 @@ Features GivenFeatures(const PairView& view, const std::string& id) {
   Features f;
   f.keypoints = view.keypoints;
   f.descriptors = view.descriptors;
-  f.width = view.width, f.height = view.height;
+  f.width = view.camera.width, f.height = view.camera.height;
   return f;
 }
 
@@ -60,7 +61,7 @@ class SrposeMethod : public Method {
     PairResult r = NewResult(name(), sample);
     PairRequest request;
     request.pixels0 = ViewImage(sample.view0), request.pixels1 = ViewImage(sample.view1);
-    request.K0 = ToMatx(sample.view0.K), request.K1 = ToMatx(sample.view1.K);
+    request.K0 = ToMatx(sample.view0.camera.K), request.K1 = ToMatx(sample.view1.camera.K);
     if (sample.bbox0 && estimator_->object_task()) {
       const Eigen::Vector4d& b = *sample.bbox0;
       request.box0 = Box{b[0], b[1], b[2], b[3]};
@@ -73,10 +74,7 @@ class SrposeMethod : public Method {
     SRPOSE_CHECK(p.valid, "pair ", sample.id, ": ", p.reason);
     r.keypoints0 = p.num_keypoints0, r.keypoints1 = p.num_keypoints1;
     r.detect_ms = p.detect_ms, r.regress_ms = p.regress_ms;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) r.R(i, j) = p.R_0to1(i, j);
-      r.t[i] = p.t_0to1[i];
-    }
+    r.pose = PoseOf(p);
     if (trace) {
       trace->keypoints0 = p.keypoints0, trace->keypoints1 = p.keypoints1;
       trace->attention01 =
@@ -96,8 +94,7 @@ class SrposeMethod : public Method {
 // PoseEstimator::EstimateFromFeatures builds from the same features.
 class RegressorMethod : public Method {
  public:
-  RegressorMethod(SRPose model, Precision precision)
-      : model_(std::move(model)), precision_(precision) {}
+  RegressorMethod(SRPose model, Precision precision) : regressor_(std::move(model), precision) {}
   std::string name() const override { return "srpose"; }
   bool is_baseline() const override { return false; }
 
@@ -109,37 +106,23 @@ class RegressorMethod : public Method {
     SRPOSE_CHECK(r.keypoints0 > 0 && r.keypoints1 > 0, "pair ", sample.id, ": no keypoints in ",
                  r.keypoints0 == 0 ? "view 0" : "view 1");
     RegressorPair pair;
-    pair.view0 = {f0.keypoints, f0.descriptors, sample.view0.K, sample.view0.width,
-                  sample.view0.height};
-    pair.view1 = {f1.keypoints, f1.descriptors, sample.view1.K, sample.view1.width,
-                  sample.view1.height};
-    if (model_->options().object_task()) pair.box0 = sample.bbox0;
-    const torch::Device device = model_->parameters().front().device();
-    const PoseInput in = MakePoseInput({pair}, device);
-    torch::NoGradGuard no_grad;
-    const auto start = Clock::now();
-    const PoseOutput out = ForwardAt(*model_, in, precision_);
-    r.regress_ms = Ms(start, Clock::now());
-    const auto R = out.rotation[0].to(torch::kCPU, torch::kFloat64).contiguous();
-    const auto t = out.translation[0].to(torch::kCPU, torch::kFloat64).contiguous();
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) r.R(i, j) = R[i][j].item<double>();
-      r.t[i] = t[i].item<double>();
-    }
+    pair.view0 = {f0.keypoints, f0.descriptors, sample.view0.camera};
+    pair.view1 = {f1.keypoints, f1.descriptors, sample.view1.camera};
+    if (regressor_.model()->options().object_task()) pair.box0 = sample.bbox0;
+    const Regression regression = regressor_.Run({pair}, trace != nullptr);
+    const RegressedPose& p = regression.poses.front();
+    r.regress_ms = regression.regress_ms;
+    r.pose = p.T_0to1;
     if (trace) {
       trace->keypoints0 = features::ToPoints(f0), trace->keypoints1 = features::ToPoints(f1);
-      const PoseOutput traced = ForwardAt(*model_, in, precision_, /*want_attention=*/true);
-      const auto rows = traced.valid0[0].nonzero().flatten();
-      trace->attention01 =
-          traced.cross_attention01[0].index_select(0, rows).to(torch::kCPU, torch::kFloat32);
-      trace->index0 = out.index0[0].masked_select(out.valid0[0]).cpu();
+      trace->attention01 = p.attention01;
+      trace->index0 = torch::tensor(p.used0, torch::kInt64);
     }
     return r;
   }
 
  private:
-  SRPose model_;
-  Precision precision_;
+  Regressor regressor_;
 };
 
 class MatcherMethod : public Method {
@@ -164,7 +147,7 @@ class MatcherMethod : public Method {
     r.detect_ms = Ms(t0, t1), r.match_ms = Ms(t1, t2), r.recover_ms = Ms(t2, t3);
     r.inliers = e.inliers;
     if (e.ok) {
-      r.R = e.R, r.t = e.t;
+      r.pose = e.pose;
     } else {
       r.failed = true;
       r.failure = "too few matches or degenerate (" + std::to_string(matches.size()) + " matches)";
@@ -212,13 +195,13 @@ class MatcherMethod : public Method {
     if (!depth) {
       EssentialOptions o = options_.essential;
       o.seed = seed;
-      return EstimateEssentialPose(p0, p1, sample.view0.K, sample.view1.K, o);
+      return EstimateEssentialPose(p0, p1, sample.view0.camera.K, sample.view1.camera.K, o);
     }
     std::vector<Eigen::Vector3d> X0, X1;
     for (size_t m = 0; m < p0.size(); ++m) {
       Eigen::Vector3d a, b;
-      if (Backproject(sample.view0.depth, sample.view0.K, p0[m], &a) &&
-          Backproject(sample.view1.depth, sample.view1.K, p1[m], &b)) {
+      if (Backproject(sample.view0.depth, sample.view0.camera.K, p0[m], &a) &&
+          Backproject(sample.view1.depth, sample.view1.camera.K, p1[m], &b)) {
         X0.push_back(a), X1.push_back(b);
       }
     }
@@ -247,12 +230,6 @@ PairResult RunSafely(Method& method, const PairSample& sample, uint64_t seed, Me
 }
 
 }  // namespace
-
-cv::Matx33d ToMatx(const Eigen::Matrix3d& m) {
-  cv::Matx33d out;
-  cv::eigen2cv(m, out);
-  return out;
-}
 
 cv::Mat ViewImage(const PairView& view) {
   if (!view.image.empty()) return view.image;

@@ -58,8 +58,6 @@ std::unique_ptr<Method> MakeMatcherMethod(const std::string& name,
 
 // The images of a sample: rendered ones as they are, otherwise read from image_path.
 cv::Mat ViewImage(const PairView& view);
-// A sample's 3x3 (K, R) as the C++ API and the pictures take it.
-cv::Matx33d ToMatx(const Eigen::Matrix3d& m);
 struct EvalSettings {
   Benchmark benchmark = Benchmark::kPoseAuc;
   EvalOptions options;

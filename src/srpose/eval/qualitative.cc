@@ -22,24 +22,22 @@ void Label(cv::Mat* image, const std::string& text) {
               cv::LINE_AA);
 }
 
-cv::Mat Epipolar(const PairSample& s, const MethodTrace& trace, const Eigen::Matrix3d& R,
-                 const Eigen::Vector3d& t) {
+cv::Mat Epipolar(const PairSample& s, const MethodTrace& trace, const geometry::Pose& T_0to1) {
   viz::EpipolarScene scene;
   scene.image0 = ViewImage(s.view0), scene.image1 = ViewImage(s.view1);
-  scene.K0 = ToMatx(s.view0.K), scene.K1 = ToMatx(s.view1.K), scene.R_0to1 = ToMatx(R);
-  scene.t_0to1 = cv::Vec3d(t.x(), t.y(), t.z());
+  scene.K0 = s.view0.camera.K, scene.K1 = s.view1.camera.K, scene.T_0to1 = T_0to1;
   scene.keypoints0 = trace.keypoints0, scene.keypoints1 = trace.keypoints1;
   if (s.bbox0) scene.box0 = cv::Vec4d((*s.bbox0)[0], (*s.bbox0)[1], (*s.bbox0)[2], (*s.bbox0)[3]);
   return viz::DrawEpipolarLines(scene);
 }
 
-void DrawBox(cv::Mat* image1, const PairSample& s, const Eigen::Matrix3d& R,
-             const Eigen::Vector3d& t, const cv::Scalar& colour) {
+void DrawBox(cv::Mat* image1, const PairSample& s, const geometry::Pose& T_0to1,
+             const cv::Scalar& colour) {
   const auto corners = ObjectBoxInCamera0(s);
-  if (corners.empty() || !R.allFinite() || !t.allFinite()) return;
+  if (corners.empty() || !geometry::IsFinite(T_0to1)) return;
   std::vector<cv::Point> px;
   for (const auto& X : corners) {
-    const Eigen::Vector3d x = s.view1.K * (R * X + t);
+    const Eigen::Vector3d x = s.view1.camera.K * T_0to1(X);
     if (x.z() <= 1e-6) return;
     px.emplace_back(static_cast<int>(x.x() / x.z()), static_cast<int>(x.y() / x.z()));
   }
@@ -96,20 +94,21 @@ cv::Mat Stack(const std::vector<cv::Mat>& panels) {
 
 cv::Mat PairPicture(const PairSample& s, const PairResult& r, const MethodTrace& trace) {
   std::vector<cv::Mat> panels;
-  if (r.R.allFinite() && r.t.allFinite()) {
-    cv::Mat pred = Epipolar(s, trace, r.R, r.t);
+  if (geometry::IsFinite(r.pose)) {
+    cv::Mat pred = Epipolar(s, trace, r.pose);
     char text[160];
     std::snprintf(text, sizeof(text), "%s prediction: rot %.2f deg, t %.2f deg", r.method.c_str(),
                   r.err_rot_deg, r.err_t_deg);
     Label(&pred, text);
     panels.push_back(pred);
   }
-  cv::Mat gt = Epipolar(s, trace, r.R_gt, r.t_gt);
+  cv::Mat gt = Epipolar(s, trace, r.gt);
   Label(&gt, "ground truth");
   if (s.bbox0 && !s.object_points.empty()) {
-    cv::Mat right = gt(cv::Rect(s.view0.width, 0, s.view1.width, s.view1.height));
-    DrawBox(&right, s, r.R_gt, r.t_gt, cv::Scalar(0, 200, 0));
-    if (r.metric_translation) DrawBox(&right, s, r.R, r.t, cv::Scalar(0, 0, 230));
+    cv::Mat right =
+        gt(cv::Rect(s.view0.camera.width, 0, s.view1.camera.width, s.view1.camera.height));
+    DrawBox(&right, s, r.gt, cv::Scalar(0, 200, 0));
+    if (r.metric_translation) DrawBox(&right, s, r.pose, cv::Scalar(0, 0, 230));
   }
   panels.push_back(gt);
   if (trace.attention01.defined() && trace.attention01.numel() > 0) {
@@ -132,8 +131,8 @@ std::vector<Eigen::Vector3d> ObjectBoxInCamera0(const PairSample& s) {
     const int v = std::clamp(static_cast<int>(centre.y()), 0, s.view0.depth.rows - 1);
     z = s.view0.depth.at<float>(v, u);
   }
-  if (!(z > 0)) z = s.view0.K(0, 0) * (hi - lo).maxCoeff() / std::max(1.0, b[2] - b[0]);
-  const Eigen::Vector3d middle = z * (s.view0.K.inverse() * centre.homogeneous());
+  if (!(z > 0)) z = s.view0.camera.K(0, 0) * (hi - lo).maxCoeff() / std::max(1.0, b[2] - b[0]);
+  const Eigen::Vector3d middle = z * (s.view0.camera.K.inverse() * centre.homogeneous());
   const Eigen::Vector3d half = (hi - lo) / 2;
   std::vector<Eigen::Vector3d> corners;
   for (int k = 0; k < 8; ++k) {

@@ -140,9 +140,9 @@ Submission MakeSubmission(const std::vector<PairResult>& results, const std::str
     SubmissionPose p;
     p.frame = r.query_name;
     // A failed pair is submitted as the identity (the benchmark needs every query).
-    const bool ok = r.R.allFinite() && r.t.allFinite();
-    p.q_wxyz = ok ? geometry::MatrixToQuaternion(r.R) : Eigen::Vector4d(1, 0, 0, 0);
-    p.t = ok ? r.t : Eigen::Vector3d::Zero();
+    const bool ok = geometry::IsFinite(r.pose);
+    p.q_wxyz = ok ? geometry::MatrixToQuaternion(r.pose.R) : Eigen::Vector4d(1, 0, 0, 0);
+    p.t = ok ? r.pose.t : Eigen::Vector3d::Zero();
     submission[r.scene].push_back(p);
   }
   SRPOSE_CHECK(!submission.empty(), "submission: no records of method ", method);

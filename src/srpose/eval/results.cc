@@ -177,30 +177,26 @@ bool IsMapFreeBenchmark(Benchmark b) {
 
 void ScorePair(const PairSample& sample, Benchmark benchmark, geometry::ErrorPath path,
                bool nan_is_180, PairResult* r) {
-  r->R_gt = sample.T_0to1.R;
-  r->t_gt = sample.T_0to1.t;
+  r->gt = sample.T_0to1;
   r->error_path = geometry::ErrorPathName(path);
-  geometry::PoseError e =
-      geometry::ComputePoseError(path, r->R, r->t, r->R_gt, r->t_gt, nan_is_180);
-  const bool finite = r->R.allFinite() && r->t.allFinite();
+  geometry::PoseError e = geometry::ComputePoseError(path, r->pose, r->gt, nan_is_180);
+  const bool finite = geometry::IsFinite(r->pose);
   if (!finite && !(nan_is_180 && path == geometry::ErrorPath::kNumpy)) e = {kInf, kInf};
   r->err_rot_deg = e.rot_deg, r->err_t_deg = e.t_deg, r->err_pose_deg = e.pose_deg();
   r->err_t_m.reset(), r->add_m.reset(), r->add_s_m.reset(), r->vcre_px.reset();
   r->mapfree_t_m.reset(), r->mapfree_rot_deg.reset(), r->vcre_benchmark_px.reset();
   if (!r->metric_translation) return;  // a unit direction has no metric errors
-  r->err_t_m = finite ? geometry::TranslationDistance(r->t, r->t_gt) : kInf;
+  r->err_t_m = finite ? geometry::TranslationDistance(r->pose, r->gt) : kInf;
   if (IsObjectBenchmark(benchmark) && !sample.object_points.empty()) {
-    r->add_m = finite ? metrics::Add(sample.object_points, r->R, r->t, r->R_gt, r->t_gt) : kInf;
-    r->add_s_m = finite ? metrics::AddS(sample.object_points, r->R, r->t, r->R_gt, r->t_gt) : kInf;
+    r->add_m = finite ? metrics::Add(sample.object_points, r->pose, r->gt) : kInf;
+    r->add_s_m = finite ? metrics::AddS(sample.object_points, r->pose, r->gt) : kInf;
   }
   if (IsMapFreeBenchmark(benchmark)) {
-    metrics::VcreOptions vcre;
-    vcre.width = sample.view1.width, vcre.height = sample.view1.height;
-    r->vcre_px = metrics::Vcre(r->R, r->t, r->R_gt, r->t_gt, sample.view1.K, vcre);
-    vcre.residual = metrics::VcreResidual::kBenchmark;
-    r->vcre_benchmark_px = metrics::Vcre(r->R, r->t, r->R_gt, r->t_gt, sample.view1.K, vcre);
-    const metrics::MapFreeError m = finite ? metrics::MapFreePoseError(r->R, r->t, r->R_gt, r->t_gt)
-                                           : metrics::MapFreeError{kInf, kInf};
+    const geometry::Camera& query = sample.view1.camera;
+    r->vcre_px = metrics::Vcre(r->pose, r->gt, query);
+    r->vcre_benchmark_px = metrics::Vcre(r->pose, r->gt, query, metrics::VcreResidual::kBenchmark);
+    const metrics::MapFreeError m =
+        finite ? metrics::MapFreePoseError(r->pose, r->gt) : metrics::MapFreeError{kInf, kInf};
     r->mapfree_t_m = m.t_m, r->mapfree_rot_deg = m.rot_deg;
   }
 }
@@ -226,10 +222,10 @@ json ToJson(const PairResult& r) {
   json j = {{"method", r.method},
             {"id", r.id},
             {"scene", r.scene},
-            {"rotation", MatrixJson(r.R)},
-            {"translation", VectorJson(r.t)},
-            {"rotation_gt", MatrixJson(r.R_gt)},
-            {"translation_gt", VectorJson(r.t_gt)},
+            {"rotation", MatrixJson(r.pose.R)},
+            {"translation", VectorJson(r.pose.t)},
+            {"rotation_gt", MatrixJson(r.gt.R)},
+            {"translation_gt", VectorJson(r.gt.t)},
             {"failed", r.failed},
             {"metric_translation", r.metric_translation},
             {"error_path", r.error_path},
@@ -278,10 +274,10 @@ PairResult PairResultFromJson(const json& j, const std::string& where) {
   SRPOSE_CHECK(j.contains("rotation") && j.contains("translation") && j.contains("rotation_gt") &&
                    j.contains("translation_gt"),
                where, ": needs rotation, translation, rotation_gt and translation_gt");
-  r.R = MatrixFromJson(j["rotation"], where + ": rotation");
-  r.t = VectorFromJson(j["translation"], where + ": translation");
-  r.R_gt = MatrixFromJson(j["rotation_gt"], where + ": rotation_gt");
-  r.t_gt = VectorFromJson(j["translation_gt"], where + ": translation_gt");
+  r.pose.R = MatrixFromJson(j["rotation"], where + ": rotation");
+  r.pose.t = VectorFromJson(j["translation"], where + ": translation");
+  r.gt.R = MatrixFromJson(j["rotation_gt"], where + ": rotation_gt");
+  r.gt.t = VectorFromJson(j["translation_gt"], where + ": translation_gt");
   r.err_rot_deg = Get(j, "err_rot_deg", where);
   r.err_t_deg = Get(j, "err_t_deg", where);
   r.err_pose_deg = Get(j, "err_pose_deg", where);

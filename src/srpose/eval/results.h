@@ -42,10 +42,9 @@ bool IsMapFreeBenchmark(Benchmark b);
 struct PairResult {
   std::string method, id, scene;
   std::string query_name;  // view-1 name relative to the dataset root (submission)
-  Eigen::Matrix3d R = Eigen::Matrix3d::Constant(kNaN);  // predicted R_0to1
-  Eigen::Vector3d t = Eigen::Vector3d::Constant(kNaN);  // predicted t_0to1
-  Eigen::Matrix3d R_gt = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t_gt = Eigen::Vector3d::Zero();
+  // The predicted T_0to1 (NaN until a method gives one) and the ground truth.
+  geometry::Pose pose{Eigen::Matrix3d::Constant(kNaN), Eigen::Vector3d::Constant(kNaN)};
+  geometry::Pose gt;
   bool failed = false;
   std::string failure;  // why, when failed
   // Translation is metric (SRPose, depth + Procrustes) or a unit direction (RANSAC).

@@ -8,6 +8,12 @@
 
 namespace srpose::geometry {
 
+// A view's camera: the intrinsics and size of its original image.
+struct Camera {
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  int width = 0, height = 0;  // pixels; 0 = unknown
+};
+
 Eigen::Matrix3d MakeK(double fx, double fy, double cx, double cy);
 
 // Throws naming `source` unless K is finite, its last row is (0, 0, 1), fx > 0, fy > 0 and

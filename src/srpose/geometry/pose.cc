@@ -36,11 +36,22 @@ Pose operator*(const Pose& c_from_b, const Pose& b_from_a) {
 }
 
 Pose RelativePose(const Pose& cam0_from_world, const Pose& cam1_from_world) {
-  return cam1_from_world * cam0_from_world.Inverse();
+  // cam1_from_world * cam0_from_world^-1 written out: R = R1 R0^T, t = t1 - R t0 (one
+  // product fewer than composing with the inverse).
+  Pose T_0to1;
+  T_0to1.R = cam1_from_world.R * cam0_from_world.R.transpose();
+  T_0to1.t = cam1_from_world.t - T_0to1.R * cam0_from_world.t;
+  return T_0to1;
 }
 
+Pose RoundedToFloat32(const Pose& pose) {
+  return {pose.R.cast<float>().cast<double>(), pose.t.cast<float>().cast<double>()};
+}
+
+bool IsFinite(const Pose& pose) { return pose.R.allFinite() && pose.t.allFinite(); }
+
 void CheckPose(const Pose& pose, const std::string& source) {
-  SRPOSE_CHECK(pose.R.allFinite() && pose.t.allFinite(), source, ": pose is not finite");
+  SRPOSE_CHECK(IsFinite(pose), source, ": pose is not finite");
   SRPOSE_CHECK(IsRotation(pose.R), source, ": not a rotation matrix (det ", pose.R.determinant(),
                ", max |R^T R - I| ", OrthogonalityError(pose.R), ")");
 }

@@ -29,6 +29,12 @@ Pose operator*(const Pose& c_from_b, const Pose& b_from_a);
 // T_0to1 = cam1_from_world * cam0_from_world^-1.
 Pose RelativePose(const Pose& cam0_from_world, const Pose& cam1_from_world);
 
+// R and t rounded to float32 (the precision of the released loaders' tensors).
+Pose RoundedToFloat32(const Pose& pose);
+
+// Whether R and t are finite (a failed solver or model leaves NaN).
+bool IsFinite(const Pose& pose);
+
 // Throws "<source>: pose is not finite" or "<source>: not a rotation matrix (...)" unless
 // R is a proper rotation (IsRotation) and t is finite.
 void CheckPose(const Pose& pose, const std::string& source);

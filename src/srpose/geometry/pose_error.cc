@@ -15,10 +15,6 @@ constexpr float kClipA = 0.99999f;
 float DegreesF(float radians) { return radians * (180.0f / static_cast<float>(kPi)); }
 double Degrees(double radians) { return radians * 180.0 / kPi; }
 
-bool Finite(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  return R.allFinite() && t.allFinite();
-}
-
 }  // namespace
 
 ErrorPath ParseErrorPath(const std::string& name) {
@@ -50,38 +46,30 @@ float TranslationAngleA(const Eigen::Vector3d& t_pred, const Eigen::Vector3d& t_
 
 double FoldTranslationAmbiguity(double t_deg) { return std::min(t_deg, 180.0 - t_deg); }
 
-PoseError PoseErrorA(const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-                     const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt) {
+PoseError PoseErrorA(const Pose& pred, const Pose& gt) {
   PoseError e;
-  e.rot_deg = RotationErrorA(R_pred, R_gt);
+  e.rot_deg = RotationErrorA(pred.R, gt.R);
   // The fold happens on the float32 epoch tensor.
-  const float t = TranslationAngleA(t_pred, t_gt);
+  const float t = TranslationAngleA(pred.t, gt.t);
   e.t_deg = std::min(t, 180.0f - t);
   return e;
 }
 
-PoseError PoseErrorB(const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-                     const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt, bool nan_is_180,
-                     double ignore_gt_t_thr) {
-  if (nan_is_180 && !Finite(R_pred, t_pred)) return {180.0, 180.0};
+PoseError PoseErrorB(const Pose& pred, const Pose& gt, bool nan_is_180, double ignore_gt_t_thr) {
+  if (nan_is_180 && !IsFinite(pred)) return {180.0, 180.0};
   PoseError e;
-  const double cos_t = t_pred.dot(t_gt) / (t_pred.norm() * t_gt.norm());
+  const double cos_t = pred.t.dot(gt.t) / (pred.t.norm() * gt.t.norm());
   e.t_deg = FoldTranslationAmbiguity(Degrees(std::acos(std::clamp(cos_t, -1.0, 1.0))));
-  if (t_gt.norm() < ignore_gt_t_thr) e.t_deg = 0.0;
-  const double cos_r = ((R_pred.transpose() * R_gt).trace() - 1.0) / 2.0;
+  if (gt.t.norm() < ignore_gt_t_thr) e.t_deg = 0.0;
+  const double cos_r = ((pred.R.transpose() * gt.R).trace() - 1.0) / 2.0;
   e.rot_deg = std::abs(Degrees(std::acos(std::clamp(cos_r, -1.0, 1.0))));
   return e;
 }
 
-PoseError ComputePoseError(ErrorPath path, const Eigen::Matrix3d& R_pred,
-                           const Eigen::Vector3d& t_pred, const Eigen::Matrix3d& R_gt,
-                           const Eigen::Vector3d& t_gt, bool nan_is_180) {
-  return path == ErrorPath::kLightning ? PoseErrorA(R_pred, t_pred, R_gt, t_gt)
-                                       : PoseErrorB(R_pred, t_pred, R_gt, t_gt, nan_is_180);
+PoseError ComputePoseError(ErrorPath path, const Pose& pred, const Pose& gt, bool nan_is_180) {
+  return path == ErrorPath::kLightning ? PoseErrorA(pred, gt) : PoseErrorB(pred, gt, nan_is_180);
 }
 
-double TranslationDistance(const Eigen::Vector3d& t_pred, const Eigen::Vector3d& t_gt) {
-  return (t_pred - t_gt).norm();
-}
+double TranslationDistance(const Pose& pred, const Pose& gt) { return (pred.t - gt.t).norm(); }
 
 }  // namespace srpose::geometry

@@ -15,6 +15,8 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "srpose/geometry/pose.h"
+
 namespace srpose::geometry {
 
 enum class ErrorPath { kLightning, kNumpy };  // (a), (b)
@@ -34,20 +36,17 @@ float RotationErrorA(const Eigen::Matrix3d& R_pred, const Eigen::Matrix3d& R_gt)
 float TranslationAngleA(const Eigen::Vector3d& t_pred, const Eigen::Vector3d& t_gt);
 // The epoch-end ambiguity fold min(e, 180 - e) (same formula on both paths).
 double FoldTranslationAmbiguity(double t_deg);
-PoseError PoseErrorA(const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-                     const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt);
+PoseError PoseErrorA(const Pose& pred, const Pose& gt);
 
 // Path (b), float64. ignore_gt_t_thr: e_t = 0 when |t_gt| < it (SRPose passes 0: never).
 // nan_is_180 (baselines): a non-finite prediction scores 180 on both errors.
-PoseError PoseErrorB(const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-                     const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt,
-                     bool nan_is_180 = false, double ignore_gt_t_thr = 0.0);
+PoseError PoseErrorB(const Pose& pred, const Pose& gt, bool nan_is_180 = false,
+                     double ignore_gt_t_thr = 0.0);
 
-PoseError ComputePoseError(ErrorPath path, const Eigen::Matrix3d& R_pred,
-                           const Eigen::Vector3d& t_pred, const Eigen::Matrix3d& R_gt,
-                           const Eigen::Vector3d& t_gt, bool nan_is_180 = false);
+PoseError ComputePoseError(ErrorPath path, const Pose& pred, const Pose& gt,
+                           bool nan_is_180 = false);
 
 // ||t_pred - t_gt||_2 (metres, SfM units on MegaDepth).
-double TranslationDistance(const Eigen::Vector3d& t_pred, const Eigen::Vector3d& t_gt);
+double TranslationDistance(const Pose& pred, const Pose& gt);
 
 }  // namespace srpose::geometry

@@ -65,25 +65,23 @@ int KdTree3::Nearest(const Eigen::Vector3d& query, double* squared_distance) con
   return best < 0 ? -1 : index_[best];
 }
 
-double Add(const Points3& model, const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-           const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt) {
+double Add(const Points3& model, const geometry::Pose& pred, const geometry::Pose& gt) {
   SRPOSE_CHECK(!model.empty(), "ADD: the object model has no points");
   double sum = 0;
-  for (const auto& p : model) sum += ((R_pred * p + t_pred) - (R_gt * p + t_gt)).norm();
+  for (const auto& p : model) sum += (pred(p) - gt(p)).norm();
   return sum / model.size();
 }
 
-double AddS(const Points3& model, const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-            const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt) {
+double AddS(const Points3& model, const geometry::Pose& pred, const geometry::Pose& gt) {
   SRPOSE_CHECK(!model.empty(), "ADD-S: the object model has no points");
-  if (!R_pred.allFinite() || !t_pred.allFinite()) return std::numeric_limits<double>::quiet_NaN();
+  if (!pred.R.allFinite() || !pred.t.allFinite()) return std::numeric_limits<double>::quiet_NaN();
   Points3 predicted(model.size());
-  for (size_t i = 0; i < model.size(); ++i) predicted[i] = R_pred * model[i] + t_pred;
+  for (size_t i = 0; i < model.size(); ++i) predicted[i] = pred(model[i]);
   const KdTree3 tree(std::move(predicted));
   double sum = 0;
   for (const auto& p : model) {
     double d2 = 0;
-    tree.Nearest(R_gt * p + t_gt, &d2);
+    tree.Nearest(gt(p), &d2);
     sum += std::sqrt(d2);
   }
   return sum / model.size();

@@ -2,22 +2,22 @@
 //
 // Quirk kept from the released evaluation: the relative transform T_0to1 is applied to
 // the model points P in OBJECT-MODEL coordinates (not to the object placed in camera 0):
-//   ADD   = mean_p || (R_pred p + t_pred) - (R_gt p + t_gt) ||
-//   ADD-S = mean_p min_q || (R_gt p + t_gt) - (R_pred q + t_pred) ||   (exact nearest)
+//   ADD   = mean_p || pred(p) - gt(p) ||
+//   ADD-S = mean_p min_q || gt(p) - pred(q) ||   (exact nearest)
 // No symmetry lists and no diameter criterion; metres in, metres out. NaN poses give NaN.
 #pragma once
 
 #include <Eigen/Core>
 #include <vector>
 
+#include "srpose/geometry/pose.h"
+
 namespace srpose::metrics {
 
 using Points3 = std::vector<Eigen::Vector3d>;
 
-double Add(const Points3& model, const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-           const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt);
-double AddS(const Points3& model, const Eigen::Matrix3d& R_pred, const Eigen::Vector3d& t_pred,
-            const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt);
+double Add(const Points3& model, const geometry::Pose& pred, const geometry::Pose& gt);
+double AddS(const Points3& model, const geometry::Pose& pred, const geometry::Pose& gt);
 
 // Exact nearest-neighbour search in 3-D: a balanced k-d tree stored in one permuted array
 // (median split on the axis of largest extent).

@@ -12,9 +12,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Eigen::Vector2d Project(const Eigen::Matrix3d& K, const Eigen::Vector3d& X, const VcreOptions& o) {
-  const Eigen::Vector3d x = K * X;
-  return {std::clamp(x.x() / x.z(), 0.0, o.width), std::clamp(x.y() / x.z(), 0.0, o.height)};
+Eigen::Vector2d Project(const geometry::Camera& camera, const Eigen::Vector3d& X) {
+  const Eigen::Vector3d x = camera.K * X;
+  return {std::clamp(x.x() / x.z(), 0.0, static_cast<double>(camera.width)),
+          std::clamp(x.y() / x.z(), 0.0, static_cast<double>(camera.height))};
 }
 
 }  // namespace
@@ -30,30 +31,30 @@ std::vector<Eigen::Vector3d> VirtualPoints() {
   return points;
 }
 
-double Vcre(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est, const Eigen::Matrix3d& R_gt,
-            const Eigen::Vector3d& t_gt, const Eigen::Matrix3d& K1, const VcreOptions& options) {
-  SRPOSE_CHECK(options.width > 0 && options.height > 0, "VCRE: image size must be positive, got ",
-               options.width, "x", options.height);
+double Vcre(const geometry::Pose& estimate, const geometry::Pose& gt, const geometry::Camera& query,
+            VcreResidual residual) {
+  SRPOSE_CHECK(query.width > 0 && query.height > 0, "VCRE: image size must be positive, got ",
+               query.width, "x", query.height);
   const Eigen::Matrix4d T_est =
-      R_est.hasNaN() ? Eigen::Matrix4d::Identity() : geometry::Pose{R_est, t_est}.Matrix();
-  const Eigen::Matrix4d T_gt = geometry::Pose{R_gt, t_gt}.Matrix();
-  const Eigen::Matrix4d M = options.residual == VcreResidual::kSrpose
+      estimate.R.hasNaN() ? Eigen::Matrix4d::Identity() : estimate.Matrix();
+  const Eigen::Matrix4d T_gt = gt.Matrix();
+  const Eigen::Matrix4d M = residual == VcreResidual::kSrpose
                                 ? Eigen::Matrix4d(T_est.inverse() * T_gt)
                                 : Eigen::Matrix4d(T_est * T_gt.inverse());
   const auto points = VirtualPoints();
   double sum = 0;
   for (const auto& X : points) {
     const Eigen::Vector3d MX = (M * X.homogeneous()).hnormalized();
-    sum += (Project(K1, X, options) - Project(K1, MX, options)).norm();
+    sum += (Project(query, X) - Project(query, MX)).norm();
   }
   return sum / points.size();
 }
 
-MapFreeError MapFreePoseError(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est,
-                              const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt) {
+MapFreeError MapFreePoseError(const geometry::Pose& estimate, const geometry::Pose& gt) {
   MapFreeError e;
-  e.t_m = ((-R_est.transpose() * t_est) - (-R_gt.transpose() * t_gt)).norm();
-  const Eigen::Quaterniond q_est(R_est), q_gt(R_gt);
+  // Camera centres: the translations of the camera-to-world (inverse) poses.
+  e.t_m = (estimate.Inverse().t - gt.Inverse().t).norm();
+  const Eigen::Quaterniond q_est(estimate.R), q_gt(gt.R);
   const Eigen::Quaterniond rel = q_est.conjugate() * q_gt;
   const double s = rel.vec().norm() / rel.norm();
   e.rot_deg = 2.0 * std::asin(std::min(1.0, s)) * 180.0 / kPi;

@@ -6,6 +6,9 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "srpose/geometry/camera.h"
+#include "srpose/geometry/pose.h"
+
 namespace srpose::metrics {
 
 // The 7 x 4 x 7 grid of virtual points in camera coordinates (metres): x in -0.9..0.9,
@@ -17,26 +20,19 @@ std::vector<Eigen::Vector3d> VirtualPoints();
 //  kBenchmark: M = T_est T_gt^-1 (the benchmark's camera-to-world form C_est^-1 C_gt).
 enum class VcreResidual { kSrpose, kBenchmark };
 
-struct VcreOptions {
-  VcreResidual residual = VcreResidual::kSrpose;
-  double width = 540;  // image-1 size for the clamp (u in [0, W], v in [0, H])
-  double height = 720;
-};
-
 // VCRE in pixels: mean over the virtual points X of ||project(X) - project(M X)||, with
-// project(X) = (K X)_xy / (K X)_z clamped to the image; K = K of view 1 (the query). A
-// prediction whose R contains NaN is replaced by the identity (T_est = I).
-double Vcre(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est, const Eigen::Matrix3d& R_gt,
-            const Eigen::Vector3d& t_gt, const Eigen::Matrix3d& K1,
-            const VcreOptions& options = {});
+// project(X) = (K X)_xy / (K X)_z clamped to the image (u in [0, W], v in [0, H]); the
+// camera is view 1's (the query). A prediction whose R contains NaN is replaced by the
+// identity (T_est = I).
+double Vcre(const geometry::Pose& estimate, const geometry::Pose& gt, const geometry::Camera& query,
+            VcreResidual residual = VcreResidual::kSrpose);
 
 // Map-free benchmark errors of one query (camera-to-world comparison, 9.6).
 struct MapFreeError {
   double t_m = 0;      // || c_est - c_gt ||, camera centres c = -R^T t
   double rot_deg = 0;  // quaternion angle, 2 asin(|vec(conj(q_est) q_gt)|)
 };
-MapFreeError MapFreePoseError(const Eigen::Matrix3d& R_est, const Eigen::Vector3d& t_est,
-                              const Eigen::Matrix3d& R_gt, const Eigen::Vector3d& t_gt);
+MapFreeError MapFreePoseError(const geometry::Pose& estimate, const geometry::Pose& gt);
 
 // Fraction of `expected` queries with t_m < max_t_m and rot_deg < max_rot_deg (both strict);
 // queries without an estimate count in the denominator (expected >= errors.size()).

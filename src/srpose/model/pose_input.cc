@@ -39,9 +39,11 @@ std::pair<torch::Tensor, torch::Tensor> Pad(const std::vector<torch::Tensor>& pa
   return {out, mask};
 }
 
-torch::Tensor SizeTensor(const RegressorView& v) {
-  return torch::tensor({static_cast<float>(v.width), static_cast<float>(v.height)});
+torch::Tensor SizeTensor(const geometry::Camera& c) {
+  return torch::tensor({static_cast<float>(c.width), static_cast<float>(c.height)});
 }
+
+bool SizeKnown(const geometry::Camera& c) { return c.width > 0 && c.height > 0; }
 
 torch::Tensor BoxTensor(const Eigen::Vector4d& b) {
   return torch::tensor({b[0], b[1], b[2], b[3]}, torch::kFloat64).to(torch::kFloat32);
@@ -55,6 +57,25 @@ torch::Tensor MatrixTensor(const Eigen::Matrix3d& m) {
     for (int c = 0; c < 3; ++c) t[r][c] = m(r, c);
   }
   return t.to(torch::kFloat32);
+}
+
+std::vector<geometry::Pose> PosesFromTensors(const torch::Tensor& rotation,
+                                             const torch::Tensor& translation) {
+  SRPOSE_CHECK(rotation.dim() == 3 && rotation.size(1) == 3 && rotation.size(2) == 3 &&
+                   translation.dim() == 2 && translation.size(0) == rotation.size(0) &&
+                   translation.size(1) == 3,
+               "poses: expected rotation [B, 3, 3] and translation [B, 3], got ", rotation.sizes(),
+               " and ", translation.sizes());
+  const auto R = rotation.to(torch::kCPU, torch::kFloat64).contiguous();
+  const auto t = translation.to(torch::kCPU, torch::kFloat64).contiguous();
+  std::vector<geometry::Pose> poses(R.size(0));
+  for (size_t b = 0; b < poses.size(); ++b) {
+    // Row-major [3, 3] into Eigen's column-major matrix.
+    poses[b].R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(
+        R.data_ptr<double>() + 9 * b);
+    poses[b].t = Eigen::Map<const Eigen::Vector3d>(t.data_ptr<double>() + 3 * b);
+  }
+  return poses;
 }
 
 PoseInput MakePoseInput(const std::vector<RegressorPair>& pairs, torch::Device device) {
@@ -74,10 +95,10 @@ PoseInput MakePoseInput(const std::vector<RegressorPair>& pairs, torch::Device d
                  with_box ? " has no bbox0" : " has a bbox0", " unlike pair 0");
     kp0.push_back(p.view0.keypoints), kp1.push_back(p.view1.keypoints);
     desc0.push_back(p.view0.descriptors), desc1.push_back(p.view1.descriptors);
-    K0.push_back(MatrixTensor(p.view0.K)), K1.push_back(MatrixTensor(p.view1.K));
-    size0.push_back(SizeTensor(p.view0)), size1.push_back(SizeTensor(p.view1));
-    sizes_known = sizes_known && p.view0.width > 0 && p.view0.height > 0 && p.view1.width > 0 &&
-                  p.view1.height > 0;
+    const geometry::Camera &c0 = p.view0.camera, &c1 = p.view1.camera;
+    K0.push_back(MatrixTensor(c0.K)), K1.push_back(MatrixTensor(c1.K));
+    size0.push_back(SizeTensor(c0)), size1.push_back(SizeTensor(c1));
+    sizes_known = sizes_known && SizeKnown(c0) && SizeKnown(c1);
     if (with_box) box.push_back(BoxTensor(*p.box0));
   }
   PoseInput in;

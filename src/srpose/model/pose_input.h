@@ -16,15 +16,16 @@
 #include <string>
 #include <vector>
 
+#include "srpose/geometry/camera.h"
+#include "srpose/geometry/pose.h"
 #include "srpose/model/srpose_model.h"
 
 namespace srpose {
 
 struct RegressorView {
-  torch::Tensor keypoints;                          // [M, 2] (x, y) pixels of the original image
-  torch::Tensor descriptors;                        // [M, D] float
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // intrinsics of the original image
-  int width = 0, height = 0;                        // original image size; 0 = unknown
+  torch::Tensor keypoints;    // [M, 2] (x, y) pixels of the original image
+  torch::Tensor descriptors;  // [M, D] float
+  geometry::Camera camera;    // K and size of the original image (size 0 = unknown)
 };
 
 struct RegressorPair {
@@ -39,5 +40,10 @@ PoseInput MakePoseInput(const std::vector<RegressorPair>& pairs,
 
 // A [3, 3] float32 tensor of a matrix.
 torch::Tensor MatrixTensor(const Eigen::Matrix3d& m);
+
+// The B poses of rotation [B, 3, 3] and translation [B, 3] (any device, float type), copied
+// to the host once.
+std::vector<geometry::Pose> PosesFromTensors(const torch::Tensor& rotation,
+                                             const torch::Tensor& translation);
 
 }  // namespace srpose

@@ -6,8 +6,8 @@ namespace srpose {
 
 RegressorPair ToRegressorPair(const PairFeatures& pair) {
   RegressorPair p;
-  p.view0 = {pair.keypoints0, pair.descriptors0, pair.K0, pair.width0, pair.height0};
-  p.view1 = {pair.keypoints1, pair.descriptors1, pair.K1, pair.width1, pair.height1};
+  p.view0 = {pair.keypoints0, pair.descriptors0, pair.camera0};
+  p.view1 = {pair.keypoints1, pair.descriptors1, pair.camera1};
   p.box0 = pair.bbox0;
   return p;
 }

@@ -75,7 +75,7 @@ DetectorOptions RunDetectorOptions(const DetectorOptions& detector, const std::s
   return d;
 }
 
-TrainResult RunTrainJob(const TrainJob& job) {
+TrainResult RunTrainJob(TrainJob job) {
   namespace fs = std::filesystem;
   SRPOSE_CHECK(!job.resume.empty() || !fs::exists(fs::path(job.out_dir) / "last.ckpt"), job.out_dir,
                ": already holds a run (last.ckpt); continue it with --resume ", job.out_dir,
@@ -124,13 +124,13 @@ TrainResult RunTrainJob(const TrainJob& job) {
   setup.detector = detector.trainable.get();
   setup.init = job.init;
   setup.resume = job.resume;
-  setup.resumed = job.resumed;
+  setup.resumed = std::move(job.resumed);
   setup.distributed = job.distributed.world_size > 1 ? &distributed : nullptr;
   setup.stop = job.stop;
   setup.progress = job.progress && distributed.is_main();
   if (distributed.is_main())
     spdlog::info("run folder {}; resolved config:\n{}", setup.out_dir, job.config_yaml);
-  return Train(setup);
+  return Train(std::move(setup));
 }
 
 }  // namespace srpose

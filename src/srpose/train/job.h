@@ -42,8 +42,9 @@ struct TrainJob {
 DetectorOptions RunDetectorOptions(const DetectorOptions& detector, const std::string& rank_device,
                                    const DistributedOptions& ranks);
 
+// The job is consumed: its resumed checkpoint is released once the trainer has restored it.
 // Throws srpose::Error on a bad setup (a folder that already holds a run without resume,
 // SuperPoint without weights, a descriptor width the model does not take).
-TrainResult RunTrainJob(const TrainJob& job);
+TrainResult RunTrainJob(TrainJob job);
 
 }  // namespace srpose

@@ -9,16 +9,14 @@
 #include <random>
 
 #include "srpose/core/error.h"
+#include "srpose/geometry/camera.h"
 
 namespace srpose {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-struct Camera {
-  Eigen::Matrix3d K;
-  int width = 0, height = 0;
-};
+using geometry::Camera;
 
 Camera RandomCamera(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> width(480, 800), aspect(0.5625, 0.75), focal(0.7, 1.3),
@@ -47,38 +45,6 @@ bool Project(const Camera& c, const Eigen::Vector3d& X, Eigen::Vector2d* uv) {
 }
 
 torch::Tensor UnitRows(torch::Tensor t) { return t / t.norm(2, -1, true).clamp_min(1e-12); }
-
-}  // namespace
-
-void SyntheticKeypointOptions::Check() const {
-  CheckKey(num_keypoints >= 8, "num_keypoints", num_keypoints, "must be >= 8");
-  CheckKey(descriptor_dim >= 2, "descriptor_dim", descriptor_dim, "must be >= 2");
-  CheckKey(num_points >= 8, "num_points", num_points, "must be >= 8");
-  CheckKey(descriptor_clusters >= 0, "descriptor_clusters", descriptor_clusters, "must be >= 0");
-  CheckKey(std::isfinite(cluster_spread) && cluster_spread > 0, "cluster_spread", cluster_spread,
-           "must be > 0");
-  CheckKey(std::isfinite(descriptor_offset) && descriptor_offset >= 0, "descriptor_offset",
-           descriptor_offset, "must be >= 0");
-  CheckKey(outlier_fraction >= 0 && outlier_fraction < 1, "outlier_fraction", outlier_fraction,
-           "must be in [0, 1)");
-  CheckKey(max_rotation_deg >= 0 && max_rotation_deg <= 180, "max_rotation_deg", max_rotation_deg,
-           "must be in [0, 180]");
-  CheckKey(min_translation_m >= 0 && max_translation_m >= min_translation_m, "max_translation_m",
-           max_translation_m, "must be >= min_translation_m >= 0");
-  CheckKey(min_depth_m > 0.2 && max_depth_m > min_depth_m, "max_depth_m", max_depth_m,
-           "must exceed min_depth_m > 0.2");
-  CheckKey(train_pairs >= 1 && val_pairs >= 1 && test_pairs >= 1, "train_pairs", train_pairs,
-           "every split needs at least one pair");
-}
-
-int SyntheticKeypointOptions::PairsIn(const std::string& split) const {
-  if (split == "train") return train_pairs;
-  if (split == "val") return val_pairs;
-  if (split == "test") return test_pairs;
-  SRPOSE_FAIL("synthetic_keypoints: unknown split '", split, "' (train, val or test)");
-}
-
-namespace {
 
 // Camera 1 relative to camera 0: a random axis and angle, camera 1's centre `baseline`
 // away, turned towards the cloud centre (t = -R c1, then shifted so the centre stays near
@@ -200,12 +166,8 @@ PairFeatures MakeSyntheticKeypointPair(const SyntheticKeypointOptions& o, const 
            &pair.descriptors0);
   DrawView(o, cam1, pair.T_0to1, points, &descriptors, pix, rng, &pair.keypoints1,
            &pair.descriptors1);
-  pair.K0 = cam0.K;
-  pair.K1 = cam1.K;
-  pair.width0 = cam0.width;
-  pair.height0 = cam0.height;
-  pair.width1 = cam1.width;
-  pair.height1 = cam1.height;
+  pair.camera0 = cam0;
+  pair.camera1 = cam1;
   return pair;
 }
 

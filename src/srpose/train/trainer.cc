@@ -95,19 +95,6 @@ PairBatch ToDevice(PairBatch batch, const torch::Device& device) {
   return batch;
 }
 
-Eigen::Matrix3d ToEigen3(const torch::Tensor& t) {
-  const auto c = t.to(torch::kCPU, torch::kFloat64).contiguous();
-  Eigen::Matrix3d m;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) m(i, j) = c[i][j].item<double>();
-  return m;
-}
-
-Eigen::Vector3d ToEigenVec(const torch::Tensor& t) {
-  const auto c = t.to(torch::kCPU, torch::kFloat64).contiguous();
-  return Eigen::Vector3d(c[0].item<double>(), c[1].item<double>(), c[2].item<double>());
-}
-
 struct Accumulator {
   double loss = 0, err_rot = 0, err_t_deg = 0, err_t_m = 0;
   std::vector<double> terms = std::vector<double>(LossTermNames().size(), 0.0);  // sums
@@ -134,8 +121,8 @@ std::string Fmt(double v) {
 
 class Run {
  public:
-  explicit Run(const TrainSetup& setup)
-      : s_(setup),
+  explicit Run(TrainSetup setup)
+      : s_(std::move(setup)),
         device_(setup.trainer.device),
         precision_(ParsePrecision(setup.trainer.precision, "trainer.precision")),
         model_(nullptr),
@@ -292,7 +279,8 @@ class Run {
 
   void Resume() {
     const std::shared_ptr<const Checkpoint> read =
-        s_.resumed ? s_.resumed : std::make_shared<const Checkpoint>(LoadCheckpoint(s_.resume));
+        s_.resumed ? std::move(s_.resumed)
+                   : std::make_shared<const Checkpoint>(LoadCheckpoint(s_.resume));
     const Checkpoint& ck = *read;
     LoadStateDict(*model_, ck.model_state, s_.resume);
     if (s_.detector && !ck.extractor_state.empty()) s_.detector->LoadWeights(ck.extractor_state);
@@ -419,15 +407,15 @@ class Run {
       loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss)
                   .total.item<double>();
       ++batches;
+      // The ground truth as the batch holds it (float32), as the released validation scores.
+      const auto predicted = PosesFromTensors(out.rotation, out.translation);
+      const auto truth = PosesFromTensors(batch.rotation, batch.translation);
       for (size_t b = 0; b < indices.size(); ++b) {
-        const auto e =
-            geometry::PoseErrorA(ToEigen3(out.rotation[b]), ToEigenVec(out.translation[b]),
-                                 ToEigen3(batch.rotation[b]), ToEigenVec(batch.translation[b]));
+        const auto e = geometry::PoseErrorA(predicted[b], truth[b]);
         pose.push_back(e.pose_deg());
         rot.push_back(e.rot_deg);
         t_deg.push_back(e.t_deg);
-        t_m.push_back(geometry::TranslationDistance(ToEigenVec(out.translation[b]),
-                                                    ToEigenVec(batch.translation[b])));
+        t_m.push_back(geometry::TranslationDistance(predicted[b], truth[b]));
       }
     }
     model_->train();
@@ -583,11 +571,11 @@ int LoaderThreads(int workers) {
   return DefaultThreads(processes);
 }
 
-TrainResult Train(const TrainSetup& setup) {
+TrainResult Train(TrainSetup setup) {
   SRPOSE_CHECK(setup.train && setup.train->Size() > 0, "training: the train split is empty");
   SRPOSE_CHECK(!setup.out_dir.empty(), "training: no output folder (--out)");
   setup.trainer.Check();
-  Run run(setup);
+  Run run(std::move(setup));
   return run.Go();
 }
 

@@ -39,7 +39,8 @@ struct TrainSetup {
   TrainableSuperPoint* detector = nullptr;
   std::string init;    // checkpoint to start from (fine-tuning), or empty
   std::string resume;  // checkpoint to continue, or empty
-  // `resume` as already read (by the job); null: the trainer reads it.
+  // `resume` as already read (by the job); null: the trainer reads it. Released once its
+  // weights, optimizer state and log are restored: the run does not hold a second model.
   std::shared_ptr<const Checkpoint> resumed;
   Distributed* distributed = nullptr;       // null: one process
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to save and return
@@ -60,7 +61,7 @@ class DivergedError : public Error {
   using Error::Error;
 };
 
-TrainResult Train(const TrainSetup& setup);
+TrainResult Train(TrainSetup setup);
 
 // The trainer's loading threads for trainer.workers: `workers`, or for 0 the cores shared
 // by the processes on this machine (torchrun's LOCAL_WORLD_SIZE).

@@ -87,17 +87,6 @@ void EpipolarVizOptions::Check() const {
            "must be in [1, 50]");
 }
 
-cv::Matx33d FundamentalFromPose(const cv::Matx33d& K0, const cv::Matx33d& K1,
-                                const cv::Matx33d& R_0to1, const cv::Vec3d& t_0to1) {
-  Eigen::Matrix3d k0, k1;
-  geometry::Pose T_0to1;
-  cv::cv2eigen(K0, k0), cv::cv2eigen(K1, k1), cv::cv2eigen(R_0to1, T_0to1.R);
-  cv::cv2eigen(t_0to1, T_0to1.t);
-  cv::Matx33d F;
-  cv::eigen2cv(geometry::FundamentalMatrix(T_0to1, k0, k1), F);
-  return F;
-}
-
 bool ClipLine(const cv::Vec3d& line, const cv::Size& size, cv::Point2d* p, cv::Point2d* q) {
   const double a = line[0], b = line[1], c = line[2];
   if (!(std::isfinite(a) && std::isfinite(b) && std::isfinite(c)) || std::hypot(a, b) < 1e-12) {
@@ -142,7 +131,8 @@ cv::Mat DrawEpipolarLines(const EpipolarScene& scene, const EpipolarVizOptions& 
                   options.thickness + 1);
     for (int i : used0) cv::circle(roi0, scene.keypoints0[i], 2, kBoxColour, -1);
   }
-  const cv::Matx33d F = FundamentalFromPose(scene.K0, scene.K1, scene.R_0to1, scene.t_0to1);
+  cv::Matx33d F;  // the lines are drawn in OpenCV's types
+  cv::eigen2cv(geometry::FundamentalMatrix(scene.T_0to1, scene.K0, scene.K1), F);
   DrawLines(scene.keypoints0, EvenlySpaced(used0, options.lines_per_image), F, roi0, roi1, options);
   DrawLines(scene.keypoints1, EvenlySpaced(Range(scene.keypoints1.size()), options.lines_per_image),
             F.t(), roi1, roi0, options);

@@ -6,17 +6,15 @@
 // and a keypoint x1 the line l0 = F^T x1 in image 0 (a x + b y + c = 0).
 #pragma once
 
+#include <Eigen/Core>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <vector>
 
 #include "srpose/core/config.h"
+#include "srpose/geometry/pose.h"
 
 namespace srpose::viz {
-
-// geometry::FundamentalMatrix in OpenCV types.
-cv::Matx33d FundamentalFromPose(const cv::Matx33d& K0, const cv::Matx33d& K1,
-                                const cv::Matx33d& R_0to1, const cv::Vec3d& t_0to1);
 
 struct EpipolarVizOptions {
   int lines_per_image = 16;  // keypoints of each image whose line is drawn in the other
@@ -34,9 +32,8 @@ struct EpipolarVizOptions {
 
 struct EpipolarScene {
   cv::Mat image0, image1;  // any 8/16-bit gray, BGR or BGRA
-  cv::Matx33d K0 = cv::Matx33d::eye(), K1 = cv::Matx33d::eye();
-  cv::Matx33d R_0to1 = cv::Matx33d::eye();
-  cv::Vec3d t_0to1 = cv::Vec3d(0, 0, 0);
+  Eigen::Matrix3d K0 = Eigen::Matrix3d::Identity(), K1 = Eigen::Matrix3d::Identity();
+  geometry::Pose T_0to1;
   std::vector<cv::Point2f> keypoints0, keypoints1;  // original pixels, best first
   // Object task: the box in image 0 and the indices of keypoints0 the model kept (the
   // others are drawn grey); lines are drawn from kept keypoints only.

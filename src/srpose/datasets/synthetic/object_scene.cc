@@ -176,7 +176,7 @@ bool PoseOk(const ObjectScene& scene, const Eigen::Matrix3d& R, const Eigen::Vec
   for (const auto& p : scene.hull_points) {
     const Eigen::Vector3d w = R * p + t;
     if (w.z() < scene.table_top + 0.01) return false;
-    const Eigen::Vector3d x = cam.R_cam_from_world * w + cam.t_cam_from_world;
+    const Eigen::Vector3d x = cam.cam_from_world(w);
     if (x.z() < 0.1) return false;
     const Eigen::Vector3d uv = cam.K * (x / x.z());
     if (uv.x() < 4 || uv.y() < 4 || uv.x() > cam.width - 5 || uv.y() > cam.height - 5) return false;
@@ -188,7 +188,7 @@ bool PoseOk(const ObjectScene& scene, const Eigen::Matrix3d& R, const Eigen::Vec
 
 ObjectMotion SampleObjectMotion(const ObjectScene& scene, const SyntheticOptions& options,
                                 Rng& rng) {
-  const Eigen::Matrix3d& R_cw = scene.camera.R_cam_from_world;
+  const Eigen::Matrix3d& R_cw = scene.camera.cam_from_world.R;
   for (int attempt = 0; attempt < 200; ++attempt) {
     ObjectMotion m;
     m.R_world_from_object[0] = RandomRotation(rng);

@@ -130,8 +130,7 @@ void RasteriseMesh(const Mesh& mesh, const PinholeCamera& camera, const RenderSt
                    std::vector<ScreenTriangle>* triangles, Frame* frame) {
   for (const Triangle& t : mesh.triangles) {
     CamVertex in[3], clipped[4];
-    for (int k = 0; k < 3; ++k)
-      in[k] = {camera.R_cam_from_world * t.p[k] + camera.t_cam_from_world, t.uv[k].cast<double>()};
+    for (int k = 0; k < 3; ++k) in[k] = {camera.cam_from_world(t.p[k]), t.uv[k].cast<double>()};
     const int n = ClipNear(in, clipped);
     if (n < 3) continue;
     ScreenTriangle tri;

@@ -1,9 +1,9 @@
 // A small CPU rasteriser: z-buffered triangles, perspective-correct trilinear texturing,
 // Lambertian shading from one directional light, exact per-pixel depth.
 //
-// Camera convention (OpenCV): X_cam = R_cam_from_world X_world + t_cam_from_world, the camera
-// looks along +z with x right and y down, and pixel (u, v) ~ K X_cam with pixel centres at
-// integer coordinates, so that pixel (x, y) with depth z lifts to X_cam = z K^-1 (x, y, 1).
+// Cameras are srpose's (geometry/camera.h: K of the image, pixel centres at integer
+// coordinates; geometry/pose.h: cam_from_world maps world points into the camera, which
+// looks along +z with x right and y down).
 #pragma once
 
 #include <Eigen/Core>
@@ -12,17 +12,16 @@
 
 #include "srpose/datasets/synthetic/mesh.h"
 #include "srpose/datasets/synthetic/texture.h"
+#include "srpose/geometry/camera.h"
+#include "srpose/geometry/pose.h"
 
 namespace srpose::synthetic {
 
-struct PinholeCamera {
-  int width = 0;
-  int height = 0;
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  Eigen::Matrix3d R_cam_from_world = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t_cam_from_world = Eigen::Vector3d::Zero();
+// A posed camera: its intrinsics and image size, and where it stands.
+struct PinholeCamera : geometry::Camera {
+  geometry::Pose cam_from_world;
 
-  Eigen::Vector3d Center() const { return -R_cam_from_world.transpose() * t_cam_from_world; }
+  Eigen::Vector3d Center() const { return cam_from_world.Inverse().t; }
 };
 
 struct RenderStyle {

@@ -161,8 +161,9 @@ bool SampleSecond(const Room& room, const SyntheticOptions& o, const Eigen::Vect
     const Eigen::Vector3d c1 = c0 + rng.Uniform(o.min_translation_m, hi) * rng.UnitVector();
     if (c1.z() < 0.4 || c1.z() > room.size.z() - 0.3 || !ViewOk(room, c1, target, 0.8)) continue;
     *camera1 = Aim(intrinsics1, c1, target, rng);
-    const Eigen::Matrix3d R_0to1 = camera1->R_cam_from_world * camera0.R_cam_from_world.transpose();
-    if (geometry::RotationAngleDeg(R_0to1) <= o.max_rotation_deg) return true;
+    const geometry::Pose T_0to1 =
+        geometry::RelativePose(camera0.cam_from_world, camera1->cam_from_world);
+    if (geometry::RotationAngleDeg(T_0to1.R) <= o.max_rotation_deg) return true;
   }
   return false;
 }
@@ -219,8 +220,7 @@ void LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double
   Eigen::Matrix3d world_from_cam;
   world_from_cam << x, y, z;
   world_from_cam = world_from_cam * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ());
-  camera->R_cam_from_world = world_from_cam.transpose();
-  camera->t_cam_from_world = -camera->R_cam_from_world * center;
+  camera->cam_from_world = geometry::Pose{world_from_cam, center}.Inverse();
 }
 
 void SampleScenePair(const Room& room, const SyntheticOptions& options, Rng& rng,
@@ -257,10 +257,10 @@ void SampleQuerySequence(const Room& room, const SyntheticOptions& options, int 
       const double s = count > 1 ? static_cast<double>(q) / (count - 1) : 0.0;
       const Eigen::Vector3d c = a + s * (b - a);
       LookAt(c, target + ja + s * (jb - ja), ra + s * (rb - ra), &(*queries)[q]);
-      const Eigen::Matrix3d R_0to1 =
-          (*queries)[q].R_cam_from_world * reference->R_cam_from_world.transpose();
+      const geometry::Pose T_0to1 =
+          geometry::RelativePose(reference->cam_from_world, (*queries)[q].cam_from_world);
       ok = ViewOk(room, c, target, 0.8) &&
-           geometry::RotationAngleDeg(R_0to1) <= options.max_rotation_deg;
+           geometry::RotationAngleDeg(T_0to1.R) <= options.max_rotation_deg;
     }
     if (ok) return;
   }

@@ -22,17 +22,8 @@ PairView MakeView(const sy::PinholeCamera& camera, sy::RenderedView* rendered) {
   PairView view;
   view.image = rendered->image;
   view.depth = rendered->depth;
-  view.width = camera.width;
-  view.height = camera.height;
-  view.K = camera.K;
+  view.camera = camera;  // its intrinsics and size, not its pose
   return view;
-}
-
-// T_0to1 = E_1 E_0^-1 for cam_from_X poses E_i = (R_i, t_i).
-void SetRelativePose(const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
-                     const Eigen::Matrix3d& R1, const Eigen::Vector3d& t1, PairSample* sample) {
-  sample->T_0to1.R = R1 * R0.transpose();
-  sample->T_0to1.t = t1 - sample->T_0to1.R * t0;
 }
 
 sy::RenderStyle ViewStyle(const sy::RenderStyle& light, const SyntheticOptions& options,
@@ -51,11 +42,12 @@ std::string Name(const char* prefix, size_t number, int digits) {
 }
 
 // Inclusive pixel box of the projected points, clamped to the image.
-Eigen::Vector4d ProjectedBox(const std::vector<Eigen::Vector3d>& points, const Eigen::Matrix3d& R,
-                             const Eigen::Vector3d& t, const sy::PinholeCamera& camera) {
+Eigen::Vector4d ProjectedBox(const std::vector<Eigen::Vector3d>& points,
+                             const geometry::Pose& cam_from_object,
+                             const sy::PinholeCamera& camera) {
   double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
   for (const auto& p : points) {
-    const Eigen::Vector3d x = camera.K * (R * p + t);
+    const Eigen::Vector3d x = camera.K * cam_from_object(p);
     const double u = x.x() / x.z(), v = x.y() / x.z();
     x0 = std::min(x0, u), y0 = std::min(y0, v), x1 = std::max(x1, u), y1 = std::max(y1, v);
   }
@@ -112,8 +104,7 @@ SyntheticPair SyntheticDataset::RenderScene(size_t index) const {
     (v == 0 ? s.view0 : s.view1) = MakeView(camera[v], &r);
     (v == 0 ? out.object_mask0 : out.object_mask1) = r.object_mask;
   }
-  SetRelativePose(camera[0].R_cam_from_world, camera[0].t_cam_from_world,
-                  camera[1].R_cam_from_world, camera[1].t_cam_from_world, &s);
+  s.T_0to1 = geometry::RelativePose(camera[0].cam_from_world, camera[1].cam_from_world);
   return out;
 }
 
@@ -144,8 +135,7 @@ SyntheticPair SyntheticDataset::RenderMapfree(size_t index) const {
   s.view1 = MakeView(queries[query], &r1);
   out.object_mask0 = r0.object_mask;
   out.object_mask1 = r1.object_mask;
-  SetRelativePose(reference.R_cam_from_world, reference.t_cam_from_world,
-                  queries[query].R_cam_from_world, queries[query].t_cam_from_world, &s);
+  s.T_0to1 = geometry::RelativePose(reference.cam_from_world, queries[query].cam_from_world);
   return out;
 }
 
@@ -161,12 +151,9 @@ SyntheticPair SyntheticDataset::RenderObject(size_t index) const {
   PairSample& s = out.sample;
   s.scene = Name("object", scene_index, 5);
   s.id = s.scene + "/" + Name("", index % options_.pairs_per_scene, 4);
-  Eigen::Matrix3d* R_cam_from_object = out.R_cam_from_object;
-  Eigen::Vector3d* t_cam_from_object = out.t_cam_from_object;
   for (int v = 0; v < 2; ++v) {
-    R_cam_from_object[v] = camera.R_cam_from_world * motion.R_world_from_object[v];
-    t_cam_from_object[v] =
-        camera.R_cam_from_world * motion.t_world_from_object[v] + camera.t_cam_from_world;
+    out.cam_from_object[v] = camera.cam_from_world * geometry::Pose{motion.R_world_from_object[v],
+                                                                    motion.t_world_from_object[v]};
     sy::Mesh mesh = scene.room.mesh;
     mesh.Append(
         scene.object.Transformed(motion.R_world_from_object[v], motion.t_world_from_object[v]));
@@ -175,11 +162,10 @@ SyntheticPair SyntheticDataset::RenderObject(size_t index) const {
     (v == 0 ? s.view0 : s.view1) = MakeView(camera, &r);
     (v == 0 ? out.object_mask0 : out.object_mask1) = r.object_mask;
   }
-  SetRelativePose(R_cam_from_object[0], t_cam_from_object[0], R_cam_from_object[1],
-                  t_cam_from_object[1], &s);
+  s.T_0to1 = geometry::RelativePose(out.cam_from_object[0], out.cam_from_object[1]);
   std::vector<Eigen::Vector3d> extent = scene.hull_points;
   extent.insert(extent.end(), scene.model_points.begin(), scene.model_points.end());
-  s.bbox0 = ProjectedBox(extent, R_cam_from_object[0], t_cam_from_object[0], camera);
+  s.bbox0 = ProjectedBox(extent, out.cam_from_object[0], camera);
   s.object_points = scene.model_points;
   return out;
 }

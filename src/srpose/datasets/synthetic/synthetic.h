@@ -34,8 +34,7 @@ class TextureBank;
 struct SyntheticPair {
   PairSample sample;
   cv::Mat object_mask0, object_mask1;
-  Eigen::Matrix3d R_cam_from_object[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
-  Eigen::Vector3d t_cam_from_object[2] = {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+  geometry::Pose cam_from_object[2];
 };
 
 class SyntheticDataset : public PairDataset {
