@@ -123,16 +123,16 @@ class Run {
  public:
   explicit Run(TrainSetup setup)
       : s_(std::move(setup)),
-        device_(setup.trainer.device),
-        precision_(ParsePrecision(setup.trainer.precision, "trainer.precision")),
+        device_(s_.trainer.device),
+        precision_(ParsePrecision(s_.trainer.precision, "trainer.precision")),
         model_(nullptr),
-        sampler_(setup.train->Subsets(),
-                 setup.trainer.samples_per_subset ? setup.trainer.samples_per_subset
-                                                  : setup.train->SamplesPerSubset(),
-                 static_cast<uint64_t>(setup.trainer.seed), setup.trainer.shuffle),
-        loader_(LoaderThreads(setup.trainer.workers)) {
+        sampler_(s_.train->Subsets(),
+                 s_.trainer.samples_per_subset ? s_.trainer.samples_per_subset
+                                                  : s_.train->SamplesPerSubset(),
+                 static_cast<uint64_t>(s_.trainer.seed), s_.trainer.shuffle),
+        loader_(LoaderThreads(s_.trainer.workers)) {
     CheckPrecision(precision_, device_, "trainer.precision");
-    prefetch_ = setup.trainer.prefetch;
+    prefetch_ = s_.trainer.prefetch;
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
     rank_ = s_.distributed ? s_.distributed->rank() : 0;
     const int64_t global_batch = int64_t{s_.trainer.batch_size} * world_;
