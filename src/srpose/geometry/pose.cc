@@ -10,7 +10,9 @@ namespace srpose::geometry {
 Pose Pose::Inverse() const {
   Pose inverse;
   inverse.R = R.transpose();
-  inverse.t = -(inverse.R * t);
+  // Written as -R^T t on the transposed view: Eigen sums other forms in another order, and
+  // this is the one the renderer's camera centres and the loaders have always computed.
+  inverse.t = -R.transpose() * t;
   return inverse;
 }
 

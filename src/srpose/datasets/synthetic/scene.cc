@@ -220,7 +220,9 @@ void LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double
   Eigen::Matrix3d world_from_cam;
   world_from_cam << x, y, z;
   world_from_cam = world_from_cam * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ());
-  camera->cam_from_world = geometry::Pose{world_from_cam, center}.Inverse();
+  // The camera at `center` with that orientation: cam_from_world = (R^T, -R^T center).
+  camera->cam_from_world.R = world_from_cam.transpose();
+  camera->cam_from_world.t = -camera->cam_from_world.R * center;
 }
 
 void SampleScenePair(const Room& room, const SyntheticOptions& options, Rng& rng,
