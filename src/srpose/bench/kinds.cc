@@ -499,15 +499,8 @@ const BenchKind& KindNamed(const std::string& what) {
 void CheckKindFlags(const BenchKind& kind, const std::map<std::string, std::string>& given) {
   for (const auto& entry : given) {
     const std::string& name = entry.first;
-    const auto reads = [&](const BenchKind& k) {
-      return std::any_of(k.flags.begin(), k.flags.end(),
-                         [&](const KindFlag& f) { return f.name == name; });
-    };
-    if (reads(kind)) continue;
-    std::vector<std::string> readers;
-    for (const BenchKind& k : Kinds()) {
-      if (reads(k)) readers.push_back(k.name);
-    }
+    const std::vector<std::string> readers = KindsReading(name);
+    if (std::find(readers.begin(), readers.end(), kind.name) != readers.end()) continue;
     SRPOSE_CHECK(!readers.empty(), "bench: --", name, " is not a kind's flag");
     throw UsageError("--" + name + " is for --what " + NameList(readers));
   }
@@ -564,6 +557,15 @@ std::string KindNames() {
   std::vector<std::string> names;
   for (const BenchKind& k : Kinds()) names.push_back(k.name);
   return NameList(names, ", ");
+}
+
+std::vector<std::string> KindsReading(const std::string& flag) {
+  std::vector<std::string> names;
+  for (const BenchKind& k : Kinds()) {
+    const auto same = [&](const KindFlag& f) { return f.name == flag; };
+    if (std::any_of(k.flags.begin(), k.flags.end(), same)) names.push_back(k.name);
+  }
+  return names;
 }
 
 std::vector<KindFlag> KindFlags() {

@@ -63,6 +63,8 @@ struct BenchKind {
 // The fixed kinds, with one kind per registered detector after train-step.
 const std::vector<BenchKind>& Kinds();
 std::string KindNames();
+// The kinds that read the kind flag `flag`, in table order.
+std::vector<std::string> KindsReading(const std::string& flag);
 // Every kind flag once, in the order the kinds declare them.
 std::vector<KindFlag> KindFlags();
 

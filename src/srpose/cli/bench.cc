@@ -11,6 +11,7 @@
 #include "srpose/cli/args.h"
 #include "srpose/cli/commands.h"
 #include "srpose/cli/common_flags.h"
+#include "srpose/core/registry.h"
 
 namespace srpose::cli {
 namespace {
@@ -30,13 +31,7 @@ void DeclareBenchFlags(Args* args) {
             "pair's detector: fp32 or bf16 (default: detector.precision)")
       .Flag("json", "print one JSON object on stdout", true);
   for (const bench::KindFlag& flag : bench::KindFlags()) {
-    std::string kinds;
-    for (const bench::BenchKind& k : bench::Kinds()) {
-      for (const bench::KindFlag& f : k.flags) {
-        if (f.name == flag.name) kinds += (kinds.empty() ? "" : ", ") + k.name;
-      }
-    }
-    args->Flag(flag.name, kinds + ": " + flag.help);
+    args->Flag(flag.name, NameList(bench::KindsReading(flag.name), ", ") + ": " + flag.help);
   }
   DeclareCommonFlags(args);
 }
