@@ -10,13 +10,13 @@
 
 #include "bindings.h"
 #include "convert.h"
+#include "srpose/api/pose_picture.h"
 #include "srpose/api/public_types.h"
 #include "srpose/core/build_info.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/registry.h"
-#include "srpose/viz/epipolar.h"
 
 namespace srpose::python {
 
@@ -218,18 +218,12 @@ py::array ImageArray(const cv::Mat& image) {
 
 py::array DrawEpipolar(const py::handle& image0, const py::handle& image1, const py::handle& K0,
                        const py::handle& K1, const PoseResult& pose, const py::handle& bbox0) {
-  viz::EpipolarScene scene;
-  scene.image0 = ImageArg(Plain(image0), "image0");
-  scene.image1 = ImageArg(Plain(image1), "image1");
-  scene.K0 = ToEigen(IntrinsicsArg(Plain(K0), "K0"));
-  scene.K1 = ToEigen(IntrinsicsArg(Plain(K1), "K1"));
-  scene.T_0to1 = PoseOf(pose);
-  scene.keypoints0 = pose.keypoints0, scene.keypoints1 = pose.keypoints1;
-  if (const auto box = BoxArg(Plain(bbox0))) {
-    scene.box0 = cv::Vec4d(box->x0, box->y0, box->x1, box->y1);
-    scene.used0 = pose.used0;
-  }
-  return ImageArray(viz::DrawEpipolarLines(scene));
+  // In this order, so that the first bad argument is the one named.
+  const cv::Mat first = ImageArg(Plain(image0), "image0");
+  const cv::Mat second = ImageArg(Plain(image1), "image1");
+  const cv::Matx33d k0 = IntrinsicsArg(Plain(K0), "K0");
+  const cv::Matx33d k1 = IntrinsicsArg(Plain(K1), "K1");
+  return ImageArray(DrawPosePicture(first, second, k0, k1, BoxArg(Plain(bbox0)), pose));
 }
 
 // An image array to a file whose extension names the format (.png, .jpg), atomically.

@@ -37,6 +37,8 @@ as Lightning does it), which the released RelPose.forward turns off for itself, 
 model computes in float32 and only the loss lines autocast. Prints the step's median / min
 / max ms over --runs (default 3 here) after --warmup, pairs/s (batch / median seconds) and
 the process's peak RSS, or one JSON object with --json. --lightglue-repo is not needed.
+--device cuda runs it on the GPU (autocast on "cuda" for bf16, a synchronize before each
+clock reading) and adds the CUDA caching allocator's peak (gpu_peak_mb).
 """
 import json
 import os
@@ -71,6 +73,8 @@ def parse_args(argv):
     p.add_argument("--runs", type=int, help="timed runs (pair: 5, train-step: 3)")
     p.add_argument("--warmup", type=int, default=1, help="untimed runs first (1)")
     p.add_argument("--threads", type=int, default=2, help="torch threads (2)")
+    p.add_argument("--device", default="cpu",
+                   help="train-step: cpu (default) or cuda[:N] (bf16: CUDA autocast)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     a = p.parse_args(argv)
     train_only = {"batch": 8, "precision": "fp32", "lr": 1e-4}
@@ -88,6 +92,8 @@ def parse_args(argv):
     for name in ("keypoints", "layers", "runs", "threads", "batch"):
         if getattr(a, name) < 1:
             p.error(f"argument --{name}: must be >= 1, got {getattr(a, name)}")
+    if a.device != "cpu" and (a.what != "train-step" or not a.device.startswith("cuda")):
+        p.error(f"argument --device: cpu, or cuda[:N] for --what train-step (got {a.device})")
     if a.warmup < 0:
         p.error(f"argument --warmup: must be >= 0, got {a.warmup}")
     if not a.lr > 0:
@@ -182,18 +188,24 @@ def train_step(args):
                              num_heads=4)
     module.train()
     criterion = torch.nn.HuberLoss()
+    device = torch.device(args.device)
+    module.to(device)
     optimizer = torch.optim.AdamW(module.parameters(), lr=args.lr)
-    batch = train_batch(args, np, torch)
+    batch = {k: v.to(device) for k, v in train_batch(args, np, torch).items()}
     bf16 = args.precision == "bf16"
+    cuda = device.type == "cuda"
+    sync = torch.cuda.synchronize if cuda else (lambda: None)
     ms, losses = [], []
     for run in range(args.warmup + args.runs):
+        sync()
         t0 = time.perf_counter()
-        with released_train.precision(bf16):
+        with released_train.precision(bf16, device.type):
             terms, _ = released_train.shared_forward_step(module, criterion, metrics, batch,
                                                           "scene")
         optimizer.zero_grad(set_to_none=True)
         terms[0].backward()
         optimizer.step()
+        sync()
         t1 = time.perf_counter()
         if run >= args.warmup:
             ms.append((t1 - t0) * 1e3)
@@ -204,7 +216,10 @@ def train_step(args):
               "threads": args.threads, "torch": torch.__version__, "precision": args.precision,
               "lr": args.lr, "runs": args.runs, "warmup": args.warmup, **s,
               "pairs_per_s": args.batch / (s["median_ms"] / 1e3), "peak_rss_mb": peak_rss_mb(),
-              "loss": losses}
+              "loss": losses, "device": args.device}
+    if cuda:
+        result["gpu_peak_mb"] = round(torch.cuda.max_memory_allocated(device) / 2**20)
+        result["gpu"] = torch.cuda.get_device_name(device)
     if bf16:
         result["precision_note"] = PRECISION_NOTE
     if args.json:

@@ -367,11 +367,12 @@ def shared_forward_step(module, criterion, metrics, batch, task):
     return (loss, loss_r, loss_ta, loss_t, loss_tn), r_err.detach()
 
 
-def precision(bf16):
+def precision(bf16, device_type="cpu"):
     """Lightning's bf16-mixed: autocast around training_step and validation_step."""
     import torch
 
-    return torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+    return (torch.autocast(device_type, dtype=torch.bfloat16) if bf16
+            else contextlib.nullcontext())
 
 
 def validate(module, criterion, metrics, pairs, a, task):

@@ -84,41 +84,7 @@ if [ "$CUDA" = 0 ]; then
   exit 0
 fi
 
-TORCH_VERSION=2.11.0
-DEPS=$PWD/.deps/torch-$TORCH_VERSION
-WHEELS=$PWD/.deps/wheels
 CUDA_HOME=${CUDA_HOME:-/usr/local/cuda}
-
-# The exact files of scripts/cuda_wheels.txt (cp311 manylinux x86_64; any Python's torch
-# wheel carries the same LibTorch), checked against their hashes.
-fetch_wheels() {
-  local platforms=()
-  for tag in manylinux_2_28 manylinux_2_27 manylinux_2_25 manylinux_2_18 manylinux_2_17 \
-    manylinux2014 manylinux_2_12 manylinux2010 manylinux_2_5 manylinux1; do
-    platforms+=(--platform "${tag}_x86_64")
-  done
-  /usr/bin/python3 -m pip download -q --no-deps --only-binary=:all: --require-hashes \
-    --python-version 3.11 --implementation cp "${platforms[@]}" -d "$WHEELS" \
-    -r scripts/cuda_wheels.txt
-}
-
-# Unpacks the C++ parts into $DEPS, beside each other as in site-packages, so the RUNPATH of
-# torch/lib ($ORIGIN/../../nvidia/*/lib) finds the CUDA libraries. The wheel's bundled fmt
-# headers (fmt 12) are left out: spdlog is Debian's, built against Debian's fmt 9, and every
-# srpose file must see that one.
-unpack_wheels() {
-  local stamp=$DEPS/.complete
-  if [ -f "$stamp" ] && cmp -s "$stamp" scripts/cuda_wheels.txt; then return; fi
-  rm -rf "$DEPS" "$DEPS.tmp"
-  mkdir -p "$DEPS.tmp"
-  unzip -q -o "$WHEELS"/torch-"$TORCH_VERSION"-*.whl 'torch/lib/*' 'torch/include/*' \
-    'torch/share/*' -x 'torch/include/fmt/*' -d "$DEPS.tmp"
-  for w in "$WHEELS"/nvidia_*.whl; do
-    unzip -q -o "$w" 'nvidia/*' -d "$DEPS.tmp"
-  done
-  cp scripts/cuda_wheels.txt "$DEPS.tmp/.complete"
-  mv "$DEPS.tmp" "$DEPS"
-}
 
 # Every srpose object must have compiled against the wheel's headers (none of Debian's
 # LibTorch 1.13 in /usr/include, none of the wheel's fmt) and srpose must load the wheel's
@@ -132,9 +98,7 @@ check_cuda_build() {
 }
 
 [ -x "$CUDA_HOME/bin/nvcc" ] || { echo "setup: no nvcc at $CUDA_HOME/bin/nvcc (set CUDA_HOME)" >&2; exit 1; }
-mkdir -p "$WHEELS"
-fetch_wheels
-unpack_wheels
+DEPS=$(scripts/torch_wheels.sh | tail -n 1)
 
 # The CUDA libraries of the wheels first in the RUNPATH, so srpose loads the versions torch
 # was built with rather than the toolkit's.

@@ -41,6 +41,11 @@ add_test(NAME Scripts.BenchPipeline
 add_test(NAME Scripts.GpuCheckRunsOnTheCpu
   COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/gpu_check.sh --device cpu --small
           --srpose $<TARGET_FILE:srpose>)
+# The GPU bundle (scripts/gpu_bundle.sh) run as on the lent machine; skipped without one.
+add_test(NAME Scripts.GpuBundleRehearsal
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/gpu_bundle_rehearsal.sh ${SRPOSE_ROOT}/gpu-bundle
+          ${SRPOSE_ROOT}/.deps/torch-2.11.0/torch/lib $<TARGET_FILE:srpose>)
+set_tests_properties(Scripts.GpuBundleRehearsal PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 add_test(NAME Scripts.ConvertDetectors
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink

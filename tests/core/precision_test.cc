@@ -66,5 +66,27 @@ TEST(Precision, Fp32AndTf32ScopesChangeNothingOnTheCpu) {
   }
 }
 
+// The CUDA switches are flags of LibTorch's global context: settable and readable without a
+// GPU. A CUDA scope sets matmuls and convolutions to TF32 (tf32, bf16) or IEEE (fp32) and
+// puts back what was there; the CPU scope leaves them alone.
+TEST(Precision, CudaScopesSetTf32OrIeeeAndRestoreThePreviousState) {
+  const torch::Device cuda(torch::kCUDA, 0);
+  const std::string before = CudaFloat32Precision();
+  {
+    const ScopedMatmulPrecision tf32(Precision::kTf32, cuda);
+    EXPECT_EQ(CudaFloat32Precision(), "matmul tf32, conv tf32");
+    {
+      const ScopedMatmulPrecision fp32(Precision::kFp32, cuda);
+      EXPECT_EQ(CudaFloat32Precision(), "matmul ieee, conv ieee");
+      const ScopedMatmulPrecision cpu(Precision::kTf32, torch::kCPU);
+      EXPECT_EQ(CudaFloat32Precision(), "matmul ieee, conv ieee");
+    }
+    EXPECT_EQ(CudaFloat32Precision(), "matmul tf32, conv tf32");
+    const ScopedMatmulPrecision bf16(Precision::kBf16, cuda);
+    EXPECT_EQ(CudaFloat32Precision(), "matmul tf32, conv tf32");
+  }
+  EXPECT_EQ(CudaFloat32Precision(), before);
+}
+
 }  // namespace
 }  // namespace srpose

@@ -15,6 +15,7 @@
 
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/opencv_detectors.h"
 #include "srpose/features/superpoint.h"
@@ -351,6 +352,25 @@ TEST(ReadImage, RefusesMissingEmptyAndCorruptFiles) {
   std::ofstream(dir + "/bad.png") << "\x89PNG\r\n garbage";
   EXPECT_NE(ErrorOf([&] { ReadImage(dir + "/bad.png"); }).find("cannot decode image"),
             std::string::npos);
+}
+
+// A feature cache filled by a CUDA detector under TF32 is not the one of an IEEE run: the
+// precision in force is part of the fingerprint on CUDA, and only there.
+TEST(DeviceFingerprint, RecordsTheCudaFloat32PrecisionOnCudaOnly) {
+  const torch::Device cuda(torch::kCUDA, 0);
+  std::string tf32, ieee, cpu_tf32;
+  {
+    const ScopedMatmulPrecision scope(Precision::kTf32, cuda);
+    tf32 = DeviceFingerprint("superpoint\n", cuda);
+    cpu_tf32 = DeviceFingerprint("superpoint\n", torch::kCPU);
+  }
+  {
+    const ScopedMatmulPrecision scope(Precision::kFp32, cuda);
+    ieee = DeviceFingerprint("superpoint\n", cuda);
+  }
+  EXPECT_EQ(tf32, "superpoint\ncuda_float32: matmul tf32, conv tf32\n");
+  EXPECT_EQ(ieee, "superpoint\ncuda_float32: matmul ieee, conv ieee\n");
+  EXPECT_EQ(cpu_tf32, "superpoint\n");
 }
 
 }  // namespace

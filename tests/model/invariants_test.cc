@@ -3,9 +3,13 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <limits>
+
 #include "model/model_testing.h"
+#include "srpose/core/error.h"
 #include "srpose/geometry/rotation.h"
 #include "srpose/model/loss.h"
+#include "srpose/model/pose_input.h"
 #include "srpose/model/srpose_model.h"
 #include "testing/testing.h"
 
@@ -302,6 +306,75 @@ TEST(Loss, TermsFollowTheirNamesAndTheWeightedSumInOrder) {
   const auto expected =
       0.5 * terms.terms[0] + 2 * terms.terms[1] + 0.25 * terms.terms[2] + 3 * terms.terms[3];
   EXPECT_TRUE(torch::equal(terms.total, expected));
+}
+
+}  // namespace
+}  // namespace srpose
+
+namespace srpose {
+namespace {
+
+// q, k, v reach attention with a last stride of 1 (CUDA's fused kernels need it), and equal
+// the released interleaved reading of Wqkv's output (feature h * 3dh + j * 3 + c).
+TEST(SelfBlockHeads, HaveALastStrideOfOneAndEqualTheInterleavedProjection) {
+  const int64_t B = 2, M = 7, d = 32, H = 4, dh = d / H;
+  SelfBlock block(d, H);
+  const auto x = torch::randn({B, M, d});
+  const auto e = torch::randn({B, M, dh});
+  const auto params = block->named_parameters();
+  const auto interleaved =
+      torch::nn::functional::linear(x, params["Wqkv.weight"], params["Wqkv.bias"])
+          .view({B, M, H, dh, 3});
+  for (const bool encoded : {false, true}) {
+    const auto heads = block->Project(x, encoded ? e : torch::Tensor());
+    const torch::Tensor got[] = {heads.q, heads.k, heads.v};
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(got[c].sizes(), torch::IntArrayRef({B, H, M, dh}));
+      EXPECT_EQ(got[c].stride(-1), 1)
+          << "operand " << c << (encoded ? " with" : " without") << " the encoding";
+      auto want = interleaved.select(-1, c);
+      if (encoded && c < 2) want = want + e.unsqueeze(2);
+      EXPECT_LE(testing::MaxAbsDiff(got[c], want.transpose(1, 2)), 1e-6) << "operand " << c;
+    }
+  }
+}
+
+// forward checks what it is given unless the caller has (PoseInput::checked): the trainer
+// checks a batch once on the host and the device then never waits for a check's .item().
+TEST(PoseInputChecks, ForwardChecksUnlessTheInputIsMarkedChecked) {
+  SRPose model(testing::SmallOptions(), 16);
+  model->eval();
+  torch::NoGradGuard no_grad;
+  PoseInput in = testing::RandomInput(1, 8, 9, 16);
+  in.keypoints0[0][3][0] = std::numeric_limits<float>::quiet_NaN();
+  try {
+    model->forward(in);
+    FAIL() << "NaN keypoints were not refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'keypoints0' contains NaN"), std::string::npos)
+        << e.what();
+  }
+  in.checked = true;
+  EXPECT_NO_THROW(model->forward(in));
+}
+
+// Batch padding runs where the features are: on a device the host cannot read (meta), the
+// batch is made there, which a copy through the host would refuse.
+TEST(MakePoseInput, PadsOnTheDeviceOfTheFeatures) {
+  const torch::Device meta(torch::kMeta);
+  std::vector<RegressorPair> pairs(2);
+  for (size_t b = 0; b < pairs.size(); ++b) {
+    for (RegressorView* v : {&pairs[b].view0, &pairs[b].view1}) {
+      const int64_t m = 5 + static_cast<int64_t>(b);
+      v->keypoints = torch::rand({m, 2}) * 50;
+      v->descriptors = torch::empty({m, 16}, torch::TensorOptions().device(meta));
+      v->camera.K << 100, 0, 32, 0, 100, 24, 0, 0, 1;
+    }
+  }
+  const PoseInput in = MakePoseInput(pairs, meta);
+  EXPECT_TRUE(in.descriptors0.is_meta());
+  EXPECT_EQ(in.descriptors0.sizes(), torch::IntArrayRef({2, 6, 16}));
+  EXPECT_TRUE(in.mask0.is_meta());
 }
 
 }  // namespace

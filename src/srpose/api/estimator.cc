@@ -18,6 +18,7 @@
 
 #include "srpose/api/public_types.h"
 #include "srpose/api/serving.h"
+#include "srpose/core/device_streams.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
 #include "srpose/geometry/camera.h"
@@ -31,9 +32,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Wall time since `start`, after the queued GPU work (no-op on the CPU).
+// Wall time since `start`, after the GPU work this thread queued (its current stream only:
+// the lookahead thread's detection does not wait for the regressor's kernels).
 double MsSince(Clock::time_point start, const torch::Device& device) {
-  if (device.is_cuda()) torch::cuda::synchronize(device.index());
+  SynchronizeCurrentStream(device);
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
@@ -167,8 +169,15 @@ class ImageLoader {
   // Blocks until pair p's images are loaded (or have failed).
   void WaitFor(size_t p) {
     if (lookahead_ == 0) return LoadPair(p);
-    std::unique_lock<std::mutex> lock(mutex_);
-    changed_.wait(lock, [&] { return loaded_ > p; });
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      changed_.wait(lock, [&] { return loaded_ > p; });
+    }
+    // Detected on the loader's stream (finished: it synchronised it), read on this one.
+    for (size_t s : plan_->pair_images[p]) {
+      const Features& f = plan_->images[s].features;
+      UsedOnCurrentStream({f.keypoints, f.scores, f.descriptors});
+    }
   }
   // Pair p is regressed: its images used for the last time are freed, the loader moves on.
   void Done(size_t p) {
@@ -187,7 +196,8 @@ class ImageLoader {
     for (size_t s : plan_->new_images[p]) LoadSlot(detector_, device_, &plan_->images[s]);
   }
   void Run() {
-    at::init_num_threads();  // this thread's OpenMP team: the size the caller set
+    at::init_num_threads();            // this thread's OpenMP team: the size the caller set
+    const SideStream stream(device_);  // detection overlaps the caller's regression
     for (size_t p = 0; p < plan_->pair_images.size(); ++p) {
       {
         std::unique_lock<std::mutex> lock(mutex_);

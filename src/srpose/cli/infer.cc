@@ -14,6 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "srpose/api/pose_picture.h"
 #include "srpose/api/public_types.h"
 #include "srpose/api/serving.h"
 #include "srpose/cli/args.h"
@@ -30,7 +31,6 @@
 #include "srpose/model/pose_input.h"
 #include "srpose/model/regressor.h"
 #include "srpose/srpose.h"
-#include "srpose/viz/epipolar.h"
 
 namespace srpose::cli {
 
@@ -69,12 +69,9 @@ std::array<double, 4> ParseFour(const std::string& flag, const std::string& text
 }
 
 nlohmann::json PoseResultJson(const PoseResult& r) {
-  return {{"poses", PosesJson({PoseOf(r)})},
-          {"valid", r.valid},
-          {"num_keypoints0", r.num_keypoints0},
-          {"num_keypoints1", r.num_keypoints1},
-          {"num_used0", r.num_used0},
-          {"detect_ms", r.detect_ms},
+  return {{"poses", PosesJson({PoseOf(r)})},    {"valid", r.valid},
+          {"num_keypoints0", r.num_keypoints0}, {"num_keypoints1", r.num_keypoints1},
+          {"num_used0", r.num_used0},           {"detect_ms", r.detect_ms},
           {"regress_ms", r.regress_ms}};
 }
 
@@ -90,20 +87,8 @@ void PrintPoseText(const PoseResult& r) {
 void WriteViz(const std::string& path, const cv::Mat& image0, const cv::Mat& image1,
               const cv::Matx33d& K0, const cv::Matx33d& K1, const std::optional<Box>& box0,
               const PoseResult& r) {
-  viz::EpipolarScene scene;
-  scene.image0 = image0;
-  scene.image1 = image1;
-  scene.K0 = ToEigen(K0);
-  scene.K1 = ToEigen(K1);
-  scene.T_0to1 = PoseOf(r);
-  scene.keypoints0 = r.keypoints0;
-  scene.keypoints1 = r.keypoints1;
-  if (box0) {
-    scene.box0 = cv::Vec4d(box0->x0, box0->y0, box0->x1, box0->y1);
-    scene.used0 = r.used0;
-  }
   std::vector<uchar> png;
-  SRPOSE_CHECK(cv::imencode(".png", viz::DrawEpipolarLines(scene), png), path,
+  SRPOSE_CHECK(cv::imencode(".png", DrawPosePicture(image0, image1, K0, K1, box0, r), png), path,
                ": cannot encode the picture");
   WriteFileAtomic(path, std::string(png.begin(), png.end()));
 }
@@ -175,8 +160,7 @@ int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& 
     SRPOSE_CHECK(geometry::IsFinite(p.T_0to1), "the model produced a non-finite pose");
     poses.push_back(p.T_0to1);
   }
-  nlohmann::json result = {{"poses", PosesJson(poses)},
-                           {"regress_ms", regression.regress_ms}};
+  nlohmann::json result = {{"poses", PosesJson(poses)}, {"regress_ms", regression.regress_ms}};
   std::cout << (args.Has("json") ? result.dump() : result.dump(2)) << std::endl;
   return 0;
 }

@@ -66,18 +66,6 @@ AutocastState AutocastState::For(Precision precision, at::DeviceType type) {
 
 namespace {
 
-const char* MatmulPrecisionName(at::Float32MatmulPrecision p) {
-  switch (p) {
-    case at::Float32MatmulPrecision::HIGH:
-      return "high";
-    case at::Float32MatmulPrecision::MEDIUM:
-      return "medium";
-    case at::Float32MatmulPrecision::HIGHEST:
-      break;
-  }
-  return "highest";
-}
-
 void Apply(const AutocastState& s) {
   SetAutocastEnabled(at::kCPU, s.cpu);
   SetAutocastEnabled(at::kCUDA, s.cuda);
@@ -98,22 +86,70 @@ ScopedAutocast::~ScopedAutocast() {
   if (nested_ && at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
 }
 
+#if SRPOSE_TORCH_AT_LEAST(2, 9)
+// torch >= 2.9 replaces allow_tf32 / float32_matmul_precision (deprecated, with a warning
+// on every call) by one precision per backend and operation.
+using at::Float32Backend;
+using at::Float32Op;
+using at::Float32Precision;
+
+namespace {
+
+Float32Precision CudaPrecision(Float32Op op) {
+  return at::globalContext().float32Precision(Float32Backend::CUDA, op);
+}
+void SetCudaPrecision(Float32Op op, Float32Precision p) {
+  at::globalContext().setFloat32Precision(Float32Backend::CUDA, op, p);
+}
+
+}  // namespace
+
+ScopedMatmulPrecision::ScopedMatmulPrecision(Precision precision, const torch::Device& device) {
+  if (!device.is_cuda()) return;
+  active_ = true;
+  cudnn_tf32_ = CudaPrecision(Float32Op::CONV) == Float32Precision::TF32;
+  cublas_tf32_ = CudaPrecision(Float32Op::MATMUL) == Float32Precision::TF32;
+  const auto p = precision != Precision::kFp32 ? Float32Precision::TF32 : Float32Precision::IEEE;
+  SetCudaPrecision(Float32Op::CONV, p);
+  SetCudaPrecision(Float32Op::MATMUL, p);
+}
+
+ScopedMatmulPrecision::~ScopedMatmulPrecision() {
+  if (!active_) return;
+  const auto of = [](bool tf32) { return tf32 ? Float32Precision::TF32 : Float32Precision::IEEE; };
+  SetCudaPrecision(Float32Op::CONV, of(cudnn_tf32_));
+  SetCudaPrecision(Float32Op::MATMUL, of(cublas_tf32_));
+}
+
+std::string CudaFloat32Precision() {
+  const auto name = [](bool tf32) { return tf32 ? "tf32" : "ieee"; };
+  return std::string("matmul ") + name(CudaPrecision(Float32Op::MATMUL) == Float32Precision::TF32) +
+         ", conv " + name(CudaPrecision(Float32Op::CONV) == Float32Precision::TF32);
+}
+#else
 ScopedMatmulPrecision::ScopedMatmulPrecision(Precision precision, const torch::Device& device) {
   if (!device.is_cuda()) return;
   auto& context = at::globalContext();
   active_ = true;
   cudnn_tf32_ = context.allowTF32CuDNN();
-  matmul_ = context.float32MatmulPrecision();
+  cublas_tf32_ = context.allowTF32CuBLAS();
   const bool tf32 = precision != Precision::kFp32;
   context.setAllowTF32CuDNN(tf32);
-  context.setFloat32MatmulPrecision(tf32 ? "high" : "highest");
+  context.setAllowTF32CuBLAS(tf32);
 }
 
 ScopedMatmulPrecision::~ScopedMatmulPrecision() {
   if (!active_) return;
   auto& context = at::globalContext();
   context.setAllowTF32CuDNN(cudnn_tf32_);
-  context.setFloat32MatmulPrecision(MatmulPrecisionName(matmul_));
+  context.setAllowTF32CuBLAS(cublas_tf32_);
 }
+
+std::string CudaFloat32Precision() {
+  const auto& context = at::globalContext();
+  return std::string("matmul ") + (context.allowTF32CuBLAS() ? "tf32" : "ieee") + ", conv " +
+         (context.allowTF32CuDNN() ? "tf32" : "ieee");
+}
+#endif
 
 }  // namespace srpose

@@ -61,6 +61,9 @@ class ScopedAutocast {
 
 // The process-wide float32 matmul / convolution precision `precision` asks for on
 // `device` (TF32 switches on CUDA; nothing on the CPU), restored when the scope ends.
+// LibTorch has no per-thread switch: whatever else runs on CUDA meanwhile (a loader
+// thread's detector) computes at it too, which is why a CUDA detector's fingerprint records
+// CudaFloat32Precision().
 class ScopedMatmulPrecision {
  public:
   ScopedMatmulPrecision(Precision precision, const torch::Device& device);
@@ -71,7 +74,10 @@ class ScopedMatmulPrecision {
  private:
   bool active_ = false;
   bool cudnn_tf32_ = true;
-  at::Float32MatmulPrecision matmul_ = at::Float32MatmulPrecision::HIGHEST;
+  bool cublas_tf32_ = false;
 };
+
+// The CUDA float32 precision in force now, e.g. "matmul ieee, conv tf32".
+std::string CudaFloat32Precision();
 
 }  // namespace srpose

@@ -15,6 +15,7 @@
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/precision.h"
 #include "srpose/features/registry.h"
 
 namespace srpose {
@@ -184,6 +185,11 @@ cv::Mat ReadImage(const std::string& path) {
   SRPOSE_CHECK(!image.empty(), path, ": cannot decode image (",
                why.empty() ? "corrupt or unsupported format" : why, ")");
   return image;
+}
+
+std::string DeviceFingerprint(const std::string& fingerprint, const torch::Device& device) {
+  if (!device.is_cuda()) return fingerprint;
+  return fingerprint + "cuda_float32: " + CudaFloat32Precision() + "\n";
 }
 
 }  // namespace srpose

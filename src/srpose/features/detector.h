@@ -57,6 +57,11 @@ class Detector {
   virtual std::string fingerprint() const = 0;
 };
 
+// A network detector's fingerprint on `device`: on CUDA the float32 precision in force
+// (TF32 or IEEE, process-wide in LibTorch: core/precision.h) changes its output, so it is
+// part of the fingerprint there; elsewhere the fingerprint is as given.
+std::string DeviceFingerprint(const std::string& fingerprint, const torch::Device& device);
+
 // superpoint, disk or aliked (each needs its `weights`: the extractor tensors of a file from
 // scripts/convert_superpoint.py, convert_disk.py or convert_aliked.py), sift or orb.
 // options.Check() is called first.

@@ -39,7 +39,7 @@ class RgbNetworkDetector : public Detector {
   std::vector<Features> Detect(const std::vector<cv::Mat>& images) const override;
   int descriptor_dim() const override { return options_.DescriptorDim(); }
   std::string name() const override { return options_.name; }
-  std::string fingerprint() const override { return fingerprint_; }
+  std::string fingerprint() const override { return DeviceFingerprint(fingerprint_, device_); }
 
  protected:
   // Checks that there are weights (naming `convert_script` otherwise) and the precision

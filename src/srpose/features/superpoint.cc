@@ -255,7 +255,7 @@ class SuperPointDetector : public Detector {
 
   int descriptor_dim() const override { return kDescriptorDim; }
   std::string name() const override { return "superpoint"; }
-  std::string fingerprint() const override { return fingerprint_; }
+  std::string fingerprint() const override { return DeviceFingerprint(fingerprint_, device_); }
 
  private:
   void RunBatch(const std::vector<cv::Mat>& images, const std::vector<cv::Mat>& gray,

@@ -23,17 +23,20 @@ void CheckView(const RegressorView& v, size_t pair, int view, int64_t width) {
                "-d descriptors", view, ", pair 0 has ", width);
 }
 
-// Stacks [M_i, C] tensors into [B, M, C], zero-padded; the mask [B, M] marks real rows.
+// Stacks [M_i, C] tensors into [B, M, C], zero-padded, on the device the parts live on (a
+// trainable detector's descriptors stay on the GPU, and so do their gradients); the mask
+// [B, M] marks real rows.
 std::pair<torch::Tensor, torch::Tensor> Pad(const std::vector<torch::Tensor>& parts) {
   int64_t rows = 0;
   for (const auto& p : parts) rows = std::max(rows, p.size(0));
   const auto batch = static_cast<int64_t>(parts.size());
-  auto out = torch::zeros({batch, rows, parts[0].size(1)}, torch::kFloat32);
-  auto mask = torch::zeros({batch, rows}, torch::kBool);
+  const auto on = torch::TensorOptions().device(parts[0].device());
+  auto out = torch::zeros({batch, rows, parts[0].size(1)}, on.dtype(torch::kFloat32));
+  auto mask = torch::zeros({batch, rows}, on.dtype(torch::kBool));
   for (int64_t b = 0; b < batch; ++b) {
     const int64_t m = parts[b].size(0);
     if (m == 0) continue;
-    out[b].narrow(0, 0, m).copy_(parts[b].to(torch::kCPU, torch::kFloat32));
+    out[b].narrow(0, 0, m).copy_(parts[b].to(parts[0].device(), torch::kFloat32));
     mask[b].narrow(0, 0, m).fill_(true);
   }
   return {out, mask};

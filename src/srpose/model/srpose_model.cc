@@ -161,21 +161,35 @@ torch::Tensor SelfAttention(const torch::Tensor& q, const torch::Tensor& k, cons
   return torch::matmul(torch::softmax(scores, -1), v);
 }
 
-torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& encoding,
-                                     const torch::Tensor& key_mask) {
-  const int64_t B = x.size(0), M = x.size(1);
-  // Wqkv's output is interleaved per head: feature h * 3dh + j * 3 + c, c = q, k, v.
-  const auto qkv = Wqkv(x).view({B, M, num_heads_, head_dim_, 3});
-  auto q = qkv.select(-1, 0);
-  auto k = qkv.select(-1, 1);
-  const auto v = qkv.select(-1, 2).transpose(1, 2);
+SelfBlockImpl::Heads SelfBlockImpl::Project(const torch::Tensor& x,
+                                            const torch::Tensor& encoding) const {
+  const int64_t B = x.size(0), M = x.size(1), H = num_heads_, dh = head_dim_;
+  // Wqkv's rows are interleaved per head (the released layout): row h * 3dh + j * 3 + c,
+  // c = q, k, v. Gathered into q | k | v order (a 3d x d copy, not one of the activations),
+  // the product comes out as three blocks whose last stride is 1.
+  const auto order = torch::arange(3 * H * dh, torch::dtype(torch::kLong).device(x.device()))
+                         .view({H, dh, 3})
+                         .permute({2, 0, 1})
+                         .reshape(-1);
+  const auto qkv = torch::nn::functional::linear(x, Wqkv->weight.index_select(0, order),
+                                                 Wqkv->bias.index_select(0, order))
+                       .view({B, M, 3, H, dh});
+  auto q = qkv.select(2, 0);
+  auto k = qkv.select(2, 1);
   if (encoding.defined()) {
     const auto e = encoding.unsqueeze(2);  // shared by every head
     q = q + e;
     k = k + e;
   }
+  return {q.transpose(1, 2), k.transpose(1, 2), qkv.select(2, 2).transpose(1, 2)};
+}
+
+torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& encoding,
+                                     const torch::Tensor& key_mask) {
+  const int64_t B = x.size(0), M = x.size(1);
+  const Heads h = Project(x, encoding);
   const auto mask = key_mask.defined() ? key_mask.view({B, 1, 1, M}) : key_mask;
-  const auto context = SelfAttention(q.transpose(1, 2), k.transpose(1, 2), v, mask, kUseSdpa);
+  const auto context = SelfAttention(h.q, h.k, h.v, mask, kUseSdpa);
   const auto message = out_proj(MergeHeads(context));
   return x + ffn->forward(torch::cat({x, message}, -1));
 }
@@ -377,7 +391,9 @@ torch::Tensor DescriptorPrior(const torch::Tensor& desc0, const torch::Tensor& d
 }  // namespace
 
 PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
-  CheckPoseInput(in, descriptor_dim_, options_.object_task(), !options_.intrinsic_calibration);
+  if (!in.checked) {
+    CheckPoseInput(in, descriptor_dim_, options_.object_task(), !options_.intrinsic_calibration);
+  }
   auto kpts0 = in.keypoints0, desc0 = in.descriptors0;
   const auto& kpts1 = in.keypoints1;
   const auto& desc1 = in.descriptors1;

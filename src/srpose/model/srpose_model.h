@@ -37,6 +37,10 @@ struct PoseInput {
   torch::Tensor image_size0;   // optional [B, 2] (w, h), needed without intrinsic calibration
   torch::Tensor image_size1;   // optional [B, 2]
   torch::Tensor bbox0;         // object task: [B, 4] (x0, y0, x1, y1) pixels, inclusive
+  // CheckPoseInput has passed on these tensors (the trainer checks each batch on the host
+  // before its copy to the device); forward then skips the checks, whose .item() calls would
+  // each wait for the device.
+  bool checked = false;
 };
 
 struct PoseOutput {
@@ -61,6 +65,14 @@ class SelfBlockImpl : public torch::nn::Module {
   // x [B, M, d], encoding [B, M, dh] or undefined, key_mask [B, M] or undefined.
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& encoding,
                         const torch::Tensor& key_mask);
+
+  // The attention operands q, k, v [B, H, M, dh] of x (q and k with the encoding added),
+  // each with a last stride of 1: the fused attention kernels (flash, memory-efficient,
+  // cuDNN) take nothing else, and fall back to the [B, H, M, M] math path otherwise.
+  struct Heads {
+    torch::Tensor q, k, v;
+  };
+  Heads Project(const torch::Tensor& x, const torch::Tensor& encoding) const;
 
  private:
   friend struct FusedInference;  // the CPU inference path (fused_inference.cc)

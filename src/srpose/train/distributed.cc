@@ -93,7 +93,8 @@ Distributed::Distributed(const DistributedOptions& options, const torch::Device&
     // NCCL works on the current device: this rank's own GPU.
     c10::cuda::set_device(device.index());
     auto nccl = c10d::ProcessGroupNCCL::Options::create();
-    nccl->timeout = std::chrono::seconds(options_.timeout_s);
+    // The watchdog's timeout is a backstop behind Wait's own (which then names the rank).
+    nccl->timeout = std::chrono::seconds(options_.timeout_s + 20);
     group_ = c10::make_intrusive<c10d::ProcessGroupNCCL>(store, options_.rank, options_.world_size,
                                                          nccl);
     backend_ = "nccl";
@@ -150,15 +151,44 @@ bool Distributed::AnyRank(bool value) {
   return flag[0].item<int>() > 0;
 }
 
+// NCCL's wait() only orders the current CUDA stream after the collective: a dead peer then
+// hangs the next host read (an .item()) until NCCL's watchdog kills the process, after its
+// own timeout and without a line. So the work is polled (NCCL: isCompleted queries its CUDA
+// event, and an error NCCL found is its exception; Gloo: its worker thread's flag) up to
+// trainer.dist_timeout_s; past it, or on an error, the group is aborted (NCCL: its
+// communicators, so the hung kernels end) and the rank fails with its line. NCCL's watchdog
+// is given more time than that (the constructor), so this comes first; Gloo's own timeout
+// is the same, and its error the same line.
 void Distributed::Wait(const c10::intrusive_ptr<c10d::Work>& work, const char* what) {
   try {
-    work->wait();
+    const auto deadline =
+        std::chrono::steady_clock::now() + std::chrono::seconds(options_.timeout_s);
+    auto pause = std::chrono::microseconds(20);
+    while (!work->isCompleted()) {
+      if (std::chrono::steady_clock::now() > deadline) {
+        AbortGroup();
+        throw std::runtime_error("no answer: the process group was aborted");
+      }
+      std::this_thread::sleep_for(pause);
+      pause = std::min(pause * 2, std::chrono::microseconds(2000));
+    }
+    if (const auto error = work->exception()) {
+      AbortGroup();
+      std::rethrow_exception(error);
+    }
+    work->wait();  // done: only orders this rank's stream after it
   } catch (const std::exception& e) {
     const std::string message = e.what();
     SRPOSE_FAIL("rank ", options_.rank, ": ", what, " failed: another rank stopped or did not ",
                 "answer within trainer.dist_timeout_s ", options_.timeout_s, " s (",
                 message.substr(0, message.find('\n')), ")");
   }
+}
+
+void Distributed::AbortGroup() {
+#if SRPOSE_TORCH_AT_LEAST(2, 6)
+  if (group_) group_->abort();
+#endif
 }
 
 namespace {

@@ -53,6 +53,8 @@ class Distributed {
  private:
   // Waits for a collective; a failure (a dead peer, the timeout) throws naming this rank.
   void Wait(const c10::intrusive_ptr<c10d::Work>& work, const char* what);
+  // Aborts the group's communicators (NCCL: the kernels waiting on a dead peer end).
+  void AbortGroup();
 
   DistributedOptions options_;
   torch::Device device_;

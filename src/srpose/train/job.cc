@@ -7,6 +7,7 @@
 
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/datasets/registry.h"
 #include "srpose/features/detector.h"
@@ -83,6 +84,10 @@ TrainResult RunTrainJob(TrainJob job) {
   DistributedOptions ranks = job.distributed;
   ranks.timeout_s = job.trainer.dist_timeout_s;
   const std::string rank_device = RankDevice(job.trainer.device, ranks);
+  // Set before the detector and its cache: a CUDA detector on the loading threads computes
+  // at the run's float32 precision (process-wide), and its fingerprint records it.
+  const ScopedMatmulPrecision matmul_precision(
+      ParsePrecision(job.trainer.precision, "trainer.precision"), ParseDevice(rank_device));
   const RunDetector detector =
       MakeRunDetector(job, RunDetectorOptions(job.detector, rank_device, ranks));
   // No up-front detection: the features of a pair are computed (and cached) when a batch

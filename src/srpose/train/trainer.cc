@@ -3,11 +3,6 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
-#include <Eigen/Core>
-#include <chrono>
-#include <filesystem>
-#include <fstream>
-#include <future>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
@@ -17,100 +12,18 @@
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/datasets/sampler.h"
-#include "srpose/geometry/pose_error.h"
-#include "srpose/metrics/statistics.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/srpose_model.h"
+#include "srpose/train/batch_pipeline.h"
 #include "srpose/train/metrics_log.h"
 #include "srpose/train/one_cycle.h"
+#include "srpose/train/run_checkpoint.h"
+#include "srpose/train/step_log.h"
+#include "srpose/train/validator.h"
 #include "srpose/viz/plot.h"
 
 namespace srpose {
 namespace {
-
-namespace fs = std::filesystem;
-
-// Writes a kill -9 interrupted leave "<file>.tmp.<pid>" behind (never read); a run that
-// starts or resumes in the folder clears them.
-void RemoveStaleTemporaries(const std::string& dir) {
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    const size_t at = name.rfind(".tmp.");
-    if (at == std::string::npos || at + 5 == name.size()) continue;
-    if (name.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;
-    std::error_code ec;
-    fs::remove(entry.path(), ec);
-  }
-}
-
-using NamedParameters = std::vector<std::pair<std::string, torch::Tensor>>;
-
-// AdamW moments per parameter name, so a checkpoint is independent of tensor addresses.
-void SaveOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer, Checkpoint* ck) {
-  auto& state = optimizer.state();
-  for (const auto& [name, param] : params) {
-    auto it = state.find(OptimizerStateKey(param));
-    if (it == state.end()) continue;
-    const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
-    ck->train_tensors["adamw." + name + ".exp_avg"] = s.exp_avg();
-    ck->train_tensors["adamw." + name + ".exp_avg_sq"] = s.exp_avg_sq();
-    ck->train_values["adamw." + name + ".step"] = s.step();
-  }
-}
-
-void LoadOptimizer(const NamedParameters& params, torch::optim::AdamW& optimizer,
-                   const Checkpoint& ck, const std::string& what) {
-  auto& state = optimizer.state();
-  for (const auto& [name, param] : params) {
-    const std::string key = "adamw." + name;
-    auto avg = ck.train_tensors.find(key + ".exp_avg");
-    if (avg == ck.train_tensors.end()) continue;  // never stepped
-    auto sq = ck.train_tensors.find(key + ".exp_avg_sq");
-    auto step = ck.train_values.find(key + ".step");
-    SRPOSE_CHECK(sq != ck.train_tensors.end() && step != ck.train_values.end(), what,
-                 ": incomplete optimizer state for ", name);
-    SRPOSE_CHECK(avg->second.sizes() == param.sizes(), what, ": optimizer state of ", name,
-                 " has the wrong shape");
-    auto s = std::make_unique<torch::optim::AdamWParamState>();
-    s->step(step->second);
-    s->exp_avg(avg->second.to(param.device()).clone());
-    s->exp_avg_sq(sq->second.to(param.device()).clone());
-    state[OptimizerStateKey(param)] = std::move(s);
-  }
-}
-
-// On CUDA through pinned host memory, so the copies are asynchronous: on the prefetching
-// thread they overlap the running step.
-PairBatch ToDevice(PairBatch batch, const torch::Device& device) {
-  auto move = [&](torch::Tensor& t) {
-    if (!t.defined() || t.device() == device) return;
-    t = device.is_cuda() ? t.pin_memory().to(device, /*non_blocking=*/true) : t.to(device);
-  };
-  PoseInput& in = batch.input;
-  for (auto* t : {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1,
-                  &in.intrinsics0, &in.intrinsics1, &in.mask0, &in.mask1, &in.image_size0,
-                  &in.image_size1, &in.bbox0, &batch.rotation, &batch.translation}) {
-    move(*t);
-  }
-  return batch;
-}
-
-struct Accumulator {
-  double loss = 0, err_rot = 0, err_t_deg = 0, err_t_m = 0;
-  std::vector<double> terms = std::vector<double>(LossTermNames().size(), 0.0);  // sums
-  int64_t steps = 0, pairs = 0;
-  std::chrono::steady_clock::time_point since = std::chrono::steady_clock::now();
-
-  void Add(const LossTerms& step, int64_t batch) {
-    loss += step.total.item<double>();
-    for (size_t i = 0; i < terms.size(); ++i) terms[i] += step.terms[i].item<double>();
-    err_rot += step.err_rotation.mean().item<double>() * 180.0 / M_PI;
-    err_t_deg += step.err_t_angle.mean().item<double>() * 180.0 / M_PI;
-    err_t_m += step.err_translation.mean().item<double>();
-    ++steps;
-    pairs += batch;
-  }
-};
 
 std::string Fmt(double v) {
   std::ostringstream s;
@@ -128,9 +41,12 @@ class Run {
         model_(nullptr),
         sampler_(s_.train->Subsets(),
                  s_.trainer.samples_per_subset ? s_.trainer.samples_per_subset
-                                                  : s_.train->SamplesPerSubset(),
+                                               : s_.train->SamplesPerSubset(),
                  static_cast<uint64_t>(s_.trainer.seed), s_.trainer.shuffle),
-        loader_(LoaderThreads(s_.trainer.workers)) {
+        loader_(LoaderThreads(s_.trainer.workers)),
+        checks_(BatchChecks::For(s_.model, s_.train->descriptor_dim())),
+        batches_(*s_.train, &loader_, device_, checks_, s_.trainer.batch_size, s_.trainer.shuffle,
+                 s_.trainer.prefetch) {
     CheckPrecision(precision_, device_, "trainer.precision");
     prefetch_ = s_.trainer.prefetch;
     world_ = s_.distributed ? s_.distributed->world_size() : 1;
@@ -154,24 +70,26 @@ class Run {
     TrainResult result;
     ProgressBar bar("train", total_steps_, "steps", s_.progress && IsMain());
     bar.Update(step_);
-    Accumulator acc;
+    StepLog log;
     while (step_ < total_steps_) {
       const int64_t epoch = step_ / steps_per_epoch_;
       s_.train->StartEpoch(static_cast<uint64_t>(s_.trainer.seed), epoch);
       const auto shard =
           std::make_shared<const std::vector<size_t>>(sampler_.Shard(epoch, rank_, world_));
       for (int64_t in_epoch = step_ % steps_per_epoch_; in_epoch < steps_per_epoch_; ++in_epoch) {
-        TrainStep(shard, in_epoch, &acc);
+        TrainStep(shard, in_epoch, &log);
+        // The loss shown is the last row's: reading this step's would wait for the device.
         bar.Update(1, "epoch " + std::to_string(epoch) + " loss " + Fmt(last_loss_) + " | " +
-                          Fmt(acc.pairs / std::max(1e-9, Seconds(acc.since))) + " pairs/s");
-        if (step_ % s_.trainer.log_every == 0 || step_ == total_steps_) LogTrain(epoch, &acc);
-        if (StopRequested()) {
-          LogTrain(epoch, &acc);
+                          Fmt(log.PairsPerSecond()) + " pairs/s");
+        if (step_ % s_.trainer.log_every == 0 || step_ == total_steps_) LogTrain(epoch, &log);
+        if (StopRequested(in_epoch)) {
+          LogTrain(epoch, &log);
           SaveLast();
           result.interrupted = true;
           return Finish(result);
         }
       }
+      log.CheckFinite(s_.out_dir);  // before the epoch's save
       EndEpoch(epoch);
     }
     return Finish(result);
@@ -179,15 +97,15 @@ class Run {
 
  private:
   bool IsMain() const { return rank_ == 0; }
-  static double Seconds(std::chrono::steady_clock::time_point since) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-  }
-  // A signal reaches one rank (or some) first: all ranks agree after each step, so they
-  // save and stop at the same one.
-  bool StopRequested() {
+  // A signal reaches one rank (or some) first: the ranks agree at the steps they log and at
+  // each epoch's last step, which they reach together, so they save and stop at the same
+  // one (a collective every step would make every CUDA step wait for the host).
+  bool StopRequested(int64_t in_epoch) {
     if (s_.trainer.max_steps > 0 && step_ >= s_.trainer.max_steps) return true;
     const bool local = s_.stop && s_.stop->load();
-    return s_.distributed ? s_.distributed->AnyRank(local) : local;
+    if (!s_.distributed) return local;
+    const bool agree = step_ % s_.trainer.log_every == 0 || in_epoch + 1 == steps_per_epoch_;
+    return agree && s_.distributed->AnyRank(local);
   }
 
   void Setup() {
@@ -295,66 +213,22 @@ class Run {
     spdlog::info("resumed {} at step {}", s_.resume, step_);
   }
 
-  using Shard = std::shared_ptr<const std::vector<size_t>>;
-
-  // A batch as its loading half leaves it: collated and on the device, or (a detector the
-  // step trains) the call that finishes it.
-  struct LoadedBatch {
-    PairBatch batch;
-    std::function<std::vector<PairFeatures>()> finish;
-  };
-
-  // The loading half of batch `in_epoch` of the epoch's shard (FeatureSource::Prepare).
-  LoadedBatch LoadBatch(const std::vector<size_t>& shard, int64_t in_epoch) {
-    std::vector<size_t> indices;
-    const int64_t B = s_.trainer.batch_size;
-    for (int64_t k = 0; k < B; ++k) {
-      const auto at = static_cast<size_t>(in_epoch * B + k);
-      if (!s_.trainer.shuffle && at >= shard.size()) break;  // the epoch's short last batch
-      indices.push_back(shard[at % shard.size()]);
-    }
-    FeatureSource::Prepared prepared = s_.train->Prepare(indices, &loader_, device_.is_cuda());
-    if (prepared.finish) return {PairBatch{}, std::move(prepared.finish)};
-    return {ToDevice(Collate(std::move(prepared.features)), device_), {}};
-  }
-
-  // Step `in_epoch`'s batch (loaded during the previous step when it could be), and the
-  // loading half of the next one of the epoch started on a background thread. Sources give
-  // the same features for an index on any thread, and the half that runs ahead never reads
-  // trained weights, so the batches are those of loading in line.
-  PairBatch NextBatch(const Shard& shard, int64_t in_epoch) {
-    LoadedBatch loaded = pending_.valid() && pending_step_ == in_epoch
-                             ? pending_.get()
-                             : LoadBatch(*shard, in_epoch);
-    if (prefetch_ && in_epoch + 1 < steps_per_epoch_) {
-      pending_step_ = in_epoch + 1;
-      pending_ = std::async(std::launch::async,
-                            [this, shard, in_epoch] { return LoadBatch(*shard, in_epoch + 1); });
-    }
-    if (!loaded.finish) return std::move(loaded.batch);
-    return ToDevice(Collate(loaded.finish()), device_);
-  }
+  using Shard = BatchPipeline::Shard;
 
   PoseOutput Forward(const PoseInput& input) {
     const ScopedAutocast autocast(AutocastState::For(precision_, device_.type()));
     return model_->forward(input);
   }
 
-  void TrainStep(const Shard& shard, int64_t in_epoch, Accumulator* acc) {
+  void TrainStep(const Shard& shard, int64_t in_epoch, StepLog* log) {
     const OneCycleValues schedule = ScheduledOneCycle(s_.trainer, step_, steps_per_epoch_);
     SetSchedule(schedule);
     optimizer_->zero_grad();
     // With a trainable detector this runs SuperPoint, so it comes after zero_grad.
-    const PairBatch batch = NextBatch(shard, in_epoch);
+    const PairBatch batch = batches_.Next(shard, in_epoch, steps_per_epoch_);
     const PoseOutput out = Forward(batch.input);
     const LossTerms terms =
         PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss);
-    last_loss_ = terms.total.item<double>();
-    if (!std::isfinite(last_loss_)) {
-      throw DivergedError("training diverged: the loss is " + Fmt(last_loss_) + " at step " +
-                          std::to_string(step_) + "; the last good checkpoint is " + s_.out_dir +
-                          "/last.ckpt (lower trainer.lr or set trainer.grad_clip)");
-    }
     terms.total.backward();
     if (s_.distributed) {
       std::vector<torch::Tensor> grads;
@@ -369,66 +243,27 @@ class Run {
     optimizer_->step();
     ++step_;
     lr_ = schedule.lr;
-    acc->Add(terms, batch.rotation.size(0) * world_);
+    log->Add(terms, batch.rotation.size(0) * world_, step_ - 1);
   }
 
-  void LogTrain(int64_t epoch, Accumulator* acc) {
-    if (acc->steps == 0) return;
-    const double n = static_cast<double>(acc->steps);
-    MetricsRow row;
-    row.epoch = epoch, row.step = step_, row.lr = lr_, row.loss = acc->loss / n;
-    for (double sum : acc->terms) row.loss_terms.push_back(sum / n);
-    row.err_rot_deg = acc->err_rot / n;
-    row.err_t_deg = acc->err_t_deg / n;
-    row.err_t_m = acc->err_t_m / n;
-    row.pairs_per_s = acc->pairs / std::max(1e-9, Seconds(acc->since));
+  void LogTrain(int64_t epoch, StepLog* log) {
+    if (log->steps() == 0) return;
+    const MetricsRow row = log->TakeRow(epoch, step_, lr_, s_.out_dir);
+    last_loss_ = row.loss;
     metrics_.Add(row);
-    *acc = Accumulator{};
     if (IsMain()) WriteCsv();
   }
 
   ValidationResult Validate() {
-    ValidationResult r;
-    if (!s_.val) return r;
-    torch::NoGradGuard no_grad;
-    model_->eval();
-    const size_t n = s_.trainer.val_pairs > 0
-                         ? std::min<size_t>(s_.trainer.val_pairs, s_.val->Size())
-                         : s_.val->Size();
-    std::vector<double> pose, rot, t_deg, t_m;
-    double loss = 0;
-    int batches = 0;
-    for (size_t begin = 0; begin < n; begin += s_.trainer.batch_size) {
-      std::vector<size_t> indices;
-      for (size_t i = begin; i < std::min(n, begin + s_.trainer.batch_size); ++i)
-        indices.push_back(i);
-      const PairBatch batch = ToDevice(Collate(s_.val->GetBatch(indices, &loader_)), device_);
-      const PoseOutput out = Forward(batch.input);
-      loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s_.loss)
-                  .total.item<double>();
-      ++batches;
-      // The ground truth as the batch holds it (float32), as the released validation scores.
-      const auto predicted = PosesFromTensors(out.rotation, out.translation);
-      const auto truth = PosesFromTensors(batch.rotation, batch.translation);
-      for (size_t b = 0; b < indices.size(); ++b) {
-        const auto e = geometry::PoseErrorA(predicted[b], truth[b]);
-        pose.push_back(e.pose_deg());
-        rot.push_back(e.rot_deg);
-        t_deg.push_back(e.t_deg);
-        t_m.push_back(geometry::TranslationDistance(predicted[b], truth[b]));
-      }
-    }
-    model_->train();
-    r.pairs = n;
-    r.loss = loss / std::max(1, batches);
-    const auto aucs = metrics::PoseAucs(pose, {5, 10, 20});
-    r.auc5 = aucs[0];
-    r.auc10 = aucs[1];
-    r.auc20 = aucs[2];
-    r.median_rot_deg = metrics::LowerMedian(rot);
-    r.median_t_deg = metrics::LowerMedian(t_deg);
-    r.median_t_m = metrics::LowerMedian(t_m);
-    return r;
+    if (!s_.val) return {};
+    ValidationSetup v;
+    v.batch_size = s_.trainer.batch_size;
+    v.max_pairs = s_.trainer.val_pairs > 0 ? static_cast<size_t>(s_.trainer.val_pairs) : 0;
+    v.loss = s_.loss;
+    v.checks = checks_;
+    v.device = device_;
+    v.precision = precision_;
+    return srpose::Validate(*model_, *s_.val, v, &loader_);
   }
 
   void EndEpoch(int64_t epoch) {
@@ -524,9 +359,9 @@ class Run {
   int64_t steps_per_epoch_ = 1, total_steps_ = 1, step_ = 0;
   double lr_ = 0, last_loss_ = 0, best_auc20_ = -1;
   MetricsLog metrics_;
-  WorkerPool loader_;                 // fetches the pairs of a batch (trainer.workers)
-  std::future<LoadedBatch> pending_;  // the next batch, loading (joined before what it uses)
-  int64_t pending_step_ = -1;
+  WorkerPool loader_;  // fetches the pairs of a batch (trainer.workers)
+  BatchChecks checks_;
+  BatchPipeline batches_;
   std::string last_checkpoint_;
 };
 

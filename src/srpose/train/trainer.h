@@ -3,6 +3,10 @@
 // each epoch, atomic checkpoints (last, best by val AUC@20, every K epochs), metrics.csv,
 // exact resume, data-parallel gradients, and a PNG of the curves at the end.
 //
+// Its parts: batch_pipeline.h (the steps' batches, checked once and copied to the device,
+// prefetched), step_log.h (the logged sums, read once per row; divergence), validator.h
+// (the validation pass) and run_checkpoint.h (the optimizer state in checkpoints).
+//
 // Run directory (only rank 0 writes): config.yaml, metrics.csv, last.ckpt, best.ckpt,
 // epoch_XXXX.ckpt, curves.png.
 #pragma once
@@ -18,6 +22,8 @@
 #include "srpose/train/distributed.h"
 #include "srpose/train/feature_source.h"
 #include "srpose/train/options.h"
+#include "srpose/train/step_log.h"
+#include "srpose/train/validator.h"
 
 namespace srpose {
 
@@ -55,23 +61,10 @@ struct TrainResult {
   std::string curves_png;
 };
 
-// Thrown when the loss becomes NaN or infinite; the last good checkpoint is kept.
-class DivergedError : public Error {
- public:
-  using Error::Error;
-};
-
 TrainResult Train(TrainSetup setup);
 
 // The trainer's loading threads for trainer.workers: `workers`, or for 0 the cores shared
 // by the processes on this machine (torchrun's LOCAL_WORLD_SIZE).
 int LoaderThreads(int workers);
-
-// Validation numbers of a model on a feature source (error path (a) of docs/DATA.md 9.1).
-struct ValidationResult {
-  double loss = 0, auc5 = 0, auc10 = 0, auc20 = 0;
-  double median_rot_deg = 0, median_t_deg = 0, median_t_m = 0;
-  size_t pairs = 0;
-};
 
 }  // namespace srpose
