@@ -97,12 +97,11 @@ PoseEstimator MakeEstimator(const py::handle& checkpoint_path,
   const auto path = PathArg(checkpoint_path);
   SRPOSE_CHECK(path, "checkpoint: expected a file path");
   const Checkpoint checkpoint = LoadCheckpoint(*path);
-  ConfigSource user;
-  ApplyOverrides(&user, OverridesArg(detector, "detector."));
-  if (device) ApplyOverrides(&user, {"detector.device=" + *device});
-  DetectorOptions served = ServingDetector(checkpoint, *path, user);
-  const Precision p = ResolvePrecision(precision, "precision", ModelOptions{}, &served);
-  return PoseEstimator(checkpoint, *path, served, p);
+  ServingRequest request;
+  ApplyOverrides(&request.user, OverridesArg(detector, "detector."));
+  if (device) ApplyOverrides(&request.user, {"detector.device=" + *device});
+  request.precision = precision;
+  return ServeCheckpoint(checkpoint, *path, request);
 }
 
 // What a pair needs beside its images or features: both intrinsics and the optional box.

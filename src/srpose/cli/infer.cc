@@ -27,6 +27,7 @@
 #include "srpose/core/progress.h"
 #include "srpose/core/runtime.h"
 #include "srpose/features/detector.h"
+#include "srpose/jobs/jobs.h"
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/pose_input.h"
 #include "srpose/model/regressor.h"
@@ -97,12 +98,14 @@ void WriteViz(const std::string& path, const cv::Mat& image0, const cv::Mat& ima
 // under what the config, --set and the detector flags say, at the precision asked.
 PoseEstimator ServingEstimator(const Args& args, const CommonFlags& flags,
                                const Checkpoint& checkpoint) {
-  const std::string path = args.Require("checkpoint");
-  DetectorOptions detector = ServingDetector(checkpoint, path, flags.user);
-  if (!flags.device.empty()) detector.device = flags.device;
-  detector = DetectorFromFlags(args, detector);
-  const Precision precision = ApplyPrecisionFlag(args, flags.config.model, &detector);
-  return PoseEstimator(checkpoint, path, detector, precision);
+  ServingRequest request;
+  request.user = flags.user;
+  request.device = flags.device;
+  request.precision = PrecisionFlag(args);
+  request.precision_what = "--precision";
+  request.model = flags.config.model;
+  request.adjust = [&args](DetectorOptions d) { return DetectorFromFlags(args, d); };
+  return ServeCheckpoint(checkpoint, args.Require("checkpoint"), request);
 }
 
 // --image0/--image1: one pair through the PoseEstimator.

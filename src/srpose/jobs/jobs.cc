@@ -2,6 +2,7 @@
 
 #include <filesystem>
 
+#include "srpose/api/serving.h"
 #include "srpose/core/error.h"
 #include "srpose/model/checkpoint.h"
 
@@ -16,6 +17,16 @@ Precision ResolvePrecision(const std::optional<std::string>& value, const std::s
   if (HasBf16(detector->name))
     detector->precision = precision == Precision::kBf16 ? "bf16" : "fp32";
   return precision;
+}
+
+PoseEstimator ServeCheckpoint(const Checkpoint& checkpoint, const std::string& path,
+                              const ServingRequest& request) {
+  DetectorOptions detector = ServingDetector(checkpoint, path, request.user);
+  if (!request.device.empty()) detector.device = request.device;
+  if (request.adjust) detector = request.adjust(detector);
+  const Precision precision =
+      ResolvePrecision(request.precision, request.precision_what, request.model, &detector);
+  return PoseEstimator(checkpoint, path, detector, precision);
 }
 
 namespace {

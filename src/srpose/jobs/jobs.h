@@ -3,15 +3,19 @@
 // here once so that both front ends run the same thing.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "srpose/core/config.h"
 #include "srpose/core/precision.h"
 #include "srpose/eval/pipeline.h"
 #include "srpose/features/detector.h"
 #include "srpose/jobs/app_config.h"
+#include "srpose/model/checkpoint.h"
+#include "srpose/srpose.h"
 #include "srpose/train/distributed.h"
 #include "srpose/train/export_features.h"
 #include "srpose/train/job.h"
@@ -23,6 +27,20 @@ namespace srpose {
 // `what` names the value in messages (e.g. "--precision").
 Precision ResolvePrecision(const std::optional<std::string>& value, const std::string& what,
                            const ModelOptions& model, DetectorOptions* detector);
+
+// How `srpose infer` and the Python module's PoseEstimator serve a checkpoint: the detector
+// it records (api/serving.h) under `user`'s detector.* keys, on `device` when given, then
+// `adjust` (the CLI's detector flags), with the regressor at `precision` (none: `model`'s).
+struct ServingRequest {
+  ConfigSource user;
+  std::string device;                    // "" = the detector's (or the CPU)
+  std::optional<std::string> precision;  // fp32, tf32, bf16
+  std::string precision_what = "precision";
+  ModelOptions model;  // the config's model section (its precision)
+  std::function<DetectorOptions(DetectorOptions)> adjust;
+};
+PoseEstimator ServeCheckpoint(const Checkpoint& checkpoint, const std::string& path,
+                              const ServingRequest& request);
 
 struct TrainRequest {
   std::string config;                  // YAML file; "" = the resumed run's, else defaults

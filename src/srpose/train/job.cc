@@ -76,6 +76,26 @@ DetectorOptions RunDetectorOptions(const DetectorOptions& detector, const std::s
   return d;
 }
 
+namespace {
+
+// The job's model with the train source's descriptor width (model.descriptor_dim 0), which
+// must fit what the checkpoint will record as its extractor.
+ModelOptions ModelFor(const TrainJob& job, const FeatureSource& train) {
+  ModelOptions model = job.model;
+  if (model.descriptor_dim == 0) model.descriptor_dim = train.descriptor_dim();
+  SRPOSE_CHECK(model.descriptor_dim == train.descriptor_dim(), "model.descriptor_dim ",
+               model.descriptor_dim, " does not match the detector's ", train.descriptor_dim());
+  // The checkpoint records detector.name as the extractor of feature pairs: it must fit.
+  SRPOSE_CHECK(DatasetNamed(job.data.name).content != PairContent::kFeatures ||
+                   job.detector.DescriptorDim() == model.descriptor_dim,
+               "detector.name: the feature pairs' descriptors are ", model.descriptor_dim,
+               "-d but ", job.detector.name, " gives ", job.detector.DescriptorDim(),
+               "-d; set detector.name to the extractor that made them");
+  return model;
+}
+
+}  // namespace
+
 TrainResult RunTrainJob(TrainJob job) {
   namespace fs = std::filesystem;
   SRPOSE_CHECK(!job.resume.empty() || !fs::exists(fs::path(job.out_dir) / "last.ckpt"), job.out_dir,
@@ -100,17 +120,8 @@ TrainResult RunTrainJob(TrainJob job) {
   } catch (const Error& e) {
     spdlog::warn("no validation split ({}); training without validation", e.what());
   }
-  ModelOptions model = job.model;
-  if (model.descriptor_dim == 0) model.descriptor_dim = train->descriptor_dim();
-  SRPOSE_CHECK(model.descriptor_dim == train->descriptor_dim(), "model.descriptor_dim ",
-               model.descriptor_dim, " does not match the detector's ", train->descriptor_dim());
-  // The checkpoint records detector.name as the extractor of feature pairs: it must fit.
+  const ModelOptions model = ModelFor(job, *train);
   const PairContent content = DatasetNamed(job.data.name).content;
-  SRPOSE_CHECK(
-      content != PairContent::kFeatures || job.detector.DescriptorDim() == model.descriptor_dim,
-      "detector.name: the feature pairs' descriptors are ", model.descriptor_dim, "-d but ",
-      job.detector.name, " gives ", job.detector.DescriptorDim(),
-      "-d; set detector.name to the extractor that made them");
 
   TrainSetup setup;
   setup.trainer = job.trainer;
