@@ -30,7 +30,7 @@
 # --hide-system-libs runs every srpose command with Debian's OpenCV, yaml-cpp, spdlog and fmt
 # hidden (scripts/hide_system_libs.sh), as on the lent machine: the rehearsal here.
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/.." || exit 2
 
 DEVICE=cuda SMALL=0 SRPOSE="" OUT="" BUNDLE="" TORCH_LIB="" RELEASED="" HIDE=()
 while [[ $# -gt 0 ]]; do

@@ -23,7 +23,7 @@ if ! unshare -m true 2> /dev/null; then
   exit 77
 fi
 fail() { echo "gpu_bundle_rehearsal: FAIL: $*"; exit 1; }
-cd "$ROOT"
+cd "$ROOT" || exit 1
 
 # 1. What the binary needs.
 readelf -d "$BUNDLE/srpose" > /tmp/rehearsal_readelf.$$ || fail "readelf -d $BUNDLE/srpose"
