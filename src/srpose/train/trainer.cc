@@ -15,6 +15,7 @@
 #include "srpose/model/checkpoint.h"
 #include "srpose/model/srpose_model.h"
 #include "srpose/train/batch_pipeline.h"
+#include "srpose/train/grad_clip.h"
 #include "srpose/train/metrics_log.h"
 #include "srpose/train/one_cycle.h"
 #include "srpose/train/run_checkpoint.h"
@@ -238,8 +239,7 @@ class Run {
       }
       s_.distributed->AllReduceMean(grads);
     }
-    if (s_.trainer.grad_clip > 0)
-      torch::nn::utils::clip_grad_norm_(Parameters(), s_.trainer.grad_clip);
+    if (s_.trainer.grad_clip > 0) ClipGradNorm(Parameters(), s_.trainer.grad_clip);
     optimizer_->step();
     ++step_;
     lr_ = schedule.lr;
