@@ -37,7 +37,11 @@ double StepLog::PairsPerSecond() const {
 }
 
 void StepLog::CheckFinite(const std::string& out_dir) const {
-  if (steps_ == 0 || ToHost(sums_).back() == 0) return;
+  if (steps_ > 0) ThrowIfNotFinite(ToHost(sums_).back(), out_dir);
+}
+
+void StepLog::ThrowIfNotFinite(double not_finite, const std::string& out_dir) const {
+  if (not_finite == 0) return;
   const int64_t last = first_step_ + steps_ - 1;
   throw DivergedError(
       "training diverged: the loss is not finite at " +
@@ -48,8 +52,8 @@ void StepLog::CheckFinite(const std::string& out_dir) const {
 }
 
 MetricsRow StepLog::TakeRow(int64_t epoch, int64_t step, double lr, const std::string& out_dir) {
-  CheckFinite(out_dir);
-  const std::vector<double> sums = ToHost(sums_);
+  const std::vector<double> sums = ToHost(sums_);  // the one copy (and wait) of the row
+  ThrowIfNotFinite(sums.back(), out_dir);
   const double n = static_cast<double>(steps_);
   const size_t terms = LossTermNames().size();
   MetricsRow row;

@@ -35,6 +35,8 @@ class StepLog {
   MetricsRow TakeRow(int64_t epoch, int64_t step, double lr, const std::string& out_dir);
 
  private:
+  // `not_finite`: the summed flag, as read from the device.
+  void ThrowIfNotFinite(double not_finite, const std::string& out_dir) const;
   // Per step, each in float64 as the host would sum them: loss, the loss terms, the mean
   // rotation and translation-angle errors (degrees), the mean translation error and
   // whether the loss was not finite.
