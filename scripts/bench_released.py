@@ -196,20 +196,27 @@ def train_step(args):
     cuda = device.type == "cuda"
     sync = torch.cuda.synchronize if cuda else (lambda: None)
     ms, losses = [], []
+    parts = {"forward_loss": [], "zero_grad": [], "backward": [], "optimizer": []}
     for run in range(args.warmup + args.runs):
         sync()
-        t0 = time.perf_counter()
+        marks = [time.perf_counter()]
         with released_train.precision(bf16, device.type):
             terms, _ = released_train.shared_forward_step(module, criterion, metrics, batch,
                                                           "scene")
+        marks.append(time.perf_counter())
         optimizer.zero_grad(set_to_none=True)
+        marks.append(time.perf_counter())
         terms[0].backward()
+        marks.append(time.perf_counter())
         optimizer.step()
         sync()
-        t1 = time.perf_counter()
+        marks.append(time.perf_counter())
         if run >= args.warmup:
-            ms.append((t1 - t0) * 1e3)
+            ms.append((marks[-1] - marks[0]) * 1e3)
             losses.append(float(terms[0]))
+            # On the CPU the parts are timed without syncs (CUDA's would be launch times).
+            for i, name in enumerate(parts):
+                parts[name].append((marks[i + 1] - marks[i]) * 1e3)
     s = summary(ms)
     result = {"what": "released-train-step", "keypoints": args.keypoints, "batch": args.batch,
               "layers": args.layers, "heads": 4, "features": "superpoint", "task": "scene",
@@ -217,6 +224,8 @@ def train_step(args):
               "lr": args.lr, "runs": args.runs, "warmup": args.warmup, **s,
               "pairs_per_s": args.batch / (s["median_ms"] / 1e3), "peak_rss_mb": peak_rss_mb(),
               "loss": losses, "device": args.device}
+    if not cuda:
+        result["phases_ms"] = {name: summary(v)["median_ms"] for name, v in parts.items()}
     if cuda:
         result["gpu_peak_mb"] = round(torch.cuda.max_memory_allocated(device) / 2**20)
         result["gpu"] = torch.cuda.get_device_name(device)

@@ -6,14 +6,16 @@ Usage: /usr/bin/python3 scripts/bench_train_step.py [--srpose build/srpose]
            [--layers 6] [--threads 2] [--runs 3] [--json FILE]
 
 Runs, in one process tree and one time window, interleaved: `srpose bench --what train-step`
-in fp32, scripts/bench_released.py --what train-step (the released RelPose, loss lines,
+in fp32 (trainer.attention=fused, the attention kernel, then =plain, the stock ops),
+scripts/bench_released.py --what train-step (the released RelPose, loss lines,
 backward and AdamW step as scripts/released_train.py runs them, Debian's python3-torch) in
 fp32, then both in bf16; the released rows only given both checkouts, and with the CPU caps
 srpose ran with (bench_pipeline.py's released_env). Each row times one optimizer step on a
 batch of --batch pairs of --keypoints keypoints a view, --layers layers, --threads threads,
 median / min / max over --runs after one warm-up step. Prints the CPU line and a markdown
 table: step ms, pairs/s (batch / median seconds), the process's peak RSS and the ratio to
-the released step at the same precision. bf16 where the CPU lacks AVX512_BF16 is refused by
+the released step at the same precision, then the parts of each step (zero_grad,
+forward + loss, backward, optimizer; median ms). bf16 where the CPU lacks AVX512_BF16 is refused by
 srpose ("refused: ..."); the released bf16 is its "bf16-mixed", whose model computes in
 float32 (only the loss lines autocast). Random weights of the released shapes throughout.
 """
@@ -60,9 +62,10 @@ def sizes(args):
             str(args.layers), "--threads", str(args.threads), "--runs", str(args.runs)]
 
 
-def srpose_row(args, precision):
+def srpose_row(args, precision, fused=True):
     return run_json([args.srpose, "bench", "--what", "train-step", "--json", *sizes(args),
-                     "--precision", precision])
+                     "--precision", precision, "--set",
+                     f"trainer.attention={'fused' if fused else 'plain'}"])
 
 
 def released_row(args, precision, cpu):
@@ -77,6 +80,20 @@ def rate(pairs_per_s):
     return f"{pairs_per_s:.3g}" if pairs_per_s < 100 else f"{pairs_per_s:.0f}"
 
 
+def print_profile(rows):
+    """The parts of each CPU step (median ms): where the time goes."""
+    timed = [(code, precision, r) for code, precision, r in rows if r.get("phases_ms")]
+    if not timed:
+        return
+    names = ("zero_grad", "forward_loss", "backward", "optimizer")
+    print()
+    print("| code | precision | " + " | ".join(names) + " |")
+    print("|---|---|" + "---|" * len(names))
+    for code, precision, r in timed:
+        parts = " | ".join(f"{r['phases_ms'].get(n, 0):.1f}" for n in names)
+        print(f"| {code} | {precision} | {parts} |")
+
+
 def main(argv):
     args = parse_args(argv)
     raw, rows, cpu = {}, [], None
@@ -84,6 +101,10 @@ def main(argv):
         r = srpose_row(args, precision)
         raw[f"srpose_{precision}"] = r
         rows.append(("srpose", precision, r))
+        if precision == "fp32":  # the same step with the plain attention ops
+            plain = srpose_row(args, precision, fused=False)
+            raw["srpose_fp32_plain_attention"] = plain
+            rows.append(("srpose, plain attention", precision, plain))
         if cpu is None and "cpu" in r:
             cpu = r["cpu"]
         if cpu is None:  # no srpose row yet to say what CPU this is: ask a tiny sgemm
@@ -118,6 +139,7 @@ def main(argv):
         print(f"| {code} | {precision} | {r['median_ms']:.1f} | {r['min_ms']:.1f} | "
               f"{r['max_ms']:.1f} | {rate(r['pairs_per_s'])} | "
               f"{'-' if rss is None else '%.0f' % rss} | {ratio} |")
+    print_profile(rows)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(raw, f, indent=1)

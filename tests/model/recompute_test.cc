@@ -115,6 +115,7 @@ TEST(RecomputeLayers, TheGraphHoldsOneNodePerLayerInsteadOfItsOperations) {
   ModelOptions o = testing::SmallOptions();
   o.n_layers = 3;
   SRPose model(o, 16);
+  model->set_attention(AttentionPath::kPlain);  // the graph with its softmaxes
   const PoseInput in = testing::RandomInput(1, 16, 16, 16);
   const auto plain = GraphNodes(WeightedSum(model->forward(in)));
   model->set_recompute_layers(true);

@@ -68,7 +68,10 @@ class BenchPipelineTest(unittest.TestCase):
             self.assertEqual(done.returncode, 0, done.stderr)
             with open(raw) as f:
                 measured = json.load(f)
-        self.assertEqual(sorted(measured), ["srpose_bf16", "srpose_fp32"])  # no released rows
+        self.assertEqual(sorted(measured), ["srpose_bf16", "srpose_fp32",
+                                            "srpose_fp32_plain_attention"])  # no released rows
+        self.assertEqual(measured["srpose_fp32"]["attention"], "fused")
+        self.assertEqual(measured["srpose_fp32_plain_attention"]["attention"], "plain")
         fp32 = measured["srpose_fp32"]
         self.assertNotIn("error", fp32)
         cpu = fp32["cpu"]
@@ -77,14 +80,16 @@ class BenchPipelineTest(unittest.TestCase):
                         lines[0])
         self.assertTrue(lines[0].endswith(f"native bf16 {'yes' if cpu['native_bf16'] else 'no'}"),
                         lines[0])
-        rows = [line for line in lines if line.startswith("| ")]
+        tables = "\n".join(lines).split("\n\n")
+        rows = [line for line in tables[-2].splitlines() if line.startswith("| ")]
         self.assertEqual([c.strip() for c in rows[0].split("|")[1:-1]],
                          ["code", "precision", "step ms (median)", "min", "max", "pairs/s",
                           "peak RSS MB", "vs released same precision"])
         cells = {tuple(c.strip() for c in r.split("|")[1:3]): [c.strip() for c in
                                                                r.split("|")[3:-1]]
                  for r in rows[1:]}
-        self.assertEqual(sorted(cells), [("srpose", "bf16"), ("srpose", "fp32")], done.stdout)
+        self.assertEqual(sorted(cells), [("srpose", "bf16"), ("srpose", "fp32"),
+                                         ("srpose, plain attention", "fp32")], done.stdout)
         step, low, high, pairs_per_s, rss, ratio = cells[("srpose", "fp32")]
         self.assertGreater(float(step), 0, done.stdout)
         self.assertLessEqual(float(low), float(step))
@@ -98,6 +103,20 @@ class BenchPipelineTest(unittest.TestCase):
         else:  # refused, naming the feature
             self.assertRegex(bf16, r"^refused: .*AVX512_BF16", done.stdout)
         self.assertNotIn("failed", done.stdout)
+        # The profile: each fp32 step's parts, which sum to about the step.
+        profile = [line.split("|")[1:-1] for line in tables[-1].splitlines()
+                   if line.startswith("| ") and not line.startswith("| code")]
+        self.assertEqual([c.strip() for c in tables[-1].splitlines()[0].split("|")[1:-1]],
+                         ["code", "precision", "zero_grad", "forward_loss", "backward",
+                          "optimizer"])
+        parts = {c[0].strip(): [float(x) for x in c[2:]]
+                 for c in profile if c[1].strip() == "fp32"}
+        self.assertEqual(sorted(parts), ["srpose", "srpose, plain attention"], done.stdout)
+        for code, values in parts.items():
+            self.assertTrue(all(v >= 0 for v in values), done.stdout)
+            self.assertGreater(values[1], 0, done.stdout)  # the forward took time
+            self.assertLessEqual(sum(values), 1.05 * float(cells[(code, "fp32")][2]) + 1,
+                                 done.stdout)  # no part outlasts the slowest step
         half = run("bench_train_step.py", "--srpose", SRPOSE, "--released-srpose", "/x")
         self.assertEqual(half.returncode, 1)
         self.assertEqual(half.stderr.strip(),

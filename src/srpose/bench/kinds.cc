@@ -15,8 +15,8 @@
 #include "srpose/core/build_info.h"
 #include "srpose/core/cpu_profile.h"
 #include "srpose/core/error.h"
-#include "srpose/core/flag_parse.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/flag_parse.h"
 #include "srpose/core/npz.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/registry.h"
@@ -99,8 +99,12 @@ BenchResult RunRegressor(BenchContext& c) {
 BenchResult RunTrainStepKind(BenchContext& c) {
   const int dim = c.model.descriptor_dim > 0 ? c.model.descriptor_dim : 256;
   const bool recompute = c.trainer.recompute_layers;
-  BenchResult r = BenchTrainStep(c.model, dim, c.batch, c.keypoints, c.timing, 0, recompute);
+  const AttentionPath attention = ParseAttentionPath(c.trainer.attention);
+  BenchResult r =
+      BenchTrainStep(c.model, dim, c.batch, c.keypoints, c.timing, 0, recompute, attention);
   (*c.json)["recompute_layers"] = recompute;
+  (*c.json)["attention"] = c.trainer.attention;
+  for (const auto& [part, ms] : r.phases_ms) (*c.json)["phases_ms"][part] = ms;
   (*c.json)["batch"] = c.batch;
   (*c.json)["pairs_per_s"] = r.items_per_s;
   return r;

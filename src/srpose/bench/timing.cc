@@ -162,11 +162,12 @@ BenchResult BenchSgemm(int64_t size, const TimingOptions& timing, uint64_t seed)
 
 BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int64_t batch,
                            int64_t keypoints, const TimingOptions& timing, uint64_t seed,
-                           bool recompute_layers) {
+                           bool recompute_layers, AttentionPath attention) {
   torch::manual_seed(seed);
   auto generator = torch::make_generator<torch::CPUGeneratorImpl>(seed);
   SRPose model(options, descriptor_dim);
   model->set_recompute_layers(recompute_layers);
+  model->set_attention(attention);
   model->train();
   model->to(timing.device);
   torch::optim::AdamW optimizer(model->parameters(), torch::optim::AdamWOptions(1e-4));
@@ -180,14 +181,36 @@ BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int6
   BenchResult r;
   r.what = "train-step";
   const ScopedMatmulPrecision matmul_precision(timing.precision, timing.device);
+  // On the CPU the step is timed in parts too (a CUDA step would need a sync per part).
+  std::vector<std::vector<double>> parts(4);
+  const bool split = timing.device.is_cpu();
+  auto mark = std::chrono::steady_clock::now();
+  const auto lap = [&](size_t part) {
+    if (!split) return;
+    const auto now = std::chrono::steady_clock::now();
+    parts[part].push_back(std::chrono::duration<double, std::milli>(now - mark).count());
+    mark = now;
+  };
   r.timing = TimeRuns(
       [&] {
+        mark = std::chrono::steady_clock::now();
         optimizer.zero_grad();
+        lap(0);
         const PoseOutput out = ForwardAt(*model, input, timing.precision);
-        PoseLoss(out.rotation, out.translation, R_gt, t_gt, loss_options).total.backward();
+        const auto loss = PoseLoss(out.rotation, out.translation, R_gt, t_gt, loss_options).total;
+        lap(1);
+        loss.backward();
+        lap(2);
         optimizer.step();
+        lap(3);
       },
       timing);
+  const char* names[] = {"zero_grad", "forward_loss", "backward", "optimizer"};
+  for (size_t i = 0; split && i < parts.size(); ++i) {
+    // The warm-up runs come first: the timed ones are the last `runs`.
+    const std::vector<double> timed(parts[i].end() - timing.runs, parts[i].end());
+    r.phases_ms.emplace_back(names[i], MedianOf(timed));
+  }
   // Backward costs about two forwards (plus the rerun forward with recompute_layers, which
   // is not counted: flops are the step's useful work).
   r.flops = 3 * CountForwardFlops(options, descriptor_dim, batch, keypoints, keypoints).total();

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "srpose/core/precision.h"
@@ -54,6 +55,9 @@ struct BenchResult {
   double flops = 0;        // per run (0 when not counted)
   double gflops = 0;       // flops / median
   double items_per_s = 0;  // pairs per second (train-step, regressor)
+  // train-step on the CPU: the median ms of each part of the timed steps, in step order
+  // (zero_grad, forward + loss, backward, optimizer).
+  std::vector<std::pair<std::string, double>> phases_ms;
 };
 
 // Forward of a randomly initialised model (options, descriptor_dim) on random features,
@@ -70,9 +74,11 @@ BenchResult BenchGemm(int64_t m, int64_t k, int64_t n, torch::ScalarType dtype,
 
 // One optimisation step on cached features: zero_grad, forward, PoseLoss, backward, AdamW.
 // Nothing else (no data loading, no logging, no host syncs beyond the loss) is on the path.
-// recompute_layers: SRPoseImpl::set_recompute_layers (trainer.recompute_layers).
+// recompute_layers / attention: SRPoseImpl::set_recompute_layers and set_attention
+// (trainer.recompute_layers, trainer.attention).
 BenchResult BenchTrainStep(const ModelOptions& options, int descriptor_dim, int64_t batch,
                            int64_t keypoints, const TimingOptions& timing, uint64_t seed = 0,
-                           bool recompute_layers = false);
+                           bool recompute_layers = false,
+                           AttentionPath attention = AttentionPath::kAuto);
 
 }  // namespace srpose

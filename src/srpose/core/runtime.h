@@ -22,6 +22,21 @@ int DefaultThreads(int processes);
 int BlasThreads();
 int SetBlasThreads(int threads);
 
+// OpenBLAS's threads for a scope, restored after it: one while a WorkerPool's tasks are
+// themselves the parallel split (each calls the BLAS from its own worker).
+class ScopedBlasThreads {
+ public:
+  explicit ScopedBlasThreads(int threads) : previous_(SetBlasThreads(threads)) {}
+  ~ScopedBlasThreads() {
+    if (previous_ > 0) SetBlasThreads(previous_);
+  }
+  ScopedBlasThreads(const ScopedBlasThreads&) = delete;
+  ScopedBlasThreads& operator=(const ScopedBlasThreads&) = delete;
+
+ private:
+  int previous_;
+};
+
 // Parses "cpu", "cuda" or "cuda:N"; refuses CUDA when this LibTorch was built without it.
 torch::Device ParseDevice(const std::string& name);
 

@@ -34,20 +34,6 @@ namespace {
 constexpr int64_t kTileRows = 128;   // attention query rows per tile
 constexpr int64_t kBlockRows = 256;  // token rows per projection / ffn block
 
-// OpenBLAS single-threaded for the scope of a fused forward (restored afterwards).
-class ScopedSingleThreadBlas {
- public:
-  ScopedSingleThreadBlas() : previous_(SetBlasThreads(1)) {}
-  ~ScopedSingleThreadBlas() {
-    if (previous_ > 1) SetBlasThreads(previous_);
-  }
-  ScopedSingleThreadBlas(const ScopedSingleThreadBlas&) = delete;
-  ScopedSingleThreadBlas& operator=(const ScopedSingleThreadBlas&) = delete;
-
- private:
-  int previous_;
-};
-
 // One attention problem of one batch element: queries q [Lq, H dh], keys k and values v
 // [Lk, H dh] (row-strided views are fine), optional prior [Lq, Lk] (multiplies the scores),
 // optional key bias [Lk] (0 or kMaskedLogit), context out [Lq, H dh].
@@ -340,7 +326,7 @@ torch::Tensor KeyBias(const torch::Tensor& mask) {
 
 void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTokens* t,
                     torch::Tensor* attention01, WorkerPool* pool) {
-  ScopedSingleThreadBlas single_thread_blas;
+  const ScopedBlasThreads single_thread_blas(1);
   FusedInference f;
   f.gemm = AutocastEnabled(at::kCPU) ? torch::kBFloat16 : torch::kFloat32;
   const ScopedAutocast explicit_types(AutocastState{});  // the products choose their types

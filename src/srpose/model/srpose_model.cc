@@ -15,6 +15,7 @@
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/geometry/rotation.h"
+#include "srpose/model/fused_attention.h"
 #include "srpose/model/fused_inference.h"
 #include "srpose/model/recompute.h"
 
@@ -188,8 +189,14 @@ torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor
                                      const torch::Tensor& key_mask) {
   const int64_t B = x.size(0), M = x.size(1);
   const Heads h = Project(x, encoding);
-  const auto mask = key_mask.defined() ? key_mask.view({B, 1, 1, M}) : key_mask;
-  const auto context = SelfAttention(h.q, h.k, h.v, mask, kUseSdpa);
+  torch::Tensor context;
+  if (!kUseSdpa && TakesFusedAttention(attention_, h.q, M)) {
+    context = FusedAttention(
+        {h.q, h.k, h.v, {}, key_mask, 1.0 / std::sqrt(double(head_dim_)), KeyMask::kAdd});
+  } else {
+    const auto mask = key_mask.defined() ? key_mask.view({B, 1, 1, M}) : key_mask;
+    context = SelfAttention(h.q, h.k, h.v, mask, kUseSdpa);
+  }
   const auto message = out_proj(MergeHeads(context));
   return x + ffn->forward(torch::cat({x, message}, -1));
 }
@@ -212,7 +219,20 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
     const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& prior,
     const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01) {
   const double scale = std::pow(double(head_dim_), -0.25);
-  const auto a0 = SplitHeads(to_qk(x0), num_heads_) * scale;
+  const auto a0_heads = SplitHeads(to_qk(x0), num_heads_);
+  if (!attention01 && TakesFusedAttention(attention_, a0_heads, x1.size(1))) {
+    // The column softmax (attn10) is the row softmax of the transposed problem.
+    const auto& a0 = a0_heads;
+    const auto a1 = SplitHeads(to_qk(x1), num_heads_);
+    const auto prior_t = prior.defined() ? prior.transpose(1, 2) : prior;
+    const auto c0 = FusedAttention(
+        {a0, a1, SplitHeads(to_v(x1), num_heads_), prior, mask1, scale * scale, KeyMask::kFill});
+    const auto c1 = FusedAttention(
+        {a1, a0, SplitHeads(to_v(x0), num_heads_), prior_t, mask0, scale * scale, KeyMask::kFill});
+    return {x0 + ffn->forward(torch::cat({x0, to_out(MergeHeads(c0))}, -1)),
+            x1 + ffn->forward(torch::cat({x1, to_out(MergeHeads(c1))}, -1))};
+  }
+  const auto a0 = a0_heads * scale;
   const auto a1 = SplitHeads(to_qk(x1), num_heads_) * scale;
   const auto b0 = SplitHeads(to_v(x0), num_heads_);
   const auto b1 = SplitHeads(to_v(x1), num_heads_);
@@ -353,6 +373,15 @@ void SRPoseImpl::RunLayers(torch::Tensor& x0, torch::Tensor& x1, const torch::Te
       std::tie(x0, x1) = layer->forward(x0, x1, e0, e1, prior, mask0, mask1,
                                         attention ? &out->cross_attention01 : nullptr);
     }
+  }
+}
+
+void SRPoseImpl::set_attention(AttentionPath path) {
+  for (size_t l = 0; l < transformers->size(); ++l) {
+    auto& layer = *transformers->ptr<Layer>(l);
+    layer.self_attn->set_attention(path);
+    if (layer.cross_attn) layer.cross_attn->set_attention(path);
+    if (layer.second_self) layer.second_self->set_attention(path);
   }
 }
 

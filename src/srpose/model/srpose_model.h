@@ -19,6 +19,7 @@
 
 #include "srpose/core/precision.h"
 #include "srpose/core/worker_pool.h"
+#include "srpose/model/fused_attention.h"
 #include "srpose/model/options.h"
 
 namespace srpose {
@@ -73,10 +74,13 @@ class SelfBlockImpl : public torch::nn::Module {
     torch::Tensor q, k, v;
   };
   Heads Project(const torch::Tensor& x, const torch::Tensor& encoding) const;
+  // Which attention path (model/fused_attention.h) the block takes.
+  void set_attention(AttentionPath path) { attention_ = path; }
 
  private:
   friend struct FusedInference;  // the CPU inference path (fused_inference.cc)
   int num_heads_, head_dim_;
+  AttentionPath attention_ = AttentionPath::kAuto;
   torch::nn::Linear Wqkv{nullptr}, out_proj{nullptr};
   torch::nn::Sequential ffn{nullptr};
 };
@@ -94,10 +98,12 @@ class CrossBlockImpl : public torch::nn::Module {
                                                   const torch::Tensor& mask0,
                                                   const torch::Tensor& mask1,
                                                   torch::Tensor* attention01 = nullptr);
+  void set_attention(AttentionPath path) { attention_ = path; }
 
  private:
   friend struct FusedInference;
   int num_heads_, head_dim_;
+  AttentionPath attention_ = AttentionPath::kAuto;
   torch::nn::Linear to_qk{nullptr}, to_v{nullptr}, to_out{nullptr};
   torch::nn::Sequential ffn{nullptr};
 };
@@ -114,6 +120,10 @@ class SRPoseImpl : public torch::nn::Module {
   // Training memory (trainer.recompute_layers): with autograd on, each layer keeps only its
   // inputs for backward and backward reruns it (model/recompute.h, docs/PERFORMANCE.md).
   void set_recompute_layers(bool on) { recompute_layers_ = on; }
+  // trainer.attention: float32 / float64 CPU attention outside autocast through the fused
+  // kernel (model/fused_attention.h: no [B, H, M, N] tensor kept for backward) or the
+  // plain ops; kAuto (the default) takes the kernel where the scores would be large.
+  void set_attention(AttentionPath path);
   const ModelOptions& options() const { return options_; }
   int descriptor_dim() const { return descriptor_dim_; }
 

@@ -49,6 +49,10 @@ struct TrainerOptions {
   // Keep only each layer's inputs for backward and rerun the layer there (SRPoseImpl::
   // set_recompute_layers): the paper's batch 32 x 1024 step then fits a 24 GiB machine.
   bool recompute_layers = false;
+  // CPU float32 attention (SRPoseImpl::set_attention): "fused" (the kernel: no [B, H, M, N]
+  // scores kept for backward), "plain" (the stock ops, the same math) or "auto" (fused from
+  // 2^25 scores per attention, model/fused_attention.h).
+  std::string attention = "auto";
   std::string device = "cpu";  // with several processes "cuda" is cuda:LOCAL_RANK
   // How long the rendezvous and each collective wait for the other ranks (Gloo and NCCL).
   int dist_timeout_s = 600;
@@ -88,6 +92,9 @@ struct TrainerOptions {
              "fp32, tf32 (CUDA TF32 matmuls) or bf16 (autocast, fp32 master weights)");
     v.Field("recompute_layers", recompute_layers,
             "rerun each layer in backward instead of keeping its activations (less memory)");
+    v.Choice("attention", attention, {"auto", "fused", "plain"},
+             "CPU attention: the fused kernel (keeps no score matrix), the plain ops, or "
+             "auto (fused for large score matrices)");
     v.Field("device", device, "cpu, cuda or cuda:N (several processes: cuda, one GPU each)");
     v.Field("dist_timeout_s", dist_timeout_s,
             "seconds the rendezvous and each collective wait for the other ranks");

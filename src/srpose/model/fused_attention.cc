@@ -1,0 +1,305 @@
+#include "srpose/model/fused_attention.h"
+
+#include <torch/csrc/autograd/custom_function.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include "srpose/core/error.h"
+#include "srpose/core/runtime.h"
+#include "srpose/core/torch_compat.h"
+#include "srpose/core/worker_pool.h"
+#include "srpose/model/fused_inference.h"
+
+namespace srpose {
+
+using torch::autograd::AutogradContext;
+using torch::autograd::variable_list;
+
+namespace {
+
+// A [kRows, kKeys] float32 tile is 128 KiB: it and its gradient stay in a core's L2.
+constexpr int64_t kRows = 64;
+constexpr int64_t kKeys = 512;
+
+// LibTorch 1.13's custom functions take no undefined tensor: an absent prior or mask
+// travels as an empty one.
+torch::Tensor Placeholder(const torch::Tensor& t, const torch::Tensor& like) {
+  return t.defined() ? t : torch::empty({0}, like.options());
+}
+bool Given(const torch::Tensor& t) { return t.defined() && t.numel() > 0; }
+
+// One problem's operands, batch element by batch element: q, k, v as given (strided
+// views), the prior contiguous, the mask as a bias row (0 or kMaskedLogit) and, for
+// kFill, a keep row (1 or 0) that zeroes the masked scores before the bias replaces them.
+struct Operands {
+  torch::Tensor q, k, v, prior, bias, keep;
+  double scale = 1.0;
+  int64_t B = 0, H = 0, Lq = 0, Lk = 0, dh = 0, dv = 0;
+
+  Operands(const torch::Tensor& q_, const torch::Tensor& k_, const torch::Tensor& v_,
+           const torch::Tensor& prior_, const torch::Tensor& key_mask, double scale_, KeyMask mode)
+      : q(q_), k(k_), v(v_), scale(scale_) {
+    B = q.size(0);
+    H = q.size(1);
+    Lq = q.size(2);
+    Lk = k.size(2);
+    dh = q.size(3);
+    dv = v.size(3);
+    if (Given(prior_)) prior = prior_.contiguous();
+    if (Given(key_mask)) {
+      bias = torch::zeros({B, Lk}, q.options()).masked_fill_(~key_mask, kMaskedLogit);
+      if (mode == KeyMask::kFill) keep = key_mask.to(q.scalar_type());
+    }
+  }
+
+  // The masked scores of head h, rows [r0, r0 + R) and keys [c0, c0 + C) of element b,
+  // into s; raw, when defined, receives scale q k^T before the prior.
+  void Scores(int64_t b, int64_t h, int64_t r0, int64_t R, int64_t c0, int64_t C, torch::Tensor& s,
+              torch::Tensor& raw) const {
+    const auto qr = q[b][h].narrow(0, r0, R), kc = k[b][h].narrow(0, c0, C);
+    auto& product = raw.defined() ? raw : s;
+    at::addmm_out(product, product, qr, kc.t(), /*beta=*/0, /*alpha=*/scale);
+    if (prior.defined()) {
+      at::mul_out(s, product, prior[b].narrow(0, r0, R).narrow(1, c0, C));
+    }
+    if (keep.defined()) s.mul_(keep[b].narrow(0, c0, C));
+    if (bias.defined()) s.add_(bias[b].narrow(0, c0, C));
+  }
+};
+
+// Per-worker tiles: scores / weights, their gradient, the raw product (prior gradient).
+struct Tiles {
+  torch::Tensor s, ds, raw, block_max, correction;
+
+  Tiles(int workers, const torch::TensorOptions& options) {
+    s = torch::empty({workers, kRows * kKeys}, options);
+    ds = torch::empty({workers, kRows * kKeys}, options);
+    raw = torch::empty({workers, kRows * kKeys}, options);
+    block_max = torch::empty({workers, kRows}, options);
+    correction = torch::empty({workers, kRows}, options);
+  }
+  static torch::Tensor Slot(const torch::Tensor& t, int worker, int64_t rows, int64_t cols) {
+    return t[worker].narrow(0, 0, rows * cols).view({rows, cols});
+  }
+};
+
+// The tensors a forward leaves: ctx [B, Lq, H dv]; the row maximum and the reciprocal of
+// the row sum of exp(score - max), [B, H, Lq].
+struct RowStatistics {
+  torch::Tensor ctx, max, inv_sum;
+};
+
+// Rows [r0, r0 + R) of head h of element b: the running maximum and sum over key blocks,
+// the context rescaled as the maximum grows.
+void ForwardRows(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t R, int worker,
+                 Tiles& t, RowStatistics& out) {
+  auto acc = out.ctx[b].narrow(0, r0, R).narrow(1, h * o.dv, o.dv);
+  auto m = out.max[b][h].narrow(0, r0, R).unsqueeze(1);
+  auto l = out.inv_sum[b][h].narrow(0, r0, R).unsqueeze(1);
+  auto bm = t.block_max[worker].narrow(0, 0, R).unsqueeze(1);
+  auto corr = t.correction[worker].narrow(0, 0, R).unsqueeze(1);
+  torch::Tensor no_raw;
+  for (int64_t c0 = 0; c0 < o.Lk; c0 += kKeys) {
+    const int64_t C = std::min(kKeys, o.Lk - c0);
+    auto s = Tiles::Slot(t.s, worker, R, C);
+    o.Scores(b, h, r0, R, c0, C, s, no_raw);
+    const auto vc = o.v[b][h].narrow(0, c0, C);
+    if (c0 == 0) {
+      at::amax_out(m, s, {1}, true);
+      s.sub_(m).exp_();
+      at::sum_out(l, s, 1, true);
+      at::mm_out(acc, s, vc);
+      continue;
+    }
+    at::amax_out(bm, s, {1}, true);
+    at::maximum_out(bm, bm, m);
+    at::sub_out(corr, m, bm).exp_();
+    m.copy_(bm);
+    s.sub_(m).exp_();
+    l.mul_(corr).add_(s.sum(1, true));
+    acc.mul_(corr).addmm_(s, vc);
+  }
+  l.reciprocal_();
+  acc.mul_(l);
+}
+
+// The gradients one head of one element adds: dq, dk, dv [B, L, H d] and, when defined,
+// dprior [B, Lq, Lk] (summed over heads: callers give each task all heads of an element).
+struct Gradients {
+  torch::Tensor dq, dk, dv, dprior;
+};
+
+// d = rowsum(dctx * ctx) [B, H, Lq], the softmax backward's per-row term.
+void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Tensor& dctx,
+                  const torch::Tensor& d, int64_t b, int64_t h, int worker, Tiles& t,
+                  Gradients& g) {
+  const auto q = o.q[b][h], k = o.k[b][h], v = o.v[b][h];
+  const auto dout = dctx[b].narrow(1, h * o.dv, o.dv);
+  auto dq = g.dq[b].narrow(1, h * o.dh, o.dh), dk = g.dk[b].narrow(1, h * o.dh, o.dh),
+       dv = g.dv[b].narrow(1, h * o.dv, o.dv);
+  for (int64_t r0 = 0; r0 < o.Lq; r0 += kRows) {
+    const int64_t R = std::min(kRows, o.Lq - r0);
+    const auto qr = q.narrow(0, r0, R), dor = dout.narrow(0, r0, R);
+    const auto m = saved.max[b][h].narrow(0, r0, R).unsqueeze(1);
+    const auto inv_l = saved.inv_sum[b][h].narrow(0, r0, R).unsqueeze(1);
+    const auto dr = d[b][h].narrow(0, r0, R).unsqueeze(1);
+    auto dqr = dq.narrow(0, r0, R);
+    for (int64_t c0 = 0; c0 < o.Lk; c0 += kKeys) {
+      const int64_t C = std::min(kKeys, o.Lk - c0);
+      auto p = Tiles::Slot(t.s, worker, R, C), ds = Tiles::Slot(t.ds, worker, R, C);
+      auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
+      o.Scores(b, h, r0, R, c0, C, p, raw);
+      p.sub_(m).exp_().mul_(inv_l);
+      const auto vc = v.narrow(0, c0, C), kc = k.narrow(0, c0, C);
+      dv.narrow(0, c0, C).addmm_(p.t(), dor);
+      at::mm_out(ds, dor, vc.t());
+      ds.sub_(dr).mul_(p);  // the gradient of the masked scores
+      if (o.keep.defined()) ds.mul_(o.keep[b].narrow(0, c0, C));
+      if (g.dprior.defined()) {
+        g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).addcmul_(ds, raw);
+      }
+      if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
+      dqr.addmm_(ds, kc, 1, o.scale);
+      dk.narrow(0, c0, C).addmm_(ds.t(), qr, 1, o.scale);
+    }
+  }
+}
+
+// Runs fn(task, worker) on a pool of Threads() workers with OpenBLAS single-threaded (the
+// tasks are the parallel split), or on this thread when there is one core.
+class TaskRunner {
+ public:
+  TaskRunner() : workers_(std::max(1, Threads())) {
+    if (workers_ > 1) pool_ = std::make_unique<WorkerPool>(workers_, true);
+  }
+  int workers() const { return workers_; }
+  void Run(int64_t tasks, const std::function<void(int64_t, int)>& fn) {
+    const ScopedBlasThreads single(1);
+    if (pool_) {
+      pool_->Run(tasks, fn);
+      return;
+    }
+    for (int64_t i = 0; i < tasks; ++i) fn(i, 0);
+  }
+
+ private:
+  int workers_;
+  std::unique_ptr<WorkerPool> pool_;
+};
+
+class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFunction> {
+ public:
+  static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q, const torch::Tensor& k,
+                               const torch::Tensor& v, const torch::Tensor& prior,
+                               const torch::Tensor& key_mask, double scale, bool fill) {
+    const Operands o(q, k, v, prior, key_mask, scale, fill ? KeyMask::kFill : KeyMask::kAdd);
+    RowStatistics out;
+    out.ctx = torch::empty({o.B, o.Lq, o.H * o.dv}, q.options());
+    out.max = torch::empty({o.B, o.H, o.Lq}, q.options());
+    out.inv_sum = torch::empty({o.B, o.H, o.Lq}, q.options());
+    TaskRunner runner;
+    Tiles tiles(runner.workers(), q.options());
+    const int64_t blocks = (o.Lq + kRows - 1) / kRows;
+    runner.Run(o.B * o.H * blocks, [&](int64_t task, int worker) {
+      const int64_t bh = task / blocks, r0 = task % blocks * kRows;
+      ForwardRows(o, bh / o.H, bh % o.H, r0, std::min(kRows, o.Lq - r0), worker, tiles, out);
+    });
+    ctx->save_for_backward(
+        {q, k, v, Placeholder(o.prior, q), key_mask, out.ctx, out.max, out.inv_sum});
+    ctx->saved_data["scale"] = scale;
+    ctx->saved_data["fill"] = fill;
+    ctx->saved_data["prior_grad"] = Given(prior) && prior.requires_grad();
+    return out.ctx;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto s = ctx->get_saved_variables();
+    const bool fill = ctx->saved_data["fill"].toBool();
+    const Operands o(s[0], s[1], s[2], s[3], s[4], ctx->saved_data["scale"].toDouble(),
+                     fill ? KeyMask::kFill : KeyMask::kAdd);
+    const RowStatistics saved{s[5], s[6], s[7]};
+    const auto dctx = grads[0].contiguous();
+    const auto d =
+        (dctx * saved.ctx).view({o.B, o.Lq, o.H, o.dv}).sum(-1).transpose(1, 2).contiguous();
+    Gradients g;
+    g.dq = torch::zeros({o.B, o.Lq, o.H * o.dh}, dctx.options());
+    g.dk = torch::zeros({o.B, o.Lk, o.H * o.dh}, dctx.options());
+    g.dv = torch::zeros({o.B, o.Lk, o.H * o.dv}, dctx.options());
+    const bool prior_grad = ctx->saved_data["prior_grad"].toBool();
+    if (prior_grad) g.dprior = torch::zeros({o.B, o.Lq, o.Lk}, dctx.options());
+    TaskRunner runner;
+    Tiles tiles(runner.workers(), dctx.options());
+    // Tasks own disjoint slices of the gradients: (element, head), or whole elements when
+    // the heads sum into one dprior.
+    const int64_t per_task = prior_grad ? o.H : 1;
+    runner.Run(o.B * o.H / per_task, [&](int64_t task, int worker) {
+      for (int64_t i = 0; i < per_task; ++i) {
+        const int64_t bh = task * per_task + i;
+        BackwardHead(o, saved, dctx, d, bh / o.H, bh % o.H, worker, tiles, g);
+      }
+    });
+    const auto heads = [&](const torch::Tensor& t, int64_t width) {
+      return t.view({o.B, t.size(1), o.H, width}).transpose(1, 2);
+    };
+    return {heads(g.dq, o.dh), heads(g.dk, o.dh), heads(g.dv, o.dv), g.dprior,
+            torch::Tensor(),   torch::Tensor(),   torch::Tensor()};
+  }
+};
+
+void CheckProblem(const AttentionProblem& p) {
+  SRPOSE_CHECK(p.q.dim() == 4 && p.k.dim() == 4 && p.v.dim() == 4,
+               "attention: q, k and v must be [B, H, L, d]");
+  const int64_t B = p.q.size(0), H = p.q.size(1), Lq = p.q.size(2), Lk = p.k.size(2);
+  SRPOSE_CHECK(p.k.size(0) == B && p.v.size(0) == B && p.k.size(1) == H && p.v.size(1) == H &&
+                   p.v.size(2) == Lk && p.k.size(3) == p.q.size(3),
+               "attention: q ", p.q.sizes(), ", k ", p.k.sizes(), " and v ", p.v.sizes(),
+               " do not agree");
+  SRPOSE_CHECK(!p.prior.defined() || p.prior.sizes() == torch::IntArrayRef({B, Lq, Lk}),
+               "attention: the prior must be [B, Lq, Lk] = [", B, ", ", Lq, ", ", Lk, "], got ",
+               p.prior.sizes());
+  SRPOSE_CHECK(!p.key_mask.defined() || (p.key_mask.scalar_type() == torch::kBool &&
+                                         p.key_mask.sizes() == torch::IntArrayRef({B, Lk})),
+               "attention: the key mask must be bool [B, Lk] = [", B, ", ", Lk, "]");
+}
+
+}  // namespace
+
+bool UseFusedAttention(const torch::Tensor& q) {
+  return q.device().is_cpu() && !AutocastEnabled(at::kCPU) &&
+         (q.scalar_type() == torch::kFloat32 || q.scalar_type() == torch::kFloat64);
+}
+
+AttentionPath ParseAttentionPath(const std::string& name) {
+  if (name == "auto") return AttentionPath::kAuto;
+  if (name == "fused") return AttentionPath::kFused;
+  SRPOSE_CHECK(name == "plain", "attention: expected auto, fused or plain, got '", name, "'");
+  return AttentionPath::kPlain;
+}
+
+bool TakesFusedAttention(AttentionPath path, const torch::Tensor& q, int64_t keys) {
+  if (path == AttentionPath::kPlain || !UseFusedAttention(q)) return false;
+  return path == AttentionPath::kFused ||
+         q.size(0) * q.size(1) * q.size(2) * keys >= kFusedAttentionMinScores;
+}
+
+torch::Tensor FusedAttention(const AttentionProblem& p) {
+  CheckProblem(p);
+  SRPOSE_CHECK(UseFusedAttention(p.q),
+               "fused attention: needs float32 or float64 CPU operands "
+               "outside autocast, got ",
+               p.q.scalar_type(), " on ", p.q.device());
+  const auto last_stride_one = [](const torch::Tensor& t) {
+    return t.stride(-1) == 1 ? t : t.contiguous();
+  };
+  const auto ctx = FusedAttentionFunction::apply(
+      last_stride_one(p.q), last_stride_one(p.k), last_stride_one(p.v),
+      p.prior.defined() ? p.prior.to(p.q.scalar_type()) : Placeholder(p.prior, p.q),
+      Placeholder(p.key_mask, p.q), p.scale, p.mask_mode == KeyMask::kFill);
+  return ctx.view({p.q.size(0), p.q.size(2), p.q.size(1), p.v.size(3)}).transpose(1, 2);
+}
+
+}  // namespace srpose
