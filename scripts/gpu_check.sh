@@ -140,14 +140,14 @@ EOF
 # --device; losses against the released run and the CPU run, weights against the CPU run's.
 train_parity() {
   local fixture=tests/data/train_parity/scene flags
-  flags=$($PYTHON scripts/gpu_check_parity.py flags "$fixture") || return 1
+  flags=$($PYTHON scripts/train_parity.py flags "$fixture") || return 1
   $PYTHON scripts/convert_official_checkpoint.py "$fixture/init.ckpt" "$WORK/init.ckpt" > "$WORK/tp.err" 2>&1 || return 1
   for d in $(printf '%s\n' cpu "$DEVICE" | sort -u); do
     # shellcheck disable=SC2086
     srp train --no-progress --threads 1 --init "$WORK/init.ckpt" --out "$WORK/tp_$d" \
       $flags trainer.device="$d" >> "$WORK/tp.err" 2>&1 || return 1
   done
-  $PYTHON scripts/gpu_check_parity.py compare "$fixture" "$WORK/tp_cpu" "$WORK/tp_$DEVICE" 2>> "$WORK/tp.err"
+  $PYTHON scripts/train_parity.py compare "$fixture" "$WORK/tp_cpu" "$WORK/tp_$DEVICE" 2>> "$WORK/tp.err"
 }
 
 TINY="data.name=synthetic_keypoints data.keypoints.num_keypoints=32 data.keypoints.descriptor_dim=16

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cctype>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -53,32 +54,17 @@ std::string Convert(const std::string& released, const std::string& out) {
   return out;
 }
 
-// The released recipe (recipe.json) as srpose settings: the fixture names every number.
-std::string RecipeFlags(const nlohmann::json& r, const std::string& root) {
-  std::ostringstream s;
-  s.precision(17);
-  s << " --set data.name=features data.root=" << root
-    << " detector.name=" << r["features"].get<std::string>()
-    << " model.task=" << r["task"].get<std::string>() << " model.n_layers=" << r["n_layers"]
-    << " model.num_heads=" << r["num_heads"] << " model.d_model=" << r["d_model"]
-    << " trainer.batch_size=" << r["batch_size"] << " trainer.epochs=" << r["epochs"]
-    << " trainer.lr=" << r["lr"].get<double>()
-    << " trainer.pct_start=" << r["pct_start"].get<double>()
-    << " trainer.weight_decay=" << r["weight_decay"].get<double>()
-    << " trainer.beta2=" << r["betas"][1].get<double>() << " trainer.eps=" << r["eps"].get<double>()
-    << " trainer.div_factor=" << r["div_factor"].get<double>()
-    << " trainer.final_div_factor=" << r["final_div_factor"].get<double>()
-    << " trainer.base_momentum=" << r["base_momentum"].get<double>()
-    << " trainer.max_momentum=" << r["max_momentum"].get<double>()
-    << " trainer.cycle_momentum=" << (r["cycle_momentum"].get<bool>() ? "true" : "false")
-    << " trainer.anneal=" << r["anneal_strategy"].get<std::string>()
-    << " trainer.schedule=" << r["scheduler_interval"].get<std::string>()
-    << " trainer.shuffle=" << (r["shuffle"].get<bool>() ? "true" : "false")
-    << " trainer.precision=" << r["precision"].get<std::string>()
-    << " trainer.log_every=1 trainer.workers=1"
-    // The released box prompt lets its batch padding attend (docs/MODEL.md step 3).
-    << " model.released_box_padding=" << (r["task"] == "object" ? "true" : "false");
-  return s.str();
+// The released recipe (recipe.json) as srpose settings, from the one mapping of them
+// (scripts/train_parity.py flags, which gpu_check.sh uses too).
+std::string RecipeFlags(const std::string& fixture) {
+  std::string flags;
+  EXPECT_EQ(testing::RunCommand("/usr/bin/python3 " + testing::SourceDir() +
+                                    "/scripts/train_parity.py flags " + fixture,
+                                &flags),
+            0)
+      << flags;
+  while (!flags.empty() && std::isspace(static_cast<unsigned char>(flags.back()))) flags.pop_back();
+  return " " + flags;
 }
 
 class TrainParity : public ::testing::TestWithParam<std::string> {};
@@ -94,7 +80,7 @@ TEST_P(TrainParity, EveryStepAndEveryWeightFollowTheReleasedTraining) {
   std::string out;
   ASSERT_EQ(testing::RunCommand(testing::SrposeBinary() + " train --no-progress --threads " +
                                     std::to_string(recipe["threads"].get<int>()) + " --init " +
-                                    init + " --out " + dir + "/run" + RecipeFlags(recipe, fixture),
+                                    init + " --out " + dir + "/run" + RecipeFlags(fixture),
                                 &out),
             0)
       << out;

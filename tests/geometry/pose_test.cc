@@ -190,5 +190,28 @@ TEST(Epipolar, KnownValuesAndTheEpipolarConstraint) {
   }
 }
 
+// The target lies on the optical axis in front of the camera, which sits at `center`;
+// without roll image x is horizontal and image y points down; roll turns both about the
+// axis.
+TEST(Pose, LookAtPutsTheTargetOnTheOpticalAxis) {
+  const Eigen::Vector3d center(1, -2, 1.5), target(4, 2, 0.5);
+  const Pose level = LookAt(center, target, 0);
+  EXPECT_TRUE(IsRotation(level.R));
+  EXPECT_LT(level(center).norm(), 1e-12);
+  const Eigen::Vector3d t = level(target);
+  EXPECT_NEAR(t.x(), 0, 1e-12);
+  EXPECT_NEAR(t.y(), 0, 1e-12);
+  EXPECT_NEAR(t.z(), (target - center).norm(), 1e-12);
+  const Eigen::Matrix3d world_from_cam = level.R.transpose();
+  EXPECT_NEAR(world_from_cam.col(0).z(), 0, 1e-12);  // image x is horizontal
+  EXPECT_LT(world_from_cam.col(1).z(), 0);           // image y points down
+  const double roll = 0.3;
+  const Pose rolled = LookAt(center, target, roll);
+  EXPECT_TRUE(rolled(target).isApprox(t, 1e-12));
+  EXPECT_NEAR(std::acos(rolled.R.row(0).dot(level.R.row(0))), roll, 1e-9);
+  EXPECT_TRUE((rolled.R * level.R.transpose())
+                  .isApprox(Eigen::AngleAxisd(-roll, Eigen::Vector3d::UnitZ()).matrix(), 1e-12));
+}
+
 }  // namespace
 }  // namespace srpose::geometry

@@ -8,12 +8,12 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "srpose/api/pair_lines.h"
 #include "srpose/api/pose_picture.h"
 #include "srpose/api/public_types.h"
 #include "srpose/api/serving.h"
@@ -35,17 +35,13 @@
 
 namespace srpose::cli {
 
+namespace {
+
 nlohmann::json PosesJson(const std::vector<geometry::Pose>& T_0to1) {
   nlohmann::json poses = nlohmann::json::array();
-  for (const geometry::Pose& T : T_0to1) {
-    nlohmann::json rot = nlohmann::json::array();
-    for (int i = 0; i < 3; ++i) rot.push_back({T.R(i, 0), T.R(i, 1), T.R(i, 2)});
-    poses.push_back({{"rotation", rot}, {"translation", {T.t[0], T.t[1], T.t[2]}}});
-  }
+  for (const geometry::Pose& T : T_0to1) poses.push_back(PoseJson(T));
   return poses;
 }
-
-namespace {
 
 // "a,b,c,d" -> four finite-or-not numbers (NaN is refused later, as data); else usage error.
 std::array<double, 4> ParseFour(const std::string& flag, const std::string& text) {
@@ -168,84 +164,6 @@ int InferFeatures(const Args& args, const CommonFlags& flags, const Checkpoint& 
   return 0;
 }
 
-// One line of --pairs: the fields `srpose data` writes that a pose needs (others ignored).
-struct PairLine {
-  size_t line = 0;  // 1-based line number
-  nlohmann::json id;
-  PairRequest request;
-};
-
-cv::Matx33d ReadK(const nlohmann::json& row, const char* key) {
-  SRPOSE_CHECK(row.contains(key), key, " is missing");
-  const nlohmann::json& k = row[key];
-  cv::Matx33d K;
-  if (k.is_array() && k.size() == 4 &&
-      std::all_of(k.begin(), k.end(), [](const auto& v) { return v.is_number(); })) {
-    return MakeK(k[0].get<double>(), k[1].get<double>(), k[2].get<double>(), k[3].get<double>());
-  }
-  SRPOSE_CHECK(k.is_array() && k.size() == 3, key,
-               ": expected a 3x3 array of numbers or [fx, fy, cx, cy]");
-  for (int r = 0; r < 3; ++r) {
-    SRPOSE_CHECK(k[r].is_array() && k[r].size() == 3, key,
-                 ": expected a 3x3 array of numbers or [fx, fy, cx, cy]");
-    for (int c = 0; c < 3; ++c) {
-      SRPOSE_CHECK(k[r][c].is_number(), key, "[", r, "][", c, "] is not a number");
-      K(r, c) = k[r][c].get<double>();
-    }
-  }
-  return K;
-}
-
-std::string ReadPath(const nlohmann::json& row, const char* key, const std::string& root) {
-  SRPOSE_CHECK(row.contains(key) && row[key].is_string() && !row[key].get<std::string>().empty(),
-               key, " must be a non-empty file path");
-  const std::filesystem::path path = row[key].get<std::string>();
-  return root.empty() || path.is_absolute() ? path.string() : (root / path).string();
-}
-
-PairLine ParsePairLine(const std::string& text, size_t line, const std::string& name,
-                       const std::string& root) {
-  nlohmann::json row;
-  try {
-    row = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception&) {
-    SRPOSE_FAIL("not a JSON object");
-  }
-  SRPOSE_CHECK(row.is_object(), "not a JSON object");
-  PairLine p;
-  p.line = line;
-  p.id = row.value("id", nlohmann::json(line));
-  p.request.name = name;
-  p.request.image0 = ReadPath(row, "image0", root);
-  p.request.image1 = ReadPath(row, "image1", root);
-  p.request.K0 = ReadK(row, "K0");
-  p.request.K1 = ReadK(row, "K1");
-  if (row.contains("bbox0") && !row["bbox0"].is_null()) {
-    const nlohmann::json& b = row["bbox0"];
-    SRPOSE_CHECK(b.is_array() && b.size() == 4 &&
-                     std::all_of(b.begin(), b.end(), [](const auto& v) { return v.is_number(); }),
-                 "bbox0: expected [x0, y0, x1, y1]");
-    p.request.box0 =
-        Box{b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()};
-  }
-  return p;
-}
-
-nlohmann::ordered_json PoseLineJson(const PairLine& p, const PoseResult& r) {
-  nlohmann::ordered_json out = {{"line", p.line}, {"id", p.id}, {"valid", r.valid}};
-  if (!r.valid) out["reason"] = r.reason;
-  if (r.refused) out["refused"] = true;
-  if (!r.refused) {
-    out["image0"] = p.request.image0, out["image1"] = p.request.image1;
-    const nlohmann::json pose = PoseResultJson(r)["poses"][0];
-    out["rotation"] = pose["rotation"], out["translation"] = pose["translation"];
-    out["num_keypoints0"] = r.num_keypoints0, out["num_keypoints1"] = r.num_keypoints1;
-    out["num_used0"] = r.num_used0;
-  }
-  out["decode_ms"] = r.decode_ms, out["detect_ms"] = r.detect_ms, out["regress_ms"] = r.regress_ms;
-  return out;
-}
-
 // --pairs: every line's pair through PoseEstimator::EstimateBatch; one pose line per input
 // line, written atomically at the end. A bad line (--bad-lines refuse, the default) stops
 // the run before or when it is reached, naming FILE:LINE; with skip it is reported the same
@@ -261,24 +179,8 @@ int InferPairs(const Args& args, const CommonFlags& flags, const Checkpoint& che
   options.skip_bad = bad == "skip";
   options.lookahead = args.GetInt("lookahead", 1);
   if (options.lookahead < 0) throw UsageError("--lookahead must be >= 0");
-  std::ifstream in(file);
-  SRPOSE_CHECK(in, "cannot read ", file);
-  std::vector<PairLine> lines;
-  std::vector<nlohmann::ordered_json> skipped;  // refused at parsing: merged in line order
-  std::string text;
-  for (size_t n = 1; std::getline(in, text); ++n) {
-    if (text.find_first_not_of(" \t\r") == std::string::npos) continue;
-    const std::string name = file + ":" + std::to_string(n);
-    try {
-      lines.push_back(ParsePairLine(text, n, name, args.Get("root")));
-    } catch (const Error& e) {
-      SRPOSE_CHECK(options.skip_bad, name, ": ", e.what());
-      const std::string reason = name + ": " + e.what();
-      spdlog::warn("{} (skipped)", reason);
-      skipped.push_back({{"line", n}, {"valid", false}, {"reason", reason}, {"refused", true}});
-    }
-  }
-  SRPOSE_CHECK(!lines.empty() || !skipped.empty(), file, ": no pairs");
+  // Lines refused at parsing are in `skipped`, merged into the output in line order.
+  const auto [lines, skipped] = ReadPairLines(file, args.Get("root"), options.skip_bad);
   const std::filesystem::path out_dir = std::filesystem::path(out_path).parent_path();
   EnsureWritableDir(out_dir.empty() ? "." : out_dir.string());
   const PoseEstimator estimator = ServingEstimator(args, flags, checkpoint);

@@ -1,5 +1,6 @@
 #include "srpose/geometry/pose.h"
 
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 
 #include "srpose/core/error.h"
@@ -44,6 +45,20 @@ Pose RelativePose(const Pose& cam0_from_world, const Pose& cam1_from_world) {
   T_0to1.R = cam1_from_world.R * cam0_from_world.R.transpose();
   T_0to1.t = cam1_from_world.t - T_0to1.R * cam0_from_world.t;
   return T_0to1;
+}
+
+Pose LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double roll) {
+  const Eigen::Vector3d z = (target - center).normalized();
+  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();  // right
+  const Eigen::Vector3d y = z.cross(x);                                      // down
+  Eigen::Matrix3d world_from_cam;
+  world_from_cam << x, y, z;
+  world_from_cam = world_from_cam * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ());
+  // The camera at `center`: cam_from_world = (R^T, -R^T center).
+  Pose cam_from_world;
+  cam_from_world.R = world_from_cam.transpose();
+  cam_from_world.t = -cam_from_world.R * center;
+  return cam_from_world;
 }
 
 Pose RoundedToFloat32(const Pose& pose) {

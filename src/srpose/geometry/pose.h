@@ -29,6 +29,11 @@ Pose operator*(const Pose& c_from_b, const Pose& b_from_a);
 // T_0to1 = cam1_from_world * cam0_from_world^-1.
 Pose RelativePose(const Pose& cam0_from_world, const Pose& cam1_from_world);
 
+// cam_from_world of a camera at `center` whose optical axis (+z) passes through `target`:
+// image x along the horizontal (world +z is up) and to the right, image y down, then
+// rolled by `roll` radians about the optical axis. The axis must not be vertical.
+Pose LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double roll);
+
 // R and t rounded to float32 (the precision of the released loaders' tensors).
 Pose RoundedToFloat32(const Pose& pose);
 

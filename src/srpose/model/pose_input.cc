@@ -114,12 +114,21 @@ PoseInput MakePoseInput(const std::vector<RegressorPair>& pairs, torch::Device d
   in.intrinsics1 = torch::stack(K1);
   if (sizes_known) in.image_size0 = torch::stack(size0), in.image_size1 = torch::stack(size1);
   if (with_box) in.bbox0 = torch::stack(box);
-  for (auto* t :
-       {&in.keypoints0, &in.keypoints1, &in.descriptors0, &in.descriptors1, &in.intrinsics0,
-        &in.intrinsics1, &in.mask0, &in.mask1, &in.image_size0, &in.image_size1, &in.bbox0}) {
+  for (torch::Tensor* t : PoseInputTensors(in)) {
     if (t->defined()) *t = t->to(device);
   }
   return in;
+}
+
+// Eleven tensors and the `checked` flag (padded to a tensor's alignment): a new field
+// stops the build here until it joins the list below.
+static_assert(sizeof(PoseInput) == 11 * sizeof(torch::Tensor) + alignof(torch::Tensor),
+              "PoseInput changed: list its tensors in PoseInputTensors");
+
+std::vector<torch::Tensor*> PoseInputTensors(PoseInput& in) {
+  return {&in.keypoints0,  &in.keypoints1,  &in.descriptors0, &in.descriptors1,
+          &in.intrinsics0, &in.intrinsics1, &in.mask0,        &in.mask1,
+          &in.image_size0, &in.image_size1, &in.bbox0};
 }
 
 }  // namespace srpose

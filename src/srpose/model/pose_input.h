@@ -38,6 +38,10 @@ struct RegressorPair {
 PoseInput MakePoseInput(const std::vector<RegressorPair>& pairs,
                         torch::Device device = torch::kCPU);
 
+// Every tensor field of `in` (undefined ones too), for whoever moves or waits on a whole
+// input: the one list of them.
+std::vector<torch::Tensor*> PoseInputTensors(PoseInput& in);
+
 // A [3, 3] float32 tensor of a matrix.
 torch::Tensor MatrixTensor(const Eigen::Matrix3d& m);
 

@@ -1,15 +1,16 @@
 #include "srpose/train/batch_pipeline.h"
 
+#include "srpose/model/pose_input.h"
 #include "srpose/model/srpose_model.h"
 
 namespace srpose {
 namespace {
 
 std::vector<torch::Tensor*> BatchTensors(PairBatch& batch) {
-  PoseInput& in = batch.input;
-  return {&in.keypoints0,  &in.keypoints1,  &in.descriptors0,  &in.descriptors1, &in.intrinsics0,
-          &in.intrinsics1, &in.mask0,       &in.mask1,         &in.image_size0,  &in.image_size1,
-          &in.bbox0,       &batch.rotation, &batch.translation};
+  std::vector<torch::Tensor*> tensors = PoseInputTensors(batch.input);
+  tensors.push_back(&batch.rotation);
+  tensors.push_back(&batch.translation);
+  return tensors;
 }
 
 // A batch whose copies ran on another stream, made ready for this thread's stream.

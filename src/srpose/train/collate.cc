@@ -2,6 +2,8 @@
 
 #include <torch/torch.h>
 
+#include <tuple>
+
 namespace srpose {
 
 RegressorPair ToRegressorPair(const PairFeatures& pair) {
@@ -12,19 +14,25 @@ RegressorPair ToRegressorPair(const PairFeatures& pair) {
   return p;
 }
 
+std::pair<torch::Tensor, torch::Tensor> PoseTensors(const std::vector<geometry::Pose>& poses) {
+  std::vector<torch::Tensor> R, t;
+  for (const geometry::Pose& T : poses) {
+    R.push_back(MatrixTensor(T.R));
+    t.push_back(torch::tensor({T.t[0], T.t[1], T.t[2]}, torch::kFloat64).to(torch::kFloat32));
+  }
+  return {torch::stack(R), torch::stack(t)};
+}
+
 PairBatch Collate(const std::vector<PairFeatures>& pairs) {
   std::vector<RegressorPair> inputs;
-  std::vector<torch::Tensor> R, t;
+  std::vector<geometry::Pose> truth;
   for (const PairFeatures& p : pairs) {
     inputs.push_back(ToRegressorPair(p));
-    R.push_back(MatrixTensor(p.T_0to1.R));
-    t.push_back(torch::tensor({p.T_0to1.t[0], p.T_0to1.t[1], p.T_0to1.t[2]}, torch::kFloat64)
-                    .to(torch::kFloat32));
+    truth.push_back(p.T_0to1);
   }
   PairBatch batch;
   batch.input = MakePoseInput(inputs);
-  batch.rotation = torch::stack(R);
-  batch.translation = torch::stack(t);
+  std::tie(batch.rotation, batch.translation) = PoseTensors(truth);
   return batch;
 }
 

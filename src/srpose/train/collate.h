@@ -5,6 +5,7 @@
 
 #include <torch/types.h>
 
+#include <utility>
 #include <vector>
 
 #include "srpose/datasets/pair_features.h"
@@ -14,6 +15,10 @@ namespace srpose {
 
 // The regressor's view of a pair: its features and cameras, without the ground truth.
 RegressorPair ToRegressorPair(const PairFeatures& pair);
+
+// The rotations [B, 3, 3] and translations [B, 3] of `poses` as float32 tensors: the
+// released batches' ground truth (exact for poses a float32 model gave).
+std::pair<torch::Tensor, torch::Tensor> PoseTensors(const std::vector<geometry::Pose>& poses);
 
 struct PairBatch {
   PoseInput input;            // bbox0 defined only when every pair has a box

@@ -113,6 +113,7 @@ class Run {
     torch::manual_seed(static_cast<uint64_t>(s_.trainer.seed));
     model_ = SRPose(s_.model, s_.train->descriptor_dim());
     model_->set_recompute_layers(s_.trainer.recompute_layers);
+    model_->set_attention(ParseAttentionPath(s_.trainer.attention));
     if (!s_.init.empty() && s_.resume.empty()) {
       const Checkpoint init = LoadCheckpoint(s_.init);
       LoadStateDict(*model_, init.model_state, s_.init);
@@ -260,10 +261,8 @@ class Run {
     v.batch_size = s_.trainer.batch_size;
     v.max_pairs = s_.trainer.val_pairs > 0 ? static_cast<size_t>(s_.trainer.val_pairs) : 0;
     v.loss = s_.loss;
-    v.checks = checks_;
-    v.device = device_;
     v.precision = precision_;
-    return srpose::Validate(*model_, *s_.val, v, &loader_);
+    return srpose::Validate(model_, *s_.val, v, &loader_);
   }
 
   void EndEpoch(int64_t epoch) {

@@ -3,17 +3,21 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <utility>
+#include <vector>
 
 #include "srpose/geometry/pose_error.h"
 #include "srpose/metrics/statistics.h"
 #include "srpose/model/pose_input.h"
+#include "srpose/model/regressor.h"
+#include "srpose/train/collate.h"
 
 namespace srpose {
 
-ValidationResult Validate(SRPoseImpl& model, const FeatureSource& val, const ValidationSetup& s,
+ValidationResult Validate(SRPose model, const FeatureSource& val, const ValidationSetup& s,
                           WorkerPool* loader) {
-  torch::NoGradGuard no_grad;
-  model.eval();
+  model->eval();
+  const Regressor regressor(model, s.precision);
   const size_t n = s.max_pairs > 0 ? std::min(s.max_pairs, val.Size()) : val.Size();
   std::vector<double> pose, rot, t_deg, t_m;
   double loss = 0;
@@ -22,18 +26,18 @@ ValidationResult Validate(SRPoseImpl& model, const FeatureSource& val, const Val
     std::vector<size_t> indices;
     for (size_t i = begin; i < std::min(n, begin + static_cast<size_t>(s.batch_size)); ++i)
       indices.push_back(i);
-    const PairBatch batch = CheckedOnDevice(val.GetBatch(indices, loader), s.checks, s.device);
-    PoseOutput out;
-    {
-      const ScopedAutocast autocast(AutocastState::For(s.precision, s.device.type()));
-      out = model.forward(batch.input);
+    std::vector<RegressorPair> inputs;
+    std::vector<geometry::Pose> predicted, truth;
+    for (const PairFeatures& p : val.GetBatch(indices, loader)) {
+      inputs.push_back(ToRegressorPair(p));
+      truth.push_back(geometry::RoundedToFloat32(p.T_0to1));
     }
-    loss += PoseLoss(out.rotation, out.translation, batch.rotation, batch.translation, s.loss)
-                .total.item<double>();
+    for (const RegressedPose& p : regressor.Run(inputs).poses) predicted.push_back(p.T_0to1);
+    const auto [R, t] = PoseTensors(predicted);
+    const auto [R_gt, t_gt] = PoseTensors(truth);
+    loss += PoseLoss(R, t, R_gt, t_gt, s.loss).total.item<double>();
     ++batches;
-    const auto predicted = PosesFromTensors(out.rotation, out.translation);
-    const auto truth = PosesFromTensors(batch.rotation, batch.translation);
-    for (size_t b = 0; b < indices.size(); ++b) {
+    for (size_t b = 0; b < predicted.size(); ++b) {
       const auto e = geometry::PoseErrorA(predicted[b], truth[b]);
       pose.push_back(e.pose_deg());
       rot.push_back(e.rot_deg);
@@ -41,7 +45,7 @@ ValidationResult Validate(SRPoseImpl& model, const FeatureSource& val, const Val
       t_m.push_back(geometry::TranslationDistance(predicted[b], truth[b]));
     }
   }
-  model.train();
+  model->train();
   ValidationResult r;
   r.pairs = n;
   r.loss = loss / std::max(1, batches);

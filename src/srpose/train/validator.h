@@ -1,6 +1,7 @@
 // The validation pass of a training run: the model in eval mode over the first pairs of the
-// validation source, in batches, scored as the released validation scores (error path (a)
-// of docs/DATA.md 9.1: the ground truth as the batch holds it, float32).
+// validation source, in batches, through the Regressor every inference caller serves it
+// with, scored as the released validation scores (error path (a) of docs/DATA.md 9.1: the
+// ground truth rounded to float32, as the released batches hold it).
 #pragma once
 
 #include <torch/types.h>
@@ -9,7 +10,6 @@
 #include "srpose/core/worker_pool.h"
 #include "srpose/model/loss.h"
 #include "srpose/model/srpose_model.h"
-#include "srpose/train/batch_pipeline.h"
 #include "srpose/train/feature_source.h"
 
 namespace srpose {
@@ -24,13 +24,11 @@ struct ValidationSetup {
   int64_t batch_size = 1;
   size_t max_pairs = 0;  // 0: the whole source
   LossOptions loss;
-  BatchChecks checks;
-  torch::Device device = torch::kCPU;
   Precision precision = Precision::kFp32;
 };
 
-// Leaves the model in train mode.
-ValidationResult Validate(SRPoseImpl& model, const FeatureSource& val, const ValidationSetup& s,
+// Runs on the model's device; leaves the model in train mode.
+ValidationResult Validate(SRPose model, const FeatureSource& val, const ValidationSetup& s,
                           WorkerPool* loader);
 
 }  // namespace srpose

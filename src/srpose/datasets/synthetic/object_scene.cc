@@ -6,6 +6,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/datasets/synthetic/scene.h"
+#include "srpose/geometry/pose.h"
 
 namespace srpose::synthetic {
 namespace {
@@ -121,7 +122,7 @@ bool PlaceCamera(const SyntheticOptions& options, Rng& rng, ObjectScene* scene) 
     const Eigen::Vector3d c = scene->anchor + distance * dir;
     if (!scene->room.IsFree(c, 0.15)) continue;
     scene->camera = RandomIntrinsics(options, rng);
-    LookAt(c, scene->anchor, rng.Uniform(-10, 10) * kDeg, &scene->camera);
+    scene->camera.cam_from_world = geometry::LookAt(c, scene->anchor, rng.Uniform(-10, 10) * kDeg);
     return true;
   }
   return false;

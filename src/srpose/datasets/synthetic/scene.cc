@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "srpose/core/error.h"
+#include "srpose/geometry/pose.h"
 #include "srpose/geometry/rotation.h"
 
 namespace srpose::synthetic {
@@ -125,7 +126,8 @@ Eigen::Vector3d PointInRoom(const Room& room, double margin, double z_lo, double
 // Camera looking at a jittered target with a small roll.
 PinholeCamera Aim(PinholeCamera camera, const Eigen::Vector3d& center,
                   const Eigen::Vector3d& target, Rng& rng) {
-  LookAt(center, target + rng.InBall(0.25), rng.Uniform(-12, 12) * kDeg, &camera);
+  camera.cam_from_world =
+      geometry::LookAt(center, target + rng.InBall(0.25), rng.Uniform(-12, 12) * kDeg);
   return camera;
 }
 
@@ -212,19 +214,6 @@ PinholeCamera RandomIntrinsics(const SyntheticOptions& o, Rng& rng) {
   return camera;
 }
 
-void LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double roll,
-            PinholeCamera* camera) {
-  const Eigen::Vector3d z = (target - center).normalized();
-  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();  // right
-  const Eigen::Vector3d y = z.cross(x);                                      // down
-  Eigen::Matrix3d world_from_cam;
-  world_from_cam << x, y, z;
-  world_from_cam = world_from_cam * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ());
-  // The camera at `center` with that orientation: cam_from_world = (R^T, -R^T center).
-  camera->cam_from_world.R = world_from_cam.transpose();
-  camera->cam_from_world.t = -camera->cam_from_world.R * center;
-}
-
 void SampleScenePair(const Room& room, const SyntheticOptions& options, Rng& rng,
                      PinholeCamera* camera0, PinholeCamera* camera1) {
   for (int attempt = 0; attempt < 50; ++attempt) {
@@ -258,7 +247,8 @@ void SampleQuerySequence(const Room& room, const SyntheticOptions& options, int 
     for (int q = 0; q < count && ok; ++q) {
       const double s = count > 1 ? static_cast<double>(q) / (count - 1) : 0.0;
       const Eigen::Vector3d c = a + s * (b - a);
-      LookAt(c, target + ja + s * (jb - ja), ra + s * (rb - ra), &(*queries)[q]);
+      (*queries)[q].cam_from_world =
+          geometry::LookAt(c, target + ja + s * (jb - ja), ra + s * (rb - ra));
       const geometry::Pose T_0to1 =
           geometry::RelativePose(reference->cam_from_world, (*queries)[q].cam_from_world);
       ok = ViewOk(room, c, target, 0.8) &&

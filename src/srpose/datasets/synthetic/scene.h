@@ -40,10 +40,6 @@ Room MakeRoom(int boxes, int cylinders, const Eigen::Vector3d& lo, const Eigen::
 
 // Width, height and K drawn from the option ranges (extrinsics left at identity).
 PinholeCamera RandomIntrinsics(const SyntheticOptions& options, Rng& rng);
-// Sets cam_from_world so that the camera at `center` looks at `target` (optical axis
-// through it), rolled by `roll` radians about the optical axis.
-void LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, double roll,
-            PinholeCamera* camera);
 
 // Scene task: two cameras in `room` looking at a common target, |c1 - c0| within the
 // translation limits and angle(R_0to1) <= max_rotation_deg. Throws if none is found.

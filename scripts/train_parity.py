@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""The training-parity row of scripts/gpu_check.sh, on any device.
+"""Training parity with the released code: the recipe as srpose settings, and runs compared.
 
-Usage: gpu_check_parity.py flags FIXTURE
-       gpu_check_parity.py compare FIXTURE CPU_RUN DEVICE_RUN [--tolerance 1e-3]
+Usage: train_parity.py flags FIXTURE
+       train_parity.py compare FIXTURE CPU_RUN DEVICE_RUN [--tolerance 1e-3]
 
 flags: the `--set` overrides that make `srpose train` follow the released recipe of
-FIXTURE/recipe.json (tests/data/train_parity/*, as tests/cli/train_parity_test.cc builds
-them) on FIXTURE's pairs.
+FIXTURE/recipe.json (tests/data/train_parity/*) on FIXTURE's pairs: the one mapping, used by
+tests/cli/train_parity_test.cc and by scripts/gpu_check.sh's training-parity row.
 compare: every step's loss terms of DEVICE_RUN/metrics.csv within the tolerance (relative) of
 the released run (FIXTURE/released_steps.csv) and of CPU_RUN's, and every weight of
 DEVICE_RUN/last.ckpt within the tolerance (absolute) of CPU_RUN/last.ckpt: the gradients of
@@ -24,7 +24,7 @@ TERMS = [("loss", "loss"), ("loss_rotation_angle", "loss_r"),
 
 
 def fail(message):
-    print(f"gpu_check_parity: error: {message}", file=sys.stderr)
+    print(f"train_parity: error: {message}", file=sys.stderr)
     sys.exit(2)
 
 
@@ -89,7 +89,7 @@ def main(argv):
     if len(argv) in (4, 6) and argv[0] == "compare":
         tolerance = float(argv[5]) if len(argv) == 6 and argv[4] == "--tolerance" else 1e-3
         return compare(argv[1], argv[2], argv[3], tolerance)
-    fail("usage: gpu_check_parity.py flags FIXTURE | compare FIXTURE CPU_RUN DEVICE_RUN")
+    fail("usage: train_parity.py flags FIXTURE | compare FIXTURE CPU_RUN DEVICE_RUN")
 
 
 if __name__ == "__main__":
