@@ -10,6 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(SRPOSE_BUILD_TESTS "Build the unit tests" ON)
+option(SRPOSE_OPTIMIZE_TESTS "Compile the tests' own code with the release flags (default -O0)" OFF)
 option(SRPOSE_WERROR "Treat warnings as errors in srpose code" ON)
 option(SRPOSE_NATIVE "Optimise for the build machine (-march=native); off in what ships" OFF)
 set(SRPOSE_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")

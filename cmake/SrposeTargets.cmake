@@ -10,6 +10,11 @@ function(srpose_compile_options target)
     set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
     target_compile_options(${target} PRIVATE -fPIC)
   endif()
+  # GCC's collector runs many times over torch's ~1 GiB of trees per object; a 1 GiB heap
+  # before the first collection saves ~10% of the compile time for ~0.1 GiB more memory.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE --param=ggc-min-expand=100 --param=ggc-min-heapsize=1048576)
+  endif()
   if(SRPOSE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
@@ -62,14 +67,24 @@ function(srpose_library name)
   srpose_compile_options(${name})
 endfunction()
 
+# Test code is glue around the layers' kernels, which keep the release flags: compiled at -O0
+# (with a precompiled header of its own, torch and gtest, built the same way) its objects
+# take half the time, about a quarter of a clean build.
+function(srpose_test_compile_options target)
+  srpose_compile_options(${target})
+  if(NOT SRPOSE_OPTIMIZE_TESTS)
+    target_compile_options(${target} PRIVATE -O0)
+  endif()
+endfunction()
+
 # LABELS go on every test of the binary (ctest -L): "cpu" marks the tests whose kernels or
 # refusals depend on the CPU class, which .ci/run reruns under SRPOSE_CPU_PROFILE=avx2.
 function(srpose_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_test_main GTest::gtest)
-  target_precompile_headers(${name} REUSE_FROM srpose_pch)
-  srpose_compile_options(${name})
+  target_precompile_headers(${name} REUSE_FROM srpose_test_pch)
+  srpose_test_compile_options(${name})
   # Fixture and binary locations are compiled into srpose_testing (tests/CMakeLists.txt).
   if(ARG_LABELS)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")

@@ -1,16 +1,22 @@
 include(GoogleTest)
 
+# The tests' precompiled header (cmake/SrposeTargets.cmake: srpose_test_compile_options).
+add_library(srpose_test_pch STATIC testing/pch.cc)
+target_link_libraries(srpose_test_pch PUBLIC torch GTest::gtest)
+target_precompile_headers(srpose_test_pch PUBLIC <torch/torch.h> <gtest/gtest.h> <vector> <string> <map>)
+srpose_test_compile_options(srpose_test_pch)
+
 # Shared test helpers (fixture paths, tensor comparison, per-test reseeding).
 add_library(srpose_testing STATIC testing/testing.cc)
 target_include_directories(srpose_testing PUBLIC ${SRPOSE_ROOT}/tests)
 target_link_libraries(srpose_testing PUBLIC srpose_core GTest::gtest)
-target_precompile_headers(srpose_testing REUSE_FROM srpose_pch)
-srpose_compile_options(srpose_testing)
+target_precompile_headers(srpose_testing REUSE_FROM srpose_test_pch)
+srpose_test_compile_options(srpose_testing)
 # The main of every gtest binary (reseeds torch before each test).
 add_library(srpose_test_main STATIC testing/main.cc)
 target_link_libraries(srpose_test_main PUBLIC srpose_testing)
-target_precompile_headers(srpose_test_main REUSE_FROM srpose_pch)
-srpose_compile_options(srpose_test_main)
+target_precompile_headers(srpose_test_main REUSE_FROM srpose_test_pch)
+srpose_test_compile_options(srpose_test_main)
 target_compile_definitions(srpose_testing PRIVATE
   SRPOSE_DEFAULT_BUILD_DIR="${CMAKE_BINARY_DIR}"
   SRPOSE_DEFAULT_SOURCE_DIR="${SRPOSE_ROOT}")

@@ -1,0 +1,1 @@
+// Anchor for the tests' precompiled header (built at the tests' optimisation level).
