@@ -58,6 +58,11 @@ function(srpose_library name)
     file(GLOB_RECURSE ARG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
   endif()
   add_library(${name} STATIC ${ARG_SOURCES})
+  # Each object loads the ~0.57 GB precompiled header (~4.8 s on a Zen 3): batches of a
+  # layer's files load it once.
+  if(SRPOSE_UNITY)
+    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  endif()
   srpose_export_headers(${name} ${ARG_HEADERS})
   target_link_libraries(${name} PUBLIC ${ARG_DEPS})
   # torch/torch.h dominates compile time; one precompiled header serves every layer.

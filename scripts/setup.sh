@@ -22,7 +22,7 @@ while [ "${1:-}" = "--cuda" ] || [ "${1:-}" = "--python" ]; do
 done
 
 # python3-torch: the tests check that Python reads srpose's checkpoints (and the reverse).
-PACKAGES=(build-essential cmake ninja-build pkg-config git
+PACKAGES=(build-essential cmake ninja-build lld pkg-config git
   libtorch-dev libopencv-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libgtest-dev
   nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy
   pybind11-dev python3-dev python3-pytest)

@@ -7,6 +7,7 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/little_endian.h"
 #include "srpose/core/zip.h"
 
 namespace srpose {
@@ -108,16 +109,6 @@ std::vector<uint8_t> FortranToC(const std::vector<uint8_t>& in, const std::vecto
   return out;
 }
 
-uint16_t U16(const std::string& b, size_t at) {
-  return static_cast<uint16_t>(static_cast<uint8_t>(b[at]) | static_cast<uint8_t>(b[at + 1]) << 8);
-}
-uint32_t U32(const std::string& b, size_t at) {
-  return static_cast<uint32_t>(U16(b, at)) | static_cast<uint32_t>(U16(b, at + 2)) << 16;
-}
-void Put16(std::string* b, uint16_t v) {
-  b->push_back(static_cast<char>(v & 0xff));
-  b->push_back(static_cast<char>(v >> 8));
-}
 }  // namespace
 
 int64_t NpyArray::numel() const {
@@ -139,7 +130,7 @@ NpyArray ParseNpy(const std::string& b, const std::string& name) {
                ": not an npy array (bad magic)");
   const int major = static_cast<uint8_t>(b[6]);
   SRPOSE_CHECK(major >= 1 && major <= 3, name, ": unsupported npy version ", major);
-  const size_t header_len = major == 1 ? U16(b, 8) : (b.size() >= 12 ? U32(b, 8) : 0);
+  const size_t header_len = major == 1 ? LittleU16(b, 8) : (b.size() >= 12 ? LittleU32(b, 8) : 0);
   const size_t header_at = major == 1 ? 10 : 12;
   SRPOSE_CHECK(header_at + header_len <= b.size(), name, ": truncated npy header");
   const std::string header = b.substr(header_at, header_len);
@@ -213,7 +204,7 @@ std::string SerializeNpy(const NpyArray& array) {
   std::string out = "\x93NUMPY";
   out.push_back(1);
   out.push_back(0);
-  Put16(&out, static_cast<uint16_t>(header.size()));
+  PutLittle16(&out, static_cast<uint16_t>(header.size()));
   out += header;
   out.append(reinterpret_cast<const char*>(array.data.data()), array.data.size());
   return out;

@@ -6,27 +6,10 @@
 
 #include "srpose/core/error.h"
 #include "srpose/core/file_io.h"
+#include "srpose/core/little_endian.h"
 
 namespace srpose {
 namespace {
-
-uint16_t U16(const std::string& b, size_t at) {
-  return static_cast<uint16_t>(static_cast<uint8_t>(b[at]) | static_cast<uint8_t>(b[at + 1]) << 8);
-}
-uint32_t U32(const std::string& b, size_t at) {
-  return static_cast<uint32_t>(U16(b, at)) | static_cast<uint32_t>(U16(b, at + 2)) << 16;
-}
-uint64_t U64(const std::string& b, size_t at) {
-  return static_cast<uint64_t>(U32(b, at)) | static_cast<uint64_t>(U32(b, at + 4)) << 32;
-}
-void Put16(std::string* b, uint16_t v) {
-  b->push_back(static_cast<char>(v & 0xff));
-  b->push_back(static_cast<char>(v >> 8));
-}
-void Put32(std::string* b, uint32_t v) {
-  Put16(b, static_cast<uint16_t>(v & 0xffff));
-  Put16(b, static_cast<uint16_t>(v >> 16));
-}
 
 // True when bytes [at, at + n) lie inside b, without overflowing on hostile offsets.
 bool Fits(const std::string& b, uint64_t at, uint64_t n) {
@@ -86,15 +69,15 @@ struct ZipEntry {
 void ReadZip64Extra(const std::string& b, size_t at, size_t len, ZipEntry* e) {
   size_t pos = at;
   while (pos + 4 <= at + len) {
-    const uint16_t id = U16(b, pos);
-    const uint16_t size = U16(b, pos + 2);
+    const uint16_t id = LittleU16(b, pos);
+    const uint16_t size = LittleU16(b, pos + 2);
     size_t field = pos + 4;
     const size_t end = std::min(pos + 4 + size, at + len);  // a field never reads past the extra
     if (id == 0x0001) {
-      if (e->size == 0xffffffffu && field + 8 <= end) e->size = U64(b, field), field += 8;
+      if (e->size == 0xffffffffu && field + 8 <= end) e->size = LittleU64(b, field), field += 8;
       if (e->compressed == 0xffffffffu && field + 8 <= end)
-        e->compressed = U64(b, field), field += 8;
-      if (e->offset == 0xffffffffu && field + 8 <= end) e->offset = U64(b, field);
+        e->compressed = LittleU64(b, field), field += 8;
+      if (e->offset == 0xffffffffu && field + 8 <= end) e->offset = LittleU64(b, field);
     }
     pos += 4 + size;
   }
@@ -105,7 +88,7 @@ size_t FindEndRecord(const std::string& b, const std::string& name, const std::s
   SRPOSE_CHECK(b.size() >= 22, name, ": not ", format, " (too short to be a zip archive)");
   const size_t lowest = b.size() > 22 + 65535 ? b.size() - 22 - 65535 : 0;
   for (size_t pos = b.size() - 22 + 1; pos-- > lowest;) {
-    if (U32(b, pos) == 0x06054b50) return pos;
+    if (LittleU32(b, pos) == 0x06054b50) return pos;
   }
   SRPOSE_FAIL(name, ": not ", format, " (no zip end record; truncated or not a zip file)");
 }
@@ -113,30 +96,30 @@ size_t FindEndRecord(const std::string& b, const std::string& name, const std::s
 std::vector<ZipEntry> ReadCentralDirectory(const std::string& b, const std::string& name,
                                            const std::string& format) {
   const size_t eocd = FindEndRecord(b, name, format);
-  uint64_t count = U16(b, eocd + 10);
-  uint64_t dir_offset = U32(b, eocd + 16);
+  uint64_t count = LittleU16(b, eocd + 10);
+  uint64_t dir_offset = LittleU32(b, eocd + 16);
   if ((count == 0xffff || dir_offset == 0xffffffffu) && eocd >= 20 &&
-      U32(b, eocd - 20) == 0x07064b50) {
-    const uint64_t z64 = U64(b, eocd - 12);
-    SRPOSE_CHECK(Fits(b, z64, 56) && U32(b, z64) == 0x06064b50, name, ": bad zip64 record");
-    count = U64(b, z64 + 32);
-    dir_offset = U64(b, z64 + 48);
+      LittleU32(b, eocd - 20) == 0x07064b50) {
+    const uint64_t z64 = LittleU64(b, eocd - 12);
+    SRPOSE_CHECK(Fits(b, z64, 56) && LittleU32(b, z64) == 0x06064b50, name, ": bad zip64 record");
+    count = LittleU64(b, z64 + 32);
+    dir_offset = LittleU64(b, z64 + 48);
   }
   std::vector<ZipEntry> entries;
   uint64_t pos = dir_offset;
   for (uint64_t i = 0; i < count; ++i) {
-    SRPOSE_CHECK(Fits(b, pos, 46) && U32(b, pos) == 0x02014b50, name,
+    SRPOSE_CHECK(Fits(b, pos, 46) && LittleU32(b, pos) == 0x02014b50, name,
                  ": corrupt zip central directory");
     ZipEntry e;
-    e.flags = U16(b, pos + 8);
-    e.method = U16(b, pos + 10);
-    e.crc = U32(b, pos + 16);
-    e.compressed = U32(b, pos + 20);
-    e.size = U32(b, pos + 24);
-    const uint16_t name_len = U16(b, pos + 28);
-    const uint16_t extra_len = U16(b, pos + 30);
-    const uint16_t comment_len = U16(b, pos + 32);
-    e.offset = U32(b, pos + 42);
+    e.flags = LittleU16(b, pos + 8);
+    e.method = LittleU16(b, pos + 10);
+    e.crc = LittleU32(b, pos + 16);
+    e.compressed = LittleU32(b, pos + 20);
+    e.size = LittleU32(b, pos + 24);
+    const uint16_t name_len = LittleU16(b, pos + 28);
+    const uint16_t extra_len = LittleU16(b, pos + 30);
+    const uint16_t comment_len = LittleU16(b, pos + 32);
+    e.offset = LittleU32(b, pos + 42);
     SRPOSE_CHECK(Fits(b, pos + 46, name_len + extra_len), name, ": corrupt zip central directory");
     e.name = b.substr(pos + 46, name_len);
     ReadZip64Extra(b, pos + 46 + name_len, extra_len, &e);
@@ -149,9 +132,10 @@ std::vector<ZipEntry> ReadCentralDirectory(const std::string& b, const std::stri
 std::string MemberBytes(const std::string& b, const ZipEntry& e, const std::string& name) {
   const std::string where = name + ":" + e.name;
   SRPOSE_CHECK((e.flags & 1) == 0, where, ": encrypted zip members are not supported");
-  SRPOSE_CHECK(Fits(b, e.offset, 30) && U32(b, e.offset) == 0x04034b50, where,
+  SRPOSE_CHECK(Fits(b, e.offset, 30) && LittleU32(b, e.offset) == 0x04034b50, where,
                ": corrupt zip local header (truncated file?)");
-  const uint64_t data_at = e.offset + 30 + U16(b, e.offset + 26) + U16(b, e.offset + 28);
+  const uint64_t data_at =
+      e.offset + 30 + LittleU16(b, e.offset + 26) + LittleU16(b, e.offset + 28);
   SRPOSE_CHECK(Fits(b, data_at, e.compressed), where, ": member data truncated");
   const std::string raw = b.substr(data_at, e.compressed);
   std::string data;
@@ -171,16 +155,16 @@ std::string MemberBytes(const std::string& b, const ZipEntry& e, const std::stri
 // The fields shared by the local header and the central directory entry.
 void PutCommonHeader(std::string* b, uint16_t method, uint32_t crc, size_t stored, size_t size,
                      size_t name_len) {
-  Put16(b, 20);  // version needed
-  Put16(b, 0);   // flags
-  Put16(b, method);
-  Put16(b, 0);     // time
-  Put16(b, 0x21);  // date: 1980-01-01
-  Put32(b, crc);
-  Put32(b, static_cast<uint32_t>(stored));
-  Put32(b, static_cast<uint32_t>(size));
-  Put16(b, static_cast<uint16_t>(name_len));
-  Put16(b, 0);  // extra
+  PutLittle16(b, 20);  // version needed
+  PutLittle16(b, 0);   // flags
+  PutLittle16(b, method);
+  PutLittle16(b, 0);     // time
+  PutLittle16(b, 0x21);  // date: 1980-01-01
+  PutLittle32(b, crc);
+  PutLittle32(b, static_cast<uint32_t>(stored));
+  PutLittle32(b, static_cast<uint32_t>(size));
+  PutLittle16(b, static_cast<uint16_t>(name_len));
+  PutLittle16(b, 0);  // extra
 }
 
 }  // namespace
@@ -197,31 +181,31 @@ std::string SerializeZip(const std::vector<ZipMember>& members, bool compress) {
     const uint32_t crc = Crc32(member.data);
     const uint32_t offset = static_cast<uint32_t>(out.size());
     const uint16_t method = compress ? 8 : 0;
-    Put32(&out, 0x04034b50);
+    PutLittle32(&out, 0x04034b50);
     PutCommonHeader(&out, method, crc, stored.size(), member.data.size(), member.name.size());
     out += member.name;
     out += stored;
-    Put32(&central, 0x02014b50);
-    Put16(&central, 20);  // version made by
+    PutLittle32(&central, 0x02014b50);
+    PutLittle16(&central, 20);  // version made by
     PutCommonHeader(&central, method, crc, stored.size(), member.data.size(), member.name.size());
-    Put16(&central, 0);  // comment
-    Put16(&central, 0);  // disk
-    Put16(&central, 0);  // internal attributes
-    Put32(&central, 0);  // external attributes
-    Put32(&central, offset);
+    PutLittle16(&central, 0);  // comment
+    PutLittle16(&central, 0);  // disk
+    PutLittle16(&central, 0);  // internal attributes
+    PutLittle32(&central, 0);  // external attributes
+    PutLittle32(&central, offset);
     central += member.name;
   }
   const uint16_t count = static_cast<uint16_t>(members.size());
   const uint32_t dir_offset = static_cast<uint32_t>(out.size());
   out += central;
-  Put32(&out, 0x06054b50);
-  Put16(&out, 0);
-  Put16(&out, 0);
-  Put16(&out, count);
-  Put16(&out, count);
-  Put32(&out, static_cast<uint32_t>(central.size()));
-  Put32(&out, dir_offset);
-  Put16(&out, 0);
+  PutLittle32(&out, 0x06054b50);
+  PutLittle16(&out, 0);
+  PutLittle16(&out, 0);
+  PutLittle16(&out, count);
+  PutLittle16(&out, count);
+  PutLittle32(&out, static_cast<uint32_t>(central.size()));
+  PutLittle32(&out, dir_offset);
+  PutLittle16(&out, 0);
   return out;
 }
 

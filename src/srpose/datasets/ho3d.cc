@@ -22,8 +22,8 @@ namespace srpose {
 
 namespace {
 
-constexpr int kWidth = 640;
-constexpr int kHeight = 480;
+constexpr int kHo3dWidth = 640;
+constexpr int kHo3dHeight = 480;
 
 struct HO3DFrame {
   std::string name;  // frame stem, e.g. "0000"
@@ -153,8 +153,8 @@ PairSample HO3DTrainDataset::Get(size_t index) const {
     view->name = "train/" + seq.name + "/rgb/" + f->name + ".jpg";
     view->image_path = data::JoinPath(root_, view->name);
     view->depth_path = data::JoinPath(seq.dir, "depth/" + f->name + ".png");
-    view->camera.width = kWidth;
-    view->camera.height = kHeight;
+    view->camera.width = kHo3dWidth;
+    view->camera.height = kHo3dHeight;
     view->camera.K = f->K;
   }
   const geometry::Pose T_0to1 = geometry::RelativePose(f0.cam_from_object, f1.cam_from_object);
@@ -204,7 +204,7 @@ HO3DTestDataset::HO3DTestDataset(const DataOptions& options, const std::string& 
 }
 
 PairSample HO3DTestDataset::ParseRecord(const nlohmann::json& r, const std::string& what) const {
-  PairSample s = data::ParseObjectTestPair(r, root_, kWidth, kHeight, what);
+  PairSample s = data::ParseObjectTestPair(r, root_, kHo3dWidth, kHo3dHeight, what);
   const auto& obj = data::JsonAt(r, "objName", what);
   s.scene = data::JsonString(obj.is_array() && !obj.empty() ? obj[0] : obj, what + ".objName");
   return s;

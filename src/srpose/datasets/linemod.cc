@@ -19,8 +19,8 @@ namespace srpose {
 
 namespace {
 
-constexpr int kWidth = 640;
-constexpr int kHeight = 480;
+constexpr int kLinemodWidth = 640;
+constexpr int kLinemodHeight = 480;
 
 std::string Pad6(int64_t value) {
   char buffer[32];
@@ -189,8 +189,8 @@ PairSample LinemodTrainDataset::Get(size_t index) const {
     view->name = dir + "rgb/" + Pad6(f->frame) + ".jpg";
     view->image_path = data::JoinPath(root_, view->name);
     view->depth_path = data::JoinPath(root_, dir + "depth/" + Pad6(f->frame) + ".png");
-    view->camera.width = kWidth;
-    view->camera.height = kHeight;
+    view->camera.width = kLinemodWidth;
+    view->camera.height = kLinemodHeight;
     view->camera.K = f->K;
   }
   const geometry::Pose T_0to1 = geometry::RelativePose(f0.cam_from_object, f1.cam_from_object);
@@ -239,7 +239,7 @@ LinemodTestDataset::LinemodTestDataset(const DataOptions& options, const std::st
 }
 
 PairSample LinemodTestDataset::ParseRecord(const nlohmann::json& r, const std::string& what) {
-  PairSample s = data::ParseObjectTestPair(r, root_, kWidth, kHeight, what);
+  PairSample s = data::ParseObjectTestPair(r, root_, kLinemodWidth, kLinemodHeight, what);
   // test/<obj:06d>/rgb/<frame>.png: the object id is the second path component.
   const std::string& name = s.view0.name;
   const size_t a = name.find('/'), b = name.find('/', a + 1);

@@ -15,8 +15,8 @@ namespace srpose {
 
 namespace {
 
-constexpr int kWidth = 640;
-constexpr int kHeight = 480;
+constexpr int kMatterportWidth = 640;
+constexpr int kMatterportHeight = 480;
 
 // "/Pool1/users/jinlinyi/dataset/mp3d_rpnet_v4_sep20/rgb/<house>/<id>.png" -> the fields
 // after the first six of the '/'-split ("rgb/<house>/<id>.png").
@@ -50,8 +50,8 @@ PairView MatterportView(const nlohmann::json& record, const std::string& key,
       data::JsonString(data::JsonAt(image, "file_name", what + "." + key), what + ".file_name"),
       what + "." + key);
   view.image_path = data::JoinPath(root, view.name);
-  view.camera.width = kWidth;
-  view.camera.height = kHeight;
+  view.camera.width = kMatterportWidth;
+  view.camera.height = kMatterportHeight;
   view.camera.K = MatterportK();
   return view;
 }

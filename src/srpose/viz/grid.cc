@@ -8,7 +8,7 @@
 namespace srpose::viz {
 namespace {
 
-const cv::Scalar kWhite(255, 255, 255);
+const cv::Scalar kGapColour(255, 255, 255);  // white
 constexpr int kGap = 6;
 
 cv::Mat Row(const std::pair<cv::Mat, cv::Mat>& pair, int height) {
@@ -18,7 +18,7 @@ cv::Mat Row(const std::pair<cv::Mat, cv::Mat>& pair, int height) {
     cv::Mat scaled;
     cv::resize(*m, scaled, cv::Size(m->cols * height / m->rows, height), 0, 0, cv::INTER_AREA);
     parts.push_back(scaled);
-    parts.push_back(cv::Mat(height, kGap, CV_8UC3, kWhite));
+    parts.push_back(cv::Mat(height, kGap, CV_8UC3, kGapColour));
   }
   cv::Mat row;
   cv::hconcat(parts, row);
@@ -34,7 +34,7 @@ cv::Mat PairGrid(const std::vector<std::pair<cv::Mat, cv::Mat>>& pairs, int row_
   int width = 0;
   for (const cv::Mat& r : rows) width = std::max(width, r.cols);
   for (cv::Mat& r : rows) {
-    cv::copyMakeBorder(r, r, 0, kGap, 0, width - r.cols, cv::BORDER_CONSTANT, kWhite);
+    cv::copyMakeBorder(r, r, 0, kGap, 0, width - r.cols, cv::BORDER_CONSTANT, kGapColour);
   }
   cv::Mat grid;
   cv::vconcat(rows, grid);

@@ -11,15 +11,9 @@
 namespace srpose::synthetic {
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
-
 Eigen::Matrix3d RandomRotation(Rng& rng) {
   Eigen::Quaterniond q(rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1));
   return q.normalized().toRotationMatrix();
-}
-
-Eigen::Matrix3d Yaw(double angle) {
-  return Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
 
 Material ObjectMaterial(const TextureBank& bank, Rng& rng, int object) {

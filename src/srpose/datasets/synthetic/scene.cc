@@ -9,14 +9,14 @@
 #include "srpose/geometry/rotation.h"
 
 namespace srpose::synthetic {
-namespace {
-
-constexpr double kDeg = M_PI / 180.0;
-constexpr int kCylinderSegments = 24;
 
 Eigen::Matrix3d Yaw(double angle) {
   return Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
+
+namespace {
+
+constexpr int kCylinderSegments = 24;
 
 // Slab test of the segment a + s (b - a), s in [0, 1], against an oriented box.
 bool SegmentHitsBox(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Obstacle& box) {

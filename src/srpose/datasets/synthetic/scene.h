@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <vector>
 
 #include "srpose/datasets/synthetic/mesh.h"
@@ -13,6 +14,11 @@
 #include "srpose/datasets/synthetic/texture.h"
 
 namespace srpose::synthetic {
+
+inline constexpr double kDeg = M_PI / 180.0;
+
+// The rotation by angle (radians) about the world's up axis, z.
+Eigen::Matrix3d Yaw(double angle);
 
 // Solid oriented box (boxes, cylinder hulls, tables) used for free-space and visibility tests.
 struct Obstacle {
