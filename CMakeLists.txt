@@ -11,7 +11,7 @@ endif()
 
 option(SRPOSE_BUILD_TESTS "Build the unit tests" ON)
 option(SRPOSE_OPTIMIZE_TESTS "Compile the tests' own code with the release flags (default -O0)" OFF)
-option(SRPOSE_UNITY "Compile each layer's files in batches of 8 (a clean build ~25% faster, an edit recompiles its batch)" ON)
+option(SRPOSE_UNITY "Compile each layer's files in batches of 8 (the library objects take ~60% less CPU; an edit recompiles its batch)" ON)
 option(SRPOSE_WERROR "Treat warnings as errors in srpose code" ON)
 option(SRPOSE_NATIVE "Optimise for the build machine (-march=native); off in what ships" OFF)
 set(SRPOSE_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
