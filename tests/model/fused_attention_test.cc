@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <map>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -197,31 +196,23 @@ TEST(FusedAttention, EachPathTakesTheKernelWhereItSays) {
 
 // The model with the kernel and without it: the same loss gradients for every parameter
 // and for the descriptors (a trainable detector's path, through the prior).
-std::map<std::string, torch::Tensor> ModelGradients(SRPose& model, PoseInput in, bool fused) {
-  model->set_attention(fused ? AttentionPath::kFused : AttentionPath::kPlain);
-  model->zero_grad();
-  in.descriptors0 = in.descriptors0.detach().requires_grad_(true);
-  in.descriptors1 = in.descriptors1.detach().requires_grad_(true);
-  const PoseOutput out = model->forward(in);
-  const auto wr = torch::arange(9, out.rotation.options()).view({1, 3, 3}) + 1;
-  ((out.rotation * wr).sum() + out.translation.sum()).backward();
-  std::map<std::string, torch::Tensor> g;
-  for (const auto& p : model->named_parameters()) {
-    if (p.value().grad().defined()) g[p.key()] = p.value().grad().clone();
-  }
-  g["descriptors0"] = in.descriptors0.grad();
-  g["descriptors1"] = in.descriptors1.grad();
-  return g;
+testing::ModelGradients Gradients(SRPose& model, const PoseInput& in, AttentionPath path) {
+  model->set_attention(path);
+  return testing::Backward(model, in);
 }
 
 void ExpectModelGradientsEqual(const ModelOptions& options, const PoseInput& in) {
   torch::manual_seed(5);
   SRPose model(options, 16);
   model->train();
-  const auto fused = ModelGradients(model, in, true);
-  const auto plain = ModelGradients(model, in, false);
-  ASSERT_EQ(fused.size(), plain.size());
-  for (const auto& [name, grad] : plain) ExpectClose(fused.at(name), grad, 1e-5, name);
+  const auto fused = Gradients(model, in, AttentionPath::kFused);
+  const auto plain = Gradients(model, in, AttentionPath::kPlain);
+  ASSERT_EQ(fused.parameters.size(), plain.parameters.size());
+  for (const auto& [name, grad] : plain.parameters) {
+    ExpectClose(fused.parameters.at(name), grad, 1e-5, name);
+  }
+  ExpectClose(fused.descriptors0, plain.descriptors0, 1e-5, "descriptors0");
+  ExpectClose(fused.descriptors1, plain.descriptors1, 1e-5, "descriptors1");
 }
 
 TEST(FusedAttention, ModelGradientsEqualThePlainPath) {
@@ -259,22 +250,11 @@ TEST(FusedAttention, TheGraphKeepsNoSoftmaxAndTheForwardIsThePlainOne) {
   EXPECT_LT(testing::MaxAbsDiff(fused.rotation, plain.rotation), 1e-5);
   EXPECT_LT(testing::MaxAbsDiff(fused.translation, plain.translation), 1e-5);
   EXPECT_NE(fused.rotation.grad_fn(), nullptr);
-  std::vector<std::string> names;
-  std::vector<torch::autograd::Node*> stack = {fused.rotation.grad_fn().get()};
-  std::set<torch::autograd::Node*> seen;
-  while (!stack.empty()) {
-    auto* node = stack.back();
-    stack.pop_back();
-    if (!node || !seen.insert(node).second) continue;
-    names.push_back(node->name());
-    for (const auto& e : node->next_edges()) stack.push_back(e.function.get());
-  }
-  EXPECT_EQ(std::count(names.begin(), names.end(), "SoftmaxBackward0"), 0);
-  EXPECT_GT(std::count_if(names.begin(), names.end(),
-                          [](const std::string& n) {
-                            return n.find("FusedAttentionFunction") != std::string::npos;
-                          }),
-            0);
+  const std::map<std::string, int> nodes = testing::GraphNodes(fused.rotation);
+  EXPECT_EQ(nodes.count("SoftmaxBackward0"), 0u);
+  EXPECT_TRUE(std::any_of(nodes.begin(), nodes.end(), [](const auto& node) {
+    return node.first.find("FusedAttentionFunction") != std::string::npos;
+  }));
 }
 
 }  // namespace

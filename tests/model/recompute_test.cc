@@ -3,9 +3,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <functional>
 #include <map>
-#include <set>
 #include <string>
 
 #include "model/model_testing.h"
@@ -15,32 +13,9 @@
 namespace srpose {
 namespace {
 
-// A loss that depends on every output entry with distinct weights.
-torch::Tensor WeightedSum(const PoseOutput& out) {
-  const auto wr = torch::arange(9, out.rotation.options()).view({1, 3, 3}) + 1;
-  const auto wt = torch::arange(3, out.translation.options()).view({1, 3}) - 1.5;
-  return (out.rotation * wr).sum() + (out.translation * wt).sum();
-}
-
-struct Gradients {
-  std::map<std::string, torch::Tensor> parameters;
-  torch::Tensor descriptors0, descriptors1;
-};
-
-// Float64 model and input; descriptors require grad as with a trainable detector.
-Gradients Backward(SRPose& model, PoseInput input, bool recompute) {
+testing::ModelGradients Backward(SRPose& model, const PoseInput& input, bool recompute) {
   model->set_recompute_layers(recompute);
-  model->zero_grad();
-  input.descriptors0 = input.descriptors0.detach().requires_grad_(true);
-  input.descriptors1 = input.descriptors1.detach().requires_grad_(true);
-  WeightedSum(model->forward(input)).backward();
-  Gradients g;
-  for (const auto& p : model->named_parameters()) {
-    if (p.value().grad().defined()) g.parameters[p.key()] = p.value().grad().clone();
-  }
-  g.descriptors0 = input.descriptors0.grad();
-  g.descriptors1 = input.descriptors1.grad();
-  return g;
+  return testing::Backward(model, input);
 }
 
 PoseInput ToDouble(PoseInput in) {
@@ -56,8 +31,8 @@ void ExpectSameGradients(ModelOptions options, const PoseInput& input) {
   model->to(torch::kFloat64);
   model->train();
   const PoseInput in = ToDouble(input);
-  const Gradients plain = Backward(model, in, false);
-  const Gradients recomputed = Backward(model, in, true);
+  const testing::ModelGradients plain = Backward(model, in, false);
+  const testing::ModelGradients recomputed = Backward(model, in, true);
   // Every parameter takes part, except the position encoding when it is ablated.
   const size_t unused = options.position_encoding ? 0 : 2;
   ASSERT_EQ(plain.parameters.size() + unused, model->parameters().size());
@@ -91,20 +66,6 @@ TEST(RecomputeLayers, ObjectTaskAndAblationGradientsEqualThePlainBackward) {
   ExpectSameGradients(no_cross, testing::RandomInput(1, 16, 16, 16));
 }
 
-// Nodes reachable from root, counted by name.
-std::map<std::string, int> GraphNodes(const torch::Tensor& root) {
-  std::map<std::string, int> count;
-  std::set<const torch::autograd::Node*> seen;
-  std::function<void(const std::shared_ptr<torch::autograd::Node>&)> visit =
-      [&](const std::shared_ptr<torch::autograd::Node>& node) {
-        if (!node || !seen.insert(node.get()).second) return;
-        ++count[node->name()];
-        for (const auto& edge : node->next_edges()) visit(edge.function);
-      };
-  visit(root.grad_fn());
-  return count;
-}
-
 int Total(const std::map<std::string, int>& count) {
   int total = 0;
   for (const auto& [name, n] : count) total += n;
@@ -117,9 +78,9 @@ TEST(RecomputeLayers, TheGraphHoldsOneNodePerLayerInsteadOfItsOperations) {
   SRPose model(o, 16);
   model->set_attention(AttentionPath::kPlain);  // the graph with its softmaxes
   const PoseInput in = testing::RandomInput(1, 16, 16, 16);
-  const auto plain = GraphNodes(WeightedSum(model->forward(in)));
+  const auto plain = testing::GraphNodes(testing::WeightedSum(model->forward(in)));
   model->set_recompute_layers(true);
-  const auto recomputed = GraphNodes(WeightedSum(model->forward(in)));
+  const auto recomputed = testing::GraphNodes(testing::WeightedSum(model->forward(in)));
   int layer_nodes = 0;
   for (const auto& [name, n] : recomputed) {
     if (name.find("RecomputeBackward") != std::string::npos) layer_nodes += n;
@@ -140,7 +101,7 @@ TEST(RecomputeLayers, InferenceIsUnchangedAndASecondBackwardIsRefused) {
   const PoseOutput recomputed = model->forward(in);
   EXPECT_TRUE(torch::equal(plain.rotation, recomputed.rotation));
   EXPECT_TRUE(torch::equal(plain.translation, recomputed.translation));
-  const auto loss = WeightedSum(recomputed);
+  const auto loss = testing::WeightedSum(recomputed);
   loss.backward({}, /*retain_graph=*/true);
   try {
     loss.backward();

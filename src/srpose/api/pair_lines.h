@@ -28,7 +28,7 @@ struct PairLines {
 };
 PairLines ReadPairLines(const std::string& file, const std::string& root, bool skip_bad);
 
-// {"rotation": rows, "translation": [x, y, z]}: how every srpose JSON output writes a pose.
+// {"rotation": rows, "translation": [x, y, z]}: how `srpose infer` writes a pose.
 nlohmann::json PoseJson(const geometry::Pose& T_0to1);
 
 // The output line of `pair`: line, id, valid [, reason, refused]; unless refused the image

@@ -8,6 +8,8 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "srpose/core/error.h"
@@ -215,31 +217,17 @@ CrossBlockImpl::CrossBlockImpl(int d_model, int num_heads, double init_logit)
   ffn = register_module("ffn", MakeFfn(d_model));
 }
 
-std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
-    const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& prior,
-    const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01) {
-  const double scale = std::pow(double(head_dim_), -0.25);
-  const auto a0_heads = SplitHeads(to_qk(x0), num_heads_);
-  if (!attention01 && TakesFusedAttention(attention_, a0_heads, x1.size(1))) {
-    // The column softmax (attn10) is the row softmax of the transposed problem.
-    const auto& a0 = a0_heads;
-    const auto a1 = SplitHeads(to_qk(x1), num_heads_);
-    const auto prior_t = prior.defined() ? prior.transpose(1, 2) : prior;
-    const auto c0 = FusedAttention(
-        {a0, a1, SplitHeads(to_v(x1), num_heads_), prior, mask1, scale * scale, KeyMask::kFill});
-    const auto c1 = FusedAttention(
-        {a1, a0, SplitHeads(to_v(x0), num_heads_), prior_t, mask0, scale * scale, KeyMask::kFill});
-    return {x0 + ffn->forward(torch::cat({x0, to_out(MergeHeads(c0))}, -1)),
-            x1 + ffn->forward(torch::cat({x1, to_out(MergeHeads(c1))}, -1))};
-  }
-  const auto a0 = a0_heads * scale;
-  const auto a1 = SplitHeads(to_qk(x1), num_heads_) * scale;
-  const auto b0 = SplitHeads(to_v(x0), num_heads_);
-  const auto b1 = SplitHeads(to_v(x1), num_heads_);
-  // [B, H, M, N], in float32 under bf16 autocast: the prior multiplies it, softmax follows.
+namespace {
+
+// The cross block's two contexts with the stock ops: softmax over [B, H, M, N] scores, in
+// float32 under bf16 autocast (the prior multiplies them), rows for view 0, columns for 1.
+std::pair<torch::Tensor, torch::Tensor> PlainCrossContexts(
+    const torch::Tensor& a0, const torch::Tensor& a1, const torch::Tensor& b0,
+    const torch::Tensor& b1, const torch::Tensor& prior, const torch::Tensor& mask0,
+    const torch::Tensor& mask1, torch::Tensor* attention01) {
   auto sim = AtLeastFloat32(torch::matmul(a0, a1.transpose(-2, -1)));
   if (prior.defined()) sim.mul_(prior.unsqueeze(1));  // guidance multiplies, never adds
-  const int64_t B = x0.size(0), M = x0.size(1), N = x1.size(1);
+  const int64_t B = a0.size(0), M = a0.size(2), N = a1.size(2);
   const auto sim01 =
       mask1.defined() ? sim.masked_fill(~mask1.view({B, 1, 1, N}), kMaskedLogit) : sim;
   const auto sim10 =
@@ -247,9 +235,29 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
   const auto attn01 = torch::softmax(sim01, -1);
   const auto attn10 = torch::softmax(sim10, -2);
   if (attention01) *attention01 = attn01.mean(1);
-  const auto m0 = to_out(MergeHeads(torch::matmul(attn01, b1)));
-  const auto m1 = to_out(MergeHeads(torch::matmul(attn10.transpose(-2, -1), b0)));
-  return {x0 + ffn->forward(torch::cat({x0, m0}, -1)), x1 + ffn->forward(torch::cat({x1, m1}, -1))};
+  return {torch::matmul(attn01, b1), torch::matmul(attn10.transpose(-2, -1), b0)};
+}
+
+}  // namespace
+
+std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
+    const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& prior,
+    const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01) {
+  const double scale = std::pow(double(head_dim_), -0.25);
+  const auto a0 = SplitHeads(to_qk(x0), num_heads_), a1 = SplitHeads(to_qk(x1), num_heads_);
+  const auto b0 = SplitHeads(to_v(x0), num_heads_), b1 = SplitHeads(to_v(x1), num_heads_);
+  torch::Tensor c0, c1;  // view 0's context over view 1's values, and the reverse
+  if (!attention01 && TakesFusedAttention(attention_, a0, x1.size(1))) {
+    // The column softmax (attn10) is the row softmax of the transposed problem.
+    const auto prior_t = prior.defined() ? prior.transpose(1, 2) : prior;
+    c0 = FusedAttention({a0, a1, b1, prior, mask1, scale * scale, KeyMask::kFill});
+    c1 = FusedAttention({a1, a0, b0, prior_t, mask0, scale * scale, KeyMask::kFill});
+  } else {
+    std::tie(c0, c1) =
+        PlainCrossContexts(a0 * scale, a1 * scale, b0, b1, prior, mask0, mask1, attention01);
+  }
+  return {x0 + ffn->forward(torch::cat({x0, to_out(MergeHeads(c0))}, -1)),
+          x1 + ffn->forward(torch::cat({x1, to_out(MergeHeads(c1))}, -1))};
 }
 
 // One layer: a self block, then a guided cross block (or a second self block when the
