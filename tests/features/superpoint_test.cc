@@ -115,6 +115,25 @@ TEST_F(SuperPointReference, FloatImageGivesTheSameFeaturesAsThePng) {
   EXPECT_EQ(f.height, H);
 }
 
+// Both float32 CPU convolution paths (detector.cpu_conv), whichever auto picks on this CPU.
+TEST_F(SuperPointReference, BothCpuConvolutionPathsReproduceTheReleasedDetector) {
+  const NpzArrays ref = ReadNpz(testing::DataPath("superpoint_small_io.npz"));
+  const cv::Mat png =
+      cv::imread(testing::DataPath("superpoint_small_input.png"), cv::IMREAD_UNCHANGED);
+  for (const char* conv : {"gemm", "libtorch"}) {
+    SCOPED_TRACE(conv);
+    DetectorOptions options;
+    options.resize = "none";
+    options.max_keypoints = 512;
+    options.cpu_conv = conv;
+    const Features f = MakeDetector(options, LoadExtractorWeights(Checkpoint()))->DetectOne(png);
+    const NpzArrays got = {{"keypoints", FromTensor(f.keypoints)},
+                           {"scores", FromTensor(f.scores)},
+                           {"descriptors", FromTensor(f.descriptors)}};
+    ExpectSameFeatures(got, ref, 1e-5, 1e-4);
+  }
+}
+
 // detector.precision bf16 against the released fp32 keypoints: the share of bf16 keypoints
 // within 1 px of a released one, and the cosine of their descriptors, printed; the bounds
 // sit below what this fixture measured (see the printed line).

@@ -182,6 +182,11 @@ bool CpuProfileAllowsBf16() {
   return ActiveCpuProfile() == CpuProfile::kNative && Has("avx512bf16");
 }
 
+bool CpuProfileAllowsAvx512() {
+  return ActiveCpuProfile() != CpuProfile::kAvx2 &&
+         HasAll({"avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl"});
+}
+
 CpuReport ReadCpuReport() {
   CpuReport r;
   std::map<std::string, std::string> info = CpuInfo();

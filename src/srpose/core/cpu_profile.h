@@ -56,5 +56,9 @@ CpuReport ReadCpuReport();
 
 // Whether the CPU has AVX-512 BF16 dot products and the active profile allows them.
 bool CpuProfileAllowsBf16();
+// Whether the CPU has AVX-512 (F, CD, BW, DQ, VL) and the active profile allows it: the
+// kernel choices that were measured to differ between the classes (features/options.h
+// detector.cpu_conv) read it.
+bool CpuProfileAllowsAvx512();
 
 }  // namespace srpose

@@ -22,19 +22,18 @@ int DefaultThreads(int processes);
 int BlasThreads();
 int SetBlasThreads(int threads);
 
-// OpenBLAS's threads for a scope, restored after it: one while a WorkerPool's tasks are
-// themselves the parallel split (each calls the BLAS from its own worker).
-class ScopedBlasThreads {
+// OpenBLAS single-threaded for a scope: while a WorkerPool's tasks are themselves the
+// parallel split (each calls the BLAS from its own worker). OpenBLAS's count is one
+// process-wide setting, so concurrent scopes (two threads detecting at once) share it: the
+// first to enter sets 1, the last to leave restores the count from before (a scope that
+// restored it while another still ran would let that one's workers each start OpenBLAS
+// threads of their own). Products other threads run meanwhile run single-threaded too.
+class ScopedSingleThreadBlas {
  public:
-  explicit ScopedBlasThreads(int threads) : previous_(SetBlasThreads(threads)) {}
-  ~ScopedBlasThreads() {
-    if (previous_ > 0) SetBlasThreads(previous_);
-  }
-  ScopedBlasThreads(const ScopedBlasThreads&) = delete;
-  ScopedBlasThreads& operator=(const ScopedBlasThreads&) = delete;
-
- private:
-  int previous_;
+  ScopedSingleThreadBlas();
+  ~ScopedSingleThreadBlas();
+  ScopedSingleThreadBlas(const ScopedSingleThreadBlas&) = delete;
+  ScopedSingleThreadBlas& operator=(const ScopedSingleThreadBlas&) = delete;
 };
 
 // Parses "cpu", "cuda" or "cuda:N"; refuses CUDA when this LibTorch was built without it.

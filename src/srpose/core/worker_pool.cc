@@ -87,6 +87,13 @@ void WorkerPool::Work(int worker, bool serial_ops) {
   }
 }
 
+WorkerPool* LazyWorkerPool::Get(int workers) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (pool_ && pool_->owner() != ::getpid()) (void)pool_.release();
+  if (!pool_ || pool_->size() != workers) pool_ = std::make_unique<WorkerPool>(workers, true);
+  return pool_.get();
+}
+
 void ParallelFor(WorkerPool* pool, size_t n, const std::function<void(size_t)>& fn) {
   if (!pool || pool->size() <= 1 || n <= 1) {
     for (size_t i = 0; i < n; ++i) fn(i);

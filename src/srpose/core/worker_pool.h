@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <exception>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -47,6 +48,18 @@ class WorkerPool {
   uint64_t generation_ = 0;
   bool stop_ = false;
   std::exception_ptr error_;
+};
+
+// A serial-ops pool (see above) made on first use and remade when the wanted size changes,
+// for a module whose inference splits its work; thread-safe. A forked child abandons its
+// parent's pool (it has the object, not the threads).
+class LazyWorkerPool {
+ public:
+  WorkerPool* Get(int workers);
+
+ private:
+  std::mutex mutex_;
+  std::unique_ptr<WorkerPool> pool_;
 };
 
 // fn(i) for i < n on the pool's workers, or on the calling thread when there is no pool or

@@ -1,7 +1,9 @@
 #include "srpose/features/options.h"
 
 #include "srpose/core/config.h"
+#include "srpose/core/cpu_profile.h"
 #include "srpose/core/registry.h"
+#include "srpose/features/conv_gemm.h"
 #include "srpose/features/registry.h"
 
 namespace srpose {
@@ -40,8 +42,18 @@ int DetectorOptions::DescriptorDim() const { return DetectorNamed(name).descript
 
 bool DetectorOptions::HasWeights() const { return DetectorNamed(name).needs_weights; }
 
+bool DetectorOptions::GemmConvolutions() const {
+  if (!DetectorNamed(name).gemm_convolutions || DeviceName() != "cpu" ||
+      !features::HasGemmConvolutions()) {
+    return false;
+  }
+  return cpu_conv == "gemm" || (cpu_conv == "auto" && !CpuProfileAllowsAvx512());
+}
+
 std::string DetectorOptions::Fingerprint() const {
   DetectorOptions copy = *this;
+  // The kernels that ran, not the request: they round differently.
+  copy.cpu_conv = GemmConvolutions() ? "gemm" : "libtorch";
   copy.device.clear();
   copy.weights.clear();
   copy.trainable.clear();
@@ -55,6 +67,10 @@ void DetectorOptions::Check() const {
   CheckKey(nms_radius >= 0 && nms_radius <= 64, "nms_radius", nms_radius, "must be in [0, 64]");
   CheckKey(border >= 0, "border", border, "must be >= 0");
   CheckKey(threshold >= 0 && threshold < 1, "threshold", threshold, "must be in [0, 1)");
+  CheckKey(cpu_conv != "gemm" || DetectorNamed(name).gemm_convolutions, "cpu_conv", cpu_conv,
+           "needs a detector whose convolutions have that path (" + name + "'s have not)");
+  CheckKey(cpu_conv != "gemm" || features::HasGemmConvolutions(), "cpu_conv", cpu_conv,
+           "needs oneDNN's dnnl_sgemm, which this LibTorch does not export (use auto)");
   CheckKey(trainable == "none" || name == "superpoint", "trainable", trainable,
            "needs detector.name superpoint (" + name + " has no weights to train)");
   const bool known_aliked = aliked_model == "aliked-n16" || aliked_model == "aliked-t16" ||

@@ -41,6 +41,11 @@ struct DetectorOptions {
   // autocast; scores, NMS, top-k, normalisation and descriptor sampling in float32
   // (core/precision.h).
   std::string precision = "fp32";
+  // SuperPoint's float32 convolutions on the CPU: gemm (3x3 convolutions as BLAS products,
+  // features/conv_gemm.h), libtorch (LibTorch's oneDNN convolutions), or auto: gemm where the
+  // CPU, under its SRPOSE_CPU_PROFILE, has no AVX-512 (measured faster there,
+  // docs/PERFORMANCE.md), libtorch elsewhere. Both give the same values to float32 rounding.
+  std::string cpu_conv = "auto";
 
   template <class V>
   void Visit(V& v) {
@@ -60,6 +65,9 @@ struct DetectorOptions {
              {"aliked-n16", "aliked-t16", "aliked-n16rot", "aliked-n32"}, "ALIKED variant");
     v.Choice("precision", precision, {"fp32", "bf16"},
              "fp32, or bf16 (superpoint, disk: convolutions in bfloat16 where the CPU has it)");
+    v.Choice("cpu_conv", cpu_conv, {"auto", "gemm", "libtorch"},
+             "superpoint's fp32 CPU convolutions: gemm (BLAS products), libtorch (oneDNN), or "
+             "auto (gemm without AVX-512)");
   }
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
@@ -71,6 +79,10 @@ struct DetectorOptions {
   bool HasWeights() const;
   // `device`, the CPU when it is empty.
   std::string DeviceName() const { return device.empty() ? "cpu" : device; }
+  // Whether the detector's float32 CPU convolutions run as BLAS products (cpu_conv resolved
+  // for this detector, this CPU and its profile; false off the CPU or for a detector
+  // without that path).
+  bool GemmConvolutions() const;
   // The fields that change the detector's output as one string (device, trainable and the
   // weights path left out: a detector adds a hash of the weights themselves); the cache keys on it.
   std::string Fingerprint() const;

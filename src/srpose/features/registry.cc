@@ -51,6 +51,7 @@ std::vector<DetectorSpec> BuiltIn() {
        MakeSuperPointDetector,
        [](const DetectorOptions&, int w, int h, int64_t) { return superpoint::ForwardFlops(w, h); },
        RandomSuperPointWeights, nullptr});
+  specs.back().gemm_convolutions = true;
   specs.push_back({"sift", "OpenCV SIFT, RootSIFT with detector.root_sift",
                    [](const DetectorOptions&) { return 128; }, false, false,
                    [](const DetectorOptions& o, const TensorMap&) { return MakeSiftDetector(o); },

@@ -31,6 +31,8 @@ struct DetectorSpec {
   // The option that picks the network's variant (aliked: detector.aliked_model), reported by
   // `srpose bench`; unset when there is one.
   std::function<std::string(const DetectorOptions&)> variant;
+  // Its float32 CPU convolutions can run as products over the BLAS (detector.cpu_conv).
+  bool gemm_convolutions = false;
 };
 
 // The table (core/registry.h): every detector, the built-in ones first.

@@ -10,6 +10,7 @@
 #include "srpose/core/error.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
+#include "srpose/features/conv_gemm.h"
 #include "srpose/features/network_detector.h"
 
 namespace srpose {
@@ -102,7 +103,38 @@ std::pair<torch::Tensor, torch::Tensor> SuperPointNetImpl::forward(const torch::
   return {Scores(features), Describe(features)};
 }
 
+bool SuperPointNetImpl::GemmApplies(const torch::Tensor& x) const {
+  return gemm_ && x.is_cpu() && x.scalar_type() == torch::kFloat32 && !at::GradMode::is_enabled() &&
+         !AutocastState::Current().cpu;
+}
+
+torch::Tensor SuperPointNetImpl::EncodeGemm(const torch::Tensor& image) {
+  WorkerPool* workers = pool_.Get(std::max(1, Threads()));
+  // Each map is written with the zero border the next convolution reads.
+  const auto conv = [&](nn::Conv2d& c, const features::NhwcMap& in, bool pool, int64_t pad) {
+    auto out = features::NewMap(in.B, pool ? in.H / 2 : in.H, pool ? in.W / 2 : in.W,
+                                c->options.out_channels(), pad);
+    features::Conv3x3Relu(in, features::PackConv3x3(c->weight, c->bias), pool, out, workers);
+    return out;
+  };
+  auto x = conv(conv1a, features::BorderedMap(image), false, 1);
+  x = conv(conv1b, x, true, 1);
+  x = conv(conv2b, conv(conv2a, x, false, 1), true, 1);
+  x = conv(conv3b, conv(conv3a, x, false, 1), true, 1);
+  return features::AsNchw(conv(conv4b, conv(conv4a, x, false, 1), false, 0));
+}
+
+torch::Tensor SuperPointNetImpl::HeadConvRelu(nn::Conv2d& conv, const torch::Tensor& features) {
+  if (!GemmApplies(features)) return conv(features).relu_();
+  const auto in = features::BorderedMap(features);
+  auto out = features::NewMap(in.B, in.H, in.W, conv->options.out_channels(), 0);
+  features::Conv3x3Relu(in, features::PackConv3x3(conv->weight, conv->bias), false, out,
+                        pool_.Get(std::max(1, Threads())));
+  return features::AsNchw(out);
+}
+
 torch::Tensor SuperPointNetImpl::Encode(const torch::Tensor& image) {
+  if (GemmApplies(image)) return EncodeGemm(image);
   // Channels-last from the first 64-channel map on: oneDNN's convolutions run about 1.6x
   // faster on that layout than on NCHW here (docs/PERFORMANCE.md); the layout follows
   // through every later convolution, ReLU and pooling. The ReLUs are in place: a fresh
@@ -121,7 +153,7 @@ torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
   const int64_t B = features.size(0), h = features.size(2), w = features.size(3);
   // Channel a * 8 + b of cell (i, j) is pixel (8 i + a, 8 j + b).
   // The softmax (and all that follows) in float32 under bf16 autocast.
-  auto scores = torch::softmax(AtLeastFloat32(convPb(convPa(features).relu_())), 1)
+  auto scores = torch::softmax(AtLeastFloat32(convPb(HeadConvRelu(convPa, features))), 1)
                     .narrow(1, 0, kCell * kCell);
   return scores.permute({0, 2, 3, 1})
       .reshape({B, h, w, kCell, kCell})
@@ -130,7 +162,7 @@ torch::Tensor SuperPointNetImpl::Scores(const torch::Tensor& features) {
 }
 
 torch::Tensor SuperPointNetImpl::Describe(const torch::Tensor& features) {
-  const auto descriptors = AtLeastFloat32(convDb(convDa(features).relu_()));
+  const auto descriptors = AtLeastFloat32(convDb(HeadConvRelu(convDa, features)));
   return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
 
@@ -232,6 +264,7 @@ class SuperPointDetector : public Detector {
     net_->eval();
     net_->to(device_);
     features::UseChannelsLastKernels(*net_);  // channels-last maps from conv1a on
+    net_->UseGemmConvolutions(options_.GemmConvolutions());
     fingerprint_ = options_.Fingerprint() + "weights: " + features::HashTensors(weights) + "\n";
   }
 

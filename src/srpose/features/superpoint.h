@@ -13,6 +13,7 @@
 
 #include <utility>
 
+#include "srpose/core/worker_pool.h"
 #include "srpose/features/detector.h"
 
 namespace srpose {
@@ -28,8 +29,19 @@ class SuperPointNetImpl : public torch::nn::Module {
   torch::Tensor Encode(const torch::Tensor& image);
   torch::Tensor Scores(const torch::Tensor& features);
   torch::Tensor Describe(const torch::Tensor& features);
+  // With `on`, float32 CPU inference without autograd runs the 3x3 convolutions as BLAS
+  // products (features/conv_gemm.h, detector.cpu_conv); autograd, autocast and CUDA stay
+  // on LibTorch's convolutions.
+  void UseGemmConvolutions(bool on) { gemm_ = on; }
 
  private:
+  bool GemmApplies(const torch::Tensor& x) const;
+  torch::Tensor EncodeGemm(const torch::Tensor& image);
+  // max(0, conv(features) + bias) of a 3x3 head convolution.
+  torch::Tensor HeadConvRelu(torch::nn::Conv2d& conv, const torch::Tensor& features);
+
+  bool gemm_ = false;
+  LazyWorkerPool pool_;  // the product path's band workers
   torch::nn::Conv2d conv1a{nullptr}, conv1b{nullptr}, conv2a{nullptr}, conv2b{nullptr},
       conv3a{nullptr}, conv3b{nullptr}, conv4a{nullptr}, conv4b{nullptr}, convPa{nullptr},
       convPb{nullptr}, convDa{nullptr}, convDb{nullptr};

@@ -29,6 +29,7 @@ TrainableSuperPoint::TrainableSuperPoint(const DetectorOptions& options, const T
   // Nothing trains: the frozen detector's weight layout, hence its convolution kernels (on
   // AVX2 oneDNN picks other kernels for NCHW weights: other float sums).
   if (options_.trainable == "none") features::UseChannelsLastKernels(*net_);
+  net_->UseGemmConvolutions(options_.GemmConvolutions());  // where autograd is off
 }
 
 void TrainableSuperPoint::LoadWeights(const TensorMap& weights) {
@@ -65,7 +66,12 @@ Features TrainableSuperPoint::DetectOne(const torch::Tensor& image) const {
     torch::NoGradGuard no_grad;
     scores = superpoint::SimpleNms(net.Scores(features.detach()), options_.nms_radius).cpu();
   }
-  const torch::Tensor map = net.Describe(features)[0];
+  torch::Tensor map;
+  {
+    // Frozen ("none"): no graph, so the frozen detector's kernels (the product path).
+    torch::AutoGradMode mode(at::GradMode::is_enabled() && options_.trainable != "none");
+    map = net.Describe(features)[0];
+  }
   auto [keypoints, kept] = superpoint::SelectKeypoints(scores[0], options_);
   Features f;
   f.descriptors = superpoint::SampleDescriptors(keypoints.to(map.device()), map);

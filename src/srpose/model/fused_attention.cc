@@ -178,7 +178,7 @@ class TaskRunner {
   }
   int workers() const { return workers_; }
   void Run(int64_t tasks, const std::function<void(int64_t, int)>& fn) {
-    const ScopedBlasThreads single(1);
+    const ScopedSingleThreadBlas single_thread_blas;
     if (pool_) {
       pool_->Run(tasks, fn);
       return;

@@ -326,7 +326,7 @@ torch::Tensor KeyBias(const torch::Tensor& mask) {
 
 void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTokens* t,
                     torch::Tensor* attention01, WorkerPool* pool) {
-  const ScopedBlasThreads single_thread_blas(1);
+  const ScopedSingleThreadBlas single_thread_blas;
   FusedInference f;
   f.gemm = AutocastEnabled(at::kCPU) ? torch::kBFloat16 : torch::kFloat32;
   const ScopedAutocast explicit_types(AutocastState{});  // the products choose their types

@@ -1,13 +1,11 @@
 #include "srpose/model/srpose_model.h"
 
 #include <torch/torch.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <tuple>
 #include <utility>
 #include <vector>
@@ -403,14 +401,7 @@ std::vector<FusedLayer> SRPoseImpl::FusedLayers() {
   return layers;
 }
 
-WorkerPool* SRPoseImpl::FusedPool() {
-  const int workers = std::max(1, Threads());
-  std::lock_guard<std::mutex> lock(pool_mutex_);
-  // A forked child has the pool object but not its threads: abandon it there.
-  if (pool_ && pool_->owner() != ::getpid()) (void)pool_.release();
-  if (!pool_ || pool_->size() != workers) pool_ = std::make_unique<WorkerPool>(workers, true);
-  return pool_.get();
-}
+WorkerPool* SRPoseImpl::FusedPool() { return pool_.Get(std::max(1, Threads())); }
 
 namespace {
 

@@ -13,7 +13,6 @@
 #include <torch/nn/pimpl.h>
 
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <vector>
 
@@ -142,8 +141,7 @@ class SRPoseImpl : public torch::nn::Module {
 
   ModelOptions options_;
   int descriptor_dim_;
-  std::mutex pool_mutex_;
-  std::unique_ptr<WorkerPool> pool_;
+  LazyWorkerPool pool_;
   bool recompute_layers_ = false;
   torch::nn::Linear posenc{nullptr}, input_proj{nullptr}, token_posenc{nullptr};
   torch::nn::ModuleList transformers{nullptr};
