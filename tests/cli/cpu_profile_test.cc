@@ -54,7 +54,8 @@ TEST(CpuProfile, CapsEveryLibraryAtItsClass) {
 }
 
 // Under avx2 (on an AVX-512 or AMX machine as on an AVX2 one) each library reports the capped
-// ISA, oneDNN's own verbose line names it, and the bf16 gate refuses.
+// ISA, oneDNN's own verbose line names it, the bf16 gate refuses and SuperPoint's
+// convolutions are the products (detector.cpu_conv auto).
 TEST(CpuProfile, Avx2ReachesATenOneDnnOpenBlasOpenCvAndTheBf16Gate) {
   std::string out;
   const auto j = BenchUnder("avx2", "--what superpoint --keypoints 64", &out);
@@ -62,6 +63,7 @@ TEST(CpuProfile, Avx2ReachesATenOneDnnOpenBlasOpenCvAndTheBf16Gate) {
   EXPECT_EQ(cpu["profile"], "avx2");
   EXPECT_EQ(cpu["aten"], "avx2");
   EXPECT_FALSE(cpu["native_bf16"].get<bool>());
+  EXPECT_EQ(j["cpu_conv"], "gemm");  // srpose's own kernel choice follows the profile
   EXPECT_EQ(cpu["caps"]["ONEDNN_MAX_CPU_ISA"], "AVX2");
   if (!cpu["onednn"].get<std::string>().empty()) {    // oneDNN loaded as its own library
     EXPECT_EQ(cpu["onednn"], "cpu_isa_avx2") << out;  // dnnl_cpu_isa2str's name
@@ -98,7 +100,9 @@ TEST(CpuProfile, Avx512CapsOrIsRefusedWhereTheCpuLacksIt) {
     EXPECT_NE(out.find("SRPOSE_CPU_PROFILE=avx512: this CPU ("), std::string::npos) << out;
     GTEST_SKIP() << "this CPU has no AVX-512: the avx512 profile is refused (tested)";
   }
-  const auto cpu = BenchUnder("avx512", "--what superpoint --keypoints 64", &out)["cpu"];
+  const auto j = BenchUnder("avx512", "--what superpoint --keypoints 64", &out);
+  const auto& cpu = j["cpu"];
+  EXPECT_EQ(j["cpu_conv"], "libtorch");  // oneDNN's convolutions on the AVX-512 classes
   EXPECT_EQ(cpu["aten"], "avx512");
   EXPECT_FALSE(cpu["native_bf16"].get<bool>());
   if (!cpu["openblas"].get<std::string>().empty()) {

@@ -1,1 +1,1 @@
-srpose_tests(DEPS srpose_features CPU_SENSITIVE superpoint_test disk_test)
+srpose_tests(DEPS srpose_features CPU_SENSITIVE superpoint_test disk_test conv_gemm_test)

@@ -25,10 +25,7 @@ DetectorOptions RecordedDetector(const Checkpoint& checkpoint, const std::string
 
 DetectorOptions ServingDetector(const Checkpoint& checkpoint, const std::string& path,
                                 const ConfigSource& user) {
-  ConfigSource source = LoadConfigText(
-      WriteConfigSection("detector", RecordedDetector(checkpoint, path)), path + " (recorded)");
-  MergeSection(&source, user, "detector");
-  return ReadConfigSection<DetectorOptions>(source, "detector");
+  return ReadConfigSection(user, "detector", RecordedDetector(checkpoint, path));
 }
 
 std::unique_ptr<Detector> MakeServingDetector(const DetectorOptions& options,
@@ -38,9 +35,8 @@ std::unique_ptr<Detector> MakeServingDetector(const DetectorOptions& options,
   CheckDetectorServesCheckpoint(options, checkpoint.features, checkpoint.model.descriptor_dim,
                                 path);
   if (!options.HasWeights()) return MakeDetector(options, {});
-  const TensorMap weights =
-      ChooseSuperPointWeights(checkpoint.extractor_state, checkpoint.extractor_trainable != "none",
-                              options.weights, path);
+  const TensorMap weights = ChooseSuperPointWeights(
+      checkpoint.extractor_state, checkpoint.extractor_trainable != "none", options.weights, path);
   SRPOSE_CHECK(!weights.empty(), path, ": has no ", options.name,
                " (extractor) weights; set detector.weights to a file from scripts/convert_",
                options.name, ".py");

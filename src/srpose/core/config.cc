@@ -171,18 +171,6 @@ void ApplyOverrides(ConfigSource* source, const std::vector<std::string>& overri
   }
 }
 
-void MergeSection(ConfigSource* base, const ConfigSource& top, const std::string& section) {
-  const YAML::Node& root = top.root;
-  const YAML::Node node = root[section];
-  if (!node || node.IsNull()) return;
-  YAML::Node wrapped(YAML::NodeType::Map);
-  wrapped[section] = YAML::Clone(node);
-  Merge(base->root, wrapped);
-  for (const auto& [key, origin] : top.origin) {
-    if (key.rfind(section + ".", 0) == 0) base->origin[key] = origin;
-  }
-}
-
 ConfigReader::ConfigReader(const YAML::Node& node, std::string prefix, const ConfigSource* source)
     : node_(node), prefix_(std::move(prefix)), source_(source) {}
 

@@ -57,10 +57,6 @@ ConfigSource LoadConfigText(const std::string& text, const std::string& name);
 // Applies "a.b=value" overrides; value is parsed as a YAML scalar or flow sequence.
 void ApplyOverrides(ConfigSource* source, const std::vector<std::string>& overrides);
 
-// Lays the leaves of `top` under `section` over `base` (origins kept): what a user set
-// explicitly wins over another source of defaults (e.g. what a checkpoint recorded).
-void MergeSection(ConfigSource* base, const ConfigSource& top, const std::string& section);
-
 // Runs `check` and re-throws a ConfigError with the section prefix and the origin file.
 void CheckWithContext(const std::string& prefix, const ConfigSource* source,
                       const std::function<void()>& check);
@@ -164,13 +160,12 @@ std::string WriteConfig(const C& config) {
 }
 
 // One section `key` of a merged source into its options struct (read, refused unknown
-// keys, checked; defaults when absent).
+// keys, checked): the keys the section sets over `base`'s values (the defaults, unless given).
 template <class S>
-S ReadConfigSection(const ConfigSource& source, const char* key) {
-  S section;
+S ReadConfigSection(const ConfigSource& source, const char* key, S base = S()) {
   ConfigReader reader(source.root, "", &source);
-  reader.Section(key, section);
-  return section;
+  reader.Section(key, base);
+  return base;
 }
 
 // "key:\n  field: value\n..." for one options struct, readable by ReadConfigSection.

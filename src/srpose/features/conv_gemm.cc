@@ -10,8 +10,8 @@
 namespace srpose::features {
 namespace {
 
-// Output pixels per band: products of ~2048 rows run at ~93% of OpenBLAS's single-thread
-// sgemm rate on Zen 3 while a band's product (2048 x 64..512 floats) stays in L2 / L3.
+// Output pixels per band: [2048, 64] x [64, 64] products run at ~93% of a core's sgemm rate
+// on Zen 3 (oneDNN's and OpenBLAS's alike), a band's product (2048 x 64..512 floats) in cache.
 constexpr int64_t kBandPixels = 2048;
 // Below this many input channels a tap's product is too thin: gather a patch matrix.
 constexpr int64_t kPatchBelow = 16;

@@ -41,10 +41,10 @@ struct DetectorOptions {
   // autocast; scores, NMS, top-k, normalisation and descriptor sampling in float32
   // (core/precision.h).
   std::string precision = "fp32";
-  // SuperPoint's float32 convolutions on the CPU: gemm (3x3 convolutions as BLAS products,
-  // features/conv_gemm.h), libtorch (LibTorch's oneDNN convolutions), or auto: gemm where the
-  // CPU, under its SRPOSE_CPU_PROFILE, has no AVX-512 (measured faster there,
-  // docs/PERFORMANCE.md), libtorch elsewhere. Both give the same values to float32 rounding.
+  // SuperPoint's float32 convolutions on the CPU: gemm (3x3 convolutions as oneDNN sgemm
+  // products, features/conv_gemm.h), libtorch (LibTorch's oneDNN convolutions), or auto: gemm
+  // where the CPU, under its SRPOSE_CPU_PROFILE, has no AVX-512 (measured 0.68x the time
+  // there, docs/PERFORMANCE.md), libtorch elsewhere. Both agree to float32 rounding.
   std::string cpu_conv = "auto";
 
   template <class V>
@@ -66,8 +66,8 @@ struct DetectorOptions {
     v.Choice("precision", precision, {"fp32", "bf16"},
              "fp32, or bf16 (superpoint, disk: convolutions in bfloat16 where the CPU has it)");
     v.Choice("cpu_conv", cpu_conv, {"auto", "gemm", "libtorch"},
-             "superpoint's fp32 CPU convolutions: gemm (BLAS products), libtorch (oneDNN), or "
-             "auto (gemm without AVX-512)");
+             "superpoint's fp32 CPU convolutions: gemm (sgemm products), libtorch (oneDNN's "
+             "convolutions), or auto (gemm without AVX-512)");
   }
   void Check() const;
   // Parsed resize target; {0, 0} for "none".
@@ -79,7 +79,7 @@ struct DetectorOptions {
   bool HasWeights() const;
   // `device`, the CPU when it is empty.
   std::string DeviceName() const { return device.empty() ? "cpu" : device; }
-  // Whether the detector's float32 CPU convolutions run as BLAS products (cpu_conv resolved
+  // Whether the detector's float32 CPU convolutions run as sgemm products (cpu_conv resolved
   // for this detector, this CPU and its profile; false off the CPU or for a detector
   // without that path).
   bool GemmConvolutions() const;
