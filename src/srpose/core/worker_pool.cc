@@ -87,11 +87,12 @@ void WorkerPool::Work(int worker, bool serial_ops) {
   }
 }
 
-WorkerPool* LazyWorkerPool::Get(int workers) {
+std::shared_ptr<WorkerPool> LazyWorkerPool::Get(int workers) {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (pool_ && pool_->owner() != ::getpid()) (void)pool_.release();
-  if (!pool_ || pool_->size() != workers) pool_ = std::make_unique<WorkerPool>(workers, true);
-  return pool_.get();
+  // Never destroyed in a forked child: its destructor would join threads that are not there.
+  if (pool_ && pool_->owner() != ::getpid()) new std::shared_ptr<WorkerPool>(std::move(pool_));
+  if (!pool_ || pool_->size() != workers) pool_ = std::make_shared<WorkerPool>(workers, true);
+  return pool_;
 }
 
 void ParallelFor(WorkerPool* pool, size_t n, const std::function<void(size_t)>& fn) {

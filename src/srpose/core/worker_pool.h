@@ -51,15 +51,17 @@ class WorkerPool {
 };
 
 // A serial-ops pool (see above) made on first use and remade when the wanted size changes,
-// for a module whose inference splits its work; thread-safe. A forked child abandons its
+// for a module whose inference splits its work; thread-safe. Callers hold what Get returns
+// while they use it: threads may want other sizes (each thread has its own OpenMP count),
+// and a pool remade for one stays alive for the other. A forked child abandons its
 // parent's pool (it has the object, not the threads).
 class LazyWorkerPool {
  public:
-  WorkerPool* Get(int workers);
+  std::shared_ptr<WorkerPool> Get(int workers);
 
  private:
   std::mutex mutex_;
-  std::unique_ptr<WorkerPool> pool_;
+  std::shared_ptr<WorkerPool> pool_;
 };
 
 // fn(i) for i < n on the pool's workers, or on the calling thread when there is no pool or

@@ -109,12 +109,12 @@ bool SuperPointNetImpl::GemmApplies(const torch::Tensor& x) const {
 }
 
 torch::Tensor SuperPointNetImpl::EncodeGemm(const torch::Tensor& image) {
-  WorkerPool* workers = pool_.Get(std::max(1, Threads()));
+  const auto workers = pool_.Get(std::max(1, Threads()));
   // Each map is written with the zero border the next convolution reads.
   const auto conv = [&](nn::Conv2d& c, const features::NhwcMap& in, bool pool, int64_t pad) {
     auto out = features::NewMap(in.B, pool ? in.H / 2 : in.H, pool ? in.W / 2 : in.W,
                                 c->options.out_channels(), pad);
-    features::Conv3x3Relu(in, features::PackConv3x3(c->weight, c->bias), pool, out, workers);
+    features::Conv3x3Relu(in, features::PackConv3x3(c->weight, c->bias), pool, out, workers.get());
     return out;
   };
   auto x = conv(conv1a, features::BorderedMap(image), false, 1);
@@ -129,7 +129,7 @@ torch::Tensor SuperPointNetImpl::HeadConvRelu(nn::Conv2d& conv, const torch::Ten
   const auto in = features::BorderedMap(features);
   auto out = features::NewMap(in.B, in.H, in.W, conv->options.out_channels(), 0);
   features::Conv3x3Relu(in, features::PackConv3x3(conv->weight, conv->bias), false, out,
-                        pool_.Get(std::max(1, Threads())));
+                        pool_.Get(std::max(1, Threads())).get());
   return features::AsNchw(out);
 }
 

@@ -401,7 +401,7 @@ std::vector<FusedLayer> SRPoseImpl::FusedLayers() {
   return layers;
 }
 
-WorkerPool* SRPoseImpl::FusedPool() { return pool_.Get(std::max(1, Threads())); }
+std::shared_ptr<WorkerPool> SRPoseImpl::FusedPool() { return pool_.Get(std::max(1, Threads())); }
 
 namespace {
 
@@ -460,7 +460,7 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   if (UseFusedPath(x0) && UseFusedPath(x1) && (!e0.defined() || UseFusedPath(e0))) {
     FusedTokens tokens{x0, x1, e0, e1, prior, attend0, mask1};
     RunFusedLayers(FusedLayers(), options_.d_model, &tokens,
-                   want_attention ? &out.cross_attention01 : nullptr, FusedPool());
+                   want_attention ? &out.cross_attention01 : nullptr, FusedPool().get());
     x0 = tokens.x0;
     x1 = tokens.x1;
   } else {

@@ -137,7 +137,7 @@ class SRPoseImpl : public torch::nn::Module {
 
   std::vector<FusedLayer> FusedLayers();
   // The workers of the fused path (Threads() of them), created on first use.
-  WorkerPool* FusedPool();
+  std::shared_ptr<WorkerPool> FusedPool();
 
   ModelOptions options_;
   int descriptor_dim_;
