@@ -65,12 +65,12 @@ double DetectorFlops(const DetectorOptions& detector, int64_t keypoints) {
   return spec.flops ? spec.flops(detector, 640, 480, keypoints) : 0;
 }
 
-// The detector's variant (aliked: its model) into the JSON, where it has one.
-// The detector's variant and, where it has a choice of them, the convolutions that ran.
+// The detector's variant (aliked: its model) and, where it has a choice of them, the
+// convolutions that ran, into the JSON.
 void AddVariant(const DetectorOptions& detector, nlohmann::json* j) {
   const DetectorSpec& spec = DetectorNamed(detector.name);
   if (spec.variant) (*j)["model"] = spec.variant(detector);
-  if (spec.gemm_convolutions) (*j)["cpu_conv"] = detector.GemmConvolutions() ? "gemm" : "libtorch";
+  if (spec.gemm_convolutions) (*j)["cpu_conv"] = detector.CpuConvKernels();
 }
 
 // The sift-ransac baseline's path on a pair: mutual nearest neighbours with the ratio test,

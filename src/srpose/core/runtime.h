@@ -24,7 +24,7 @@ int SetBlasThreads(int threads);
 
 // OpenBLAS single-threaded for a scope: while a WorkerPool's tasks are themselves the
 // parallel split (each calls the BLAS from its own worker). OpenBLAS's count is one
-// process-wide setting, so concurrent scopes (two threads detecting at once) share it: the
+// process-wide setting, so concurrent scopes (two threads regressing at once) share it: the
 // first to enter sets 1, the last to leave restores the count from before (a scope that
 // restored it while another still ran would let that one's workers each start OpenBLAS
 // threads of their own). Products other threads run meanwhile run single-threaded too.

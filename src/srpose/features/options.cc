@@ -50,10 +50,14 @@ bool DetectorOptions::GemmConvolutions() const {
   return cpu_conv == "gemm" || (cpu_conv == "auto" && !CpuProfileAllowsAvx512());
 }
 
+std::string DetectorOptions::CpuConvKernels() const {
+  return GemmConvolutions() ? "gemm" : "libtorch";
+}
+
 std::string DetectorOptions::Fingerprint() const {
   DetectorOptions copy = *this;
   // The kernels that ran, not the request: they round differently.
-  copy.cpu_conv = GemmConvolutions() ? "gemm" : "libtorch";
+  copy.cpu_conv = CpuConvKernels();
   copy.device.clear();
   copy.weights.clear();
   copy.trainable.clear();

@@ -83,6 +83,8 @@ struct DetectorOptions {
   // for this detector, this CPU and its profile; false off the CPU or for a detector
   // without that path).
   bool GemmConvolutions() const;
+  // The same as the cpu_conv value that names it: "gemm" or "libtorch".
+  std::string CpuConvKernels() const;
   // The fields that change the detector's output as one string (device, trainable and the
   // weights path left out: a detector adds a hash of the weights themselves); the cache keys on it.
   std::string Fingerprint() const;

@@ -31,7 +31,7 @@ struct DetectorSpec {
   // The option that picks the network's variant (aliked: detector.aliked_model), reported by
   // `srpose bench`; unset when there is one.
   std::function<std::string(const DetectorOptions&)> variant;
-  // Its float32 CPU convolutions can run as products over the BLAS (detector.cpu_conv).
+  // Its float32 CPU convolutions can run as sgemm products (detector.cpu_conv).
   bool gemm_convolutions = false;
 };
 

@@ -108,14 +108,24 @@ bool SuperPointNetImpl::GemmApplies(const torch::Tensor& x) const {
          !AutocastState::Current().cpu;
 }
 
+namespace {
+
+// max(0, c(in)) (2x2 max-pooled when `pool`) as a new map with a border of `pad` pixels.
+features::NhwcMap ConvRelu(const nn::Conv2d& c, const features::NhwcMap& in, bool pool, int64_t pad,
+                           WorkerPool* workers) {
+  const auto out = features::NewMap(in.B, pool ? in.H / 2 : in.H, pool ? in.W / 2 : in.W,
+                                    c->options.out_channels(), pad);
+  features::Conv3x3Relu(in, features::PackConv3x3(c->weight, c->bias), pool, out, workers);
+  return out;
+}
+
+}  // namespace
+
 torch::Tensor SuperPointNetImpl::EncodeGemm(const torch::Tensor& image) {
   const auto workers = pool_.Get(std::max(1, Threads()));
   // Each map is written with the zero border the next convolution reads.
-  const auto conv = [&](nn::Conv2d& c, const features::NhwcMap& in, bool pool, int64_t pad) {
-    auto out = features::NewMap(in.B, pool ? in.H / 2 : in.H, pool ? in.W / 2 : in.W,
-                                c->options.out_channels(), pad);
-    features::Conv3x3Relu(in, features::PackConv3x3(c->weight, c->bias), pool, out, workers.get());
-    return out;
+  const auto conv = [&](const nn::Conv2d& c, const features::NhwcMap& in, bool pool, int64_t pad) {
+    return ConvRelu(c, in, pool, pad, workers.get());
   };
   auto x = conv(conv1a, features::BorderedMap(image), false, 1);
   x = conv(conv1b, x, true, 1);
@@ -126,11 +136,8 @@ torch::Tensor SuperPointNetImpl::EncodeGemm(const torch::Tensor& image) {
 
 torch::Tensor SuperPointNetImpl::HeadConvRelu(nn::Conv2d& conv, const torch::Tensor& features) {
   if (!GemmApplies(features)) return conv(features).relu_();
-  const auto in = features::BorderedMap(features);
-  auto out = features::NewMap(in.B, in.H, in.W, conv->options.out_channels(), 0);
-  features::Conv3x3Relu(in, features::PackConv3x3(conv->weight, conv->bias), false, out,
-                        pool_.Get(std::max(1, Threads())).get());
-  return features::AsNchw(out);
+  return features::AsNchw(ConvRelu(conv, features::BorderedMap(features), false, 0,
+                                   pool_.Get(std::max(1, Threads())).get()));
 }
 
 torch::Tensor SuperPointNetImpl::Encode(const torch::Tensor& image) {

@@ -29,7 +29,7 @@ class SuperPointNetImpl : public torch::nn::Module {
   torch::Tensor Encode(const torch::Tensor& image);
   torch::Tensor Scores(const torch::Tensor& features);
   torch::Tensor Describe(const torch::Tensor& features);
-  // With `on`, float32 CPU inference without autograd runs the 3x3 convolutions as BLAS
+  // With `on`, float32 CPU inference without autograd runs the 3x3 convolutions as sgemm
   // products (features/conv_gemm.h, detector.cpu_conv); autograd, autocast and CUDA stay
   // on LibTorch's convolutions.
   void UseGemmConvolutions(bool on) { gemm_ = on; }
