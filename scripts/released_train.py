@@ -3,7 +3,8 @@
 
 Usage: /usr/bin/python3 scripts/released_train.py --srpose-repo PATH --data DIR --init IN.ckpt
            --out DIR --epochs E --batch-size B --lr LR --pct-start P [--task scene|object]
-           [--val-every N] [--max-steps N] [--bf16] [--threads N] [--force]
+           [--val-every N] [--max-steps N] [--bf16 [--bf16-model]] [--threads N]
+           [--force]
        /usr/bin/python3 scripts/released_train.py --srpose-repo PATH --make-init OUT.ckpt
            [--n-layers L] [--num-heads H] [--d-model D] [--features F] [--task T]
            [--num-keypoints K] [--seed S] [--force]
@@ -51,7 +52,9 @@ autocast, but RelPose.forward turns autocast off for itself (torch.autocast(
 device_type="cuda", enabled=self.conf.mp), mp False), so the model computes in float32 and
 only the loss lines autocast (R^T R_gt in bf16). Here that is torch.autocast("cpu",
 dtype=torch.bfloat16) with the model call outside it; the CPU's autocast op lists are not
-CUDA's (torch 1.13's CPU runs acos in bf16 too, CUDA in float32). --threads (default 1)
+CUDA's (torch 1.13's CPU runs acos in bf16 too, CUDA in float32). --bf16-model is the
+released code as it runs on a CPU under bf16-mixed: RelPose.forward turns off only CUDA's
+autocast, so the CPU's reaches the model (its linear layers and products in bf16). --threads (default 1)
 sets torch.set_num_threads; a run gives the same bytes every time on one machine.
 
 --make-init writes an init checkpoint instead (nothing is trained): the released RelPose's
@@ -109,7 +112,7 @@ def fail(message):
 # The released RelPose's feature types (RelPose.features; main checks the checkout's).
 FEATURES = ("superpoint", "disk", "aliked", "sift")
 TRAIN_ONLY = ("--data", "--init", "--out", "--epochs", "--batch-size", "--lr", "--pct-start",
-              "--val-every", "--max-steps", "--bf16", "--threads")
+              "--val-every", "--max-steps", "--bf16", "--bf16-model", "--threads")
 INIT_ONLY = ("--make-init", "--n-layers", "--num-heads", "--d-model", "--features",
              "--num-keypoints", "--seed")
 
@@ -134,6 +137,9 @@ def parse_args(argv):
                         "validation and scheduler step are skipped)")
     p.add_argument("--bf16", action="store_true", default=None,
                    help="bf16-mixed as released: bf16 autocast for the loss lines")
+    p.add_argument("--bf16-model", action="store_true", default=None,
+                   help="with --bf16: the CPU autocast reaches the model too (the released "
+                        "code run on a CPU)")
     p.add_argument("--threads", type=int, help="torch threads (default 1)")
     p.add_argument("--make-init", metavar="OUT.ckpt",
                    help="write the released RelPose's seeded initialisation instead")
@@ -167,7 +173,9 @@ def parse_training(p, a, given):
         p.error(f"the following arguments are required: {', '.join(missing)}")
     a.val_every = 1 if a.val_every is None else a.val_every
     a.threads = 1 if a.threads is None else a.threads
-    a.bf16 = bool(a.bf16)
+    a.bf16, a.bf16_model = bool(a.bf16), bool(a.bf16_model)
+    if a.bf16_model and not a.bf16:
+        p.error("argument --bf16-model: needs --bf16")
     for flag, value in (("--epochs", a.epochs), ("--batch-size", a.batch_size),
                         ("--val-every", a.val_every), ("--threads", a.threads),
                         ("--max-steps", 1 if a.max_steps is None else a.max_steps)):
@@ -337,7 +345,7 @@ def batches(pairs, batch_size):
 # ---------------------------------------------------------------------------------------------
 # Training as PL_RelPose + Lightning do it.
 
-def shared_forward_step(module, criterion, metrics, batch, task):
+def shared_forward_step(module, criterion, metrics, batch, task, model_autocast=False):
     """PL_RelPose._shared_forward_step after its (frozen) extractor: the loss and its terms,
     and the rotation errors (radians) for the validation metric."""
     import torch
@@ -351,8 +359,9 @@ def shared_forward_step(module, criterion, metrics, batch, task):
               "descriptors": batch["descriptors1"].clone(), "intrinsics": batch["intrinsics1"]}
     if task == "object":
         image0["bbox"] = batch["bbox0"]
-    # RelPose.forward leaves CUDA autocast for itself (see --bf16); the CPU's, likewise.
-    with torch.autocast("cpu", enabled=False):
+    # RelPose.forward leaves CUDA autocast for itself (see --bf16); the CPU's, likewise,
+    # unless --bf16-model asks for the model as a CPU run of the released code computes it.
+    with contextlib.nullcontext() if model_autocast else torch.autocast("cpu", enabled=False):
         pred_r, pred_t = module({"image0": image0, "image1": image1})
 
     # The lines of PL_RelPose._shared_forward_step (RELEASED_LINES), the metrics its own.
@@ -384,7 +393,8 @@ def validate(module, criterion, metrics, pairs, a, task):
     errors = []
     with torch.no_grad(), precision(a.bf16):
         for batch in batches(pairs, a.batch_size):
-            errors.append(shared_forward_step(module, criterion, metrics, batch, task)[1])
+            errors.append(shared_forward_step(module, criterion, metrics, batch, task,
+                                              a.bf16_model)[1])
     return float(torch.hstack(errors).rad2deg().median())
 
 
@@ -404,7 +414,8 @@ def train(module, metrics, train_pairs, val_pairs, a, task):
             group = optimizer.param_groups[0]
             lr, beta1 = group["lr"], group["betas"][0]
             with precision(a.bf16):
-                terms, _ = shared_forward_step(module, criterion, metrics, batch, task)
+                terms, _ = shared_forward_step(module, criterion, metrics, batch, task,
+                                               a.bf16_model)
             # Lightning's closure: training_step, zero_grad (torch 2's set_to_none), backward;
             # then optimizer.step.
             optimizer.zero_grad(set_to_none=True)
@@ -465,7 +476,8 @@ def recipe(a, hparams, task, d_model, descriptor_dim, optimizer, n_train, n_val,
         "scheduler": "OneCycleLR", "steps_per_epoch": 1, "scheduler_interval": "epoch",
         **one_cycle,
         "loss": "loss_r + loss_ta + loss_t + loss_tn (HuberLoss, delta 1, mean)",
-        "precision": "bf16-mixed (CPU autocast, model outside it)" if a.bf16 else "fp32",
+        "precision": ("fp32" if not a.bf16 else "bf16-mixed (CPU autocast, model in it)"
+                      if a.bf16_model else "bf16-mixed (CPU autocast, model outside it)"),
         "threads": a.threads, "shuffle": False, "drop_last": False,
         "train_pairs": n_train, "val_pairs": n_val, "val_every": a.val_every,
         "max_steps": a.max_steps, "steps": steps,

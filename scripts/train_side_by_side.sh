@@ -4,13 +4,16 @@
 # fp32 both, and their curves overlaid in one picture.
 #
 # Usage: scripts/train_side_by_side.sh --srpose-repo PATH [--out DIR] [--srpose BIN]
-#            [--threads N] [--picture PNG] [--force]
+#            [--threads N] [--picture PNG] [--bf16] [--force]
 #
 #   --srpose-repo  checkout of frickyinn/SRPose (the released code; scripts/released_train.py)
 #   --out          run folder (default runs/side_by_side); --force replaces an existing one
 #   --srpose       the srpose binary (default build/srpose)
 #   --threads      torch threads of every run (default 2; float sums depend on it)
 #   --picture      the overlaid curves (default docs/images/side_by_side.png)
+#   --bf16         also (c1) the released code under the CPU's bf16 autocast (bf16-mixed as it
+#                  runs on a CPU: the autocast reaches the model) and (c2) srpose bf16 with the
+#                  released recipe; needs a CPU with AVX512_BF16 (srpose refuses bf16 without)
 #
 # Writes into DIR:
 #   pairs/{train,val}/NNNNNN.npz   stage 1's pairs, exported once: every run reads these
@@ -19,8 +22,10 @@
 #   released/                      (a1) the released code, released recipe
 #   srpose_released_recipe/        (a2) srpose, same init, pairs and recipe, extensions off
 #   srpose_extensions/             (b)  srpose, stage 1's own config on the same pairs
+#   released_bf16/                 (c1) with --bf16: the released code, CPU bf16 autocast
+#   srpose_released_recipe_bf16/   (c2) with --bf16: srpose bf16, same init, pairs and recipe
 #   *.log                          each step's output
-# and prints a markdown table of the three runs to stdout (progress goes to stderr).
+# and prints a markdown table of the runs to stdout (progress goes to stderr).
 # Relative paths given on the command line are taken from the current folder; the runs
 # themselves run in the repository root (configs/ and the defaults are relative to it).
 set -euo pipefail
@@ -34,7 +39,7 @@ say() { echo "$PROG: $*" >&2; }
 absolute() { case $1 in /*) printf '%s\n' "$1" ;; *) printf '%s\n' "$PWD/$1" ;; esac; }
 
 SRPOSE_REPO="" OUT="$ROOT/runs/side_by_side" SRPOSE="$ROOT/build/srpose" THREADS=2
-PICTURE="$ROOT/docs/images/side_by_side.png" FORCE=0
+PICTURE="$ROOT/docs/images/side_by_side.png" FORCE=0 BF16=0
 while [ $# -gt 0 ]; do
   case $1 in
     --srpose-repo | --out | --srpose | --threads | --picture)
@@ -48,6 +53,7 @@ while [ $# -gt 0 ]; do
       esac
       shift 2 ;;
     --force) FORCE=1; shift ;;
+    --bf16) BF16=1; shift ;;
     -h | --help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) die "unknown argument '$1' (see the usage at the top of $0)" ;;
   esac
@@ -57,6 +63,13 @@ done
 [ -x "$SRPOSE" ] || die "--srpose $SRPOSE: no such executable (build it first)"
 [ -x "$PYTHON" ] || die "$PYTHON: not found (Debian's python3 with python3-torch)"
 case $THREADS in '' | *[!0-9]* | 0) die "--threads $THREADS: not a positive integer" ;; esac
+# bf16 is refused by srpose on a CPU without native bf16: say so before any run starts.
+if [ "$BF16" = 1 ]; then
+  PROBE=$("$SRPOSE" bench --what sgemm --size 64 --runs 1 --warmup 0 --json) ||
+    die "--bf16: srpose bench --what sgemm failed: $PROBE"
+  "$PYTHON" -c 'import json, sys; sys.exit(not json.loads(sys.argv[1])["cpu"]["native_bf16"])' \
+    "$PROBE" || die "--bf16: this CPU has no native bf16 (AVX512_BF16), so srpose refuses bf16"
+fi
 OUT=${OUT%/}  # srpose compare names each curve after the folder: no trailing slash
 if [ -e "$OUT" ] && [ -n "$(ls -A "$OUT" 2>/dev/null)" ]; then
   [ "$FORCE" = 1 ] || die "--out $OUT: not empty (use --force to replace it)"
@@ -165,27 +178,45 @@ run srpose_extensions "$SRPOSE" train --config "$CONFIG" --out "$OUT/srpose_exte
   --threads "$THREADS" --no-progress \
   --set "${COMMON_SETS[@]}" "${FEATURE_SETS[@]}" trainer.precision=fp32 trainer.log_every=1
 
-# 6. The picture: train loss and validation median rotation error against the step.
-run compare "$SRPOSE" compare --curves "$PICTURE" "$OUT/released" \
-  "$OUT/srpose_released_recipe" "$OUT/srpose_extensions"
+# 6. (c1, c2) bf16 with --bf16: the released code as it runs on a CPU under Lightning's
+# bf16-mixed (CPU autocast around the step, which RelPose.forward does not turn off: it turns
+# off CUDA's), and srpose bf16 on (a2)'s init, pairs and recipe.
+RUNS=(released srpose_released_recipe srpose_extensions)
+if [ "$BF16" = 1 ]; then
+  run released_bf16 "$PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
+    --data "$OUT/pairs" --init "$OUT/init/released.ckpt" --out "$OUT/released_bf16" \
+    --epochs "$EPOCHS" --batch-size "$BATCH" --lr "$LR" --pct-start "$PCT_START" \
+    --threads "$THREADS" --bf16 --bf16-model
+  run srpose_released_recipe_bf16 "$SRPOSE" train --config "$CONFIG" \
+    --init "$OUT/init/converted.ckpt" --out "$OUT/srpose_released_recipe_bf16" \
+    --threads "$THREADS" --no-progress --set "${COMMON_SETS[@]}" "${FEATURE_SETS[@]}" \
+    "${RELEASED_RECIPE_SETS[@]}" trainer.log_every=1 trainer.precision=bf16
+  RUNS+=(released_bf16 srpose_released_recipe_bf16)
+fi
+
+# 7. The picture: train loss and validation median rotation error against the step.
+run compare "$SRPOSE" compare --curves "$PICTURE" "${RUNS[@]/#/$OUT/}"
 say "curves: $PICTURE"
 
-# 7. The table. (b)'s loss is its own weighted sum (10 x rotation, no translation angles),
+# 8. The table. (b)'s loss is its own weighted sum (10 x rotation, no translation angles),
 # so the unweighted sum of the four terms (the released loss) is given for every run too.
-"$PYTHON" - "$OUT" "${WALL[released]}" "${WALL[srpose_released_recipe]}" \
-  "${WALL[srpose_extensions]}" <<'EOF'
+WALLS=()
+for name in "${RUNS[@]}"; do WALLS+=("$name=${WALL[$name]}"); done
+"$PYTHON" - "$OUT" "${WALLS[@]}" <<'EOF'
 import csv, os, sys
 
-out, walls = sys.argv[1], sys.argv[2:]
-runs = (("released", "(a1) released code, released recipe"),
-        ("srpose_released_recipe", "(a2) srpose, released recipe, extensions off"),
-        ("srpose_extensions", "(b) srpose, stage 1 config, extensions on"))
+out, walls = sys.argv[1], [w.split("=", 1) for w in sys.argv[2:]]
+LABELS = {"released": "(a1) released code, released recipe",
+          "srpose_released_recipe": "(a2) srpose, released recipe, extensions off",
+          "srpose_extensions": "(b) srpose, stage 1 config, extensions on",
+          "released_bf16": "(c1) released code, released recipe, CPU bf16 autocast",
+          "srpose_released_recipe_bf16": "(c2) srpose bf16, released recipe, extensions off"}
 TERMS = ("loss_rotation_angle", "loss_translation_angle", "loss_translation",
          "loss_translation_direction")
 print("| run | steps | final train loss (mean of last 50 steps) | released loss (4 terms "
       "unweighted, last 50) | val median rot. error per epoch (deg) | wall time (s) |")
 print("|---|---|---|---|---|---|")
-for (name, label), wall in zip(runs, walls):
+for name, wall in walls:
     with open(os.path.join(out, name, "metrics.csv")) as f:
         rows = list(csv.DictReader(f))
     train = [r for r in rows if r["phase"] == "train"]
@@ -195,5 +226,6 @@ for (name, label), wall in zip(runs, walls):
     loss = mean([float(r["loss"]) for r in last])
     plain = mean([sum(float(r[t]) for t in TERMS) for r in last])
     per_epoch = " / ".join("%.2f" % float(r["val_median_rot_deg"]) for r in val)
-    print(f"| {label} | {train[-1]['step']} | {loss:.4f} | {plain:.4f} | {per_epoch} | {wall} |")
+    print(f"| {LABELS[name]} | {train[-1]['step']} | {loss:.4f} | {plain:.4f} | {per_epoch} "
+          f"| {wall} |")
 EOF

@@ -52,6 +52,10 @@ add_test(NAME Scripts.GpuBundleRehearsal
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/gpu_bundle_rehearsal.sh ${SRPOSE_ROOT}/gpu-bundle
           ${SRPOSE_ROOT}/.deps/torch-2.11.0/torch/lib $<TARGET_FILE:srpose>)
 set_tests_properties(Scripts.GpuBundleRehearsal PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+# The side-by-side training scripts refuse bad arguments before anything runs.
+add_test(NAME Scripts.SideBySideRefusals
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/side_by_side_test.py
+          $<TARGET_FILE:srpose>)
 add_test(NAME Scripts.ConvertDetectors
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
@@ -63,7 +67,7 @@ add_test(NAME Scripts.FunctionsAreShort
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
   Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
   Scripts.LayersIncludeOnlyWhatTheyLink Scripts.DocsRecipesNameRealFiles Scripts.FunctionsAreShort
-  PROPERTIES TIMEOUT 120)
+  Scripts.SideBySideRefusals PROPERTIES TIMEOUT 120)
 # Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
 add_test(NAME Scripts.SafePickle
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)
