@@ -32,6 +32,7 @@ tests/data/README.md describes each file. Runs on Debian's python3 with python3-
 """
 import argparse
 import importlib
+import importlib.machinery
 import importlib.util
 import os
 import shutil
@@ -146,35 +147,39 @@ def _not_needed(what):
     return f
 
 
+def stand_in(name):
+    """An empty module registered as `name`, with a spec: torch 2.x's dynamo looks up the
+    spec of every loaded module its trace rules name (sklearn among them)."""
+    module = types.ModuleType(name)
+    module.__spec__ = importlib.machinery.ModuleSpec(name, None)
+    sys.modules[name] = module
+    return module
+
+
 def install_stand_ins():
     """Stand-ins for modules the released files import but the forward passes never use."""
     stubbed = []
     if _missing("kornia"):  # lightglue/utils.py (resize), superpoint.py (RGB input only)
-        kornia = types.ModuleType("kornia")
-        color = types.ModuleType("kornia.color")
+        kornia, color = stand_in("kornia"), stand_in("kornia.color")
         color.rgb_to_grayscale = _not_needed("kornia.color.rgb_to_grayscale")
         color.grayscale_to_rgb = _not_needed("kornia.color.grayscale_to_rgb")
-        geometry = types.ModuleType("kornia.geometry")
-        transform = types.ModuleType("kornia.geometry.transform")
+        geometry = stand_in("kornia.geometry")
+        transform = stand_in("kornia.geometry.transform")
         transform.resize = _not_needed("kornia.geometry.transform.resize")
         kornia.color, kornia.geometry, geometry.transform = color, geometry, transform
-        for m in (kornia, color, geometry, transform):
-            sys.modules[m.__name__] = m
         stubbed.append("kornia")
     if _missing("cv2"):  # lightglue/utils.py: read_image only
-        cv2 = types.ModuleType("cv2")
-        cv2.__getattr__ = lambda name: _not_needed(f"cv2.{name}")
-        sys.modules["cv2"] = cv2
+        stand_in("cv2").__getattr__ = lambda name: _not_needed(f"cv2.{name}")
         stubbed.append("cv2")
     return stubbed
 
 
 def _package(name, path):
     """Registers `name` as a package over `path` without running its __init__.py."""
-    pkg = types.ModuleType(name)
+    pkg = stand_in(name)
+    pkg.__spec__.submodule_search_locations = [path]
     pkg.__path__ = [path]
     pkg.__package__ = name
-    sys.modules[name] = pkg
     return pkg
 
 
@@ -252,7 +257,7 @@ def attribute_dict_class():
             return importlib.import_module(name).AttributeDict
         except (ImportError, AttributeError):
             pass
-    data = types.ModuleType(name)
+    data = stand_in(name)
 
     class AttributeDict(dict):  # lightning's: a dict whose keys are also attributes
         def __getattr__(self, key):
@@ -270,8 +275,8 @@ def attribute_dict_class():
     AttributeDict.__module__, AttributeDict.__qualname__ = name, "AttributeDict"
     data.AttributeDict = AttributeDict
     for parent in ("lightning", "lightning.fabric", "lightning.fabric.utilities"):
-        sys.modules.setdefault(parent, types.ModuleType(parent))
-    sys.modules[name] = data
+        if parent not in sys.modules:
+            stand_in(parent)
     return AttributeDict
 
 

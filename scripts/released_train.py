@@ -74,7 +74,6 @@ import inspect
 import json
 import os
 import sys
-import types
 import warnings
 import zipfile
 
@@ -236,11 +235,9 @@ def import_released_training(srpose_repo):
     sklearn and scipy.spatial for metrics this script does not call: empty stand-ins where
     they are missing."""
     if fixtures._missing("sklearn"):
-        sys.modules["sklearn"] = types.ModuleType("sklearn")
+        fixtures.stand_in("sklearn")
     if fixtures._missing("scipy"):
-        scipy = types.ModuleType("scipy")
-        scipy.spatial = types.ModuleType("scipy.spatial")
-        sys.modules.update({"scipy": scipy, "scipy.spatial": scipy.spatial})
+        fixtures.stand_in("scipy").spatial = fixtures.stand_in("scipy.spatial")
     relpose = fixtures.import_relpose(srpose_repo, PROG)
     metrics = importlib.import_module("utils.metrics")
     fixtures.check_origin(metrics, srpose_repo, PROG)

@@ -4,9 +4,11 @@
 # fp32 both, and their curves overlaid in one picture.
 #
 # Usage: scripts/train_side_by_side.sh --srpose-repo PATH [--out DIR] [--srpose BIN]
-#            [--threads N] [--picture PNG] [--bf16] [--force]
+#            [--threads N] [--picture PNG] [--released-python PY] [--bf16] [--force]
 #
 #   --srpose-repo  checkout of frickyinn/SRPose (the released code; scripts/released_train.py)
+#   --released-python  the Python with torch that runs the released code (default
+#                  /usr/bin/python3, Debian's python3-torch 1.13)
 #   --out          run folder (default runs/side_by_side); --force replaces an existing one
 #   --srpose       the srpose binary (default build/srpose)
 #   --threads      torch threads of every run (default 2; float sums depend on it)
@@ -14,6 +16,8 @@
 #   --bf16         also (c1) the released code under the CPU's bf16 autocast (bf16-mixed as it
 #                  runs on a CPU: the autocast reaches the model) and (c2) srpose bf16 with the
 #                  released recipe; needs a CPU with AVX512_BF16 (srpose refuses bf16 without)
+#                  and torch 2 in --released-python (torch 1.13's CPU LayerNorm refuses the
+#                  bf16 input that autocast hands the released model)
 #
 # Writes into DIR:
 #   pairs/{train,val}/NNNNNN.npz   stage 1's pairs, exported once: every run reads these
@@ -32,17 +36,18 @@ set -euo pipefail
 
 PROG=train_side_by_side
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-PYTHON=/usr/bin/python3  # Debian's python3-torch: what released_train.py is written for
+PYTHON=/usr/bin/python3  # Debian's python3-torch: srpose's own scripts
 
 die() { echo "$PROG: error: $*" >&2; exit 1; }
 say() { echo "$PROG: $*" >&2; }
 absolute() { case $1 in /*) printf '%s\n' "$1" ;; *) printf '%s\n' "$PWD/$1" ;; esac; }
 
 SRPOSE_REPO="" OUT="$ROOT/runs/side_by_side" SRPOSE="$ROOT/build/srpose" THREADS=2
+RELEASED_PYTHON=$PYTHON
 PICTURE="$ROOT/docs/images/side_by_side.png" FORCE=0 BF16=0
 while [ $# -gt 0 ]; do
   case $1 in
-    --srpose-repo | --out | --srpose | --threads | --picture)
+    --srpose-repo | --out | --srpose | --threads | --picture | --released-python)
       [ $# -ge 2 ] || die "$1 needs a value (see the usage at the top of $0)"
       case $1 in
         --srpose-repo) SRPOSE_REPO=$(absolute "$2") ;;
@@ -50,6 +55,7 @@ while [ $# -gt 0 ]; do
         --srpose) SRPOSE=$(absolute "$2") ;;
         --threads) THREADS=$2 ;;
         --picture) PICTURE=$(absolute "$2") ;;
+        --released-python) case $2 in */*) RELEASED_PYTHON=$(absolute "$2") ;; *) RELEASED_PYTHON=$2 ;; esac ;;
       esac
       shift 2 ;;
     --force) FORCE=1; shift ;;
@@ -62,9 +68,15 @@ done
 [ -f "$SRPOSE_REPO/model/relpose.py" ] || die "--srpose-repo $SRPOSE_REPO: has no model/relpose.py"
 [ -x "$SRPOSE" ] || die "--srpose $SRPOSE: no such executable (build it first)"
 [ -x "$PYTHON" ] || die "$PYTHON: not found (Debian's python3 with python3-torch)"
+RELEASED_TORCH=$("$RELEASED_PYTHON" -c 'import torch; print(torch.__version__)' 2>/dev/null) ||
+  die "--released-python $RELEASED_PYTHON: cannot import torch"
 case $THREADS in '' | *[!0-9]* | 0) die "--threads $THREADS: not a positive integer" ;; esac
 # bf16 is refused by srpose on a CPU without native bf16: say so before any run starts.
 if [ "$BF16" = 1 ]; then
+  case $RELEASED_TORCH in
+    [2-9].* | [1-9][0-9].*) ;;
+    *) die "--bf16: the released model under CPU bf16 autocast needs torch 2 (torch $RELEASED_TORCH's LayerNorm refuses bf16 input with float32 weights): give --released-python" ;;
+  esac
   PROBE=$("$SRPOSE" bench --what sgemm --size 64 --runs 1 --warmup 0 --json) ||
     die "--bf16: srpose bench --what sgemm failed: $PROBE"
   "$PYTHON" -c 'import json, sys; sys.exit(not json.loads(sys.argv[1])["cpu"]["native_bf16"])' \
@@ -114,7 +126,7 @@ done
 
 # 2. One init for (a1) and (a2): the released RelPose's own seeded initialisation, and the
 # same weights converted for srpose.
-run make_init "$PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
+run make_init "$RELEASED_PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
   --make-init "$OUT/init/released.ckpt" --n-layers "$N_LAYERS" --num-heads "$NUM_HEADS" \
   --d-model "$D_MODEL" --features "$FEATURES" --task "$TASK" --num-keypoints "$KEYPOINTS" \
   --seed "$SEED"
@@ -123,7 +135,7 @@ run convert_init "$PYTHON" scripts/convert_official_checkpoint.py "$OUT/init/rel
 
 # 3. (a1) The released code with the released recipe (AdamW and OneCycleLR with torch's
 # defaults, stepped once per epoch; pairs in order; the sum of the four Huber terms).
-run released "$PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
+run released "$RELEASED_PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
   --data "$OUT/pairs" --init "$OUT/init/released.ckpt" --out "$OUT/released" \
   --epochs "$EPOCHS" --batch-size "$BATCH" --lr "$LR" --pct-start "$PCT_START" \
   --threads "$THREADS"
@@ -183,7 +195,7 @@ run srpose_extensions "$SRPOSE" train --config "$CONFIG" --out "$OUT/srpose_exte
 # off CUDA's), and srpose bf16 on (a2)'s init, pairs and recipe.
 RUNS=(released srpose_released_recipe srpose_extensions)
 if [ "$BF16" = 1 ]; then
-  run released_bf16 "$PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
+  run released_bf16 "$RELEASED_PYTHON" scripts/released_train.py --srpose-repo "$SRPOSE_REPO" \
     --data "$OUT/pairs" --init "$OUT/init/released.ckpt" --out "$OUT/released_bf16" \
     --epochs "$EPOCHS" --batch-size "$BATCH" --lr "$LR" --pct-start "$PCT_START" \
     --threads "$THREADS" --bf16 --bf16-model

@@ -50,6 +50,12 @@ class SideBySideTest(unittest.TestCase):
             os.makedirs(os.path.join(repo, "model"))
             open(os.path.join(repo, "model", "relpose.py"), "w").close()
             out = os.path.join(tmp, "out")
+            # A stand-in for a Python with torch 2: it prints a version whatever it is asked.
+            torch2 = os.path.join(tmp, "python-torch2")
+            with open(torch2, "w") as f:
+                f.write("#!/bin/sh\necho 2.11.0\n")
+            os.chmod(torch2, 0o755)
+            args = [a.replace("TORCH2", torch2) for a in args]
             code, lines = run(["bash", os.path.join(SCRIPTS, "train_side_by_side.sh"),
                                "--srpose-repo", repo, "--srpose", SRPOSE, "--out", out,
                                "--picture", os.path.join(tmp, "p.png"), *args], env=env)
@@ -62,8 +68,19 @@ class SideBySideTest(unittest.TestCase):
         # The avx2 profile hides native bf16 on every CPU (and is allowed on every x86-64
         # CPU this project runs on), so the refusal is tested everywhere.
         env = dict(os.environ, SRPOSE_CPU_PROFILE="avx2")
-        line = self.side_by_side("--bf16", env=env)
+        line = self.side_by_side("--bf16", "--released-python", "TORCH2", env=env)
         self.assertIn("--bf16: this CPU has no native bf16 (AVX512_BF16)", line)
+
+    def test_bf16_needs_torch_2_for_the_released_model(self):
+        # Debian's torch 1.13 (the default --released-python) cannot run the released model
+        # under CPU bf16 autocast: refused before the CPU is even probed.
+        line = self.side_by_side("--bf16")
+        self.assertIn("--bf16: the released model under CPU bf16 autocast needs torch 2", line)
+        self.assertIn("give --released-python", line)
+
+    def test_released_python_without_torch(self):
+        line = self.side_by_side("--released-python", "/bin/false")
+        self.assertIn("--released-python /bin/false: cannot import torch", line)
 
     def test_bad_threads(self):
         self.assertIn("--threads 0: not a positive integer", self.side_by_side("--threads", "0"))
