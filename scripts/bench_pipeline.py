@@ -3,7 +3,7 @@
 
 Usage: /usr/bin/python3 scripts/bench_pipeline.py [--srpose build/srpose]
            [--released-srpose PATH --released-lightglue PATH] [--keypoints 1024,2048]
-           [--runs 3] [--threads 2] [--json FILE]
+           [--runs 3] [--threads 2] [--released-python PY ...] [--json FILE]
 
 Runs, in one process tree and one time window: sgemm (the machine's rate, before and
 after), `srpose bench --what pair` (two 640x480 JPEG files through the C++ API) for
@@ -11,9 +11,11 @@ SuperPoint in fp32, with a bf16 SuperPoint, and bf16 throughout, for DISK, ALIKE
 SIFT in fp32, the SuperPoint pair through the Python module beside the C++ API in one
 process (scripts/bench_python.py), `srpose bench --what ransac` (SIFT + mutual nearest neighbours + essential
 RANSAC, the matcher baseline) and, given the two checkouts, scripts/bench_released.py
-(LightGlue's SuperPoint + the released RelPose, Debian's python3-torch). Prints a markdown
-table of medians: pair, decode, detect, regress, and the pair's ratio to the released
-pipeline at the same keypoint count. Random weights of the released shapes throughout:
+(LightGlue's SuperPoint + the released RelPose) under each --released-python (default
+/usr/bin/python3, Debian's torch 1.13; a Python with torch 2 times it under the torch
+generation it was released for). Prints a markdown table of medians: pair, decode, detect,
+regress, and the pair's ratio to the released pipeline under the first --released-python
+at the same keypoint count. Random weights of the released shapes throughout:
 dense networks take the same time whatever their values.
 """
 import json
@@ -37,6 +39,25 @@ def add_binary_arguments(p):
     p.add_argument("--srpose", default=os.path.join(os.path.dirname(HERE), "build", "srpose"))
     p.add_argument("--released-srpose", help="checkout of frickyinn/SRPose")
     p.add_argument("--released-lightglue", help="checkout of cvg/LightGlue")
+    p.add_argument("--released-python", action="append",
+                   help="a Python with torch (and cv2) that runs the released code "
+                   "(repeatable; default /usr/bin/python3, Debian's torch 1.13)")
+
+
+def check_binary_arguments(a, prog=PROG):
+    """One line and exit 1 for a bad binary argument (naming `prog`); fills the
+    --released-python default."""
+    def refuse(message):
+        make_reference_fixtures.fail(message, prog)
+
+    if not os.access(a.srpose, os.X_OK):
+        refuse(f"--srpose {a.srpose}: not an executable (build first: scripts/setup.sh)")
+    if bool(a.released_srpose) != bool(a.released_lightglue):
+        refuse("--released-srpose and --released-lightglue go together")
+    a.released_python = a.released_python or ["/usr/bin/python3"]
+    for python in a.released_python:
+        if not os.access(python, os.X_OK):
+            refuse(f"--released-python {python}: not an executable")
 
 
 def parse_args(argv):
@@ -49,10 +70,7 @@ def parse_args(argv):
     a = p.parse_args(argv)
     if a.runs < 1 or a.threads < 1:
         fail("--runs and --threads must be >= 1")
-    if not os.access(a.srpose, os.X_OK):
-        fail(f"--srpose {a.srpose}: not an executable (build first: scripts/setup.sh)")
-    if bool(a.released_srpose) != bool(a.released_lightglue):
-        fail("--released-srpose and --released-lightglue go together")
+    check_binary_arguments(a)
     try:
         a.keypoints = [int(k) for k in a.keypoints.split(",")]
     except ValueError:
@@ -125,28 +143,30 @@ def main(argv):
     cpu = raw["sgemm_before"]["cpu"]
     table = []
     for k in args.keypoints:
-        released = None
-        if args.released_srpose:
-            released = run_json(["/usr/bin/python3", os.path.join(HERE, "bench_released.py"),
-                                 "--srpose-repo", args.released_srpose, "--lightglue-repo",
-                                 args.released_lightglue, "--keypoints", str(k), "--runs",
-                                 str(args.runs), "--threads", str(args.threads), "--json"],
-                                env=released_env(cpu))
-            raw[f"released_{k}"] = released
-        base = released["pair"]["median_ms"] if released and "pair" in released else None
+        released = []
+        for i, python in enumerate(args.released_python if args.released_srpose else []):
+            r = run_json([python, os.path.join(HERE, "bench_released.py"),
+                          "--srpose-repo", args.released_srpose, "--lightglue-repo",
+                          args.released_lightglue, "--keypoints", str(k), "--runs",
+                          str(args.runs), "--threads", str(args.threads), "--json"],
+                         env=released_env(cpu))
+            raw[f"released_{k}" + (f"_{i}" if i else "")] = r
+            released.append(r)
+        base = released[0]["pair"]["median_ms"] if released and "pair" in released[0] else None
         for label, what, extra in ROWS:
             r = srpose_bench(args, what, k, extra)
             raw[f"{label}_{k}"] = r
             table.append((label, k, r, base))
         table.append(python_row(args, k, raw, base))
-        if released:
-            table.append(("released Python (LightGlue SuperPoint + RelPose)", k, {
-                "median_ms": released.get("pair", {}).get("median_ms"),
-                "decode_ms": released.get("decode", {}).get("median_ms"),
-                "detect_ms": released.get("detect", {}).get("median_ms"),
-                "regress_ms": released.get("regress", {}).get("median_ms"),
-                "found": released.get("found"),
-                "error": released.get("error")}, base))
+        for r in released:
+            table.append((f"released Python, torch {r.get('torch', '?')} (LightGlue "
+                          "SuperPoint + RelPose)", k, {
+                              "median_ms": r.get("pair", {}).get("median_ms"),
+                              "decode_ms": r.get("decode", {}).get("median_ms"),
+                              "detect_ms": r.get("detect", {}).get("median_ms"),
+                              "regress_ms": r.get("regress", {}).get("median_ms"),
+                              "found": r.get("found"),
+                              "error": r.get("error")}, base))
     raw["sgemm_after"] = srpose_bench(args, "sgemm", 0)
     rates = [raw[s].get("gflops") for s in ("sgemm_before", "sgemm_after")]
     print(cpu_line(cpu))

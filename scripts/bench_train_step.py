@@ -3,7 +3,7 @@
 
 Usage: /usr/bin/python3 scripts/bench_train_step.py [--srpose build/srpose]
            [--released-srpose PATH --released-lightglue PATH] [--batch 8] [--keypoints 1024]
-           [--layers 6] [--threads 2] [--runs 3] [--json FILE]
+           [--layers 6] [--threads 2] [--runs 3] [--released-python PY ...] [--json FILE]
 
 Runs, in one process tree and one time window, interleaved: `srpose bench --what train-step`
 in fp32 (trainer.attention=fused, the attention kernel, then =plain, the stock ops),
@@ -14,7 +14,8 @@ srpose ran with (bench_pipeline.py's released_env). Each row times one optimizer
 batch of --batch pairs of --keypoints keypoints a view, --layers layers, --threads threads,
 median / min / max over --runs after one warm-up step. Prints the CPU line and a markdown
 table: step ms, pairs/s (batch / median seconds), the process's peak RSS and the ratio to
-the released step at the same precision, then the parts of each step (zero_grad,
+the released step at the same precision (the first --released-python's; each given Python,
+default /usr/bin/python3, times the released step under its own torch), then the parts of each step (zero_grad,
 forward + loss, backward, optimizer; median ms). bf16 where the CPU lacks AVX512_BF16 is refused by
 srpose ("refused: ..."); the released bf16 is its "bf16-mixed", whose model computes in
 float32 (only the loss lines autocast). Random weights of the released shapes throughout.
@@ -24,7 +25,8 @@ import os
 import sys
 
 import make_reference_fixtures
-from bench_pipeline import add_binary_arguments, cpu_line, released_env, run_json
+from bench_pipeline import (add_binary_arguments, check_binary_arguments, cpu_line,
+                            released_env, run_json)
 from make_reference_fixtures import OneLineParser
 
 PROG = "bench_train_step"
@@ -50,10 +52,7 @@ def parse_args(argv):
     for name in ("batch", "keypoints", "layers", "threads", "runs"):
         if getattr(a, name) < 1:
             fail(f"--{name} must be >= 1, got {getattr(a, name)}")
-    if bool(a.released_srpose) != bool(a.released_lightglue):
-        fail("--released-srpose and --released-lightglue go together")
-    if not os.access(a.srpose, os.X_OK):
-        fail(f"--srpose {a.srpose}: not an executable (build first: scripts/setup.sh)")
+    check_binary_arguments(a, PROG)
     return a
 
 
@@ -68,8 +67,8 @@ def srpose_row(args, precision, fused=True):
                      f"trainer.attention={'fused' if fused else 'plain'}"])
 
 
-def released_row(args, precision, cpu):
-    return run_json(["/usr/bin/python3", os.path.join(HERE, "bench_released.py"), "--what",
+def released_row(args, python, precision, cpu):
+    return run_json([python, os.path.join(HERE, "bench_released.py"), "--what",
                      "train-step", "--srpose-repo", args.released_srpose, "--lightglue-repo",
                      args.released_lightglue, *sizes(args), "--precision", precision,
                      "--json"], env=released_env(cpu))
@@ -113,10 +112,11 @@ def main(argv):
             if "error" in probe:
                 fail(f"srpose bench --what train-step: {r.get('error')}")
             cpu = probe["cpu"]
-        if args.released_srpose:
-            r = released_row(args, precision, cpu)
-            raw[f"released_{precision}"] = r
-            rows.append(("released", precision, r))
+        for i, python in enumerate(args.released_python if args.released_srpose else []):
+            r = released_row(args, python, precision, cpu)
+            key = f"released_{precision}" + (f"_{i}" if i else "")
+            raw[key] = r
+            rows.append((f"released, torch {r.get('torch', '?')}", precision, r))
 
     print(cpu_line(cpu))
     print(f"train step: batch {args.batch} x {args.keypoints} keypoints a view, "

@@ -418,7 +418,7 @@ def train(module, metrics, train_pairs, val_pairs, a, task):
             optimizer.zero_grad(set_to_none=True)
             terms[0].backward()
             optimizer.step()
-            steps.append((epoch, step, lr, beta1) + tuple(float(t) for t in terms))
+            steps.append((epoch, step, lr, beta1) + tuple(float(t.detach()) for t in terms))
             step += 1
             if step == a.max_steps:
                 return steps, vals, optimizer, scheduler

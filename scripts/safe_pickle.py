@@ -24,6 +24,7 @@ import io
 import math
 import pickle
 import struct
+import warnings
 import zipfile
 
 # torch.jit._pickle.restore_type_tag wraps the dicts of files torch::pickle_save (srpose) writes.
@@ -94,6 +95,20 @@ def _storage_kind(full_name):
     return lambda: _StorageKind(getattr(_torch(), dtype))
 
 
+def _typed_storage(untyped, dtype):
+    """A TypedStorage over `untyped`, as torch's own loader makes it (and, as it does, without
+    torch 2's deprecation warning for user code)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "TypedStorage is deprecated")
+        return _torch().storage.TypedStorage(wrap_storage=untyped, dtype=dtype)
+
+
+def _storage_numel(storage):
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "TypedStorage is deprecated")
+        return storage.size()
+
+
 def _check_int_tuple(values, what):
     if not isinstance(values, tuple) or not all(type(v) is int and v >= 0 for v in values):
         raise ValueError(f"{what} must be a tuple of non-negative ints, got {values!r:.80}")
@@ -110,8 +125,9 @@ def _rebuild_tensor_v2(storage, offset, size, stride, requires_grad, hooks, meta
         raise ValueError(f"bad tensor layout: offset {offset!r:.40}, size {size}, stride {stride}")
     numel = math.prod(size)
     end = offset + sum((n - 1) * s for n, s in zip(size, stride)) + 1 if numel else offset
-    if numel > storage.size() or end > storage.size():
-        raise ValueError(f"tensor of size {size} does not fit its storage of {storage.size()}")
+    capacity = _storage_numel(storage)
+    if numel > capacity or end > capacity:
+        raise ValueError(f"tensor of size {size} does not fit its storage of {capacity}")
     if type(requires_grad) is not bool or not isinstance(hooks, dict) or hooks or metadata:
         raise ValueError("tensor with backward hooks or metadata")
     return torch._utils._rebuild_tensor_v2(storage, offset, size, stride, requires_grad,
@@ -323,7 +339,7 @@ def _storage_loader(read_record):
                 raise ValueError(f"storage {key} has {len(raw)} bytes, the pickle says {nbytes}")
             untyped = torch.UntypedStorage.from_buffer(raw, dtype=torch.uint8) if raw \
                 else torch.UntypedStorage(0)
-            storages[key] = torch.storage.TypedStorage(wrap_storage=untyped, dtype=kind.dtype)
+            storages[key] = _typed_storage(untyped, kind.dtype)
         elif storages[key].dtype != kind.dtype:
             raise ValueError(f"storage {key} is read as two dtypes")
         return storages[key]
@@ -386,8 +402,7 @@ def _load_torch_legacy(path, data, allow, encoding):
             budget[0] -= nbytes
             if budget[0] < 0:
                 raise ValueError("storages are larger than the file")
-            storages[key] = torch.storage.TypedStorage(
-                wrap_storage=torch.UntypedStorage(nbytes), dtype=kind.dtype)
+            storages[key] = _typed_storage(torch.UntypedStorage(nbytes), kind.dtype)
         return storages[key]
 
     result = _Unpickler(data, path, allow, encoding, persistent_load, file=stream).load()

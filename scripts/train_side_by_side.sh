@@ -215,7 +215,7 @@ say "curves: $PICTURE"
 WALLS=()
 for name in "${RUNS[@]}"; do WALLS+=("$name=${WALL[$name]}"); done
 "$PYTHON" - "$OUT" "${WALLS[@]}" <<'EOF'
-import csv, os, sys
+import csv, math, os, sys
 
 out, walls = sys.argv[1], [w.split("=", 1) for w in sys.argv[2:]]
 LABELS = {"released": "(a1) released code, released recipe",
@@ -225,19 +225,39 @@ LABELS = {"released": "(a1) released code, released recipe",
           "srpose_released_recipe_bf16": "(c2) srpose bf16, released recipe, extensions off"}
 TERMS = ("loss_rotation_angle", "loss_translation_angle", "loss_translation",
          "loss_translation_direction")
-print("| run | steps | final train loss (mean of last 50 steps) | released loss (4 terms "
-      "unweighted, last 50) | val median rot. error per epoch (deg) | wall time (s) |")
-print("|---|---|---|---|---|---|")
-for name, wall in walls:
+SAME_RECIPE = ("srpose_released_recipe", "released_bf16", "srpose_released_recipe_bf16")
+
+
+def rows_of(name):
     with open(os.path.join(out, name, "metrics.csv")) as f:
         rows = list(csv.DictReader(f))
-    train = [r for r in rows if r["phase"] == "train"]
-    val = [r for r in rows if r["phase"] == "val"]
+    return ([r for r in rows if r["phase"] == "train"], [r for r in rows if r["phase"] == "val"])
+
+
+def agreement(train, reference):
+    """Against (a1), step for step: the largest relative difference of the finite losses of
+    the first 100 steps, and the first step where they differ by more than 1e-5 ("-": none)."""
+    rel = [(r["step"], abs(float(r["loss"]) - y) / abs(y)) for r, y in zip(train, reference)
+           if math.isfinite(float(r["loss"]))]
+    first = next((step for step, d in rel if d > 1e-5), "-")
+    return f"{max(d for _, d in rel[:100]):.1e} | {first}"
+
+
+reference = [float(r["loss"]) for r in rows_of("released")[0]]
+print("| run | steps | final train loss (mean of last 50 steps) | released loss (4 terms "
+      "unweighted, last 50) | val median rot. error per epoch (deg) | loss vs (a1): max rel. "
+      "diff., first 100 steps | first step > 1e-5 | first non-finite step | wall time (s) |")
+print("|---|---|---|---|---|---|---|---|---|")
+for name, wall in walls:
+    train, val = rows_of(name)
     last = train[-50:]
     mean = lambda xs: sum(xs) / len(xs)
-    loss = mean([float(r["loss"]) for r in last])
+    losses = [float(r["loss"]) for r in train]
+    loss = mean(losses[-50:])
     plain = mean([sum(float(r[t]) for t in TERMS) for r in last])
     per_epoch = " / ".join("%.2f" % float(r["val_median_rot_deg"]) for r in val)
+    vs = agreement(train, reference) if name in SAME_RECIPE else "- | -"
+    nan = next((r["step"] for r in train if not math.isfinite(float(r["loss"]))), "-")
     print(f"| {LABELS[name]} | {train[-1]['step']} | {loss:.4f} | {plain:.4f} | {per_epoch} "
-          f"| {wall} |")
+          f"| {vs} | {nan} | {wall} |")
 EOF

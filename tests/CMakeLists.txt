@@ -56,6 +56,10 @@ set_tests_properties(Scripts.GpuBundleRehearsal PROPERTIES SKIP_RETURN_CODE 77 T
 add_test(NAME Scripts.SideBySideRefusals
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/side_by_side_test.py
           $<TARGET_FILE:srpose>)
+# The seed-spread script's table is its runs' metrics (two tiny runs), and it refuses bad input.
+add_test(NAME Scripts.SeedSpread
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/seed_spread_test.py
+          $<TARGET_FILE:srpose>)
 add_test(NAME Scripts.ConvertDetectors
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
 add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
@@ -67,7 +71,7 @@ add_test(NAME Scripts.FunctionsAreShort
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
   Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
   Scripts.LayersIncludeOnlyWhatTheyLink Scripts.DocsRecipesNameRealFiles Scripts.FunctionsAreShort
-  Scripts.SideBySideRefusals PROPERTIES TIMEOUT 120)
+  Scripts.SideBySideRefusals Scripts.SeedSpread PROPERTIES TIMEOUT 120)
 # Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
 add_test(NAME Scripts.SafePickle
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)

@@ -123,6 +123,11 @@ class BenchPipelineTest(unittest.TestCase):
                          "bench_train_step: error: --released-srpose and --released-lightglue "
                          "go together")
         self.assertEqual(half.stdout, "")
+        no_python = run("bench_train_step.py", "--srpose", SRPOSE, "--released-python",
+                        "/nonexistent/python")
+        self.assertEqual(no_python.returncode, 1)
+        self.assertEqual(no_python.stderr.strip(), "bench_train_step: error: --released-python "
+                         "/nonexistent/python: not an executable")
 
     def test_refusals_are_one_line(self):
         half = run("bench_pipeline.py", "--srpose", SRPOSE, "--released-srpose", "/x")
@@ -130,6 +135,10 @@ class BenchPipelineTest(unittest.TestCase):
         self.assertEqual(half.stderr.strip(),
                          "bench_pipeline: error: --released-srpose and --released-lightglue "
                          "go together")
+        no_python = run("bench_pipeline.py", "--srpose", SRPOSE, "--released-python", "/x/py")
+        self.assertEqual(no_python.returncode, 1)
+        self.assertEqual(no_python.stderr.strip(),
+                         "bench_pipeline: error: --released-python /x/py: not an executable")
         with tempfile.TemporaryDirectory() as tmp:
             not_checkout = run("bench_released.py", "--srpose-repo", tmp, "--lightglue-repo", tmp)
             self.assertEqual(not_checkout.returncode, 1)
