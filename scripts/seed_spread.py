@@ -6,12 +6,14 @@ Usage: /usr/bin/python3 scripts/seed_spread.py [--srpose build/srpose]
            [--precisions fp32,bf16] [--threads 2] [--out runs/seed_spread] [--force]
            [--set KEY=VALUE ...] [--json FILE]
 
-Runs `srpose train --config CONFIG --set trainer.seed=S trainer.precision=P` for every
-precision and seed, one after another (each into OUT/P_seedS), and prints a markdown table:
-each run's final training loss (mean of its last 50 logged rows), the last validation's loss,
+Runs `srpose train --config CONFIG --set trainer.seed=S trainer.precision=P
+trainer.log_every=1` for every precision and seed, one after another (each into OUT/P_seedS),
+and prints a markdown table: each run's final training loss (mean of its last 50 steps), the
+last validation's loss,
 median rotation error and AUC@20, and its wall time; then, for every precision after the
 first, whether each run's final training loss and validation rotation error lie within the
-first precision's range over the seeds (its seed spread). A precision srpose refuses on this
+first precision's range over the seeds (its seed spread), and each precision's mean and range.
+A precision srpose refuses on this
 CPU (bf16 without AVX512_BF16) gets a "refused" row. Progress goes to stderr.
 """
 import csv
@@ -70,6 +72,8 @@ def parse_args(argv):
     for kv in a.set:
         if "=" not in kv:
             fail(f"--set {kv}: expected KEY=VALUE")
+    # The runs start in the repository root: paths given relative to here are made absolute.
+    a.srpose, a.config, a.out = (os.path.abspath(x) for x in (a.srpose, a.config, a.out))
     if not os.access(a.srpose, os.X_OK):
         fail(f"--srpose {a.srpose}: not an executable (build first: scripts/setup.sh)")
     if not os.path.isfile(a.config):
@@ -84,7 +88,7 @@ def train(args, precision, seed):
     out = os.path.join(args.out, f"{precision}_seed{seed}")
     command = [args.srpose, "train", "--config", args.config, "--out", out, "--threads",
                str(args.threads), "--no-progress", "--set", f"trainer.seed={seed}",
-               f"trainer.precision={precision}", *args.set]
+               f"trainer.precision={precision}", "trainer.log_every=1", *args.set]
     print(f"{PROG}: {precision} seed {seed} -> {out}", file=sys.stderr)
     t0 = time.monotonic()
     done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
@@ -115,6 +119,15 @@ def within(runs, reference, key):
                       for r in runs.values())
 
 
+def summary(runs, key, form):
+    """'mean [min, max]' of the runs that trained ('-' when none did)."""
+    values = [r[key] for r in runs.values() if "error" not in r]
+    if not values:
+        return "-"
+    return (f"{form % (sum(values) / len(values))} [{form % min(values)}, "
+            f"{form % max(values)}]")
+
+
 def main(argv):
     args = parse_args(argv)
     if os.path.isdir(args.out):
@@ -122,7 +135,7 @@ def main(argv):
     os.makedirs(args.out)
     results = {p: {s: train(args, p, s) for s in args.seeds} for p in args.precisions}
     print(f"{os.path.relpath(args.config, ROOT)}, seeds {','.join(map(str, args.seeds))}, "
-          f"{args.threads} threads; train loss: mean of the last {LAST_ROWS} logged rows")
+          f"{args.threads} threads; train loss: mean of the last {LAST_ROWS} steps")
     print()
     print("| precision | seed | steps | final train loss | val loss | val median rot (deg) | "
           "val AUC@20 (%) | wall (s) |")
@@ -136,6 +149,10 @@ def main(argv):
             print(f"| {precision} | {seed} | {r['steps']} | {r['train_loss']:.4f} | "
                   f"{r['val_loss']:.4f} | {r['val_median_rot_deg']:.2f} | "
                   f"{r['val_auc20']:.2f} | {r['wall_s']:.1f} |")
+    print()
+    for precision, runs in results.items():
+        print(f"{precision}: {summary(runs, 'train_loss', '%.4f')} final train loss, "
+              f"{summary(runs, 'val_median_rot_deg', '%.2f')} val median rot (deg)")
     first = args.precisions[0]
     for precision in args.precisions[1:]:
         print()

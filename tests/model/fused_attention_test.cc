@@ -126,6 +126,44 @@ TEST(FusedAttention, Float64ForwardAndGradientsEqualThePlainOps) {
   }
 }
 
+// Under CPU bf16 autocast the kernel's products take bf16 operands (softmax, statistics
+// and accumulators float32): its error against the float32 result is bf16's, at most that of
+// the plain ops under the same autocast (which round the scores and weights to bf16 too).
+TEST(FusedAttention, Bf16AutocastStaysWithinThePlainAutocastError) {
+  for (const Case& c : kCases) {
+    SCOPED_TRACE(::testing::Message() << c.Lq << "x" << c.Lk << " prior " << c.prior);
+    const Result exact = RunCase(c, torch::kFloat32, false);
+    Result fused, plain;
+    {
+      const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
+      fused = RunCase(c, torch::kFloat32, true);
+      plain = RunCase(c, torch::kFloat32, false);
+    }
+    const std::vector<std::pair<const char*, torch::Tensor Result::*>> parts = {
+        {"out", &Result::out},
+        {"dq", &Result::dq},
+        {"dk", &Result::dk},
+        {"dv", &Result::dv},
+        {"dprior", &Result::dprior}};
+    for (const auto& [name, part] : parts) {
+      if (!(exact.*part).defined()) continue;
+      ASSERT_EQ((fused.*part).scalar_type(), torch::kFloat32) << name;
+      const double scale = 1 + (exact.*part).abs().max().item<double>();
+      const double fused_error = testing::MaxAbsDiff(fused.*part, exact.*part) / scale;
+      const double plain_error =
+          testing::MaxAbsDiff((plain.*part).to(torch::kFloat32), exact.*part) / scale;
+      EXPECT_LT(fused_error, 3e-2) << name;
+      EXPECT_GT(fused_error, 0) << name << ": the products did not run in bf16";
+      EXPECT_LT(fused_error, 2 * plain_error + 1e-3) << name;
+    }
+  }
+  const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
+  const auto q = torch::empty({8, 4, 1024, 16});
+  EXPECT_TRUE(TakesFusedAttention(AttentionPath::kAuto, q.to(torch::kBFloat16), 1024));
+  EXPECT_TRUE(UseFusedAttention(q));
+  EXPECT_FALSE(UseFusedAttention(q.to(torch::kFloat64)));
+}
+
 // A batch element with every key masked attends uniformly in both modes, as the plain ops
 // do; in kAdd mode its scores still get gradients, in kFill mode they do not.
 TEST(FusedAttention, AViewWithEveryKeyMaskedAttendsUniformly) {
@@ -201,7 +239,8 @@ testing::ModelGradients Gradients(SRPose& model, const PoseInput& in, AttentionP
   return testing::Backward(model, in);
 }
 
-void ExpectModelGradientsEqual(const ModelOptions& options, const PoseInput& in) {
+void ExpectModelGradientsEqual(const ModelOptions& options, const PoseInput& in,
+                               double tolerance = 1e-5) {
   torch::manual_seed(5);
   SRPose model(options, 16);
   model->train();
@@ -209,10 +248,10 @@ void ExpectModelGradientsEqual(const ModelOptions& options, const PoseInput& in)
   const auto plain = Gradients(model, in, AttentionPath::kPlain);
   ASSERT_EQ(fused.parameters.size(), plain.parameters.size());
   for (const auto& [name, grad] : plain.parameters) {
-    ExpectClose(fused.parameters.at(name), grad, 1e-5, name);
+    ExpectClose(fused.parameters.at(name), grad, tolerance, name);
   }
-  ExpectClose(fused.descriptors0, plain.descriptors0, 1e-5, "descriptors0");
-  ExpectClose(fused.descriptors1, plain.descriptors1, 1e-5, "descriptors1");
+  ExpectClose(fused.descriptors0, plain.descriptors0, tolerance, "descriptors0");
+  ExpectClose(fused.descriptors1, plain.descriptors1, tolerance, "descriptors1");
 }
 
 TEST(FusedAttention, ModelGradientsEqualThePlainPath) {
@@ -223,6 +262,16 @@ TEST(FusedAttention, ModelGradientsEqualThePlainPath) {
   in.mask1 = torch::ones({2, 36}, torch::kBool);
   in.mask1[0].narrow(0, 20, 16).fill_(false);
   ExpectModelGradientsEqual(o, in);
+}
+
+// Under bf16 autocast both paths round their products to bf16 (in different places): the
+// whole model's gradients agree to bf16's precision.
+TEST(FusedAttention, Bf16ModelGradientsAgreeWithThePlainPath) {
+  PoseInput in = testing::RandomInput(2, 40, 36, 16);
+  in.mask1 = torch::ones({2, 36}, torch::kBool);
+  in.mask1[0].narrow(0, 20, 16).fill_(false);
+  const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
+  ExpectModelGradientsEqual(testing::SmallOptions(), in, 5e-2);
 }
 
 TEST(FusedAttention, ObjectTaskAndAblationGradientsEqualThePlainPath) {

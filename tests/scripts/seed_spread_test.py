@@ -17,7 +17,7 @@ SCRIPT = os.path.join(HERE, "..", "..", "scripts", "seed_spread.py")
 SRPOSE = sys.argv.pop(1) if len(sys.argv) > 1 else os.path.join(HERE, "..", "..", "build", "srpose")
 # Stage 1's config cut to two steps of 8 pairs (and 8 validation pairs).
 TINY = ["data.keypoints.train_pairs=16", "data.keypoints.val_pairs=8",
-        "data.keypoints.test_pairs=8", "trainer.epochs=1", "trainer.log_every=1"]
+        "data.keypoints.test_pairs=8", "trainer.epochs=1"]
 
 
 def run(*args, env=None):

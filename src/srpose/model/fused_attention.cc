@@ -32,13 +32,38 @@ torch::Tensor Placeholder(const torch::Tensor& t, const torch::Tensor& like) {
 }
 bool Given(const torch::Tensor& t) { return t.defined() && t.numel() > 0; }
 
+// out = alpha a b, or out += alpha a b (`accumulate`). bf16 operands (CPU bf16 autocast)
+// multiply into `scratch`, rounded to bf16 as autocast's products are, then widen into out.
+void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, double alpha,
+             bool accumulate, const torch::Tensor& scratch) {
+  if (a.scalar_type() != torch::kBFloat16) {
+    if (accumulate) {
+      out.addmm_(a, b, 1, alpha);
+    } else {
+      at::addmm_out(out, out, a, b, /*beta=*/0, alpha);
+    }
+    return;
+  }
+  auto product = scratch.narrow(0, 0, a.size(0) * b.size(1)).view({a.size(0), b.size(1)});
+  at::mm_out(product, a, b);
+  if (accumulate) {
+    out.add_(product, alpha);
+  } else {
+    out.copy_(product);
+    if (alpha != 1) out.mul_(alpha);
+  }
+}
+
 // One problem's operands, batch element by batch element: q, k, v as given (strided
-// views), the prior contiguous, the mask as a bias row (0 or kMaskedLogit) and, for
-// kFill, a keep row (1 or 0) that zeroes the masked scores before the bias replaces them.
+// views; bf16 under CPU bf16 autocast), the prior contiguous, the mask as a bias row (0 or
+// kMaskedLogit) and, for kFill, a keep row (1 or 0) that zeroes the masked scores before
+// the bias replaces them. Scores, statistics and gradients are in `real` (float32 for bf16
+// operands).
 struct Operands {
   torch::Tensor q, k, v, prior, bias, keep;
   double scale = 1.0;
   int64_t B = 0, H = 0, Lq = 0, Lk = 0, dh = 0, dv = 0;
+  torch::TensorOptions real;
 
   Operands(const torch::Tensor& q_, const torch::Tensor& k_, const torch::Tensor& v_,
            const torch::Tensor& prior_, const torch::Tensor& key_mask, double scale_, KeyMask mode)
@@ -49,20 +74,23 @@ struct Operands {
     Lk = k.size(2);
     dh = q.size(3);
     dv = v.size(3);
+    real = q.options().dtype(Bf16() ? torch::kFloat32 : q.scalar_type());
     if (Given(prior_)) prior = prior_.contiguous();
     if (Given(key_mask)) {
-      bias = torch::zeros({B, Lk}, q.options()).masked_fill_(~key_mask, kMaskedLogit);
-      if (mode == KeyMask::kFill) keep = key_mask.to(q.scalar_type());
+      bias = torch::zeros({B, Lk}, real).masked_fill_(~key_mask, kMaskedLogit);
+      if (mode == KeyMask::kFill) keep = key_mask.to(real.dtype());
     }
   }
+  bool Bf16() const { return q.scalar_type() == torch::kBFloat16; }
 
   // The masked scores of head h, rows [r0, r0 + R) and keys [c0, c0 + C) of element b,
-  // into s; raw, when defined, receives scale q k^T before the prior.
+  // into s; raw, when defined, receives scale q k^T before the prior. scratch: a bf16
+  // product's [R, C] (bf16 operands only).
   void Scores(int64_t b, int64_t h, int64_t r0, int64_t R, int64_t c0, int64_t C, torch::Tensor& s,
-              torch::Tensor& raw) const {
+              torch::Tensor& raw, const torch::Tensor& scratch) const {
     const auto qr = q[b][h].narrow(0, r0, R), kc = k[b][h].narrow(0, c0, C);
     auto& product = raw.defined() ? raw : s;
-    at::addmm_out(product, product, qr, kc.t(), /*beta=*/0, /*alpha=*/scale);
+    Product(product, qr, kc.t(), scale, false, scratch);
     if (prior.defined()) {
       at::mul_out(s, product, prior[b].narrow(0, r0, R).narrow(1, c0, C));
     }
@@ -71,19 +99,33 @@ struct Operands {
   }
 };
 
-// Per-worker tiles: scores / weights, their gradient, the raw product (prior gradient).
+// Per-worker tiles: scores / weights, their gradient, the raw product (prior gradient);
+// for bf16 operands also a tile's bf16 copy (a product's operand) and a bf16 product.
 struct Tiles {
-  torch::Tensor s, ds, raw, block_max, correction;
+  torch::Tensor s, ds, raw, block_max, correction, tile16, product16;
 
-  Tiles(int workers, const torch::TensorOptions& options) {
-    s = torch::empty({workers, kRows * kKeys}, options);
-    ds = torch::empty({workers, kRows * kKeys}, options);
-    raw = torch::empty({workers, kRows * kKeys}, options);
-    block_max = torch::empty({workers, kRows}, options);
-    correction = torch::empty({workers, kRows}, options);
+  Tiles(int workers, const Operands& o) {
+    s = torch::empty({workers, kRows * kKeys}, o.real);
+    ds = torch::empty({workers, kRows * kKeys}, o.real);
+    raw = torch::empty({workers, kRows * kKeys}, o.real);
+    block_max = torch::empty({workers, kRows}, o.real);
+    correction = torch::empty({workers, kRows}, o.real);
+    if (o.Bf16()) {
+      tile16 = torch::empty({workers, kRows * kKeys}, o.q.options());
+      product16 = torch::empty({workers, kKeys * std::max({o.dh, o.dv, kRows})}, o.q.options());
+    }
   }
   static torch::Tensor Slot(const torch::Tensor& t, int worker, int64_t rows, int64_t cols) {
     return t[worker].narrow(0, 0, rows * cols).view({rows, cols});
+  }
+  // The product scratch of `worker` (undefined for float operands).
+  torch::Tensor Scratch(int worker) const {
+    return product16.defined() ? product16[worker] : product16;
+  }
+  // x as a product's operand: itself, or its bf16 copy in this worker's tile.
+  torch::Tensor Operand(const torch::Tensor& x, int worker) const {
+    if (!tile16.defined()) return x;
+    return Slot(tile16, worker, x.size(0), x.size(1)).copy_(x);
   }
 };
 
@@ -106,13 +148,13 @@ void ForwardRows(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t R,
   for (int64_t c0 = 0; c0 < o.Lk; c0 += kKeys) {
     const int64_t C = std::min(kKeys, o.Lk - c0);
     auto s = Tiles::Slot(t.s, worker, R, C);
-    o.Scores(b, h, r0, R, c0, C, s, no_raw);
+    o.Scores(b, h, r0, R, c0, C, s, no_raw, t.Scratch(worker));
     const auto vc = o.v[b][h].narrow(0, c0, C);
     if (c0 == 0) {
       at::amax_out(m, s, {1}, true);
       s.sub_(m).exp_();
       at::sum_out(l, s, 1, true);
-      at::mm_out(acc, s, vc);
+      Product(acc, t.Operand(s, worker), vc, 1, false, t.Scratch(worker));
       continue;
     }
     at::amax_out(bm, s, {1}, true);
@@ -121,7 +163,8 @@ void ForwardRows(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t R,
     m.copy_(bm);
     s.sub_(m).exp_();
     l.mul_(corr).add_(s.sum(1, true));
-    acc.mul_(corr).addmm_(s, vc);
+    acc.mul_(corr);
+    Product(acc, t.Operand(s, worker), vc, 1, true, t.Scratch(worker));
   }
   l.reciprocal_();
   acc.mul_(l);
@@ -133,7 +176,8 @@ struct Gradients {
   torch::Tensor dq, dk, dv, dprior;
 };
 
-// d = rowsum(dctx * ctx) [B, H, Lq], the softmax backward's per-row term.
+// d = rowsum(dctx * ctx) [B, H, Lq], the softmax backward's per-row term; dctx in the
+// operands' dtype (bf16 for bf16 operands).
 void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Tensor& dctx,
                   const torch::Tensor& d, int64_t b, int64_t h, int worker, Tiles& t,
                   Gradients& g) {
@@ -152,19 +196,21 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
       const int64_t C = std::min(kKeys, o.Lk - c0);
       auto p = Tiles::Slot(t.s, worker, R, C), ds = Tiles::Slot(t.ds, worker, R, C);
       auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
-      o.Scores(b, h, r0, R, c0, C, p, raw);
+      const auto scratch = t.Scratch(worker);
+      o.Scores(b, h, r0, R, c0, C, p, raw, scratch);
       p.sub_(m).exp_().mul_(inv_l);
       const auto vc = v.narrow(0, c0, C), kc = k.narrow(0, c0, C);
-      dv.narrow(0, c0, C).addmm_(p.t(), dor);
-      at::mm_out(ds, dor, vc.t());
+      Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, true, scratch);
+      Product(ds, dor, vc.t(), 1, false, scratch);
       ds.sub_(dr).mul_(p);  // the gradient of the masked scores
       if (o.keep.defined()) ds.mul_(o.keep[b].narrow(0, c0, C));
       if (g.dprior.defined()) {
         g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).addcmul_(ds, raw);
       }
       if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
-      dqr.addmm_(ds, kc, 1, o.scale);
-      dk.narrow(0, c0, C).addmm_(ds.t(), qr, 1, o.scale);
+      const auto ds_operand = t.Operand(ds, worker);
+      Product(dqr, ds_operand, kc, o.scale, true, scratch);
+      Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
     }
   }
 }
@@ -198,11 +244,11 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
                                const torch::Tensor& key_mask, double scale, bool fill) {
     const Operands o(q, k, v, prior, key_mask, scale, fill ? KeyMask::kFill : KeyMask::kAdd);
     RowStatistics out;
-    out.ctx = torch::empty({o.B, o.Lq, o.H * o.dv}, q.options());
-    out.max = torch::empty({o.B, o.H, o.Lq}, q.options());
-    out.inv_sum = torch::empty({o.B, o.H, o.Lq}, q.options());
+    out.ctx = torch::empty({o.B, o.Lq, o.H * o.dv}, o.real);
+    out.max = torch::empty({o.B, o.H, o.Lq}, o.real);
+    out.inv_sum = torch::empty({o.B, o.H, o.Lq}, o.real);
     TaskRunner runner;
-    Tiles tiles(runner.workers(), q.options());
+    Tiles tiles(runner.workers(), o);
     const int64_t blocks = (o.Lq + kRows - 1) / kRows;
     runner.Run(o.B * o.H * blocks, [&](int64_t task, int worker) {
       const int64_t bh = task / blocks, r0 = task % blocks * kRows;
@@ -222,28 +268,29 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
     const Operands o(s[0], s[1], s[2], s[3], s[4], ctx->saved_data["scale"].toDouble(),
                      fill ? KeyMask::kFill : KeyMask::kAdd);
     const RowStatistics saved{s[5], s[6], s[7]};
-    const auto dctx = grads[0].contiguous();
+    const auto dctx = grads[0].to(o.real.dtype()).contiguous();
     const auto d =
         (dctx * saved.ctx).view({o.B, o.Lq, o.H, o.dv}).sum(-1).transpose(1, 2).contiguous();
+    const auto dctx_operand = o.Bf16() ? dctx.to(torch::kBFloat16) : dctx;
     Gradients g;
-    g.dq = torch::zeros({o.B, o.Lq, o.H * o.dh}, dctx.options());
-    g.dk = torch::zeros({o.B, o.Lk, o.H * o.dh}, dctx.options());
-    g.dv = torch::zeros({o.B, o.Lk, o.H * o.dv}, dctx.options());
+    g.dq = torch::zeros({o.B, o.Lq, o.H * o.dh}, o.real);
+    g.dk = torch::zeros({o.B, o.Lk, o.H * o.dh}, o.real);
+    g.dv = torch::zeros({o.B, o.Lk, o.H * o.dv}, o.real);
     const bool prior_grad = ctx->saved_data["prior_grad"].toBool();
-    if (prior_grad) g.dprior = torch::zeros({o.B, o.Lq, o.Lk}, dctx.options());
+    if (prior_grad) g.dprior = torch::zeros({o.B, o.Lq, o.Lk}, o.real);
     TaskRunner runner;
-    Tiles tiles(runner.workers(), dctx.options());
+    Tiles tiles(runner.workers(), o);
     // Tasks own disjoint slices of the gradients: (element, head), or whole elements when
     // the heads sum into one dprior.
     const int64_t per_task = prior_grad ? o.H : 1;
     runner.Run(o.B * o.H / per_task, [&](int64_t task, int worker) {
       for (int64_t i = 0; i < per_task; ++i) {
         const int64_t bh = task * per_task + i;
-        BackwardHead(o, saved, dctx, d, bh / o.H, bh % o.H, worker, tiles, g);
+        BackwardHead(o, saved, dctx_operand, d, bh / o.H, bh % o.H, worker, tiles, g);
       }
     });
     const auto heads = [&](const torch::Tensor& t, int64_t width) {
-      return t.view({o.B, t.size(1), o.H, width}).transpose(1, 2);
+      return t.view({o.B, t.size(1), o.H, width}).transpose(1, 2).to(o.q.scalar_type());
     };
     return {heads(g.dq, o.dh), heads(g.dk, o.dh), heads(g.dv, o.dv), g.dprior,
             torch::Tensor(),   torch::Tensor(),   torch::Tensor()};
@@ -269,8 +316,13 @@ void CheckProblem(const AttentionProblem& p) {
 }  // namespace
 
 bool UseFusedAttention(const torch::Tensor& q) {
-  return q.device().is_cpu() && !AutocastEnabled(at::kCPU) &&
-         (q.scalar_type() == torch::kFloat32 || q.scalar_type() == torch::kFloat64);
+  if (!q.device().is_cpu()) return false;
+  const auto dtype = q.scalar_type();
+  if (AutocastEnabled(at::kCPU)) {
+    return AutocastDtype(at::kCPU) == torch::kBFloat16 &&
+           (dtype == torch::kFloat32 || dtype == torch::kBFloat16);
+  }
+  return dtype == torch::kFloat32 || dtype == torch::kFloat64;
 }
 
 AttentionPath ParseAttentionPath(const std::string& name) {
@@ -289,15 +341,20 @@ bool TakesFusedAttention(AttentionPath path, const torch::Tensor& q, int64_t key
 torch::Tensor FusedAttention(const AttentionProblem& p) {
   CheckProblem(p);
   SRPOSE_CHECK(UseFusedAttention(p.q),
-               "fused attention: needs float32 or float64 CPU operands "
-               "outside autocast, got ",
+               "fused attention: needs float32 or float64 CPU operands outside autocast, or "
+               "float32 / bf16 ones under CPU bf16 autocast, got ",
                p.q.scalar_type(), " on ", p.q.device());
-  const auto last_stride_one = [](const torch::Tensor& t) {
-    return t.stride(-1) == 1 ? t : t.contiguous();
+  // Under bf16 autocast the products take bf16 operands, as autocast's matmul would cast
+  // them; the prior, the softmax and the context stay float32.
+  const auto dtype = AutocastEnabled(at::kCPU) ? torch::kBFloat16 : p.q.scalar_type();
+  const auto real = dtype == torch::kBFloat16 ? torch::kFloat32 : dtype;
+  const auto operand = [&](const torch::Tensor& t) {
+    const auto cast = t.to(dtype);
+    return cast.stride(-1) == 1 ? cast : cast.contiguous();
   };
   const auto ctx = FusedAttentionFunction::apply(
-      last_stride_one(p.q), last_stride_one(p.k), last_stride_one(p.v),
-      p.prior.defined() ? p.prior.to(p.q.scalar_type()) : Placeholder(p.prior, p.q),
+      operand(p.q), operand(p.k), operand(p.v),
+      p.prior.defined() ? p.prior.to(real) : Placeholder(p.prior, p.q),
       Placeholder(p.key_mask, p.q), p.scale, p.mask_mode == KeyMask::kFill);
   return ctx.view({p.q.size(0), p.q.size(2), p.q.size(1), p.v.size(3)}).transpose(1, 2);
 }

@@ -27,7 +27,8 @@ struct AttentionProblem {
   KeyMask mask_mode = KeyMask::kAdd;
 };
 
-// True for operands the kernel takes: CPU, float32 or float64, CPU autocast off.
+// True for operands the kernel takes: CPU, float32 or float64 with CPU autocast off, or
+// float32 / bf16 under CPU bf16 autocast (then its products take bf16 operands).
 bool UseFusedAttention(const torch::Tensor& q);
 
 // Which path the blocks' attention takes (trainer.attention).
