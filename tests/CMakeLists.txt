@@ -30,20 +30,15 @@ endforeach()
 # Python scripts (Debian's python3, standard library + numpy; python3-yaml comes with
 # python3-torch), named like the gtest cases (Suite.Case) so that `ctest -R Scripts` selects
 # them.
-add_test(NAME Scripts.Sweep
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/sweep_test.py)
-add_test(NAME Scripts.ReproduceTablesSkipsMissing
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
-          ReproduceTablesTest)
-add_test(NAME Scripts.PaperTablesMatchSource
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/reproduce_tables_test.py
-          PaperTablesJsonTest)
-add_test(NAME Scripts.OneCycleMatchesPyTorch
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/one_cycle_test.py
-          $<TARGET_FILE:srpose>)
-add_test(NAME Scripts.BenchPipeline
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/bench_pipeline_test.py
-          $<TARGET_FILE:srpose>)
+function(script_test name script)
+  add_test(NAME ${name} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/${script}
+                                ${ARGN})
+endfunction()
+script_test(Scripts.Sweep sweep_test.py)
+script_test(Scripts.ReproduceTablesSkipsMissing reproduce_tables_test.py ReproduceTablesTest)
+script_test(Scripts.PaperTablesMatchSource reproduce_tables_test.py PaperTablesJsonTest)
+script_test(Scripts.OneCycleMatchesPyTorch one_cycle_test.py $<TARGET_FILE:srpose>)
+script_test(Scripts.BenchPipeline bench_pipeline_test.py $<TARGET_FILE:srpose>)
 add_test(NAME Scripts.GpuCheckRunsOnTheCpu
   COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/gpu_check.sh --device cpu --small
           --srpose $<TARGET_FILE:srpose>)
@@ -53,28 +48,19 @@ add_test(NAME Scripts.GpuBundleRehearsal
           ${SRPOSE_ROOT}/.deps/torch-2.11.0/torch/lib $<TARGET_FILE:srpose>)
 set_tests_properties(Scripts.GpuBundleRehearsal PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 # The side-by-side training scripts refuse bad arguments before anything runs.
-add_test(NAME Scripts.SideBySideRefusals
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/side_by_side_test.py
-          $<TARGET_FILE:srpose>)
+script_test(Scripts.SideBySideRefusals side_by_side_test.py $<TARGET_FILE:srpose>)
 # The seed-spread script's table is its runs' metrics (two tiny runs), and it refuses bad input.
-add_test(NAME Scripts.SeedSpread
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/seed_spread_test.py
-          $<TARGET_FILE:srpose>)
-add_test(NAME Scripts.ConvertDetectors
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/convert_detectors_test.py)
-add_test(NAME Scripts.LayersIncludeOnlyWhatTheyLink
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/layers_test.py)
-add_test(NAME Scripts.DocsRecipesNameRealFiles
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/docs_test.py)
-add_test(NAME Scripts.FunctionsAreShort
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/function_length_test.py)
+script_test(Scripts.SeedSpread seed_spread_test.py $<TARGET_FILE:srpose>)
+script_test(Scripts.ConvertDetectors convert_detectors_test.py)
+script_test(Scripts.LayersIncludeOnlyWhatTheyLink layers_test.py)
+script_test(Scripts.DocsRecipesNameRealFiles docs_test.py)
+script_test(Scripts.FunctionsAreShort function_length_test.py)
 set_tests_properties(Scripts.Sweep Scripts.ReproduceTablesSkipsMissing
   Scripts.PaperTablesMatchSource Scripts.OneCycleMatchesPyTorch Scripts.ConvertDetectors
   Scripts.LayersIncludeOnlyWhatTheyLink Scripts.DocsRecipesNameRealFiles Scripts.FunctionsAreShort
   Scripts.SideBySideRefusals Scripts.SeedSpread PROPERTIES TIMEOUT 120)
 # Every converter refuses crafted pickles (scripts/safe_pickle.py); ~20 runs that import torch.
-add_test(NAME Scripts.SafePickle
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/safe_pickle_test.py)
+script_test(Scripts.SafePickle safe_pickle_test.py)
 set_tests_properties(Scripts.SafePickle PROPERTIES TIMEOUT 400)
 # Their bf16 rows are refused where the CPU has no native bf16: rerun under the avx2 profile.
 set_tests_properties(Scripts.BenchPipeline Scripts.GpuCheckRunsOnTheCpu PROPERTIES LABELS cpu)
