@@ -14,6 +14,7 @@
 
 #include "model/model_testing.h"
 #include "srpose/core/error.h"
+#include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/model/fused_inference.h"
 #include "srpose/model/srpose_model.h"
@@ -130,6 +131,8 @@ TEST(FusedAttention, Float64ForwardAndGradientsEqualThePlainOps) {
 // and accumulators float32): its error against the float32 result is bf16's, at most that of
 // the plain ops under the same autocast (which round the scores and weights to bf16 too).
 TEST(FusedAttention, Bf16AutocastStaysWithinThePlainAutocastError) {
+  // srpose refuses bf16 where the CPU lacks it, so the kernel's bf16 path runs only there.
+  SRPOSE_BF16_OR_SKIP(CheckPrecision(Precision::kBf16, torch::kCPU, "precision"));
   for (const Case& c : kCases) {
     SCOPED_TRACE(::testing::Message() << c.Lq << "x" << c.Lk << " prior " << c.prior);
     const Result exact = RunCase(c, torch::kFloat32, false);
@@ -267,6 +270,8 @@ TEST(FusedAttention, ModelGradientsEqualThePlainPath) {
 // Under bf16 autocast both paths round their products to bf16 (in different places): the
 // whole model's gradients agree to bf16's precision.
 TEST(FusedAttention, Bf16ModelGradientsAgreeWithThePlainPath) {
+  // srpose refuses bf16 where the CPU lacks it, so the kernel's bf16 path runs only there.
+  SRPOSE_BF16_OR_SKIP(CheckPrecision(Precision::kBf16, torch::kCPU, "precision"));
   PoseInput in = testing::RandomInput(2, 40, 36, 16);
   in.mask1 = torch::ones({2, 36}, torch::kBool);
   in.mask1[0].narrow(0, 20, 16).fill_(false);
