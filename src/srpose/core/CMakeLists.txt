@@ -6,7 +6,7 @@ srpose_compile_options(srpose_pch)
 
 srpose_library(srpose_core
   SOURCES config.cc npz.cc zip.cc file_io.cc runtime.cc progress.cc pickle_check.cc checkpoint_file.cc
-    worker_pool.cc build_info.cc precision.cc cuda_memory.cc device_streams.cc cpu_profile.cc registry.cc flag_parse.cc
+    worker_pool.cc onednn.cc build_info.cc precision.cc cuda_memory.cc device_streams.cc cpu_profile.cc registry.cc flag_parse.cc
   DEPS torch yaml-cpp spdlog::spdlog ZLIB::ZLIB Threads::Threads)
 # What `srpose --version` reports; a LibTorch with CUDA also names the GPUs it sees.
 set(build_info_defs SRPOSE_VERSION="${PROJECT_VERSION}")

@@ -1,11 +1,11 @@
 #include "srpose/features/conv_gemm.h"
 
-#include <dlfcn.h>
 #include <torch/torch.h>
 
 #include <algorithm>
 
 #include "srpose/core/error.h"
+#include "srpose/core/onednn.h"
 
 namespace srpose::features {
 namespace {
@@ -26,19 +26,8 @@ int64_t BandRows(int64_t H, int64_t row_pixels, bool pool) {
 using SgemmFn = int (*)(char, char, int64_t, int64_t, int64_t, float, const float*, int64_t,
                         const float*, int64_t, float, float*, int64_t);
 
-SgemmFn FindOneDnnSgemm() {
-  if (void* fn = dlsym(RTLD_DEFAULT, "dnnl_sgemm")) return reinterpret_cast<SgemmFn>(fn);
-  // A Python extension's libraries are not in the global scope: ask the loaded oneDNN.
-  for (const char* name : {"libdnnl.so.3", "libdnnl.so.2"}) {
-    if (void* lib = dlopen(name, RTLD_LAZY | RTLD_NOLOAD)) {
-      if (void* fn = dlsym(lib, "dnnl_sgemm")) return reinterpret_cast<SgemmFn>(fn);
-    }
-  }
-  return nullptr;
-}
-
 SgemmFn OneDnnSgemm() {
-  static const SgemmFn fn = FindOneDnnSgemm();
+  static const SgemmFn fn = reinterpret_cast<SgemmFn>(OneDnnSymbol("dnnl_sgemm"));
   return fn;
 }
 

@@ -1,6 +1,5 @@
 #include "srpose/model/fused_attention.h"
 
-#include <dlfcn.h>
 #include <torch/csrc/autograd/custom_function.h>
 #include <torch/torch.h>
 
@@ -11,6 +10,7 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/onednn.h"
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/core/worker_pool.h"
@@ -40,8 +40,7 @@ bool Given(const torch::Tensor& t) { return t.defined() && t.numel() > 0; }
 using Bf16GemmFn = int (*)(char, char, int64_t, int64_t, int64_t, float, const uint16_t*, int64_t,
                            const uint16_t*, int64_t, float, float*, int64_t);
 Bf16GemmFn OneDnnBf16Gemm() {
-  static const Bf16GemmFn fn =
-      reinterpret_cast<Bf16GemmFn>(dlsym(RTLD_DEFAULT, "dnnl_gemm_bf16bf16f32"));
+  static const Bf16GemmFn fn = reinterpret_cast<Bf16GemmFn>(OneDnnSymbol("dnnl_gemm_bf16bf16f32"));
   return fn;
 }
 
