@@ -1,4 +1,4 @@
-srpose_tests(DEPS srpose_core CPU_SENSITIVE precision_test)
+srpose_tests(DEPS srpose_core CPU_SENSITIVE precision_test onednn_test)
 # build_info_test checks the LibTorch's own record of CUDA against what CMake linked.
 if(TARGET torch_cuda)
   target_compile_definitions(core_build_info_test PRIVATE SRPOSE_EXPECT_CUDA=1)

@@ -119,6 +119,68 @@ TEST(AlikedNet, ParameterNamesAndShapesAreTheReleasedStateDicts) {
   }
 }
 
+// The maps as the released code forms them from Maps()'s inputs: the levels' 1x1 convs
+// upsampled (corners aligned) and concatenated at full size, the score head on all of it,
+// the concatenation L2-normalised; both cropped. -> {feature map [dim, H, W], scores [H, W]}.
+std::pair<torch::Tensor, torch::Tensor> DenseReference(AlikedNet& net, const AlikedMaps& maps,
+                                                       int64_t H, int64_t W) {
+  namespace F = torch::nn::functional;
+  const auto p = net->named_parameters();
+  const auto nchw = [](const torch::Tensor& t) { return t.permute({0, 3, 1, 2}).contiguous(); };
+  const int64_t PH = maps.x1.size(1), PW = maps.x1.size(2);
+  std::vector<torch::Tensor> parts = {torch::selu(F::conv2d(nchw(maps.x1), p["conv1.weight"]))};
+  for (const auto& level : maps.levels) {
+    parts.push_back(F::interpolate(nchw(level), F::InterpolateFuncOptions()
+                                                    .size(std::vector<int64_t>{PH, PW})
+                                                    .mode(torch::kBilinear)
+                                                    .align_corners(true)));
+  }
+  const auto x = torch::cat(parts, 1);
+  auto s = torch::selu(F::conv2d(x, p["score_head.0.weight"]));
+  for (const char* conv : {"score_head.2.weight", "score_head.4.weight"}) {
+    s = torch::selu(F::conv2d(s, p[conv], F::Conv2dFuncOptions().padding(1)));
+  }
+  s = torch::sigmoid(F::conv2d(s, p["score_head.6.weight"], F::Conv2dFuncOptions().padding(1)));
+  const auto crop = [&](const torch::Tensor& t) {
+    return t[0].narrow(1, maps.top, H).narrow(2, maps.left, W);
+  };
+  const auto normalized = F::normalize(x, F::NormalizeFuncOptions().p(2).dim(1));
+  return {crop(normalized), crop(s)[0]};
+}
+
+// Maps() never forms the dim-channel map: its score map and the map FeaturesAt reads at
+// single pixels (repeated ones included) equal the dense formulation everywhere.
+TEST(AlikedNet, SparseMapsEqualTheDenseFormulation) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(0);
+  AlikedNet net("aliked-n16");
+  net->eval();
+  const int64_t H = 75, W = 101;  // padded to 96 x 128, unevenly
+  const auto images = torch::rand({2, 3, H, W});
+  const AlikedMaps maps = net->Maps(images);
+  ASSERT_EQ(maps.scores.sizes(), torch::IntArrayRef({2, H, W}));
+  EXPECT_EQ(maps.top, 10);
+  EXPECT_EQ(maps.left, 13);
+  for (int64_t b = 0; b < 2; ++b) {
+    AlikedMaps one = maps;
+    one.x1 = maps.x1.narrow(0, b, 1);
+    for (auto& level : one.levels) level = level.narrow(0, b, 1);
+    const auto [features, scores] = DenseReference(net, one, H, W);
+    EXPECT_LT(testing::MaxAbsDiff(maps.scores[b], scores), 1e-5) << b;
+    const auto y = torch::arange(H).repeat_interleave(W), x = torch::arange(W).repeat({H});
+    const auto at = net->FeaturesAt(maps, b, y, x);  // every pixel, in row order
+    EXPECT_LT(testing::MaxAbsDiff(at, features.reshape({-1, H * W}).t()), 1e-5) << b;
+    // A few pixels, repeated and out of order.
+    const auto py = torch::tensor({74, 0, 74, 37}, torch::kLong),
+               px = torch::tensor({100, 0, 100, 50}, torch::kLong);
+    const auto some = net->FeaturesAt(maps, b, py, px);
+    for (int i = 0; i < 4; ++i) {
+      const auto want = features.select(1, py[i].item<int64_t>()).select(1, px[i].item<int64_t>());
+      EXPECT_LT(testing::MaxAbsDiff(some[i], want), 1e-5) << b << " " << i;
+    }
+  }
+}
+
 TEST(AlikedFlops, EqualTheReleasedModulesConvolutionsCountedByHooks) {
   // Forward hooks on every Conv2d of LightGlue's ALIKED at 640x480 (2 FLOPs per
   // multiply-add), plus the deformable products and SDDH's agg_weights for 2048 keypoints.

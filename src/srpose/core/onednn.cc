@@ -2,6 +2,10 @@
 
 #include <dlfcn.h>
 
+#include <cstdint>
+
+#include "srpose/core/error.h"
+
 namespace srpose {
 
 void* OneDnnSymbol(const char* name) {
@@ -13,6 +17,65 @@ void* OneDnnSymbol(const char* name) {
     }
   }
   return nullptr;
+}
+
+namespace {
+
+// dnnl_gemm_bf16bf16f32 (its C API: row-major, dnnl_dim_t = int64_t, bf16 as uint16_t;
+// 0 = success).
+using Bf16GemmFn = int (*)(char, char, int64_t, int64_t, int64_t, float, const uint16_t*, int64_t,
+                           const uint16_t*, int64_t, float, float*, int64_t);
+// The GEMM, where exported and implemented for this CPU (oneDNN answers "unimplemented"
+// below the ISA its bf16 kernels need, e.g. when capped by ONEDNN_MAX_CPU_ISA): a 1x1x1
+// product tells.
+Bf16GemmFn ProbedBf16Gemm() {
+  const auto fn = reinterpret_cast<Bf16GemmFn>(OneDnnSymbol("dnnl_gemm_bf16bf16f32"));
+  if (!fn) return nullptr;
+  const uint16_t one = 0x3f80;  // 1.0 in bf16
+  float out = 0;
+  return fn('N', 'N', 1, 1, 1, 1.0f, &one, 1, &one, 1, 0.0f, &out, 1) == 0 && out == 1.0f ? fn
+                                                                                          : nullptr;
+}
+Bf16GemmFn Bf16Gemm() {
+  static const Bf16GemmFn fn = ProbedBf16Gemm();
+  return fn;
+}
+
+// A 2-D operand's row-major description: 'N' and its row stride, or, for the transpose of
+// a row-major matrix, 'T' and that matrix's row stride; 0 when neither stride is 1.
+char Layout(const torch::Tensor& x, int64_t* ld) {
+  if (x.stride(1) == 1 && x.stride(0) >= x.size(1)) {
+    *ld = x.stride(0);
+    return 'N';
+  }
+  if (x.stride(0) == 1 && x.stride(1) >= x.size(0)) {
+    *ld = x.stride(1);
+    return 'T';
+  }
+  return 0;
+}
+
+}  // namespace
+
+bool HasOneDnnBf16Gemm() { return Bf16Gemm() != nullptr; }
+
+bool OneDnnBf16GemmInto(torch::Tensor& out, const torch::Tensor& a, const torch::Tensor& b,
+                        double alpha, bool accumulate) {
+  const Bf16GemmFn gemm = Bf16Gemm();
+  int64_t lda = 0, ldb = 0, ldc = 0;
+  if (!gemm || a.dim() != 2 || b.dim() != 2 || out.dim() != 2 ||
+      a.scalar_type() != torch::kBFloat16 || b.scalar_type() != torch::kBFloat16 ||
+      out.scalar_type() != torch::kFloat32) {
+    return false;
+  }
+  const char ta = Layout(a, &lda), tb = Layout(b, &ldb);
+  if (!ta || !tb || Layout(out, &ldc) != 'N') return false;
+  const int status = gemm(ta, tb, a.size(0), b.size(1), a.size(1), static_cast<float>(alpha),
+                          reinterpret_cast<const uint16_t*>(a.data_ptr<at::BFloat16>()), lda,
+                          reinterpret_cast<const uint16_t*>(b.data_ptr<at::BFloat16>()), ldb,
+                          accumulate ? 1.0f : 0.0f, out.data_ptr<float>(), ldc);
+  SRPOSE_CHECK(status == 0, "oneDNN's bf16 GEMM failed (status ", status, ")");
+  return true;
 }
 
 }  // namespace srpose

@@ -3,6 +3,8 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <functional>
+#include <vector>
 
 #include "srpose/core/config.h"
 #include "srpose/core/error.h"
@@ -163,6 +165,9 @@ torch::Tensor UpsampleTo(const torch::Tensor& x, int64_t H, int64_t W) {
 
 }  // namespace
 
+// The feature map read at integer pixels y, x [P] of the image -> [P, dim].
+using FeatureLookup = std::function<torch::Tensor(const torch::Tensor&, const torch::Tensor&)>;
+
 class SddhImpl : public nn::Module {
  public:
   SddhImpl(int dim, int patch, int samples) : patch_(patch), samples_(samples) {
@@ -172,10 +177,14 @@ class SddhImpl : public nn::Module {
     sf_conv_ = register_module("sf_conv", Conv(dim, dim, 1, false, 0));
     agg_weights_ = register_parameter("agg_weights", torch::rand({samples, dim, dim}));
   }
-  torch::Tensor forward(const torch::Tensor& map, const torch::Tensor& keypoints);
+  // Descriptors [N, dim] at keypoints [N, 2] (pixels) of an H x W image whose feature map
+  // `at` reads at integer pixels.
+  torch::Tensor forward(const FeatureLookup& at, int64_t H, int64_t W,
+                        const torch::Tensor& keypoints);
 
  private:
-  torch::Tensor Patches(const torch::Tensor& map, const torch::Tensor& keypoints) const;
+  torch::Tensor Patches(const FeatureLookup& at, int64_t H, int64_t W,
+                        const torch::Tensor& keypoints) const;
 
   int patch_, samples_;
   nn::Sequential offset_conv_{nullptr};
@@ -183,10 +192,11 @@ class SddhImpl : public nn::Module {
   torch::Tensor agg_weights_;
 };
 
-// [N, C, K, K] patches of map [C, H, W] whose top-left corner is the keypoint's truncated
+// [N, C, K, K] patches of the feature map whose top-left corner is the keypoint's truncated
 // pixel - K / 2 + 1 (truncated again), clamped to [0, size - 1 - K].
-torch::Tensor SddhImpl::Patches(const torch::Tensor& map, const torch::Tensor& keypoints) const {
-  const int64_t H = map.size(1), W = map.size(2);
+torch::Tensor SddhImpl::Patches(const FeatureLookup& at, int64_t H, int64_t W,
+                                const torch::Tensor& keypoints) const {
+  const int64_t N = keypoints.size(0), K = patch_;
   const auto corner =
       (keypoints.to(torch::kLong).to(keypoints.dtype()) - patch_ / 2.0 + 1).to(torch::kLong);
   const auto step = torch::arange(patch_, corner.options());
@@ -194,26 +204,50 @@ torch::Tensor SddhImpl::Patches(const torch::Tensor& map, const torch::Tensor& k
       (corner.select(1, 0).clamp(0, W - 1 - patch_).unsqueeze(1) + step).unsqueeze(1);  // [N, 1, K]
   const auto rows =
       (corner.select(1, 1).clamp(0, H - 1 - patch_).unsqueeze(1) + step).unsqueeze(2);  // [N, K, 1]
-  return map.index({torch::indexing::Slice(), rows, cols}).permute({1, 0, 2, 3});
+  const auto features = at(rows.expand({N, K, K}).reshape(-1), cols.expand({N, K, K}).reshape(-1));
+  return features.view({N, K, K, -1}).permute({0, 3, 1, 2});
 }
 
-torch::Tensor SddhImpl::forward(const torch::Tensor& map, const torch::Tensor& keypoints) {
-  const int64_t C = map.size(0), H = map.size(1), W = map.size(2), N = keypoints.size(0);
+namespace {
+
+// The feature map read bilinearly at pixels (x, y) [P, 2] as grid_sample reads it (corners
+// aligned, each corner outside the image reading 0) -> [P, C].
+torch::Tensor SampleFeatures(const FeatureLookup& at, int64_t H, int64_t W,
+                             const torch::Tensor& points) {
   const auto wh =
-      torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)}, keypoints.options());
+      torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)}, points.options());
+  // grid_sample's own round trip: normalised to [-1, 1], back to pixels.
+  const auto pixel = (2.0 * points / wh - 1 + 1) / 2 * wh;
+  const auto x = pixel.select(1, 0), y = pixel.select(1, 1);
+  const auto x0 = x.floor(), y0 = y.floor();
+  const auto fx = x - x0, fy = y - y0;
+  // [P, 4] corners (y, x order) and their weights, zero for those outside.
+  const auto step = torch::tensor({0.0f, 1.0f}, points.options());
+  const auto yy = (y0.unsqueeze(1) + step).unsqueeze(2).expand({-1, 2, 2}).reshape({-1, 4});
+  const auto xx = (x0.unsqueeze(1) + step).unsqueeze(1).expand({-1, 2, 2}).reshape({-1, 4});
+  const auto wy = torch::stack({1 - fy, fy}, 1), wx = torch::stack({1 - fx, fx}, 1);
+  const auto inside = (yy >= 0) & (yy <= H - 1) & (xx >= 0) & (xx <= W - 1);
+  const auto weights = (wy.unsqueeze(2) * wx.unsqueeze(1)).view({-1, 4}) * inside;
+  const int64_t P = points.size(0);
+  const auto values =
+      at(yy.clamp(0, H - 1).to(torch::kLong).view(-1), xx.clamp(0, W - 1).to(torch::kLong).view(-1))
+          .view({P, 4, -1});
+  return values.mul_(weights.unsqueeze(2)).sum(1);
+}
+
+}  // namespace
+
+torch::Tensor SddhImpl::forward(const FeatureLookup& at, int64_t H, int64_t W,
+                                const torch::Tensor& keypoints) {
+  const int64_t N = keypoints.size(0);
   const double max_offset = std::max(H, W) / 4.0;
-  const auto offsets = offset_conv_->forward(Patches(map, keypoints))
+  const auto offsets = offset_conv_->forward(Patches(at, H, W, keypoints))
                            .clamp(-max_offset, max_offset)
                            .view({N, 2, samples_})
                            .permute({0, 2, 1});  // [N, M, (dx, dy)]
-  const auto grid = (2.0 * (keypoints.unsqueeze(1) + offsets) / wh - 1).reshape({1, -1, 1, 2});
-  const auto sampled = F::grid_sample(map.unsqueeze(0), grid,
-                                      F::GridSampleFuncOptions()
-                                          .mode(torch::kBilinear)
-                                          .padding_mode(torch::kZeros)
-                                          .align_corners(true));  // [1, C, N * M, 1]
-  const auto features =
-      torch::selu(sf_conv_(sampled.view({C, N, samples_, 1}).permute({1, 0, 2, 3})).squeeze(-1));
+  const auto points = (keypoints.unsqueeze(1) + offsets).reshape({-1, 2});
+  const auto sampled = SampleFeatures(at, H, W, points).view({N, samples_, -1});  // [N, M, C]
+  const auto features = torch::selu(sf_conv_(sampled.permute({0, 2, 1}).unsqueeze(-1)).squeeze(-1));
   const auto descriptors = torch::einsum("ncp,pcd->nd", {features, agg_weights_});
   return F::normalize(descriptors, F::NormalizeFuncOptions().p(2).dim(1));
 }
@@ -250,47 +284,124 @@ AlikedNetImpl::AlikedNetImpl(const std::string& model) : config_(aliked::ConfigO
       register_module("desc_head", std::make_shared<aliked::SddhImpl>(c.dim, c.patch, c.samples));
 }
 
-torch::Tensor AlikedNetImpl::Encode(const torch::Tensor& images) {
-  namespace F = torch::nn::functional;
-  const int64_t H = images.size(2), W = images.size(3);
-  const auto x1 = block1_.forward(images);
-  const auto x2 = block2_.forward(F::avg_pool2d(x1, F::AvgPool2dFuncOptions(2)));
-  const auto x3 = block3_.forward(F::avg_pool2d(x2, F::AvgPool2dFuncOptions(4)));
-  const auto x4 = block4_.forward(F::avg_pool2d(x3, F::AvgPool2dFuncOptions(4)));
-  using aliked::SeluInPlace;
-  using aliked::UpsampleTo;
-  return torch::cat(
-      {SeluInPlace(conv1_(x1)), UpsampleTo(SeluInPlace(conv2_(x2)), H, W),
-       UpsampleTo(SeluInPlace(conv3_(x3)), H, W), UpsampleTo(SeluInPlace(conv4_(x4)), H, W)},
-      1);
-}
-
-std::pair<torch::Tensor, torch::Tensor> AlikedNetImpl::DenseMaps(const torch::Tensor& images) {
+AlikedMaps AlikedNetImpl::Maps(const torch::Tensor& images) {
   namespace F = torch::nn::functional;
   const int64_t H = images.size(2), W = images.size(3);
   const int64_t pad_h = (aliked::kDivisor - H % aliked::kDivisor) % aliked::kDivisor;
   const int64_t pad_w = (aliked::kDivisor - W % aliked::kDivisor) % aliked::kDivisor;
-  const auto padded =
+  auto padded =
       F::pad(images, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
                          .mode(torch::kReplicate));
   // Channels-last throughout when the kernels are (the detector's): the full-resolution
-  // maps are then never reordered, and the channel normalisation reads contiguous memory.
-  const bool channels_last =
-      block1_.ptr()->parameters().front().is_contiguous(torch::MemoryFormat::ChannelsLast);
-  auto x = Encode(channels_last ? padded.contiguous(torch::MemoryFormat::ChannelsLast)
-                                : padded);  // the score head's 3x3 convs see the padding
-  const auto crop = [&](const torch::Tensor& t) {
-    return t.narrow(2, pad_h / 2, H).narrow(3, pad_w / 2, W);
+  // maps are then never reordered, and the per-pixel products read contiguous rows.
+  if (block1_.ptr()->parameters().front().is_contiguous(torch::MemoryFormat::ChannelsLast)) {
+    padded = padded.contiguous(torch::MemoryFormat::ChannelsLast);
+  }
+  using aliked::SeluInPlace;
+  const auto pool = [](const torch::Tensor& x, int64_t k) {
+    return F::avg_pool2d(x, F::AvgPool2dFuncOptions(k));
   };
-  const auto scores = crop(torch::sigmoid(score_head_->forward(x))).squeeze(1);
-  // F::normalize's arithmetic (x / max(|x|, eps)), in place: x is ours and read no more.
-  x.div_(x.norm(2, 1, /*keepdim=*/true).clamp_min(1e-12));
-  return {crop(x), scores};
+  const auto nhwc = [](const torch::Tensor& x) { return x.permute({0, 2, 3, 1}).contiguous(); };
+  const auto x1 = block1_.forward(padded);
+  const auto x2 = block2_.forward(pool(x1, 2));
+  const auto x3 = block3_.forward(pool(x2, 4));
+  const auto x4 = block4_.forward(pool(x3, 4));
+  AlikedMaps maps;
+  maps.x1 = nhwc(x1);
+  maps.levels = {nhwc(SeluInPlace(conv2_(x2))), nhwc(SeluInPlace(conv3_(x3))),
+                 nhwc(SeluInPlace(conv4_(x4)))};
+  maps.top = pad_h / 2;
+  maps.left = pad_w / 2;
+  auto x = ScoreHeadInput(maps);
+  for (auto layer = score_head_->begin() + 1; layer != score_head_->end(); ++layer) {
+    x = layer->forward(x);
+  }
+  // The score head's 3x3 convs see the padding; then cropped back to the images.
+  maps.scores = torch::sigmoid(x).squeeze(1).narrow(1, maps.top, H).narrow(2, maps.left, W);
+  return maps;
 }
 
-torch::Tensor AlikedNetImpl::Describe(const torch::Tensor& feature_map,
+namespace {
+
+constexpr int64_t kBandRows = 8192;  // full-resolution pixels per in-cache band
+
+// w [out, in, 1, 1] as the [in, out] right operand of a per-pixel product.
+torch::Tensor PixelWeights(const torch::Tensor& w) { return w.reshape({w.size(0), -1}).t(); }
+
+}  // namespace
+
+// The score head's first 1x1 conv over the dim-channel concatenation, level by level: its
+// slice of each level at that level's own resolution, then upsampled (bilinear upsampling is
+// linear with weights summing to 1, so it commutes with the 1x1 conv). Level 1 runs in
+// bands: conv1, SELU and the head's slice with the band's rows in cache. -> [B, 8, H', W'].
+torch::Tensor AlikedNetImpl::ScoreHeadInput(const AlikedMaps& maps) const {
+  const int64_t B = maps.x1.size(0), H = maps.x1.size(1), W = maps.x1.size(2), q = config_.dim / 4;
+  const auto head = PixelWeights(score_head_->ptr<torch::nn::Conv2dImpl>(0)->weight);  // [dim, 8]
+  const auto w1 = PixelWeights(conv1_->weight);
+  const auto rows = maps.x1.view({B * H * W, -1});
+  auto out = torch::empty({B * H * W, head.size(1)}, rows.options());
+  auto hidden = torch::empty({std::min(kBandRows, B * H * W), q}, rows.options());
+  for (int64_t r = 0; r < B * H * W; r += kBandRows) {
+    const int64_t n = std::min(kBandRows, B * H * W - r);
+    auto h = hidden.narrow(0, 0, n);
+    at::mm_out(h, rows.narrow(0, r, n), w1);
+    auto o = out.narrow(0, r, n);
+    at::mm_out(o, torch::selu_(h), head.narrow(0, 0, q));
+  }
+  auto x = out.view({B, H, W, -1}).permute({0, 3, 1, 2});  // channels-last [B, 8, H, W]
+  for (size_t k = 0; k < maps.levels.size(); ++k) {
+    const auto& level = maps.levels[k];
+    const auto low = level.view({-1, q}).mm(head.narrow(0, (k + 1) * q, q));
+    x.add_(aliked::UpsampleTo(low.view({B, level.size(1), level.size(2), -1}).permute({0, 3, 1, 2}),
+                              H, W));
+  }
+  return x;
+}
+
+torch::Tensor AlikedNetImpl::FeaturesAt(const AlikedMaps& maps, int64_t b, const torch::Tensor& y,
+                                        const torch::Tensor& x) const {
+  const int64_t H = maps.x1.size(1), W = maps.x1.size(2), q = config_.dim / 4;
+  // Each distinct pixel once (the samples' corners repeat about twice), in memory order.
+  const auto [pixels, inverse] =
+      torch::_unique((y + maps.top) * W + (x + maps.left), /*sorted=*/true, /*inverse=*/true);
+  const int64_t P = pixels.size(0);
+  const auto py = pixels.div(W, "floor"), px = pixels.remainder(W);
+  auto out = torch::empty({P, 4 * q}, maps.x1.options());
+  auto level1 =
+      maps.x1[b].view({H * W, -1}).index_select(0, pixels).mm(PixelWeights(conv1_->weight));
+  out.narrow(1, 0, q).copy_(torch::selu_(level1));  // SELU on contiguous rows: vectorised
+  // Each level upsampled as UpsampleTo does (corners aligned), read at (py, px) only: the
+  // four source pixels of each in one gather, then weighted and summed.
+  const auto source = [](const torch::Tensor& p, int64_t from, int64_t to) {
+    const float scale = static_cast<float>(from - 1) / static_cast<float>(to - 1);
+    const auto real = p.to(torch::kFloat32) * scale;
+    const auto i0 = real.to(torch::kLong).clamp_max(from - 1);
+    const auto i1 = (i0 + 1).clamp_max(from - 1);
+    const auto f = (real - i0).clamp(0, 1);
+    return std::make_pair(torch::stack({i0, i1}, 1), torch::stack({1 - f, f}, 1));  // [P, 2]
+  };
+  for (size_t k = 0; k < maps.levels.size(); ++k) {
+    const auto& level = maps.levels[k];
+    const int64_t h = level.size(1), w = level.size(2);
+    const auto [rows, wy] = source(py, h, H);
+    const auto [cols, wx] = source(px, w, W);
+    const auto index = (rows.unsqueeze(2) * w + cols.unsqueeze(1)).view(-1);   // [P * 4]
+    const auto weights = (wy.unsqueeze(2) * wx.unsqueeze(1)).view({P, 4, 1});  // (y, x) order
+    const auto corners = level[b].view({h * w, -1}).index_select(0, index).view({P, 4, -1});
+    auto part = out.narrow(1, (k + 1) * q, q);
+    at::sum_out(part, corners.mul_(weights), 1);
+  }
+  // F::normalize: x / max(|x|, eps).
+  out.div_(out.norm(2, 1, /*keepdim=*/true).clamp_min_(1e-12));
+  return out.index_select(0, inverse);
+}
+
+torch::Tensor AlikedNetImpl::Describe(const AlikedMaps& maps, int64_t b,
                                       const torch::Tensor& keypoints) {
-  return desc_head_->forward(feature_map, keypoints);
+  const auto at = [&](const torch::Tensor& y, const torch::Tensor& x) {
+    return FeaturesAt(maps, b, y, x);
+  };
+  return desc_head_->forward(at, maps.scores.size(1), maps.scores.size(2), keypoints);
 }
 
 namespace {
@@ -351,7 +462,8 @@ class AlikedDetector : public RgbNetworkDetector {
  private:
   std::vector<Features> RunBatch(const torch::Tensor& images) const override {
     const int64_t H = images.size(2), W = images.size(3);
-    const auto [maps, scores] = net_.ptr()->DenseMaps(images);
+    const AlikedMaps maps = net_.ptr()->Maps(images);
+    const auto& scores = maps.scores;
     const auto maxima = TopMaxima(scores, options().max_keypoints, options().threshold);
     const auto wh =
         torch::tensor({static_cast<float>(W - 1), static_cast<float>(H - 1)}, scores.options());
@@ -369,7 +481,7 @@ class AlikedDetector : public RgbNetworkDetector {
                              .padding_mode(torch::kZeros)
                              .align_corners(true));
       Features f;
-      f.descriptors = net_.ptr()->Describe(maps[b], (normalized / 2 + 0.5) * wh).cpu();
+      f.descriptors = net_.ptr()->Describe(maps, b, (normalized / 2 + 0.5) * wh).cpu();
       f.keypoints = (wh * (normalized + 1) / 2).cpu();
       f.scores = sampled.view({-1}).cpu();
       out.push_back(std::move(f));

@@ -12,7 +12,10 @@
 //  - aggregation: 1x1 convs to dim / 4 channels + SELU, bilinear upsampling (corners
 //    aligned) of levels 2-4 to full size, concatenated (dim channels). Score map =
 //    sigmoid of a 1x1, 3x3, 3x3, 3x3 head with SELUs; feature map = the concatenation
-//    L2-normalised. Both cropped back to the image.
+//    L2-normalised. Both cropped back to the image. Computed without forming the
+//    dim-channel map: the head's first 1x1 conv runs on each level at its own size before
+//    the upsampling (both are linear), and the descriptor head evaluates the normalised
+//    concatenation only at the pixels it reads.
 //  - DKD: NMS (5x5 max-pool equality, two suppression rounds, as SuperPoint's), a 2-pixel
 //    border zeroed, the top max_keypoints of the NMS map (threshold 0: torch.topk, so
 //    always max_keypoints of them, as released, even where fewer maxima exist; threshold
@@ -37,6 +40,7 @@
 #include <memory>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "srpose/features/detector.h"
 
@@ -66,16 +70,30 @@ class SddhImpl;  // the descriptor head
 
 }  // namespace aliked
 
+// What a batch's forward leaves: the score map and the aggregation's inputs. The dim-channel
+// feature map (levels upsampled, concatenated, L2-normalised) is never formed: the
+// descriptor head reads it at the few pixels it samples (AlikedNetImpl::FeaturesAt).
+struct AlikedMaps {
+  torch::Tensor scores;               // [B, H, W], cropped to the images
+  torch::Tensor x1;                   // [B, H', W', c1]: block1's output on the padded images
+  std::vector<torch::Tensor> levels;  // [B, h, w, dim / 4]: SELU(conv_k(x_k)), k = 2, 3, 4
+  int64_t top = 0, left = 0;          // the images' origin in the padded maps
+};
+
 class AlikedNetImpl : public torch::nn::Module {
  public:
   explicit AlikedNetImpl(const std::string& model);
-  // images [B, 3, H, W] -> feature map [B, dim, H, W] (L2-normalised), score map [B, H, W].
-  std::pair<torch::Tensor, torch::Tensor> DenseMaps(const torch::Tensor& images);
-  // SDDH: descriptors [N, dim] at keypoints [N, 2] (pixels) of one feature map [dim, H, W].
-  torch::Tensor Describe(const torch::Tensor& feature_map, const torch::Tensor& keypoints);
+  // images [B, 3, H, W] -> the score map and the feature map's inputs.
+  AlikedMaps Maps(const torch::Tensor& images);
+  // The L2-normalised feature map of element b at integer pixels (y, x) [P] of the images
+  // (inside them) -> [P, dim], as the dense map's concatenation would hold it.
+  torch::Tensor FeaturesAt(const AlikedMaps& maps, int64_t b, const torch::Tensor& y,
+                           const torch::Tensor& x) const;
+  // SDDH: descriptors [N, dim] at keypoints [N, 2] (pixels) of element b.
+  torch::Tensor Describe(const AlikedMaps& maps, int64_t b, const torch::Tensor& keypoints);
 
  private:
-  torch::Tensor Encode(const torch::Tensor& images);
+  torch::Tensor ScoreHeadInput(const AlikedMaps& maps) const;
 
   aliked::ModelConfig config_;
   torch::nn::AnyModule block1_, block2_, block3_, block4_;

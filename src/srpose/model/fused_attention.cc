@@ -34,55 +34,14 @@ torch::Tensor Placeholder(const torch::Tensor& t, const torch::Tensor& like) {
 }
 bool Given(const torch::Tensor& t) { return t.defined() && t.numel() > 0; }
 
-// oneDNN's bf16 GEMM with float32 accumulation and output (its C API: row-major,
-// dnnl_dim_t = int64_t, bf16 as uint16_t; 0 = success), or null where the loaded oneDNN
-// does not export it.
-using Bf16GemmFn = int (*)(char, char, int64_t, int64_t, int64_t, float, const uint16_t*, int64_t,
-                           const uint16_t*, int64_t, float, float*, int64_t);
-Bf16GemmFn OneDnnBf16Gemm() {
-  static const Bf16GemmFn fn = reinterpret_cast<Bf16GemmFn>(OneDnnSymbol("dnnl_gemm_bf16bf16f32"));
-  return fn;
-}
-
-// A 2-D operand's row-major description: 'N' and its row stride, or, for the transpose of
-// a row-major matrix, 'T' and that matrix's row stride; 0 when neither stride is 1.
-char Layout(const torch::Tensor& x, int64_t* ld) {
-  if (x.stride(1) == 1 && x.stride(0) >= x.size(1)) {
-    *ld = x.stride(0);
-    return 'N';
-  }
-  if (x.stride(0) == 1 && x.stride(1) >= x.size(0)) {
-    *ld = x.stride(1);
-    return 'T';
-  }
-  return 0;
-}
-
-// out (float32) = alpha a b, or += (`accumulate`), a and b bf16, through oneDNN's bf16 GEMM:
-// float32 accumulation straight into out. False where it cannot (no such GEMM, a layout it
-// does not take).
-bool Bf16GemmInto(torch::Tensor& out, const torch::Tensor& a, const torch::Tensor& b, double alpha,
-                  bool accumulate) {
-  const Bf16GemmFn gemm = OneDnnBf16Gemm();
-  int64_t lda = 0, ldb = 0, ldc = 0;
-  const char ta = Layout(a, &lda), tb = Layout(b, &ldb);
-  if (!gemm || !ta || !tb || Layout(out, &ldc) != 'N' || out.scalar_type() != torch::kFloat32) {
-    return false;
-  }
-  const int status = gemm(ta, tb, a.size(0), b.size(1), a.size(1), static_cast<float>(alpha),
-                          reinterpret_cast<const uint16_t*>(a.data_ptr<at::BFloat16>()), lda,
-                          reinterpret_cast<const uint16_t*>(b.data_ptr<at::BFloat16>()), ldb,
-                          accumulate ? 1.0f : 0.0f, out.data_ptr<float>(), ldc);
-  SRPOSE_CHECK(status == 0, "fused attention: oneDNN's bf16 GEMM failed (status ", status, ")");
-  return true;
-}
-
 // out = alpha a b, or out += alpha a b (`accumulate`). bf16 operands (CPU bf16 autocast)
-// go through oneDNN's bf16 GEMM into out, or else multiply into `scratch`, rounded to bf16
-// as autocast's products are, and widen into out.
+// go through oneDNN's bf16 GEMM into out, or else multiply into `scratch` (a new tensor
+// when undefined), rounded to bf16 as autocast's products are, and widen into out.
 void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, double alpha,
              bool accumulate, const torch::Tensor& scratch) {
-  if (a.scalar_type() == torch::kBFloat16 && Bf16GemmInto(out, a, b, alpha, accumulate)) return;
+  if (a.scalar_type() == torch::kBFloat16 && OneDnnBf16GemmInto(out, a, b, alpha, accumulate)) {
+    return;
+  }
   if (a.scalar_type() != torch::kBFloat16) {
     if (accumulate) {
       out.addmm_(a, b, 1, alpha);
@@ -91,7 +50,9 @@ void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, 
     }
     return;
   }
-  auto product = scratch.narrow(0, 0, a.size(0) * b.size(1)).view({a.size(0), b.size(1)});
+  auto product = scratch.defined()
+                     ? scratch.narrow(0, 0, a.size(0) * b.size(1)).view({a.size(0), b.size(1)})
+                     : torch::empty({a.size(0), b.size(1)}, a.options());
   at::mm_out(product, a, b);
   if (accumulate) {
     out.add_(product, alpha);
@@ -147,7 +108,8 @@ struct Operands {
 };
 
 // Per-worker tiles: scores / weights, their gradient, the raw product (prior gradient);
-// for bf16 operands also a tile's bf16 copy (a product's operand) and a bf16 product.
+// for bf16 operands also a tile's bf16 copy (a product's operand) and, where oneDNN's bf16
+// GEMM is missing, a bf16 product.
 struct Tiles {
   torch::Tensor s, ds, raw, block_max, correction, tile16, product16;
 
@@ -157,15 +119,15 @@ struct Tiles {
     raw = torch::empty({workers, kRows * kKeys}, o.real);
     block_max = torch::empty({workers, kRows}, o.real);
     correction = torch::empty({workers, kRows}, o.real);
-    if (o.Bf16()) {
-      tile16 = torch::empty({workers, kRows * kKeys}, o.q.options());
+    if (o.Bf16()) tile16 = torch::empty({workers, kRows * kKeys}, o.q.options());
+    if (o.Bf16() && !HasOneDnnBf16Gemm()) {
       product16 = torch::empty({workers, kKeys * std::max({o.dh, o.dv, kRows})}, o.q.options());
     }
   }
   static torch::Tensor Slot(const torch::Tensor& t, int worker, int64_t rows, int64_t cols) {
     return t[worker].narrow(0, 0, rows * cols).view({rows, cols});
   }
-  // The product scratch of `worker` (undefined for float operands).
+  // The product scratch of `worker` (undefined for float operands, or with oneDNN's GEMM).
   torch::Tensor Scratch(int worker) const {
     return product16.defined() ? product16[worker] : product16;
   }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/onednn.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
@@ -69,22 +70,35 @@ struct FusedInference {
   torch::Tensor ffn_mean, ffn_rstd;  // [workers, kBlockRows, 1] LayerNorm statistics
   torch::Tensor scores;              // [workers, kTileRows * max(M, N)] score tiles
   // bf16 GEMM operands (CPU autocast): everything else stays float32 (residual stream,
-  // softmax, LayerNorm, GELU); products round their results to bf16 as autocast's do.
+  // softmax, LayerNorm, GELU). The products accumulate in float32 straight into their
+  // float32 outputs through oneDNN's bf16 GEMM (float32 biases), or, where the loaded oneDNN
+  // lacks it, go through LibTorch's bf16 mm and are rounded to bf16 as autocast's are.
   torch::ScalarType gemm = torch::kFloat32;
+  bool onednn = false;                      // oneDNN's bf16 GEMM (bf16 only)
   torch::Tensor heads16;                    // [3, B L d] storage of the three below
   torch::Tensor q_heads, k_heads, v_heads;  // [B, H, L, dh] views: qkv's columns by head
-  torch::Tensor a16, o16;  // [workers, kBlockRows * 3d] a block's operand and product
-  torch::Tensor s16;       // [workers, kTileRows * max(M, N)] a tile's scores / weights
-  torch::Tensor c16;       // [workers, kTileRows * d] a tile's context of one head
+  torch::Tensor a16;                        // [workers, kBlockRows * 3d] a block's operand
+  torch::Tensor s16;       // [workers, kTileRows * max(M, N)] a tile's weights (and scores)
+  torch::Tensor o16, c16;  // without oneDNN's GEMM: a block's product, a tile's context
 
   bool Bf16() const { return gemm == torch::kBFloat16; }
   torch::Tensor Operand(const torch::Tensor& t) const { return Bf16() ? t.to(gemm) : t; }
+  torch::Tensor BiasOperand(const torch::Tensor& t) const { return onednn ? t : Operand(t); }
+
+  // out = alpha a b, or += (`accumulate`), through oneDNN's bf16 GEMM; false without it.
+  bool Gemm(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, double alpha,
+            bool accumulate) const {
+    if (!onednn) return false;
+    SRPOSE_CHECK(OneDnnBf16GemmInto(out, a, b, alpha, accumulate),
+                 "fused inference: oneDNN's bf16 GEMM refused a product's layout");
+    return true;
+  }
   static torch::Tensor Slot(const torch::Tensor& buffer, int worker, int64_t rows, int64_t cols) {
     return buffer[worker].narrow(0, 0, rows * cols).view({rows, cols});
   }
 
   // out = a wt + bias, or out += a wt + bias (`accumulate`), for one row block on `worker`;
-  // with bf16 operands the product is rounded to bf16 and widened into out.
+  // bf16 operands take a's bf16 copy.
   void Linear(torch::Tensor out, const torch::Tensor& bias, const torch::Tensor& a,
               const torch::Tensor& wt, int worker, bool accumulate) {
     if (!Bf16()) {
@@ -97,6 +111,10 @@ struct FusedInference {
     }
     auto a_16 = Slot(a16, worker, a.size(0), a.size(1));
     a_16.copy_(a);
+    if (Gemm(out, a_16, wt, 1, accumulate)) {
+      out.add_(bias);
+      return;
+    }
     auto product = Slot(o16, worker, a.size(0), wt.size(1));
     at::addmm_out(product, bias, a_16, wt);
     if (accumulate) {
@@ -142,13 +160,32 @@ struct FusedInference {
   // out = X W^T + bias, by row blocks; then per_block(rows [begin, begin + n)) if given.
   void Project(const torch::Tensor& weight, const torch::Tensor& bias, int64_t width,
                const std::function<void(int64_t, int64_t)>& per_block) {
-    const auto x = X.view({B * L, d}), wt = Operand(weight).t(), b = Operand(bias);
+    const auto x = X.view({B * L, d}), wt = Operand(weight).t(), b = BiasOperand(bias);
     auto out = qkv.view({B * L, -1}).narrow(1, 0, width);
     pool->Run(Blocks(), [&](int64_t block, int worker) {
       const int64_t begin = block * kBlockRows, n = BlockRows(block);
       Linear(out.narrow(0, begin, n), b, x.narrow(0, begin, n), wt, worker, false);
       if (per_block) per_block(begin, n);
     });
+  }
+
+  // s = the scaled scores of head h of a tile, times the prior, from bf16 q and k.
+  void BfScores(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
+                torch::Tensor& s) {
+    const auto q = job.q16[h].narrow(0, tile.row0, tile.rows), kt = job.k16[h].t();
+    const auto prior =
+        job.prior.defined() ? job.prior.narrow(0, tile.row0, tile.rows) : torch::Tensor();
+    if (Gemm(s, q, kt, job.scale, false)) {
+      if (prior.defined()) s.mul_(prior);
+      return;
+    }
+    auto s_16 = Slot(s16, worker, tile.rows, s.size(1));
+    at::addmm_out(s_16, s_16, q, kt, /*beta=*/0, /*alpha=*/job.scale);
+    if (prior.defined()) {
+      at::mul_out(s, s_16, prior);  // widened
+    } else {
+      s.copy_(s_16);
+    }
   }
 
   void Attend(const std::vector<AttentionJob>& jobs, int64_t heads) {
@@ -169,14 +206,7 @@ struct FusedInference {
       const auto out = job.out.narrow(0, tile.row0, tile.rows);
       for (int64_t h = 0; h < heads; ++h) {
         if (Bf16()) {
-          auto s_16 = Slot(s16, worker, tile.rows, keys);
-          at::addmm_out(s_16, s_16, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(),
-                        /*beta=*/0, /*alpha=*/job.scale);
-          if (job.prior.defined()) {
-            at::mul_out(s, s_16, job.prior.narrow(0, tile.row0, tile.rows));  // widened
-          } else {
-            s.copy_(s_16);
-          }
+          BfScores(job, h, tile, worker, s);
         } else {
           at::addmm_out(s, s, q.narrow(1, h * dh, dh), job.k.narrow(1, h * dh, dh).t(),
                         /*beta=*/0, /*alpha=*/job.scale);
@@ -189,11 +219,12 @@ struct FusedInference {
         }
         auto o = out.narrow(1, h * dh, dh);
         if (Bf16()) {
-          auto weights = Slot(s16, worker, tile.rows, keys);
-          weights.copy_(s);
-          auto context = Slot(c16, worker, tile.rows, dh);
-          at::mm_out(context, weights, job.v16[h]);
-          o.copy_(context);
+          auto weights = Slot(s16, worker, tile.rows, keys).copy_(s);
+          if (!Gemm(o, weights, job.v16[h], 1, false)) {
+            auto context = Slot(c16, worker, tile.rows, dh);
+            at::mm_out(context, weights, job.v16[h]);
+            o.copy_(context);
+          }
         } else {
           at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
         }
@@ -209,7 +240,8 @@ struct FusedInference {
     const auto x = X.view({B * L, d}), c = ctx.view({B * L, d});
     const auto wo = Operand(out_proj->weight).t(), w0 = Operand(l0.weight).t(),
                w3 = Operand(l3.weight).t();
-    const auto bo = Operand(out_proj->bias), b0 = Operand(l0.bias), b3 = Operand(l3.bias);
+    const auto bo = BiasOperand(out_proj->bias), b0 = BiasOperand(l0.bias),
+               b3 = BiasOperand(l3.bias);
     const double eps = norm.options.eps();
     pool->Run(Blocks(), [&](int64_t block, int worker) {
       const int64_t begin = block * kBlockRows, n = BlockRows(block);
@@ -358,11 +390,14 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
   f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
   if (f.Bf16()) {
     const auto bf16 = f.X.options().dtype(torch::kBFloat16);
+    f.onednn = HasOneDnnBf16Gemm();
     f.heads16 = torch::empty({3, f.B * f.L * f.d}, bf16);
     f.a16 = torch::empty({workers, kBlockRows * 3 * f.d}, bf16);
-    f.o16 = torch::empty({workers, kBlockRows * 3 * f.d}, bf16);
     f.s16 = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, bf16);
-    f.c16 = torch::empty({workers, kTileRows * f.d}, bf16);
+    if (!f.onednn) {
+      f.o16 = torch::empty({workers, kBlockRows * 3 * f.d}, bf16);
+      f.c16 = torch::empty({workers, kTileRows * f.d}, bf16);
+    }
   }
   for (size_t l = 0; l < layers.size(); ++l) {
     f.Self(*layers[l].self_attn);

@@ -1,0 +1,66 @@
+// core/onednn.h: oneDNN's bf16 GEMM with float32 output, as the attention kernel and the
+// fused inference take it: the float32 product of the bf16 operands, in both layouts, into
+// strided outputs; a plain refusal (out untouched) for what it does not take.
+#include "srpose/core/onednn.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+namespace srpose {
+namespace {
+
+torch::Tensor Bf16(int64_t rows, int64_t cols, int seed) {
+  torch::manual_seed(seed);
+  return torch::randn({rows, cols}).to(torch::kBFloat16);
+}
+
+// The exact product of bf16 values (their float64 product, rounded once to float32).
+torch::Tensor Exact(const torch::Tensor& a, const torch::Tensor& b) {
+  return torch::mm(a.to(torch::kFloat64), b.to(torch::kFloat64)).to(torch::kFloat32);
+}
+
+TEST(OneDnn, Bf16GemmAccumulatesInFloat32IntoStridedOutputs) {
+  if (!HasOneDnnBf16Gemm()) {
+    GTEST_SKIP() << "the loaded oneDNN has no dnnl_gemm_bf16bf16f32 that runs on this CPU";
+  }
+  const auto a = Bf16(37, 70, 0), b = Bf16(70, 45, 1);
+  const auto bt = Bf16(45, 70, 2);  // b's transpose, stored row-major
+  // The output: columns [5, 50) of a wider float32 matrix, the others must stay.
+  auto wide = torch::full({37, 60}, 7.0f);
+  auto out = wide.narrow(1, 5, 45);
+  ASSERT_TRUE(OneDnnBf16GemmInto(out, a, b, 0.5, false));
+  EXPECT_LT((out - 0.5 * Exact(a, b)).abs().max().item<double>(), 1e-4);
+  EXPECT_TRUE(torch::equal(wide.narrow(1, 0, 5), torch::full({37, 5}, 7.0f)));
+  EXPECT_TRUE(torch::equal(wide.narrow(1, 50, 10), torch::full({37, 10}, 7.0f)));
+  // Accumulating the transposed layouts: a^T from a [70, 37] matrix, b from bt.
+  const auto expected = out.clone() + Exact(a, bt.t());
+  const auto at = a.t().contiguous();
+  ASSERT_TRUE(OneDnnBf16GemmInto(out, at.t(), bt.t(), 1.0, true));
+  EXPECT_LT((out - expected).abs().max().item<double>(), 1e-4);
+  // Not rounded to bf16: products of bf16 values need more than bf16's 8 bits.
+  EXPECT_FALSE(torch::equal(out, out.to(torch::kBFloat16).to(torch::kFloat32)));
+}
+
+TEST(OneDnn, Bf16GemmRefusesWhatItDoesNotTakeAndLeavesTheOutput) {
+  const auto a = Bf16(8, 16, 3), b = Bf16(16, 4, 4);
+  auto out = torch::full({8, 4}, 3.0f);
+  const auto untouched = out.clone();
+  EXPECT_FALSE(OneDnnBf16GemmInto(out, a.to(torch::kFloat32), b, 1.0, false));  // float a
+  auto bf16_out = out.to(torch::kBFloat16);
+  EXPECT_FALSE(OneDnnBf16GemmInto(bf16_out, a, b, 1.0, false));  // bf16 output
+  auto strided = torch::zeros({4, 8}).t();                       // columns not contiguous
+  EXPECT_FALSE(OneDnnBf16GemmInto(strided, a, b, 1.0, false));
+  EXPECT_TRUE(torch::equal(strided, torch::zeros({8, 4})));
+  // b's columns every other element: neither stride is 1.
+  const auto gathered = torch::zeros({16, 8}, torch::kBFloat16).as_strided({16, 4}, {8, 2});
+  EXPECT_FALSE(OneDnnBf16GemmInto(out, a, gathered, 1.0, false));
+  EXPECT_TRUE(torch::equal(out, untouched));
+  if (!HasOneDnnBf16Gemm()) {
+    // Without a GEMM that runs here every product is refused, and callers take their fallback.
+    EXPECT_FALSE(OneDnnBf16GemmInto(out, a, b, 1.0, false));
+    EXPECT_TRUE(torch::equal(out, untouched));
+  }
+}
+
+}  // namespace
+}  // namespace srpose
