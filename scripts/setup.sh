@@ -9,6 +9,8 @@
 #              it links (pinned with hashes in scripts/cuda_wheels.txt), unpacked into
 #              .deps/torch-2.11.0/, built into build-cuda/ against the CUDA toolkit at
 #              $CUDA_HOME (default /usr/local/cuda); then runs the whole ctest suite on the CPU.
+#              With --python its module goes into .venv-cuda/ (LibTorch 2.11: never beside
+#              Debian's torch 1.13 in one process).
 # SRPOSE_JOBS sets the build's parallel jobs (default: all cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -60,19 +62,21 @@ install_packages
 use_openblas
 JOBS=${SRPOSE_JOBS:-$(nproc)}
 
-# `pip install .` of the build folder $1 (pyproject.toml) into .venv, which sees Debian's
-# numpy, pytest and torch. Without build isolation scikit-build-core (pinned as in
+# `pip install .` of the build folder $1 (pyproject.toml) into the venv $2 (.venv for build/,
+# .venv-cuda for build-cuda/: the two modules hold different LibTorch versions under one
+# name), which sees Debian's numpy, pytest and torch. Without build isolation scikit-build-core (pinned as in
 # pyproject.toml) stays in one place, so it keeps the folder's CMake cache (an isolated
 # build, in a new temporary environment each time, clears it: a full rebuild); CXX is the
 # compiler the folder was configured with (scikit-build-core would set Python's).
 pip_install() {
-  [ -x .venv/bin/python ] || /usr/bin/python3 -m venv --system-site-packages .venv
-  .venv/bin/python -m pip install -q --disable-pip-version-check scikit-build-core==0.10.7
+  local venv=$2
+  [ -x "$venv/bin/python" ] || /usr/bin/python3 -m venv --system-site-packages "$venv"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check scikit-build-core==0.10.7
   local cxx
   cxx=$(sed -n 's/^CMAKE_CXX_COMPILER:[A-Z]*=//p' "$1/CMakeCache.txt")
-  CXX=${cxx:-c++} CMAKE_BUILD_PARALLEL_LEVEL=$JOBS .venv/bin/python -m pip install -q \
+  CXX=${cxx:-c++} CMAKE_BUILD_PARALLEL_LEVEL=$JOBS "$venv/bin/python" -m pip install -q \
     --disable-pip-version-check --no-build-isolation . --config-settings=build-dir="$1"
-  echo "setup: installed the srpose Python module into .venv ($(.venv/bin/python -c \
+  echo "setup: installed the srpose Python module into $venv ($("$venv/bin/python" -c \
     'import srpose; print(srpose.__version__, srpose.build_info()["libtorch_version"])'))"
 }
 
@@ -80,7 +84,7 @@ if [ "$CUDA" = 0 ]; then
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release "$@"
   cmake --build build -j "$JOBS"
   echo "setup: built build/srpose"
-  [ "$PYTHON" = 1 ] && pip_install build
+  [ "$PYTHON" = 1 ] && pip_install build .venv
   exit 0
 fi
 
@@ -107,10 +111,10 @@ for d in "$DEPS"/nvidia/*/lib; do RPATH="$RPATH;$d"; done
 cmake -S . -B build-cuda -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$DEPS/torch" \
   -DCUDAToolkit_ROOT="$CUDA_HOME" -DCMAKE_CUDA_COMPILER="$CUDA_HOME/bin/nvcc" \
-  -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_RPATH="$RPATH" "$@"
+  -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_RPATH="$RPATH" -DSRPOSE_VENV="$PWD/.venv-cuda" "$@"
 cmake --build build-cuda -j "$JOBS"
 check_cuda_build
-[ "$PYTHON" = 1 ] && pip_install build-cuda
+[ "$PYTHON" = 1 ] && pip_install build-cuda .venv-cuda
 echo "setup: built build-cuda/srpose; running the test suite on the CPU"
 cd build-cuda
 ctest --output-on-failure -j "${SRPOSE_TEST_JOBS:-2}" --timeout 1200

@@ -75,11 +75,13 @@ if(SRPOSE_PYTHON)
     set_tests_properties(Python.${file} PROPERTIES TIMEOUT 900
       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;SRPOSE_BIN=$<TARGET_FILE:srpose>")
   endforeach()
-  # What `pip install .` put in .venv (scripts/setup.sh --python): imported from the venv's
-  # site-packages, without the build folder on the path; skipped when there is no .venv.
+  # What `pip install .` put in this build's venv (scripts/setup.sh --python: .venv, or
+  # .venv-cuda for build-cuda): imported from its site-packages, without the build folder on
+  # the path; skipped when there is no such venv.
+  set(SRPOSE_VENV ${SRPOSE_ROOT}/.venv CACHE PATH "The venv scripts/setup.sh --python installs this build's module into")
   add_test(NAME Python.Installed
     COMMAND sh -c "test -x \"$1/bin/python\" || exit 77; exec \"$1/bin/python\" -m pytest -q -p no:cacheprovider \"$2\""
-            sh ${SRPOSE_ROOT}/.venv ${CMAKE_CURRENT_SOURCE_DIR}/python/installed_test.py)
+            sh ${SRPOSE_VENV} ${CMAKE_CURRENT_SOURCE_DIR}/python/installed_test.py)
   set_tests_properties(Python.Installed PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
     ENVIRONMENT "SRPOSE_BIN=$<TARGET_FILE:srpose>")
 endif()

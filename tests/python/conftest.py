@@ -1,5 +1,7 @@
 """Fixtures of the Python module's tests: the CLI beside it, the converted parity
 checkpoint, a textured image pair, and helpers that run `srpose` for the counterpart."""
+import importlib
+import importlib.metadata
 import os
 import subprocess
 import sys
@@ -18,6 +20,21 @@ TORCH_PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys
 K = "300,310,160,120"  # the intrinsics of the test pair (pixels of its 320x240 images)
 K_ARRAY = np.array([[300.0, 0, 160], [0, 310, 120], [0, 0, 1]])
 THREADS = 2
+
+
+def import_matching_torch():
+    """torch, imported, where its LibTorch is the one the module holds; else the test skips.
+
+    A module built against LibTorch 2.11 (the CUDA build) beside Debian's torch 1.13 would
+    load a second LibTorch into the process, so its version is read before any import."""
+    try:
+        version = importlib.metadata.version("torch")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("no torch here")
+    held = srpose.build_info()["libtorch_version"]
+    if version.split("+")[0].split("a")[0].split(".")[:2] != held.split(".")[:2]:
+        pytest.skip(f"torch {version} here, the module holds LibTorch {held}")
+    return importlib.import_module("torch")
 
 
 def run_cli(*args, check=True):

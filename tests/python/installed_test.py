@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 import srpose
-from conftest import K_ARRAY, ROOT
+from conftest import K_ARRAY, ROOT, run_cli
 
 
 def test_the_installed_package_is_imported():
@@ -16,6 +16,15 @@ def test_the_installed_package_is_imported():
     assert where.startswith(sys.prefix) and "site-packages" in where, where
     assert not where.startswith(os.path.join(ROOT, "build"))
     assert srpose.__version__ == srpose.build_info()["srpose_version"]
+
+
+def test_the_installed_package_is_this_builds():
+    # build/ and build-cuda/ install into different venvs: the module must hold the LibTorch
+    # and the CUDA record of the build whose tests run.
+    version = run_cli("--version").stdout
+    info = srpose.build_info()
+    assert f"libtorch {info['libtorch_version']}\n" in version, version
+    assert ("cuda: not compiled in" in version) == (not info["cuda_compiled"]), version
 
 
 def test_the_installed_package_serves_the_example(parity_ckpt, pair, work):

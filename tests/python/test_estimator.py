@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import srpose
-from conftest import (DATA, K, K_ARRAY, SERVE_FLAGS, cli_error, evil_checkpoint, run_cli)
+from conftest import (DATA, K, K_ARRAY, SERVE_FLAGS, cli_error, evil_checkpoint,
+                      import_matching_torch, run_cli)
 
 
 def cli_pose(parity_ckpt, a, b):
@@ -39,7 +40,7 @@ def test_arrays_tensors_and_paths_give_one_answer(pair, estimator):
     from_arrays = estimator.estimate(a, b, (300, 310, 160, 120), K_ARRAY.tolist())
     np.testing.assert_array_equal(from_arrays.R, from_files.R)
     np.testing.assert_array_equal(from_arrays.t, from_files.t)
-    torch = pytest.importorskip("torch")
+    torch = import_matching_torch()
     from_tensors = estimator.estimate(torch.from_numpy(a), torch.from_numpy(b),
                                       torch.tensor(K_ARRAY), torch.tensor(K_ARRAY))
     np.testing.assert_array_equal(from_tensors.R, from_files.R)

@@ -11,6 +11,7 @@
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
+#include "srpose/model/softmax_rows.h"
 
 namespace srpose {
 
@@ -78,8 +79,10 @@ struct FusedInference {
   torch::Tensor heads16;                    // [3, B L d] storage of the three below
   torch::Tensor q_heads, k_heads, v_heads;  // [B, H, L, dh] views: qkv's columns by head
   torch::Tensor a16;                        // [workers, kBlockRows * 3d] a block's operand
-  torch::Tensor s16;       // [workers, kTileRows * max(M, N)] a tile's weights (and scores)
-  torch::Tensor o16, c16;  // without oneDNN's GEMM: a block's product, a tile's context
+  torch::Tensor s16;          // [workers, kTileRows * max(M, N)] a tile's weights (and scores)
+  torch::Tensor o16, c16;     // without oneDNN's GEMM: a block's product, a tile's context
+  torch::Tensor inv_sum;      // [workers, kTileRows]: 1 / a tile's softmax row sums
+  bool softmax_rows = false;  // the scores' softmax in two passes (softmax_rows.h)
 
   bool Bf16() const { return gemm == torch::kBFloat16; }
   torch::Tensor Operand(const torch::Tensor& t) const { return Bf16() ? t.to(gemm) : t; }
@@ -188,6 +191,47 @@ struct FusedInference {
     }
   }
 
+  // Head h of a tile in bf16 with oneDNN's GEMM and the two-pass softmax: the scores' prior,
+  // bias and exponentials in one go into the bf16 weights, the context scaled by the row
+  // sums after the product. False where it does not apply (then the caller's plain path).
+  bool AttendBf16Head(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
+                      torch::Tensor& s, torch::Tensor o) {
+    if (!softmax_rows || !onednn || job.attention.defined()) return false;
+    const int64_t keys = s.size(1);
+    Gemm(s, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(), job.scale, false);
+    const auto prior =
+        job.prior.defined() ? job.prior.narrow(0, tile.row0, tile.rows) : torch::Tensor();
+    auto weights = Slot(s16, worker, tile.rows, keys);
+    auto scale = inv_sum[worker].narrow(0, 0, tile.rows);
+    Bf16SoftmaxRows(s.data_ptr<float>(), keys, prior.defined() ? prior.data_ptr<float>() : nullptr,
+                    prior.defined() ? prior.stride(0) : 0,
+                    job.bias.defined() ? job.bias.data_ptr<float>() : nullptr, tile.rows, keys,
+                    reinterpret_cast<uint16_t*>(weights.data_ptr<at::BFloat16>()), keys,
+                    scale.data_ptr<float>());
+    Gemm(o, weights, job.v16[h], 1, false);
+    o.mul_(scale.unsqueeze(1));
+    return true;
+  }
+
+  // The same in float32: the exponentials over the scores, OpenBLAS's product with V.
+  bool AttendHead(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
+                  torch::Tensor& s, torch::Tensor o) {
+    if (!softmax_rows || job.attention.defined()) return false;
+    const int64_t keys = s.size(1), dh = o.size(1);
+    at::addmm_out(s, s, job.q.narrow(0, tile.row0, tile.rows).narrow(1, h * dh, dh),
+                  job.k.narrow(1, h * dh, dh).t(), /*beta=*/0, /*alpha=*/job.scale);
+    const auto prior =
+        job.prior.defined() ? job.prior.narrow(0, tile.row0, tile.rows) : torch::Tensor();
+    auto scale = inv_sum[worker].narrow(0, 0, tile.rows);
+    SoftmaxRows(s.data_ptr<float>(), keys, prior.defined() ? prior.data_ptr<float>() : nullptr,
+                prior.defined() ? prior.stride(0) : 0,
+                job.bias.defined() ? job.bias.data_ptr<float>() : nullptr, tile.rows, keys,
+                scale.data_ptr<float>());
+    at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+    o.mul_(scale.unsqueeze(1));
+    return true;
+  }
+
   void Attend(const std::vector<AttentionJob>& jobs, int64_t heads) {
     std::vector<AttentionTile> tiles;
     for (size_t j = 0; j < jobs.size(); ++j) {
@@ -205,6 +249,11 @@ struct FusedInference {
       const auto q = job.q.narrow(0, tile.row0, tile.rows);
       const auto out = job.out.narrow(0, tile.row0, tile.rows);
       for (int64_t h = 0; h < heads; ++h) {
+        auto o = out.narrow(1, h * dh, dh);
+        if (Bf16() ? AttendBf16Head(job, h, tile, worker, s, o)
+                   : AttendHead(job, h, tile, worker, s, o)) {
+          continue;
+        }
         if (Bf16()) {
           BfScores(job, h, tile, worker, s);
         } else {
@@ -217,7 +266,6 @@ struct FusedInference {
         if (job.attention.defined()) {
           job.attention.narrow(0, tile.row0, tile.rows).add_(s, 1.0 / heads);
         }
-        auto o = out.narrow(1, h * dh, dh);
         if (Bf16()) {
           auto weights = Slot(s16, worker, tile.rows, keys).copy_(s);
           if (!Gemm(o, weights, job.v16[h], 1, false)) {
@@ -388,6 +436,8 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
   f.ffn_mean = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.ffn_rstd = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
+  f.softmax_rows = HasSoftmaxRows();
+  f.inv_sum = torch::empty({workers, kTileRows}, f.X.options());
   if (f.Bf16()) {
     const auto bf16 = f.X.options().dtype(torch::kBFloat16);
     f.onednn = HasOneDnnBf16Gemm();

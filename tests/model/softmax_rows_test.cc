@@ -1,0 +1,98 @@
+// model/softmax_rows.h: the fused inference's two-pass bf16 softmax against torch's softmax
+// (prior, bias, masked keys, strided rows, tails shorter than a vector), and known values.
+#include "srpose/model/softmax_rows.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cstdint>
+
+namespace srpose {
+namespace {
+
+struct Result {
+  torch::Tensor scores, softmax, weights, inv_sum;
+};
+
+// Runs the rows of s [rows, cols] (a view into a wider buffer) with an optional prior and
+// bias: the bf16 variant, or (bf16 false) the float32 one, exponentials over the scores.
+Result SoftmaxOf(const torch::Tensor& s, const torch::Tensor& prior, const torch::Tensor& bias,
+                 bool bf16 = true) {
+  const int64_t rows = s.size(0), cols = s.size(1);
+  auto wide = torch::zeros({rows, cols + 7});
+  auto scores = wide.narrow(1, 3, cols);
+  scores.copy_(s);
+  auto weights = torch::zeros({rows, cols + 5}, torch::kBFloat16);
+  auto inv_sum = torch::zeros({rows});
+  const float* p = prior.defined() ? prior.data_ptr<float>() : nullptr;
+  const float* b = bias.defined() ? bias.data_ptr<float>() : nullptr;
+  const int64_t ld_p = prior.defined() ? prior.stride(0) : 0;
+  if (bf16) {
+    Bf16SoftmaxRows(scores.data_ptr<float>(), wide.stride(0), p, ld_p, b, rows, cols,
+                    reinterpret_cast<uint16_t*>(weights.data_ptr<at::BFloat16>()),
+                    weights.stride(0), inv_sum.data_ptr<float>());
+  } else {
+    SoftmaxRows(scores.data_ptr<float>(), wide.stride(0), p, ld_p, b, rows, cols,
+                inv_sum.data_ptr<float>());
+  }
+  EXPECT_TRUE(torch::equal(wide.narrow(1, 0, 3), torch::zeros({rows, 3})));  // untouched
+  EXPECT_TRUE(torch::equal(wide.narrow(1, cols + 3, 4), torch::zeros({rows, 4})));
+  EXPECT_TRUE(torch::equal(weights.narrow(1, cols, 5), torch::zeros({rows, 5}, torch::kBFloat16)));
+  const auto w = bf16 ? weights.narrow(1, 0, cols).to(torch::kFloat32) : scores;
+  return {scores, w * inv_sum.unsqueeze(1), w, inv_sum};
+}
+
+#define SKIP_WITHOUT_AVX512() \
+  if (!HasSoftmaxRows()) GTEST_SKIP() << "no AVX-512 here: the plain softmax is taken"
+
+TEST(SoftmaxRows, EqualsTorchSoftmaxWithPriorAndMaskToBf16Precision) {
+  SKIP_WITHOUT_AVX512();
+  torch::manual_seed(0);
+  for (const int64_t cols : {5, 16, 1037}) {
+    const auto s = torch::randn({9, cols}) * 4;
+    const auto prior = torch::rand({9, cols});
+    auto bias = torch::zeros({cols});
+    bias.narrow(0, 0, (cols + 2) / 3).fill_(-1e30);  // masked keys
+    const Result r = SoftmaxOf(s, prior, bias);
+    const auto x = s * prior + bias;
+    EXPECT_TRUE(torch::equal(r.scores, x)) << cols;  // the scores it read, left in place
+    const auto want = torch::softmax(x, 1);
+    // bf16 weights: each within half a bf16 step (2^-9 relative) of the exact numerator.
+    EXPECT_LT(((r.softmax - want).abs() / want.clamp_min(1e-30)).max().item<double>(), 4e-3)
+        << cols;
+    EXPECT_TRUE(torch::all(r.softmax.narrow(1, 0, (cols + 2) / 3) == 0).item<bool>()) << cols;
+    const auto exact_sum = (x - std::get<0>(x.max(1, true))).exp().sum(1);
+    EXPECT_LT((r.inv_sum * exact_sum - 1).abs().max().item<double>(), 1e-6) << cols;
+  }
+}
+
+TEST(SoftmaxRows, Float32EqualsTorchSoftmaxToItsPrecision) {
+  SKIP_WITHOUT_AVX512();
+  torch::manual_seed(1);
+  for (const int64_t cols : {3, 16, 517}) {
+    const auto s = torch::randn({7, cols}) * 4;
+    const auto prior = torch::rand({7, cols});
+    auto bias = torch::zeros({cols});
+    bias.narrow(0, cols - 1, 1).fill_(-1e30);
+    const auto x = s * prior + bias;
+    const Result r = SoftmaxOf(s, prior, bias, /*bf16=*/false);
+    const auto want = torch::softmax(x, 1);
+    EXPECT_LT(((r.softmax - want).abs() / want.clamp_min(1e-30)).max().item<double>(), 1e-6)
+        << cols;
+    EXPECT_EQ(r.softmax[0][cols - 1].item<float>(), 0.0f) << cols;
+  }
+}
+
+TEST(SoftmaxRows, EqualScoresGiveOnesAndFullyMaskedRowsStayUniform) {
+  SKIP_WITHOUT_AVX512();
+  const int64_t cols = 37;
+  auto s = torch::full({2, cols}, 0.75f);
+  s[1].fill_(-1e30);  // every key of row 1 masked (as the bias would leave it)
+  const Result r = SoftmaxOf(s, {}, {});
+  EXPECT_TRUE(torch::equal(r.weights, torch::ones({2, cols})));
+  EXPECT_FLOAT_EQ(r.inv_sum[0].item<float>(), 1.0f / cols);
+  EXPECT_FLOAT_EQ(r.inv_sum[1].item<float>(), 1.0f / cols);
+}
+
+}  // namespace
+}  // namespace srpose
