@@ -22,6 +22,17 @@ namespace srpose::python {
 namespace {
 
 // Errors keep the one line the CLI prints; Python's own exceptions pass through.
+// Raises srpose.Error with `message`. The CUDA build compiles against the wheel's pybind11 3
+// (its headers come first on the include path), the default build against Debian's 2.10:
+// set_error (2.12+) replaced calling the exception object.
+void Raise(py::exception<Error>& error, const std::string& message) {
+#if PYBIND11_VERSION_HEX >= 0x020C0000
+  py::set_error(error, message.c_str());
+#else
+  error(message.c_str());
+#endif
+}
+
 void RegisterErrors(py::module_& m) {
   static py::exception<Error> error(m, "Error", PyExc_ValueError);
   py::register_exception_translator([](std::exception_ptr p) {
@@ -32,9 +43,9 @@ void RegisterErrors(py::module_& m) {
     } catch (const std::bad_alloc&) {
       throw;
     } catch (const c10::Error& e) {
-      error(FirstLine(e.what_without_backtrace()).c_str());
+      Raise(error, FirstLine(e.what_without_backtrace()));
     } catch (const std::exception& e) {
-      error(FirstLine(e.what()).c_str());
+      Raise(error, FirstLine(e.what()));
     }
   });
 }

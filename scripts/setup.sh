@@ -111,7 +111,8 @@ for d in "$DEPS"/nvidia/*/lib; do RPATH="$RPATH;$d"; done
 cmake -S . -B build-cuda -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$DEPS/torch" \
   -DCUDAToolkit_ROOT="$CUDA_HOME" -DCMAKE_CUDA_COMPILER="$CUDA_HOME/bin/nvcc" \
-  -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_RPATH="$RPATH" -DSRPOSE_VENV="$PWD/.venv-cuda" "$@"
+  -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_RPATH="$RPATH" -DSRPOSE_VENV="$PWD/.venv-cuda" \
+  -DPython_EXECUTABLE=/usr/bin/python3 "$@"  # else Torch's own find takes pyenv's, first on PATH
 cmake --build build-cuda -j "$JOBS"
 check_cuda_build
 [ "$PYTHON" = 1 ] && pip_install build-cuda .venv-cuda
