@@ -46,6 +46,9 @@ torch::Tensor RunGemm(const torch::Tensor& x, const torch::Tensor& w, const torc
 
 // Products of up to 9 * 128 terms: float32 rounding, relative to the outputs' scale.
 TEST(ConvGemm, EqualsLibTorchsConvolutionReluAndPool) {
+  if (!features::HasGemmConvolutions()) {
+    GTEST_SKIP() << "this LibTorch's oneDNN exports no dnnl_sgemm: LibTorch's convolutions only";
+  }
   WorkerPool workers(2, true);
   const ConvCase cases[] = {
       {1, 1, 64, 48, 64, false, 1},   // narrow input: the patch path
@@ -73,6 +76,9 @@ TEST(ConvGemm, EqualsLibTorchsConvolutionReluAndPool) {
 
 // Each band is computed whole by one worker: the worker count cannot change a value.
 TEST(ConvGemm, OneAndTwoWorkersGiveIdenticalMaps) {
+  if (!features::HasGemmConvolutions()) {
+    GTEST_SKIP() << "this LibTorch's oneDNN exports no dnnl_sgemm: LibTorch's convolutions only";
+  }
   WorkerPool one(1, true), two(2, true);
   torch::manual_seed(4);
   const auto x = torch::randn({2, 64, 37, 90});
@@ -114,6 +120,9 @@ TEST(ConvGemm, RefusesMapsAndWeightsThatDoNotFit) {
 // The whole network either way; with autograd on, the switch changes nothing (LibTorch's
 // convolutions run), so the trainable detector's graph is untouched.
 TEST(ConvGemm, SuperPointGivesTheSameMapsOnBothPaths) {
+  if (!features::HasGemmConvolutions()) {
+    GTEST_SKIP() << "this LibTorch's oneDNN exports no dnnl_sgemm: LibTorch's convolutions only";
+  }
   SuperPointNet net;
   superpoint::LoadWeights(*net, DetectorNamed("superpoint").random_weights(DetectorOptions()));
   torch::manual_seed(5);
@@ -139,10 +148,22 @@ TEST(ConvGemm, SuperPointGivesTheSameMapsOnBothPaths) {
 TEST(ConvGemm, CpuConvResolvesByClassAndIsRecordedInTheFingerprint) {
   DetectorOptions o;
   EXPECT_EQ(o.cpu_conv, "auto");
-  EXPECT_EQ(o.GemmConvolutions(), !CpuProfileAllowsAvx512());
+  const bool gemm = features::HasGemmConvolutions();
+  EXPECT_EQ(o.GemmConvolutions(), gemm && !CpuProfileAllowsAvx512());
   o.cpu_conv = "gemm";
-  EXPECT_TRUE(o.GemmConvolutions());
-  EXPECT_NE(o.Fingerprint().find("cpu_conv: gemm"), std::string::npos) << o.Fingerprint();
+  EXPECT_EQ(o.GemmConvolutions(), gemm);
+  // Without dnnl_sgemm (PyPI's LibTorch 2.11) gemm is refused naming it, and the fingerprint
+  // records the kernels that run.
+  EXPECT_NE(o.Fingerprint().find(gemm ? "cpu_conv: gemm" : "cpu_conv: libtorch"), std::string::npos)
+      << o.Fingerprint();
+  if (!gemm) {
+    try {
+      o.Check();
+      ADD_FAILURE() << "cpu_conv gemm accepted without dnnl_sgemm";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("dnnl_sgemm"), std::string::npos) << e.what();
+    }
+  }
   o.cpu_conv = "libtorch";
   EXPECT_FALSE(o.GemmConvolutions());
   EXPECT_NE(o.Fingerprint().find("cpu_conv: libtorch"), std::string::npos);
@@ -163,13 +184,14 @@ TEST(ConvGemm, CpuConvResolvesByClassAndIsRecordedInTheFingerprint) {
   EXPECT_TRUE(DetectorNamed("superpoint").gemm_convolutions);
 }
 
-// The avx2 profile makes auto pick the products on any machine, as on an AVX2-only CPU.
+// The avx2 profile makes auto pick the products on any machine, as on an AVX2-only CPU
+// (where the LibTorch exports dnnl_sgemm).
 TEST(ConvGemm, TheAvx2ProfileSelectsTheProducts) {
   const char* before = std::getenv("SRPOSE_CPU_PROFILE");
   const std::string saved = before ? before : "";
   ::setenv("SRPOSE_CPU_PROFILE", "avx2", 1);
   EXPECT_FALSE(CpuProfileAllowsAvx512());
-  EXPECT_TRUE(DetectorOptions().GemmConvolutions());
+  EXPECT_EQ(DetectorOptions().GemmConvolutions(), features::HasGemmConvolutions());
   if (before) {
     ::setenv("SRPOSE_CPU_PROFILE", saved.c_str(), 1);
   } else {

@@ -16,6 +16,7 @@
 #include "srpose/core/error.h"
 #include "srpose/core/npz.h"
 #include "srpose/core/precision.h"
+#include "srpose/features/conv_gemm.h"
 #include "srpose/features/detector.h"
 #include "srpose/features/trainable_superpoint.h"
 #include "testing/testing.h"
@@ -121,6 +122,7 @@ TEST_F(SuperPointReference, BothCpuConvolutionPathsReproduceTheReleasedDetector)
   const cv::Mat png =
       cv::imread(testing::DataPath("superpoint_small_input.png"), cv::IMREAD_UNCHANGED);
   for (const char* conv : {"gemm", "libtorch"}) {
+    if (std::string(conv) == "gemm" && !features::HasGemmConvolutions()) continue;  // LibTorch 2.11
     SCOPED_TRACE(conv);
     DetectorOptions options;
     options.resize = "none";

@@ -14,6 +14,7 @@
 
 #include "model/model_testing.h"
 #include "srpose/core/error.h"
+#include "srpose/core/onednn.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/model/fused_inference.h"
@@ -128,8 +129,11 @@ TEST(FusedAttention, Float64ForwardAndGradientsEqualThePlainOps) {
 }
 
 // Under CPU bf16 autocast the kernel's products take bf16 operands (softmax, statistics
-// and accumulators float32): its error against the float32 result is bf16's, at most that of
-// the plain ops under the same autocast (which round the scores and weights to bf16 too).
+// and accumulators float32): its error against the float32 result is bf16's, at most twice
+// that of the plain ops under the same autocast (which round the scores and weights to bf16
+// too). Where the loaded oneDNN has no bf16 GEMM with float32 output (PyPI's LibTorch 2.11
+// keeps its oneDNN's symbols hidden) every tile product is rounded to bf16 as well: three
+// times (measured there: 2.3 times on one part).
 TEST(FusedAttention, Bf16AutocastStaysWithinThePlainAutocastError) {
   // srpose refuses bf16 where the CPU lacks it, so the kernel's bf16 path runs only there.
   SRPOSE_BF16_OR_SKIP(CheckPrecision(Precision::kBf16, torch::kCPU, "precision"));
@@ -157,7 +161,7 @@ TEST(FusedAttention, Bf16AutocastStaysWithinThePlainAutocastError) {
           testing::MaxAbsDiff((plain.*part).to(torch::kFloat32), exact.*part) / scale;
       EXPECT_LT(fused_error, 3e-2) << name;
       EXPECT_GT(fused_error, 0) << name << ": the products did not run in bf16";
-      EXPECT_LT(fused_error, 2 * plain_error + 1e-3) << name;
+      EXPECT_LT(fused_error, (HasOneDnnBf16Gemm() ? 2 : 3) * plain_error + 1e-3) << name;
     }
   }
   const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
