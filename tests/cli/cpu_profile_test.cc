@@ -8,6 +8,7 @@
 #include <string>
 
 #include "srpose/core/config.h"
+#include "srpose/features/conv_gemm.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -55,7 +56,7 @@ TEST(CpuProfile, CapsEveryLibraryAtItsClass) {
 
 // Under avx2 (on an AVX-512 or AMX machine as on an AVX2 one) each library reports the capped
 // ISA, oneDNN's own verbose line names it, the bf16 gate refuses and SuperPoint's
-// convolutions are the products (detector.cpu_conv auto).
+// convolutions are the products (detector.cpu_conv auto) where the LibTorch has them.
 TEST(CpuProfile, Avx2ReachesATenOneDnnOpenBlasOpenCvAndTheBf16Gate) {
   std::string out;
   const auto j = BenchUnder("avx2", "--what superpoint --keypoints 64", &out);
@@ -63,7 +64,9 @@ TEST(CpuProfile, Avx2ReachesATenOneDnnOpenBlasOpenCvAndTheBf16Gate) {
   EXPECT_EQ(cpu["profile"], "avx2");
   EXPECT_EQ(cpu["aten"], "avx2");
   EXPECT_FALSE(cpu["native_bf16"].get<bool>());
-  EXPECT_EQ(j["cpu_conv"], "gemm");  // srpose's own kernel choice follows the profile
+  // srpose's own kernel choice follows the profile (where the LibTorch exports dnnl_sgemm;
+  // PyPI's 2.11, the CUDA build's, does not).
+  EXPECT_EQ(j["cpu_conv"], features::HasGemmConvolutions() ? "gemm" : "libtorch");
   EXPECT_EQ(cpu["caps"]["ONEDNN_MAX_CPU_ISA"], "AVX2");
   if (!cpu["onednn"].get<std::string>().empty()) {    // oneDNN loaded as its own library
     EXPECT_EQ(cpu["onednn"], "cpu_isa_avx2") << out;  // dnnl_cpu_isa2str's name
