@@ -191,43 +191,37 @@ struct FusedInference {
     }
   }
 
-  // Head h of a tile in bf16 with oneDNN's GEMM and the two-pass softmax: the scores' prior,
-  // bias and exponentials in one go into the bf16 weights, the context scaled by the row
-  // sums after the product. False where it does not apply (then the caller's plain path).
-  bool AttendBf16Head(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
-                      torch::Tensor& s, torch::Tensor o) {
-    if (!softmax_rows || !onednn || job.attention.defined()) return false;
-    const int64_t keys = s.size(1);
-    Gemm(s, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(), job.scale, false);
-    const auto prior =
-        job.prior.defined() ? job.prior.narrow(0, tile.row0, tile.rows) : torch::Tensor();
-    auto weights = Slot(s16, worker, tile.rows, keys);
-    auto scale = inv_sum[worker].narrow(0, 0, tile.rows);
-    Bf16SoftmaxRows(s.data_ptr<float>(), keys, prior.defined() ? prior.data_ptr<float>() : nullptr,
-                    prior.defined() ? prior.stride(0) : 0,
-                    job.bias.defined() ? job.bias.data_ptr<float>() : nullptr, tile.rows, keys,
-                    reinterpret_cast<uint16_t*>(weights.data_ptr<at::BFloat16>()), keys,
-                    scale.data_ptr<float>());
-    Gemm(o, weights, job.v16[h], 1, false);
-    o.mul_(scale.unsqueeze(1));
-    return true;
-  }
-
-  // The same in float32: the exponentials over the scores, OpenBLAS's product with V.
-  bool AttendHead(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
-                  torch::Tensor& s, torch::Tensor o) {
-    if (!softmax_rows || job.attention.defined()) return false;
+  // Head h of a tile with the two-pass softmax: the scores' prior, bias and exponentials in
+  // one go, over the scores (float32) or into the bf16 weights (bf16, oneDNN's GEMM), the
+  // context scaled by the row sums after the product. False where it does not apply (then
+  // the caller's plain path).
+  bool AttendTwoPass(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
+                     torch::Tensor& s, torch::Tensor o) {
+    if (!softmax_rows || job.attention.defined() || (Bf16() && !onednn)) return false;
     const int64_t keys = s.size(1), dh = o.size(1);
-    at::addmm_out(s, s, job.q.narrow(0, tile.row0, tile.rows).narrow(1, h * dh, dh),
-                  job.k.narrow(1, h * dh, dh).t(), /*beta=*/0, /*alpha=*/job.scale);
+    if (Bf16()) {
+      Gemm(s, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(), job.scale, false);
+    } else {
+      at::addmm_out(s, s, job.q.narrow(0, tile.row0, tile.rows).narrow(1, h * dh, dh),
+                    job.k.narrow(1, h * dh, dh).t(), /*beta=*/0, /*alpha=*/job.scale);
+    }
     const auto prior =
         job.prior.defined() ? job.prior.narrow(0, tile.row0, tile.rows) : torch::Tensor();
+    const float* p = prior.defined() ? prior.data_ptr<float>() : nullptr;
+    const int64_t ld_p = prior.defined() ? prior.stride(0) : 0;
+    const float* bias = job.bias.defined() ? job.bias.data_ptr<float>() : nullptr;
     auto scale = inv_sum[worker].narrow(0, 0, tile.rows);
-    SoftmaxRows(s.data_ptr<float>(), keys, prior.defined() ? prior.data_ptr<float>() : nullptr,
-                prior.defined() ? prior.stride(0) : 0,
-                job.bias.defined() ? job.bias.data_ptr<float>() : nullptr, tile.rows, keys,
-                scale.data_ptr<float>());
-    at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+    if (Bf16()) {
+      auto weights = Slot(s16, worker, tile.rows, keys);
+      Bf16SoftmaxRows(s.data_ptr<float>(), keys, p, ld_p, bias, tile.rows, keys,
+                      reinterpret_cast<uint16_t*>(weights.data_ptr<at::BFloat16>()), keys,
+                      scale.data_ptr<float>());
+      Gemm(o, weights, job.v16[h], 1, false);
+    } else {
+      SoftmaxRows(s.data_ptr<float>(), keys, p, ld_p, bias, tile.rows, keys,
+                  scale.data_ptr<float>());
+      at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+    }
     o.mul_(scale.unsqueeze(1));
     return true;
   }
@@ -250,10 +244,7 @@ struct FusedInference {
       const auto out = job.out.narrow(0, tile.row0, tile.rows);
       for (int64_t h = 0; h < heads; ++h) {
         auto o = out.narrow(1, h * dh, dh);
-        if (Bf16() ? AttendBf16Head(job, h, tile, worker, s, o)
-                   : AttendHead(job, h, tile, worker, s, o)) {
-          continue;
-        }
+        if (AttendTwoPass(job, h, tile, worker, s, o)) continue;
         if (Bf16()) {
           BfScores(job, h, tile, worker, s);
         } else {
@@ -437,7 +428,7 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
   f.ffn_rstd = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
   f.softmax_rows = HasSoftmaxRows();
-  f.inv_sum = torch::empty({workers, kTileRows}, f.X.options());
+  if (f.softmax_rows) f.inv_sum = torch::empty({workers, kTileRows}, f.X.options());
   if (f.Bf16()) {
     const auto bf16 = f.X.options().dtype(torch::kBFloat16);
     f.onednn = HasOneDnnBf16Gemm();
