@@ -32,13 +32,21 @@ TEST(WorkerPool, RunsEveryTaskOnceAndRethrowsTheFirstError) {
   EXPECT_EQ(inline_runs, 5);
 }
 
+// One thread per worker also after ATen's first parallel op in that thread, which sets the
+// thread's OpenMP count to the process's (here 2) unless the pool came first.
 TEST(WorkerPool, SerialWorkersRunWithoutAutogradOnOneThread) {
+  const int process_threads = at::get_num_threads();
+  at::set_num_threads(2);
   WorkerPool pool(2, true);
   std::atomic<int> grad{0}, threads{0};
+  const auto large = torch::ones({1 << 20});
   pool.Run(4, [&](int64_t, int) {
     grad += torch::GradMode::is_enabled() ? 1 : 0;
     threads = std::max(threads.load(), at::get_num_threads());
+    EXPECT_EQ(large.sum().item<float>(), 1 << 20);  // above ATen's parallel grain
+    threads = std::max(threads.load(), at::get_num_threads());
   });
+  at::set_num_threads(process_threads);
   EXPECT_EQ(grad.load(), 0);
   EXPECT_EQ(threads.load(), 1);
 }

@@ -1,1 +1,1 @@
-srpose_tests(DEPS srpose_model CPU_SENSITIVE parity_test fused_forward_test)
+srpose_tests(DEPS srpose_model CPU_SENSITIVE parity_test fused_forward_test linear_test)

@@ -70,9 +70,10 @@ struct Result {
   torch::Tensor out, dq, dk, dv, dprior;
 };
 
-Result RunCase(const Case& c, torch::ScalarType dtype, bool fused) {
+Result RunCase(const Case& c, torch::ScalarType dtype, bool fused,
+               std::shared_ptr<WorkerPool> workers = nullptr) {
   const Leaves l = MakeLeaves(c, dtype, 7);
-  const AttentionProblem p{l.q, l.k, l.v, l.prior, MakeMask(c), 0.3, c.mode};
+  const AttentionProblem p{l.q, l.k, l.v, l.prior, MakeMask(c), 0.3, c.mode, std::move(workers)};
   Result r;
   r.out = fused ? FusedAttention(p) : Reference(p);
   // A weighted sum: every output entry gets its own gradient.
@@ -179,7 +180,7 @@ TEST(FusedAttention, AViewWithEveryKeyMaskedAttendsUniformly) {
     const Leaves l = MakeLeaves(c, torch::kFloat64, 3);
     auto mask = torch::ones({2, 600}, torch::kBool);
     mask[1].fill_(false);
-    const AttentionProblem p{l.q, l.k, l.v, l.prior, mask, 0.5, mode};
+    const AttentionProblem p{l.q, l.k, l.v, l.prior, mask, 0.5, mode, nullptr};
     const auto out = FusedAttention(p);
     const auto uniform = l.v[1].mean(1, true).expand({2, 20, 8});
     EXPECT_LT(testing::MaxAbsDiff(out[1], uniform), 1e-12);
@@ -201,23 +202,27 @@ TEST(FusedAttention, OneWorkerAndTwoGiveTheSameBits) {
   const Result one = RunCase(c, torch::kFloat32, true);
   SetThreads(2);
   const Result two = RunCase(c, torch::kFloat32, true);
+  // On a pool it is given (the model's), forward and backward alike.
+  const Result given = RunCase(c, torch::kFloat32, true, std::make_shared<WorkerPool>(2, true));
   SetThreads(threads);
-  EXPECT_TRUE(torch::equal(one.out, two.out));
-  EXPECT_TRUE(torch::equal(one.dq, two.dq));
-  EXPECT_TRUE(torch::equal(one.dk, two.dk));
-  EXPECT_TRUE(torch::equal(one.dv, two.dv));
-  EXPECT_TRUE(torch::equal(one.dprior, two.dprior));
+  for (const Result* r : {&two, &given}) {
+    EXPECT_TRUE(torch::equal(one.out, r->out));
+    EXPECT_TRUE(torch::equal(one.dq, r->dq));
+    EXPECT_TRUE(torch::equal(one.dk, r->dk));
+    EXPECT_TRUE(torch::equal(one.dv, r->dv));
+    EXPECT_TRUE(torch::equal(one.dprior, r->dprior));
+  }
 }
 
 TEST(FusedAttention, RefusesOperandsItDoesNotTake) {
   const Case c{1, 2, 8, 8, 4, false, false, KeyMask::kAdd};
   const Leaves l = MakeLeaves(c, torch::kFloat32, 1);
   const auto bf16 = l.q.detach().to(torch::kBFloat16);
-  EXPECT_THROW(FusedAttention({bf16, bf16, bf16, {}, {}, 1.0, KeyMask::kAdd}), Error);
-  EXPECT_THROW(FusedAttention({l.q, l.k.narrow(3, 0, 3), l.v, {}, {}, 1.0, KeyMask::kAdd}), Error);
-  EXPECT_THROW(FusedAttention({l.q, l.k, l.v, torch::ones({1, 8, 7}), {}, 1.0, KeyMask::kAdd}),
+  EXPECT_THROW(FusedAttention({bf16, bf16, bf16, {}, {}, 1.0, KeyMask::kAdd, nullptr}), Error);
+  EXPECT_THROW(FusedAttention({l.q, l.k.narrow(3, 0, 3), l.v, {}, {}, 1.0, KeyMask::kAdd, nullptr}), Error);
+  EXPECT_THROW(FusedAttention({l.q, l.k, l.v, torch::ones({1, 8, 7}), {}, 1.0, KeyMask::kAdd, nullptr}),
                Error);
-  EXPECT_THROW(FusedAttention({l.q, l.k, l.v, {}, torch::ones({1, 8}), 1.0, KeyMask::kAdd}),
+  EXPECT_THROW(FusedAttention({l.q, l.k, l.v, {}, torch::ones({1, 8}), 1.0, KeyMask::kAdd, nullptr}),
                Error);  // a float mask
   EXPECT_FALSE(UseFusedAttention(bf16));
   EXPECT_FALSE(UseFusedAttention(torch::empty({1, 1, 1, 1}, torch::kMeta)));

@@ -55,25 +55,48 @@ char Layout(const torch::Tensor& x, int64_t* ld) {
   return 0;
 }
 
+using SgemmFn = int (*)(char, char, int64_t, int64_t, int64_t, float, const float*, int64_t,
+                        const float*, int64_t, float, float*, int64_t);
+SgemmFn Sgemm() {
+  static const auto fn = reinterpret_cast<SgemmFn>(OneDnnSymbol("dnnl_sgemm"));
+  return fn;
+}
+
 }  // namespace
 
+bool HasOneDnnSgemm() { return Sgemm() != nullptr; }
 bool HasOneDnnBf16Gemm() { return Bf16Gemm() != nullptr; }
 
-bool OneDnnBf16GemmInto(torch::Tensor& out, const torch::Tensor& a, const torch::Tensor& b,
-                        double alpha, bool accumulate) {
-  const Bf16GemmFn gemm = Bf16Gemm();
-  int64_t lda = 0, ldb = 0, ldc = 0;
-  if (!gemm || a.dim() != 2 || b.dim() != 2 || out.dim() != 2 ||
-      a.scalar_type() != torch::kBFloat16 || b.scalar_type() != torch::kBFloat16 ||
-      out.scalar_type() != torch::kFloat32) {
+void OneDnnSgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, float alpha, const float* a,
+                 int64_t lda, const float* b, int64_t ldb, float beta, float* c, int64_t ldc) {
+  SRPOSE_CHECK(HasOneDnnSgemm(), "this LibTorch's oneDNN exports no dnnl_sgemm");
+  const int status = Sgemm()(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+  SRPOSE_CHECK(status == 0, "dnnl_sgemm failed (status ", status, ")");
+}
+
+bool OneDnnGemmInto(torch::Tensor& out, const torch::Tensor& a, const torch::Tensor& b,
+                    double alpha, bool accumulate) {
+  const auto dtype = a.scalar_type();
+  const bool bf16 = dtype == torch::kBFloat16;
+  if ((bf16 ? !HasOneDnnBf16Gemm() : dtype != torch::kFloat32 || !HasOneDnnSgemm()) ||
+      a.dim() != 2 || b.dim() != 2 || out.dim() != 2 || b.scalar_type() != dtype ||
+      out.scalar_type() != torch::kFloat32 || a.numel() == 0 || b.numel() == 0) {
     return false;
   }
+  int64_t lda = 0, ldb = 0, ldc = 0;
   const char ta = Layout(a, &lda), tb = Layout(b, &ldb);
   if (!ta || !tb || Layout(out, &ldc) != 'N') return false;
-  const int status = gemm(ta, tb, a.size(0), b.size(1), a.size(1), static_cast<float>(alpha),
-                          reinterpret_cast<const uint16_t*>(a.data_ptr<at::BFloat16>()), lda,
-                          reinterpret_cast<const uint16_t*>(b.data_ptr<at::BFloat16>()), ldb,
-                          accumulate ? 1.0f : 0.0f, out.data_ptr<float>(), ldc);
+  const int64_t m = a.size(0), n = b.size(1), k = a.size(1);
+  const float beta = accumulate ? 1.0f : 0.0f;
+  if (!bf16) {
+    OneDnnSgemm(ta, tb, m, n, k, static_cast<float>(alpha), a.data_ptr<float>(), lda,
+                b.data_ptr<float>(), ldb, beta, out.data_ptr<float>(), ldc);
+    return true;
+  }
+  const int status = Bf16Gemm()(ta, tb, m, n, k, static_cast<float>(alpha),
+                                reinterpret_cast<const uint16_t*>(a.data_ptr<at::BFloat16>()),
+                                lda, reinterpret_cast<const uint16_t*>(b.data_ptr<at::BFloat16>()),
+                                ldb, beta, out.data_ptr<float>(), ldc);
   SRPOSE_CHECK(status == 0, "oneDNN's bf16 GEMM failed (status ", status, ")");
   return true;
 }

@@ -59,7 +59,10 @@ void WorkerPool::Run(int64_t tasks, const std::function<void(int64_t, int)>& fn)
 
 void WorkerPool::Work(int worker, bool serial_ops) {
   if (serial_ops) {
-    // Ops inside a task stay on this thread: LibTorch (OpenMP) single-threaded.
+    // Ops inside a task stay on this thread: LibTorch (OpenMP) and oneDNN single-threaded.
+    // ATen sets a thread's OpenMP count to the process's at its first parallel op in that
+    // thread: that comes first, or it would undo the count of one.
+    at::internal::lazy_init_num_threads();
     if (auto set = reinterpret_cast<SetIntFn>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"))) set(1);
   }
   std::optional<torch::NoGradGuard> no_grad;

@@ -22,21 +22,10 @@ int64_t BandRows(int64_t H, int64_t row_pixels, bool pool) {
   return std::min(rows, pool ? std::max<int64_t>(2, H & ~int64_t{1}) : H);
 }
 
-// oneDNN's row-major sgemm (its C API, dnnl_dim_t = int64_t; 0 = success).
-using SgemmFn = int (*)(char, char, int64_t, int64_t, int64_t, float, const float*, int64_t,
-                        const float*, int64_t, float, float*, int64_t);
-
-SgemmFn OneDnnSgemm() {
-  static const SgemmFn fn = reinterpret_cast<SgemmFn>(OneDnnSymbol("dnnl_sgemm"));
-  return fn;
-}
-
 // c [m, n] = a [m, k] b [k, n] (+ c when `accumulate`), row-major with leading dimensions.
 void Sgemm(int64_t m, int64_t n, int64_t k, const float* a, int64_t lda, const float* b,
            bool accumulate, float* c) {
-  const int status =
-      OneDnnSgemm()('N', 'N', m, n, k, 1.0f, a, lda, b, n, accumulate ? 1.0f : 0.0f, c, n);
-  SRPOSE_CHECK(status == 0, "dnnl_sgemm failed with status ", status);
+  OneDnnSgemm('N', 'N', m, n, k, 1.0f, a, lda, b, n, accumulate ? 1.0f : 0.0f, c, n);
 }
 
 // product [P, C_out] = conv3x3 (no bias) of the P = rows (W + 2) border-wide outputs from
@@ -180,6 +169,6 @@ void Conv3x3Relu(const NhwcMap& in, const Conv3x3Weights& w, bool pool, const Nh
   workers->Run(tasks, run);
 }
 
-bool HasGemmConvolutions() { return OneDnnSgemm() != nullptr; }
+bool HasGemmConvolutions() { return HasOneDnnSgemm(); }
 
 }  // namespace srpose::features

@@ -34,14 +34,14 @@ torch::Tensor Placeholder(const torch::Tensor& t, const torch::Tensor& like) {
 }
 bool Given(const torch::Tensor& t) { return t.defined() && t.numel() > 0; }
 
-// out = alpha a b, or out += alpha a b (`accumulate`). bf16 operands (CPU bf16 autocast)
-// go through oneDNN's bf16 GEMM into out, or else multiply into `scratch` (a new tensor
-// when undefined), rounded to bf16 as autocast's products are, and widen into out.
+// out = alpha a b, or out += alpha a b (`accumulate`). float32 and bf16 operands (CPU bf16
+// autocast) go through oneDNN's GEMMs into out (its kernels follow the CPU's ISA, whatever
+// OpenBLAS runs); float64 ones, or without those GEMMs, through ATen, where bf16 products
+// go into `scratch` (a new tensor when undefined), rounded to bf16 as autocast's products
+// are, and widen into out.
 void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, double alpha,
              bool accumulate, const torch::Tensor& scratch) {
-  if (a.scalar_type() == torch::kBFloat16 && OneDnnBf16GemmInto(out, a, b, alpha, accumulate)) {
-    return;
-  }
+  if (OneDnnGemmInto(out, a, b, alpha, accumulate)) return;
   if (a.scalar_type() != torch::kBFloat16) {
     if (accumulate) {
       out.addmm_(a, b, 1, alpha);
@@ -224,14 +224,18 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
   }
 }
 
-// Runs fn(task, worker) on a pool of Threads() workers with OpenBLAS single-threaded (the
-// tasks are the parallel split), or on this thread when there is one core.
+// Runs fn(task, worker) on a pool of serial workers with OpenBLAS single-threaded (the tasks
+// are the parallel split), or on this thread when there is one core.
 class TaskRunner {
  public:
-  TaskRunner() : workers_(std::max(1, Threads())) {
-    if (workers_ > 1) pool_ = std::make_unique<WorkerPool>(workers_, true);
+  // `workers`: a pool of Threads() serial workers, or null (then one is made when needed).
+  explicit TaskRunner(std::shared_ptr<WorkerPool> workers) : workers_(std::max(1, Threads())) {
+    if (workers_ == 1) return;
+    pool_ = workers && workers->size() == workers_ ? std::move(workers)
+                                                   : std::make_shared<WorkerPool>(workers_, true);
   }
   int workers() const { return workers_; }
+  const std::shared_ptr<WorkerPool>& pool() const { return pool_; }
   void Run(int64_t tasks, const std::function<void(int64_t, int)>& fn) {
     const ScopedSingleThreadBlas single_thread_blas;
     if (pool_) {
@@ -243,20 +247,27 @@ class TaskRunner {
 
  private:
   int workers_;
-  std::unique_ptr<WorkerPool> pool_;
+  std::shared_ptr<WorkerPool> pool_;
+};
+
+// The forward's pool, kept for the backward (autograd keeps only IValues).
+struct PoolCapsule : torch::CustomClassHolder {
+  explicit PoolCapsule(std::shared_ptr<WorkerPool> p) : pool(std::move(p)) {}
+  std::shared_ptr<WorkerPool> pool;
 };
 
 class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFunction> {
  public:
   static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q, const torch::Tensor& k,
                                const torch::Tensor& v, const torch::Tensor& prior,
-                               const torch::Tensor& key_mask, double scale, bool fill) {
+                               const torch::Tensor& key_mask, double scale, bool fill,
+                               std::shared_ptr<WorkerPool> workers) {
     const Operands o(q, k, v, prior, key_mask, scale, fill ? KeyMask::kFill : KeyMask::kAdd);
     RowStatistics out;
     out.ctx = torch::empty({o.B, o.Lq, o.H * o.dv}, o.real);
     out.max = torch::empty({o.B, o.H, o.Lq}, o.real);
     out.inv_sum = torch::empty({o.B, o.H, o.Lq}, o.real);
-    TaskRunner runner;
+    TaskRunner runner(std::move(workers));
     Tiles tiles(runner.workers(), o);
     const int64_t blocks = (o.Lq + kRows - 1) / kRows;
     runner.Run(o.B * o.H * blocks, [&](int64_t task, int worker) {
@@ -268,6 +279,7 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
     ctx->saved_data["scale"] = scale;
     ctx->saved_data["fill"] = fill;
     ctx->saved_data["prior_grad"] = Given(prior) && prior.requires_grad();
+    ctx->saved_data["workers"] = c10::IValue::make_capsule(c10::make_intrusive<PoolCapsule>(runner.pool()));
     return out.ctx;
   }
 
@@ -287,7 +299,8 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
     g.dv = torch::zeros({o.B, o.Lk, o.H * o.dv}, o.real);
     const bool prior_grad = ctx->saved_data["prior_grad"].toBool();
     if (prior_grad) g.dprior = torch::zeros({o.B, o.Lq, o.Lk}, o.real);
-    TaskRunner runner;
+    const auto capsule = ctx->saved_data["workers"].toCapsule();
+    TaskRunner runner(static_cast<PoolCapsule*>(capsule.get())->pool);
     Tiles tiles(runner.workers(), o);
     // Tasks own disjoint slices of the gradients: (element, head), or whole elements when
     // the heads sum into one dprior.
@@ -302,7 +315,7 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
       return t.view({o.B, t.size(1), o.H, width}).transpose(1, 2).to(o.q.scalar_type());
     };
     return {heads(g.dq, o.dh), heads(g.dk, o.dh), heads(g.dv, o.dv), g.dprior,
-            torch::Tensor(),   torch::Tensor(),   torch::Tensor()};
+            torch::Tensor(),   torch::Tensor(),   torch::Tensor(),   torch::Tensor()};
   }
 };
 
@@ -364,7 +377,7 @@ torch::Tensor FusedAttention(const AttentionProblem& p) {
   const auto ctx = FusedAttentionFunction::apply(
       operand(p.q), operand(p.k), operand(p.v),
       p.prior.defined() ? p.prior.to(real) : Placeholder(p.prior, p.q),
-      Placeholder(p.key_mask, p.q), p.scale, p.mask_mode == KeyMask::kFill);
+      Placeholder(p.key_mask, p.q), p.scale, p.mask_mode == KeyMask::kFill, p.workers);
   return ctx.view({p.q.size(0), p.q.size(2), p.q.size(1), p.v.size(3)}).transpose(1, 2);
 }
 

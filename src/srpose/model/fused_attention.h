@@ -8,7 +8,10 @@
 #include <torch/types.h>
 
 #include <cstdint>
+#include <memory>
 #include <string>
+
+#include "srpose/core/worker_pool.h"
 
 namespace srpose {
 
@@ -25,6 +28,10 @@ struct AttentionProblem {
   torch::Tensor key_mask;  // optional [B, Lk] bool, true: attend
   double scale = 1.0;      // on q k^T, before the prior
   KeyMask mask_mode = KeyMask::kAdd;
+  // Optional: the serial-ops pool of Threads() workers that forward and backward run on
+  // (the model's). Without it each call makes its own, which costs thread starts and
+  // LibTorch's per-thread setup (it remakes the process's pthreadpool) every time.
+  std::shared_ptr<WorkerPool> workers;
 };
 
 // True for operands the kernel takes: CPU, float32 or float64 with CPU autocast off, or

@@ -75,7 +75,7 @@ struct FusedInference {
   // float32 outputs through oneDNN's bf16 GEMM (float32 biases), or, where the loaded oneDNN
   // lacks it, go through LibTorch's bf16 mm and are rounded to bf16 as autocast's are.
   torch::ScalarType gemm = torch::kFloat32;
-  bool onednn = false;                      // oneDNN's bf16 GEMM (bf16 only)
+  bool onednn = false;                      // oneDNN's GEMM for the products' dtype
   torch::Tensor heads16;                    // [3, B L d] storage of the three below
   torch::Tensor q_heads, k_heads, v_heads;  // [B, H, L, dh] views: qkv's columns by head
   torch::Tensor a16;                        // [workers, kBlockRows * 3d] a block's operand
@@ -88,12 +88,13 @@ struct FusedInference {
   torch::Tensor Operand(const torch::Tensor& t) const { return Bf16() ? t.to(gemm) : t; }
   torch::Tensor BiasOperand(const torch::Tensor& t) const { return onednn ? t : Operand(t); }
 
-  // out = alpha a b, or += (`accumulate`), through oneDNN's bf16 GEMM; false without it.
+  // out = alpha a b, or += (`accumulate`), through oneDNN's GEMM (float32 or bf16 operands);
+  // false without it.
   bool Gemm(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, double alpha,
             bool accumulate) const {
     if (!onednn) return false;
-    SRPOSE_CHECK(OneDnnBf16GemmInto(out, a, b, alpha, accumulate),
-                 "fused inference: oneDNN's bf16 GEMM refused a product's layout");
+    SRPOSE_CHECK(OneDnnGemmInto(out, a, b, alpha, accumulate),
+                 "fused inference: oneDNN's GEMM refused a product's layout");
     return true;
   }
   static torch::Tensor Slot(const torch::Tensor& buffer, int worker, int64_t rows, int64_t cols) {
@@ -105,7 +106,9 @@ struct FusedInference {
   void Linear(torch::Tensor out, const torch::Tensor& bias, const torch::Tensor& a,
               const torch::Tensor& wt, int worker, bool accumulate) {
     if (!Bf16()) {
-      if (accumulate) {
+      if (Gemm(out, a, wt, 1, accumulate)) {
+        out.add_(bias);
+      } else if (accumulate) {
         out.addmm_(a, wt).add_(bias);
       } else {
         at::addmm_out(out, bias, a, wt);
@@ -191,6 +194,20 @@ struct FusedInference {
     }
   }
 
+  // s = the scaled scores of head h (dh wide) of a tile from float32 q and k (no prior).
+  void FloatScores(const AttentionJob& job, int64_t h, int64_t dh, const AttentionTile& tile,
+                   torch::Tensor& s) const {
+    const auto q = job.q.narrow(0, tile.row0, tile.rows).narrow(1, h * dh, dh);
+    const auto kt = job.k.narrow(1, h * dh, dh).t();
+    if (!Gemm(s, q, kt, job.scale, false)) at::addmm_out(s, s, q, kt, /*beta=*/0, job.scale);
+  }
+  // o = weights v for head h, float32.
+  void FloatContext(const AttentionJob& job, int64_t h, const torch::Tensor& weights,
+                    torch::Tensor o) const {
+    const auto v = job.v.narrow(1, h * o.size(1), o.size(1));
+    if (!Gemm(o, weights, v, 1, false)) at::mm_out(o, weights, v);
+  }
+
   // Head h of a tile with the two-pass softmax: the scores' prior, bias and exponentials in
   // one go, over the scores (float32) or into the bf16 weights (bf16, oneDNN's GEMM), the
   // context scaled by the row sums after the product. False where it does not apply (then
@@ -202,8 +219,7 @@ struct FusedInference {
     if (Bf16()) {
       Gemm(s, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(), job.scale, false);
     } else {
-      at::addmm_out(s, s, job.q.narrow(0, tile.row0, tile.rows).narrow(1, h * dh, dh),
-                    job.k.narrow(1, h * dh, dh).t(), /*beta=*/0, /*alpha=*/job.scale);
+      FloatScores(job, h, dh, tile, s);
     }
     const auto prior =
         job.prior.defined() ? job.prior.narrow(0, tile.row0, tile.rows) : torch::Tensor();
@@ -220,7 +236,7 @@ struct FusedInference {
     } else {
       SoftmaxRows(s.data_ptr<float>(), keys, p, ld_p, bias, tile.rows, keys,
                   scale.data_ptr<float>());
-      at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+      FloatContext(job, h, s, o);
     }
     o.mul_(scale.unsqueeze(1));
     return true;
@@ -240,7 +256,6 @@ struct FusedInference {
       const int64_t keys = job.k.size(0), dh = job.q.size(1) / heads;
       // Contiguous [rows, keys]: LibTorch 1.13's softmax out= writes strided outputs wrongly.
       auto s = scores[worker].narrow(0, 0, tile.rows * keys).view({tile.rows, keys});
-      const auto q = job.q.narrow(0, tile.row0, tile.rows);
       const auto out = job.out.narrow(0, tile.row0, tile.rows);
       for (int64_t h = 0; h < heads; ++h) {
         auto o = out.narrow(1, h * dh, dh);
@@ -248,8 +263,7 @@ struct FusedInference {
         if (Bf16()) {
           BfScores(job, h, tile, worker, s);
         } else {
-          at::addmm_out(s, s, q.narrow(1, h * dh, dh), job.k.narrow(1, h * dh, dh).t(),
-                        /*beta=*/0, /*alpha=*/job.scale);
+          FloatScores(job, h, dh, tile, s);
           if (job.prior.defined()) s.mul_(job.prior.narrow(0, tile.row0, tile.rows));
         }
         if (job.bias.defined()) s.add_(job.bias);
@@ -265,7 +279,7 @@ struct FusedInference {
             o.copy_(context);
           }
         } else {
-          at::mm_out(o, s, job.v.narrow(1, h * dh, dh));
+          FloatContext(job, h, s, o);
         }
       }
     });
@@ -429,9 +443,9 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
   f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
   f.softmax_rows = HasSoftmaxRows();
   if (f.softmax_rows) f.inv_sum = torch::empty({workers, kTileRows}, f.X.options());
+  f.onednn = f.Bf16() ? HasOneDnnBf16Gemm() : HasOneDnnSgemm();
   if (f.Bf16()) {
     const auto bf16 = f.X.options().dtype(torch::kBFloat16);
-    f.onednn = HasOneDnnBf16Gemm();
     f.heads16 = torch::empty({3, f.B * f.L * f.d}, bf16);
     f.a16 = torch::empty({workers, kBlockRows * 3 * f.d}, bf16);
     f.s16 = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, bf16);

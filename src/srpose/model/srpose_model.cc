@@ -17,6 +17,7 @@
 #include "srpose/geometry/rotation.h"
 #include "srpose/model/fused_attention.h"
 #include "srpose/model/fused_inference.h"
+#include "srpose/model/linear.h"
 #include "srpose/model/recompute.h"
 
 namespace srpose {
@@ -77,6 +78,11 @@ void CheckTensor(const torch::Tensor& t, const char* name, int64_t rank) {
 }
 
 constexpr bool kUseSdpa = SRPOSE_HAS_SDPA;
+
+// The attention kernel's pool from the model's workers, if the block has them.
+std::shared_ptr<WorkerPool> KernelWorkers(LazyWorkerPool* workers) {
+  return workers ? workers->Get(std::max(1, Threads())) : nullptr;
+}
 
 }  // namespace
 
@@ -172,9 +178,9 @@ SelfBlockImpl::Heads SelfBlockImpl::Project(const torch::Tensor& x,
                          .view({H, dh, 3})
                          .permute({2, 0, 1})
                          .reshape(-1);
-  const auto qkv = torch::nn::functional::linear(x, Wqkv->weight.index_select(0, order),
-                                                 Wqkv->bias.index_select(0, order))
-                       .view({B, M, 3, H, dh});
+  const auto qkv =
+      Linear(x, Wqkv->weight.index_select(0, order), Wqkv->bias.index_select(0, order))
+          .view({B, M, 3, H, dh});
   auto q = qkv.select(2, 0);
   auto k = qkv.select(2, 1);
   if (encoding.defined()) {
@@ -191,14 +197,14 @@ torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor
   const Heads h = Project(x, encoding);
   torch::Tensor context;
   if (!kUseSdpa && TakesFusedAttention(attention_, h.q, M)) {
-    context = FusedAttention(
-        {h.q, h.k, h.v, {}, key_mask, 1.0 / std::sqrt(double(head_dim_)), KeyMask::kAdd});
+    context = FusedAttention({h.q, h.k, h.v, {}, key_mask, 1.0 / std::sqrt(double(head_dim_)),
+                              KeyMask::kAdd, KernelWorkers(workers_.get())});
   } else {
     const auto mask = key_mask.defined() ? key_mask.view({B, 1, 1, M}) : key_mask;
     context = SelfAttention(h.q, h.k, h.v, mask, kUseSdpa);
   }
-  const auto message = out_proj(MergeHeads(context));
-  return x + ffn->forward(torch::cat({x, message}, -1));
+  const auto message = Linear(*out_proj, MergeHeads(context));
+  return x + FeedForward(ffn, torch::cat({x, message}, -1));
 }
 
 CrossBlockImpl::CrossBlockImpl(int d_model, int num_heads, double init_logit)
@@ -242,20 +248,23 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
     const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& prior,
     const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01) {
   const double scale = std::pow(double(head_dim_), -0.25);
-  const auto a0 = SplitHeads(to_qk(x0), num_heads_), a1 = SplitHeads(to_qk(x1), num_heads_);
-  const auto b0 = SplitHeads(to_v(x0), num_heads_), b1 = SplitHeads(to_v(x1), num_heads_);
+  const auto a0 = SplitHeads(Linear(*to_qk, x0), num_heads_),
+             a1 = SplitHeads(Linear(*to_qk, x1), num_heads_);
+  const auto b0 = SplitHeads(Linear(*to_v, x0), num_heads_),
+             b1 = SplitHeads(Linear(*to_v, x1), num_heads_);
   torch::Tensor c0, c1;  // view 0's context over view 1's values, and the reverse
   if (!attention01 && TakesFusedAttention(attention_, a0, x1.size(1))) {
     // The column softmax (attn10) is the row softmax of the transposed problem.
     const auto prior_t = prior.defined() ? prior.transpose(1, 2) : prior;
-    c0 = FusedAttention({a0, a1, b1, prior, mask1, scale * scale, KeyMask::kFill});
-    c1 = FusedAttention({a1, a0, b0, prior_t, mask0, scale * scale, KeyMask::kFill});
+    const auto workers = KernelWorkers(workers_.get());
+    c0 = FusedAttention({a0, a1, b1, prior, mask1, scale * scale, KeyMask::kFill, workers});
+    c1 = FusedAttention({a1, a0, b0, prior_t, mask0, scale * scale, KeyMask::kFill, workers});
   } else {
     std::tie(c0, c1) =
         PlainCrossContexts(a0 * scale, a1 * scale, b0, b1, prior, mask0, mask1, attention01);
   }
-  return {x0 + ffn->forward(torch::cat({x0, to_out(MergeHeads(c0))}, -1)),
-          x1 + ffn->forward(torch::cat({x1, to_out(MergeHeads(c1))}, -1))};
+  return {x0 + FeedForward(ffn, torch::cat({x0, Linear(*to_out, MergeHeads(c0))}, -1)),
+          x1 + FeedForward(ffn, torch::cat({x1, Linear(*to_out, MergeHeads(c1))}, -1))};
 }
 
 // One layer: a self block, then a guided cross block (or a second self block when the
@@ -340,6 +349,7 @@ SRPoseImpl::SRPoseImpl(const ModelOptions& options, int descriptor_dim)
   transformers = register_module("transformers", nn::ModuleList());
   for (int l = 0; l < options_.n_layers; ++l)
     transformers->push_back(std::make_shared<Layer>(options_));
+  ForEachBlock([&](auto& block) { block.set_workers(pool_); });
   rotation_regressor = register_module("rotation_regressor", MakeHead(d, 6));
   translation_regressor = register_module("translation_regressor", MakeHead(d, 3));
 }
@@ -382,13 +392,18 @@ void SRPoseImpl::RunLayers(torch::Tensor& x0, torch::Tensor& x1, const torch::Te
   }
 }
 
-void SRPoseImpl::set_attention(AttentionPath path) {
+template <typename Fn>
+void SRPoseImpl::ForEachBlock(const Fn& fn) {
   for (size_t l = 0; l < transformers->size(); ++l) {
     auto& layer = *transformers->ptr<Layer>(l);
-    layer.self_attn->set_attention(path);
-    if (layer.cross_attn) layer.cross_attn->set_attention(path);
-    if (layer.second_self) layer.second_self->set_attention(path);
+    fn(*layer.self_attn);
+    if (layer.cross_attn) fn(*layer.cross_attn);
+    if (layer.second_self) fn(*layer.second_self);
   }
+}
+
+void SRPoseImpl::set_attention(AttentionPath path) {
+  ForEachBlock([&](auto& block) { block.set_attention(path); });
 }
 
 std::vector<FusedLayer> SRPoseImpl::FusedLayers() {
@@ -401,7 +416,7 @@ std::vector<FusedLayer> SRPoseImpl::FusedLayers() {
   return layers;
 }
 
-std::shared_ptr<WorkerPool> SRPoseImpl::FusedPool() { return pool_.Get(std::max(1, Threads())); }
+std::shared_ptr<WorkerPool> SRPoseImpl::FusedPool() { return pool_->Get(std::max(1, Threads())); }
 
 namespace {
 
@@ -448,11 +463,11 @@ PoseOutput SRPoseImpl::forward(const PoseInput& in, bool want_attention) {
   const auto p1 = Calibrate(kpts1, in.intrinsics1, in.image_size1);
   torch::Tensor e0, e1;
   if (options_.position_encoding) {
-    e0 = posenc(p0);
-    e1 = posenc(p1);
+    e0 = Linear(*posenc, p0);
+    e1 = Linear(*posenc, p1);
   }
-  auto x0 = input_proj ? input_proj(desc0) : desc0;
-  auto x1 = input_proj ? input_proj(desc1) : desc1;
+  auto x0 = input_proj ? Linear(*input_proj, desc0) : desc0;
+  auto x1 = input_proj ? Linear(*input_proj, desc1) : desc1;
   if (token_posenc) {
     x0 = x0 + token_posenc(p0);
     x1 = x1 + token_posenc(p1);

@@ -75,11 +75,14 @@ class SelfBlockImpl : public torch::nn::Module {
   Heads Project(const torch::Tensor& x, const torch::Tensor& encoding) const;
   // Which attention path (model/fused_attention.h) the block takes.
   void set_attention(AttentionPath path) { attention_ = path; }
+  // The serial-ops workers the attention kernel runs on (the model's); null: its own.
+  void set_workers(std::shared_ptr<LazyWorkerPool> workers) { workers_ = std::move(workers); }
 
  private:
   friend struct FusedInference;  // the CPU inference path (fused_inference.cc)
   int num_heads_, head_dim_;
   AttentionPath attention_ = AttentionPath::kAuto;
+  std::shared_ptr<LazyWorkerPool> workers_;
   torch::nn::Linear Wqkv{nullptr}, out_proj{nullptr};
   torch::nn::Sequential ffn{nullptr};
 };
@@ -98,11 +101,13 @@ class CrossBlockImpl : public torch::nn::Module {
                                                   const torch::Tensor& mask1,
                                                   torch::Tensor* attention01 = nullptr);
   void set_attention(AttentionPath path) { attention_ = path; }
+  void set_workers(std::shared_ptr<LazyWorkerPool> workers) { workers_ = std::move(workers); }
 
  private:
   friend struct FusedInference;
   int num_heads_, head_dim_;
   AttentionPath attention_ = AttentionPath::kAuto;
+  std::shared_ptr<LazyWorkerPool> workers_;
   torch::nn::Linear to_qk{nullptr}, to_v{nullptr}, to_out{nullptr};
   torch::nn::Sequential ffn{nullptr};
 };
@@ -136,12 +141,16 @@ class SRPoseImpl : public torch::nn::Module {
                  const torch::Tensor& mask1, bool want_attention, PoseOutput* out);
 
   std::vector<FusedLayer> FusedLayers();
-  // The workers of the fused path (Threads() of them), created on first use.
+  // fn(block) for every self and cross block of every layer.
+  template <typename Fn>
+  void ForEachBlock(const Fn& fn);
+  // The workers of the fused path and the attention kernel (Threads() of them), created on
+  // first use.
   std::shared_ptr<WorkerPool> FusedPool();
 
   ModelOptions options_;
   int descriptor_dim_;
-  LazyWorkerPool pool_;
+  std::shared_ptr<LazyWorkerPool> pool_ = std::make_shared<LazyWorkerPool>();
   bool recompute_layers_ = false;
   torch::nn::Linear posenc{nullptr}, input_proj{nullptr}, token_posenc{nullptr};
   torch::nn::ModuleList transformers{nullptr};

@@ -1,0 +1,90 @@
+// model/linear.h: the dense layers through oneDNN's float32 GEMM give LibTorch's linear,
+// values and gradients, for the shapes the model feeds them (3-D tokens, strided views, no
+// bias, no rows); operands they do not take go to LibTorch's linear unchanged; the
+// feed-forward network equals its Sequential's forward.
+#include "srpose/model/linear.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "srpose/core/onednn.h"
+#include "srpose/core/precision.h"
+
+namespace srpose {
+namespace {
+
+struct Grads {
+  torch::Tensor y, dx, dw, db;
+};
+
+// y = f(x, w, b) and the gradients of a weighted sum of y (every entry its own weight).
+Grads RunLinear(const torch::Tensor& x0, const torch::Tensor& w0, const torch::Tensor& b0, bool mine) {
+  const auto x = x0.clone().requires_grad_(), w = w0.clone().requires_grad_();
+  const auto b = b0.defined() ? b0.clone().requires_grad_() : b0;
+  Grads g;
+  g.y = mine ? Linear(x, w, b) : torch::nn::functional::linear(x, w, b);
+  const auto weights = torch::linspace(-1, 2, g.y.numel()).view(g.y.sizes());
+  (g.y * weights).sum().backward();
+  g.dx = x.grad();
+  g.dw = w.grad();
+  if (b.defined()) g.db = b.grad();
+  return g;
+}
+
+double MaxDiff(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a - b).abs().max().item<double>() / (1 + b.abs().max().item<double>());
+}
+
+TEST(Linear, OneDnnEqualsLibTorchsLinearInValueAndGradients) {
+  if (!HasOneDnnSgemm()) GTEST_SKIP() << "the loaded oneDNN exports no dnnl_sgemm";
+  torch::manual_seed(3);
+  const auto w = torch::randn({48, 40}), b = torch::randn({48});
+  const auto tokens = torch::randn({3, 70, 40});
+  const auto strided = torch::randn({3, 40, 70}).transpose(1, 2);  // not contiguous
+  for (const auto& x : {tokens, strided, tokens.narrow(1, 0, 0)}) {
+    for (const auto& bias : {b, torch::Tensor()}) {
+      EXPECT_TRUE(UsesOneDnnLinear(x, w));
+      const Grads mine = RunLinear(x, w, bias, true), theirs = RunLinear(x, w, bias, false);
+      ASSERT_EQ(mine.y.sizes(), theirs.y.sizes());
+      if (x.numel() == 0) {
+        EXPECT_EQ(mine.dw.abs().max().item<float>(), 0);  // no rows: no gradient
+        continue;
+      }
+      EXPECT_LT(MaxDiff(mine.y, theirs.y), 1e-6);
+      EXPECT_LT(MaxDiff(mine.dx, theirs.dx), 1e-6);
+      EXPECT_LT(MaxDiff(mine.dw, theirs.dw), 1e-6);
+      ASSERT_EQ(mine.db.defined(), bias.defined());
+      if (bias.defined()) {
+        EXPECT_LT(MaxDiff(mine.db, theirs.db), 1e-6);
+      }
+    }
+  }
+  // A constant input (the descriptors): the weight's gradient alone.
+  const auto mine = w.clone().requires_grad_(), theirs = w.clone().requires_grad_();
+  Linear(tokens, mine, b).pow(2).sum().backward();
+  torch::nn::functional::linear(tokens, theirs, b).pow(2).sum().backward();
+  EXPECT_LT(MaxDiff(mine.grad(), theirs.grad()), 1e-6);
+}
+
+TEST(Linear, OtherOperandsTakeLibTorchsLinear) {
+  torch::manual_seed(4);
+  const auto x = torch::randn({5, 8}, torch::kFloat64), w = torch::randn({3, 8}, torch::kFloat64);
+  EXPECT_FALSE(UsesOneDnnLinear(x, w));
+  EXPECT_TRUE(torch::equal(Linear(x, w, {}), torch::nn::functional::linear(x, w)));
+  const auto xf = x.to(torch::kFloat32), wf = w.to(torch::kFloat32);
+  const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
+  EXPECT_FALSE(UsesOneDnnLinear(xf, wf));
+  EXPECT_TRUE(torch::equal(Linear(xf, wf, {}), torch::nn::functional::linear(xf, wf)));
+}
+
+TEST(Linear, FeedForwardEqualsItsSequential) {
+  torch::manual_seed(5);
+  torch::nn::Sequential ffn(torch::nn::Linear(16, 16),
+                            torch::nn::LayerNorm(torch::nn::LayerNormOptions({16})),
+                            torch::nn::GELU(), torch::nn::Linear(16, 8));
+  const auto x = torch::randn({2, 9, 16});
+  EXPECT_LT(MaxDiff(FeedForward(ffn, x), ffn->forward(x)), 1e-6);
+}
+
+}  // namespace
+}  // namespace srpose
