@@ -1,5 +1,7 @@
 // model/softmax_rows.h: the fused inference's two-pass bf16 softmax against torch's softmax
-// (prior, bias, masked keys, strided rows, tails shorter than a vector), and known values.
+// (prior, bias, masked keys, strided rows, tails shorter than a vector), and known values;
+// the training kernel's tile passes (softmax with its statistics, the weights recomputed
+// from them, the score gradients) against the same formulas in torch.
 #include "srpose/model/softmax_rows.h"
 
 #include <gtest/gtest.h>
@@ -92,6 +94,69 @@ TEST(SoftmaxRows, EqualScoresGiveOnesAndFullyMaskedRowsStayUniform) {
   EXPECT_TRUE(torch::equal(r.weights, torch::ones({2, cols})));
   EXPECT_FLOAT_EQ(r.inv_sum[0].item<float>(), 1.0f / cols);
   EXPECT_FLOAT_EQ(r.inv_sum[1].item<float>(), 1.0f / cols);
+}
+
+// A kernel tile of 6 x cols: raw scores in a wider buffer, a prior, keep (masked_fill keys)
+// and bias; the masked scores as the kernel defines them.
+struct KernelTile {
+  torch::Tensor wide, raw, prior, keep, bias, masked;
+  ScoreTile tile;
+  KernelTile(int64_t cols, bool fill, int seed) {
+    torch::manual_seed(seed);
+    wide = torch::randn({6, cols + 3}) * 3;
+    raw = wide.narrow(1, 1, cols);
+    prior = torch::rand({6, cols});
+    const auto attend = torch::rand({cols}) > 0.3;
+    bias = torch::zeros({cols}).masked_fill_(~attend, -1e30);
+    keep = attend.to(torch::kFloat32);
+    masked = raw * prior * (fill ? keep : torch::ones({cols})) + bias;
+    tile.rows = 6;
+    tile.cols = cols;
+    tile.raw = raw.data_ptr<float>();
+    tile.ld_raw = wide.stride(0);
+    tile.prior = prior.data_ptr<float>();
+    tile.ld_prior = cols;
+    if (fill) tile.keep = keep.data_ptr<float>();
+    tile.bias = bias.data_ptr<float>();
+  }
+};
+
+TEST(SoftmaxRows, KernelTileSoftmaxAndItsStatistics) {
+  SKIP_WITHOUT_AVX512();
+  for (const int64_t cols : {7, 512, 1030}) {
+    for (const bool fill : {false, true}) {
+      const KernelTile k(cols, fill, static_cast<int>(cols));
+      auto e = torch::zeros({6, cols}), max = torch::zeros({6}), inv_sum = torch::zeros({6});
+      TileSoftmax(k.tile, e.data_ptr<float>(), cols, max.data_ptr<float>(),
+                  inv_sum.data_ptr<float>());
+      EXPECT_TRUE(torch::equal(max, std::get<0>(k.masked.max(1)))) << cols;
+      const auto want = torch::softmax(k.masked, 1);
+      EXPECT_LT((e * inv_sum.unsqueeze(1) - want).abs().max().item<double>(), 1e-6) << cols;
+      // The weights recomputed from the statistics are the softmax again.
+      auto p = torch::zeros({6, cols});
+      TileWeights(k.tile, max.data_ptr<float>(), inv_sum.data_ptr<float>(), p.data_ptr<float>(),
+                  cols);
+      EXPECT_LT((p - want).abs().max().item<double>(), 1e-6) << cols;
+      EXPECT_TRUE(torch::all(p.masked_select(k.keep.expand({6, cols}) == 0) == 0).item<bool>());
+    }
+  }
+}
+
+TEST(SoftmaxRows, KernelScoreGradientsFollowTheChainRule) {
+  SKIP_WITHOUT_AVX512();
+  const int64_t cols = 77;
+  for (const bool fill : {false, true}) {
+    const KernelTile k(cols, fill, 3);
+    const auto p = torch::softmax(k.masked, 1), d = torch::randn({6});
+    const auto dp = torch::randn({6, cols});
+    auto g = dp.clone(), dprior = torch::ones({6, cols});
+    TileScoreGradients(k.tile, p.data_ptr<float>(), cols, d.data_ptr<float>(), g.data_ptr<float>(),
+                       cols, dprior.data_ptr<float>(), cols);
+    auto masked_grad = (dp - d.unsqueeze(1)) * p;
+    if (fill) masked_grad = masked_grad * k.keep;
+    EXPECT_LT((dprior - (1 + masked_grad * k.raw)).abs().max().item<double>(), 1e-5);
+    EXPECT_LT((g - masked_grad * k.prior).abs().max().item<double>(), 1e-6);
+  }
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "srpose/core/torch_compat.h"
 #include "srpose/core/worker_pool.h"
 #include "srpose/model/fused_inference.h"
+#include "srpose/model/softmax_rows.h"
 
 namespace srpose {
 
@@ -26,6 +27,10 @@ namespace {
 // A [kRows, kKeys] float32 tile is 128 KiB: it and its gradient stay in a core's L2.
 constexpr int64_t kRows = 64;
 constexpr int64_t kKeys = 512;
+// Up to this many keys the float32 forward takes all of a row block's keys in one tile
+// ([64, 4096] is 1 MiB) and its softmax in two passes (softmax_rows.h), with no running
+// maximum; more keys take key blocks.
+constexpr int64_t kOneTileKeys = 4096;
 
 // LibTorch 1.13's custom functions take no undefined tensor: an absent prior or mask
 // travels as an empty one.
@@ -90,6 +95,27 @@ struct Operands {
     }
   }
   bool Bf16() const { return q.scalar_type() == torch::kBFloat16; }
+  // The scores' softmax, forward and backward, in fused passes (AVX-512, float32 scores).
+  bool TwoPass() const { return real.dtype() == torch::kFloat32 && HasSoftmaxRows(); }
+  bool OneTileForward() const { return TwoPass() && Lk <= kOneTileKeys; }
+
+  // The tile of rows [r0, r0 + R), keys [c0, c0 + C) of element b over `raw` (scale q k^T,
+  // [R, C] rows contiguous), for softmax_rows.h.
+  ScoreTile Tile(int64_t b, int64_t r0, int64_t R, int64_t c0, int64_t C,
+                 const torch::Tensor& raw) const {
+    ScoreTile t;
+    t.rows = R;
+    t.cols = C;
+    t.raw = raw.data_ptr<float>();
+    t.ld_raw = raw.stride(0);
+    if (prior.defined()) {
+      t.prior = prior.data_ptr<float>() + (b * Lq + r0) * Lk + c0;
+      t.ld_prior = Lk;
+    }
+    if (keep.defined()) t.keep = keep.data_ptr<float>() + b * Lk + c0;
+    if (bias.defined()) t.bias = bias.data_ptr<float>() + b * Lk + c0;
+    return t;
+  }
 
   // The masked scores of head h, rows [r0, r0 + R) and keys [c0, c0 + C) of element b,
   // into s; raw, when defined, receives scale q k^T before the prior. scratch: a bf16
@@ -114,12 +140,13 @@ struct Tiles {
   torch::Tensor s, ds, raw, block_max, correction, tile16, product16;
 
   Tiles(int workers, const Operands& o) {
-    s = torch::empty({workers, kRows * kKeys}, o.real);
+    const int64_t keys = o.OneTileForward() ? std::max(kKeys, o.Lk) : kKeys;
+    s = torch::empty({workers, kRows * keys}, o.real);
     ds = torch::empty({workers, kRows * kKeys}, o.real);
     raw = torch::empty({workers, kRows * kKeys}, o.real);
     block_max = torch::empty({workers, kRows}, o.real);
     correction = torch::empty({workers, kRows}, o.real);
-    if (o.Bf16()) tile16 = torch::empty({workers, kRows * kKeys}, o.q.options());
+    if (o.Bf16()) tile16 = torch::empty({workers, kRows * keys}, o.q.options());
     if (o.Bf16() && !HasOneDnnBf16Gemm()) {
       product16 = torch::empty({workers, kKeys * std::max({o.dh, o.dv, kRows})}, o.q.options());
     }
@@ -144,10 +171,29 @@ struct RowStatistics {
   torch::Tensor ctx, max, inv_sum;
 };
 
+// Rows [r0, r0 + R) of head h of element b in one tile of all keys: the scores, their
+// two-pass softmax (statistics straight into out), the product with V scaled by 1 / sum.
+void ForwardOneTile(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t R, int worker,
+                    Tiles& t, RowStatistics& out) {
+  auto acc = out.ctx[b].narrow(0, r0, R).narrow(1, h * o.dv, o.dv);
+  auto inv_sum = out.inv_sum[b][h].narrow(0, r0, R);
+  auto s = Tiles::Slot(t.s, worker, R, o.Lk);
+  const auto scratch = t.Scratch(worker);
+  Product(s, o.q[b][h].narrow(0, r0, R), o.k[b][h].t(), o.scale, false, scratch);
+  TileSoftmax(o.Tile(b, r0, R, 0, o.Lk, s), s.data_ptr<float>(), o.Lk,
+              out.max[b][h].narrow(0, r0, R).data_ptr<float>(), inv_sum.data_ptr<float>());
+  Product(acc, t.Operand(s, worker), o.v[b][h], 1, false, scratch);
+  acc.mul_(inv_sum.unsqueeze(1));
+}
+
 // Rows [r0, r0 + R) of head h of element b: the running maximum and sum over key blocks,
 // the context rescaled as the maximum grows.
 void ForwardRows(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t R, int worker,
                  Tiles& t, RowStatistics& out) {
+  if (o.OneTileForward()) {
+    ForwardOneTile(o, b, h, r0, R, worker, t, out);
+    return;
+  }
   auto acc = out.ctx[b].narrow(0, r0, R).narrow(1, h * o.dv, o.dv);
   auto m = out.max[b][h].narrow(0, r0, R).unsqueeze(1);
   auto l = out.inv_sum[b][h].narrow(0, r0, R).unsqueeze(1);
@@ -204,19 +250,34 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
     for (int64_t c0 = 0; c0 < o.Lk; c0 += kKeys) {
       const int64_t C = std::min(kKeys, o.Lk - c0);
       auto p = Tiles::Slot(t.s, worker, R, C), ds = Tiles::Slot(t.ds, worker, R, C);
-      auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
       const auto scratch = t.Scratch(worker);
-      o.Scores(b, h, r0, R, c0, C, p, raw, scratch);
-      p.sub_(m).exp_().mul_(inv_l);
       const auto vc = v.narrow(0, c0, C), kc = k.narrow(0, c0, C);
-      Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, true, scratch);
-      Product(ds, dor, vc.t(), 1, false, scratch);
-      ds.sub_(dr).mul_(p);  // the gradient of the masked scores
-      if (o.keep.defined()) ds.mul_(o.keep[b].narrow(0, c0, C));
-      if (g.dprior.defined()) {
-        g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).addcmul_(ds, raw);
+      if (o.TwoPass()) {
+        // p from the statistics, then dS in one pass over dP (dprior beside it).
+        auto raw = Tiles::Slot(t.raw, worker, R, C);
+        Product(raw, qr, kc.t(), o.scale, false, scratch);
+        const ScoreTile tile = o.Tile(b, r0, R, c0, C, raw);
+        TileWeights(tile, m.data_ptr<float>(), inv_l.data_ptr<float>(), p.data_ptr<float>(), C);
+        Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, true, scratch);
+        Product(ds, dor, vc.t(), 1, false, scratch);
+        float* dprior = g.dprior.defined()
+                            ? g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).data_ptr<float>()
+                            : nullptr;
+        TileScoreGradients(tile, p.data_ptr<float>(), C, dr.data_ptr<float>(), ds.data_ptr<float>(),
+                           C, dprior, o.Lk);
+      } else {
+        auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
+        o.Scores(b, h, r0, R, c0, C, p, raw, scratch);
+        p.sub_(m).exp_().mul_(inv_l);
+        Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, true, scratch);
+        Product(ds, dor, vc.t(), 1, false, scratch);
+        ds.sub_(dr).mul_(p);  // the gradient of the masked scores
+        if (o.keep.defined()) ds.mul_(o.keep[b].narrow(0, c0, C));
+        if (g.dprior.defined()) {
+          g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).addcmul_(ds, raw);
+        }
+        if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
       }
-      if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
       const auto ds_operand = t.Operand(ds, worker);
       Product(dqr, ds_operand, kc, o.scale, true, scratch);
       Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);

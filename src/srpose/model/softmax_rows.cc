@@ -43,38 +43,101 @@ SRPOSE_AVX512 inline __m256i ToBf16(__m512 x) {
   return _mm512_cvtepi32_epi16(_mm512_srli_epi32(rounded, 16));
 }
 
-// e over s (weights null) or into the bf16 weights.
-SRPOSE_AVX512 void Rows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
-                        int64_t rows, int64_t cols, uint16_t* weights, int64_t ld_w,
-                        float* inv_sum) {
+SRPOSE_AVX512 inline __mmask16 Tail(int64_t cols, int64_t c) {
+  return cols - c >= kLanes ? 0xffff : static_cast<__mmask16>((1u << (cols - c)) - 1);
+}
+
+// The masked scores of row r at columns [c, c + 16) (lanes beyond k are 0).
+SRPOSE_AVX512 inline __m512 MaskedScores(const ScoreTile& t, int64_t r, int64_t c, __mmask16 k) {
+  __m512 x = _mm512_maskz_loadu_ps(k, t.raw + r * t.ld_raw + c);
+  if (t.prior) x = _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, t.prior + r * t.ld_prior + c));
+  if (t.keep) x = _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, t.keep + c));
+  if (t.bias) x = _mm512_add_ps(x, _mm512_maskz_loadu_ps(k, t.bias + c));
+  return x;
+}
+
+// Pass 1 writes the masked scores to e and takes the maximum; pass 2 writes exp(e - max) over
+// e (weights null) or into the bf16 weights, and sums it.
+SRPOSE_AVX512 void Rows(const ScoreTile& t, float* e, int64_t ld_e, uint16_t* weights,
+                        int64_t ld_w, float* row_max, float* inv_sum) {
   const __m512 lowest = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
-  for (int64_t r = 0; r < rows; ++r) {
-    float* row = s + r * ld_s;
-    const float* p = prior ? prior + r * ld_p : nullptr;
+  for (int64_t r = 0; r < t.rows; ++r) {
+    float* row = e + r * ld_e;
     __m512 m = lowest;
-    for (int64_t c = 0; c < cols; c += kLanes) {
-      const __mmask16 k = cols - c >= kLanes ? 0xffff : (1u << (cols - c)) - 1;
-      __m512 x = _mm512_maskz_loadu_ps(k, row + c);
-      if (p) x = _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, p + c));
-      if (bias) x = _mm512_add_ps(x, _mm512_maskz_loadu_ps(k, bias + c));
+    for (int64_t c = 0; c < t.cols; c += kLanes) {
+      const __mmask16 k = Tail(t.cols, c);
+      const __m512 x = MaskedScores(t, r, c, k);
       _mm512_mask_storeu_ps(row + c, k, x);
       m = _mm512_mask_max_ps(m, k, m, x);
     }
-    const __m512 max = _mm512_set1_ps(_mm512_reduce_max_ps(m));
+    const float row_maximum = _mm512_reduce_max_ps(m);
+    const __m512 max = _mm512_set1_ps(row_maximum);
     __m512 sum = _mm512_setzero_ps();
     uint16_t* w = weights ? weights + r * ld_w : nullptr;
-    for (int64_t c = 0; c < cols; c += kLanes) {
-      const __mmask16 k = cols - c >= kLanes ? 0xffff : (1u << (cols - c)) - 1;
-      const __m512 e = ExpNonPositive(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, row + c), max));
+    for (int64_t c = 0; c < t.cols; c += kLanes) {
+      const __mmask16 k = Tail(t.cols, c);
+      const __m512 x = ExpNonPositive(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, row + c), max));
       if (w) {
-        _mm256_mask_storeu_epi16(w + c, k, ToBf16(e));
+        _mm256_mask_storeu_epi16(w + c, k, ToBf16(x));
       } else {
-        _mm512_mask_storeu_ps(row + c, k, e);
+        _mm512_mask_storeu_ps(row + c, k, x);
       }
-      sum = _mm512_mask_add_ps(sum, k, sum, e);
+      sum = _mm512_mask_add_ps(sum, k, sum, x);
     }
+    if (row_max) row_max[r] = row_maximum;
     inv_sum[r] = 1.0f / _mm512_reduce_add_ps(sum);
   }
+}
+
+SRPOSE_AVX512 void Weights(const ScoreTile& t, const float* row_max, const float* inv_sum,
+                           float* p, int64_t ld_p) {
+  for (int64_t r = 0; r < t.rows; ++r) {
+    const __m512 max = _mm512_set1_ps(row_max[r]), scale = _mm512_set1_ps(inv_sum[r]);
+    for (int64_t c = 0; c < t.cols; c += kLanes) {
+      const __mmask16 k = Tail(t.cols, c);
+      const __m512 x = ExpNonPositive(_mm512_sub_ps(MaskedScores(t, r, c, k), max));
+      _mm512_mask_storeu_ps(p + r * ld_p + c, k, _mm512_mul_ps(x, scale));
+    }
+  }
+}
+
+SRPOSE_AVX512 void ScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p,
+                                  const float* d, float* dp, int64_t ld_dp, float* dprior,
+                                  int64_t ld_dprior) {
+  for (int64_t r = 0; r < t.rows; ++r) {
+    const __m512 dr = _mm512_set1_ps(d[r]);
+    float* g_row = dp + r * ld_dp;
+    for (int64_t c = 0; c < t.cols; c += kLanes) {
+      const __mmask16 k = Tail(t.cols, c);
+      __m512 g = _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, g_row + c), dr),
+                               _mm512_maskz_loadu_ps(k, p + r * ld_p + c));
+      if (t.keep) g = _mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, t.keep + c));
+      if (dprior) {
+        float* out = dprior + r * ld_dprior + c;
+        const __m512 raw = _mm512_maskz_loadu_ps(k, t.raw + r * t.ld_raw + c);
+        _mm512_mask_storeu_ps(out, k, _mm512_fmadd_ps(g, raw, _mm512_maskz_loadu_ps(k, out)));
+      }
+      if (t.prior) g = _mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, t.prior + r * t.ld_prior + c));
+      _mm512_mask_storeu_ps(g_row + c, k, g);
+    }
+  }
+}
+
+ScoreTile InPlace(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
+                  int64_t rows, int64_t cols) {
+  ScoreTile t;
+  t.rows = rows;
+  t.cols = cols;
+  t.raw = s;
+  t.ld_raw = ld_s;
+  t.prior = prior;
+  t.ld_prior = ld_p;
+  t.bias = bias;
+  return t;
+}
+
+void CheckAvx512(const char* what) {
+  SRPOSE_CHECK(HasSoftmaxRows(), what, " needs AVX-512 (F, CD, BW, DQ, VL)");
 }
 
 }  // namespace
@@ -86,14 +149,31 @@ bool HasSoftmaxRows() {
 
 void SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                  int64_t rows, int64_t cols, float* inv_sum) {
-  SRPOSE_CHECK(HasSoftmaxRows(), "SoftmaxRows needs AVX-512 (F, CD, BW, DQ, VL)");
-  Rows(s, ld_s, prior, ld_p, bias, rows, cols, nullptr, 0, inv_sum);
+  CheckAvx512("SoftmaxRows");
+  Rows(InPlace(s, ld_s, prior, ld_p, bias, rows, cols), s, ld_s, nullptr, 0, nullptr, inv_sum);
 }
 
 void Bf16SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                      int64_t rows, int64_t cols, uint16_t* weights, int64_t ld_w, float* inv_sum) {
-  SRPOSE_CHECK(HasSoftmaxRows(), "Bf16SoftmaxRows needs AVX-512 (F, CD, BW, DQ, VL)");
-  Rows(s, ld_s, prior, ld_p, bias, rows, cols, weights, ld_w, inv_sum);
+  CheckAvx512("Bf16SoftmaxRows");
+  Rows(InPlace(s, ld_s, prior, ld_p, bias, rows, cols), s, ld_s, weights, ld_w, nullptr, inv_sum);
+}
+
+void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum) {
+  CheckAvx512("TileSoftmax");
+  Rows(t, e, ld_e, nullptr, 0, row_max, inv_sum);
+}
+
+void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
+                 int64_t ld_p) {
+  CheckAvx512("TileWeights");
+  Weights(t, row_max, inv_sum, p, ld_p);
+}
+
+void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d,
+                        float* dp, int64_t ld_dp, float* dprior, int64_t ld_dprior) {
+  CheckAvx512("TileScoreGradients");
+  ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior);
 }
 
 }  // namespace srpose

@@ -20,4 +20,29 @@ void SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const
 void Bf16SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                      int64_t rows, int64_t cols, uint16_t* weights, int64_t ld_w, float* inv_sum);
 
+// A score tile of the training kernel (model/fused_attention.cc): rows x cols entries, each
+// matrix by its first entry and row stride, optional parts null. The masked score of entry
+// (r, c) is raw * prior * keep[c] + bias[c]: keep (1 or 0) zeroes a masked_fill key before
+// its bias (0 or kMaskedLogit) replaces it.
+struct ScoreTile {
+  int64_t rows = 0, cols = 0;
+  const float* raw = nullptr;  // scale q k^T
+  int64_t ld_raw = 0;
+  const float* prior = nullptr;
+  int64_t ld_prior = 0;
+  const float* keep = nullptr;  // [cols]
+  const float* bias = nullptr;  // [cols]
+};
+
+// Forward: e = exp(score - max) (row stride ld_e; e may be raw itself), row_max[r] = max and
+// inv_sum[r] = 1 / sum of e. Only where HasSoftmaxRows().
+void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum);
+// Backward, from the forward's statistics: p = exp(score - row_max) inv_sum.
+void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
+                 int64_t ld_p);
+// Backward: over dp [rows, cols] in place, g = (dp - d[r]) p keep, the gradient of the masked
+// scores; dprior += g raw where dprior is given; then g prior (the gradient of raw).
+void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d,
+                        float* dp, int64_t ld_dp, float* dprior, int64_t ld_dprior);
+
 }  // namespace srpose
