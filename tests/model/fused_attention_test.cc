@@ -219,11 +219,14 @@ TEST(FusedAttention, RefusesOperandsItDoesNotTake) {
   const Leaves l = MakeLeaves(c, torch::kFloat32, 1);
   const auto bf16 = l.q.detach().to(torch::kBFloat16);
   EXPECT_THROW(FusedAttention({bf16, bf16, bf16, {}, {}, 1.0, KeyMask::kAdd, nullptr}), Error);
-  EXPECT_THROW(FusedAttention({l.q, l.k.narrow(3, 0, 3), l.v, {}, {}, 1.0, KeyMask::kAdd, nullptr}), Error);
-  EXPECT_THROW(FusedAttention({l.q, l.k, l.v, torch::ones({1, 8, 7}), {}, 1.0, KeyMask::kAdd, nullptr}),
+  EXPECT_THROW(FusedAttention({l.q, l.k.narrow(3, 0, 3), l.v, {}, {}, 1.0, KeyMask::kAdd, nullptr}),
                Error);
-  EXPECT_THROW(FusedAttention({l.q, l.k, l.v, {}, torch::ones({1, 8}), 1.0, KeyMask::kAdd, nullptr}),
-               Error);  // a float mask
+  EXPECT_THROW(
+      FusedAttention({l.q, l.k, l.v, torch::ones({1, 8, 7}), {}, 1.0, KeyMask::kAdd, nullptr}),
+      Error);
+  EXPECT_THROW(
+      FusedAttention({l.q, l.k, l.v, {}, torch::ones({1, 8}), 1.0, KeyMask::kAdd, nullptr}),
+      Error);  // a float mask
   EXPECT_FALSE(UseFusedAttention(bf16));
   EXPECT_FALSE(UseFusedAttention(torch::empty({1, 1, 1, 1}, torch::kMeta)));
 }

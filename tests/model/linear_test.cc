@@ -18,7 +18,8 @@ struct Grads {
 };
 
 // y = f(x, w, b) and the gradients of a weighted sum of y (every entry its own weight).
-Grads RunLinear(const torch::Tensor& x0, const torch::Tensor& w0, const torch::Tensor& b0, bool mine) {
+Grads RunLinear(const torch::Tensor& x0, const torch::Tensor& w0, const torch::Tensor& b0,
+                bool mine) {
   const auto x = x0.clone().requires_grad_(), w = w0.clone().requires_grad_();
   const auto b = b0.defined() ? b0.clone().requires_grad_() : b0;
   Grads g;
@@ -75,6 +76,13 @@ TEST(Linear, OtherOperandsTakeLibTorchsLinear) {
   const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
   EXPECT_FALSE(UsesOneDnnLinear(xf, wf));
   EXPECT_TRUE(torch::equal(Linear(xf, wf, {}), torch::nn::functional::linear(xf, wf)));
+}
+
+TEST(Linear, ShapesThatDoNotFitAreRefusedAsLibTorchRefusesThem) {
+  const auto x = torch::randn({4, 6}), w = torch::randn({3, 8});
+  EXPECT_FALSE(UsesOneDnnLinear(x, w));
+  EXPECT_THROW(Linear(x, w, {}), c10::Error);  // 24 values would fit [3, 8] once reshaped
+  EXPECT_THROW(Linear(torch::randn({4, 8}), w, torch::randn({5})), c10::Error);
 }
 
 TEST(Linear, FeedForwardEqualsItsSequential) {

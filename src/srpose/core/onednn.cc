@@ -94,9 +94,9 @@ bool OneDnnGemmInto(torch::Tensor& out, const torch::Tensor& a, const torch::Ten
     return true;
   }
   const int status = Bf16Gemm()(ta, tb, m, n, k, static_cast<float>(alpha),
-                                reinterpret_cast<const uint16_t*>(a.data_ptr<at::BFloat16>()),
-                                lda, reinterpret_cast<const uint16_t*>(b.data_ptr<at::BFloat16>()),
-                                ldb, beta, out.data_ptr<float>(), ldc);
+                                reinterpret_cast<const uint16_t*>(a.data_ptr<at::BFloat16>()), lda,
+                                reinterpret_cast<const uint16_t*>(b.data_ptr<at::BFloat16>()), ldb,
+                                beta, out.data_ptr<float>(), ldc);
   SRPOSE_CHECK(status == 0, "oneDNN's bf16 GEMM failed (status ", status, ")");
   return true;
 }

@@ -340,7 +340,8 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
     ctx->saved_data["scale"] = scale;
     ctx->saved_data["fill"] = fill;
     ctx->saved_data["prior_grad"] = Given(prior) && prior.requires_grad();
-    ctx->saved_data["workers"] = c10::IValue::make_capsule(c10::make_intrusive<PoolCapsule>(runner.pool()));
+    ctx->saved_data["workers"] =
+        c10::IValue::make_capsule(c10::make_intrusive<PoolCapsule>(runner.pool()));
     return out.ctx;
   }
 

@@ -17,8 +17,8 @@ using torch::autograd::variable_list;
 void Gemm(char ta, char tb, const torch::Tensor& a, const torch::Tensor& b, float beta,
           torch::Tensor& c) {
   const int64_t m = c.size(0), n = c.size(1), k = ta == 'N' ? a.size(1) : a.size(0);
-  OneDnnSgemm(ta, tb, m, n, k, 1.0f, a.data_ptr<float>(), a.size(1), b.data_ptr<float>(),
-              b.size(1), beta, c.data_ptr<float>(), n);
+  OneDnnSgemm(ta, tb, m, n, k, 1.0f, a.data_ptr<float>(), a.size(1), b.data_ptr<float>(), b.size(1),
+              beta, c.data_ptr<float>(), n);
 }
 
 class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
@@ -69,13 +69,20 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
 }  // namespace
 
 bool UsesOneDnnLinear(const torch::Tensor& x, const torch::Tensor& weight) {
-  return HasOneDnnSgemm() && x.device().is_cpu() && x.scalar_type() == torch::kFloat32 &&
-         weight.scalar_type() == torch::kFloat32 && !AutocastEnabled(at::kCPU) && x.dim() >= 1;
+  return HasOneDnnSgemm() && x.device().is_cpu() && weight.device().is_cpu() &&
+         x.scalar_type() == torch::kFloat32 && weight.scalar_type() == torch::kFloat32 &&
+         !AutocastEnabled(at::kCPU) && x.dim() >= 1 && weight.dim() == 2 &&
+         x.size(-1) == weight.size(1);
 }
 
 torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
                      const torch::Tensor& bias) {
-  if (!UsesOneDnnLinear(x, weight)) return torch::nn::functional::linear(x, weight, bias);
+  // Shapes that do not fit go to LibTorch's linear too, which refuses them by name.
+  const bool bias_fits = !bias.defined() || (bias.dim() == 1 && bias.size(0) == weight.size(0) &&
+                                             bias.scalar_type() == torch::kFloat32);
+  if (!UsesOneDnnLinear(x, weight) || !bias_fits) {
+    return torch::nn::functional::linear(x, weight, bias);
+  }
   // LibTorch 1.13's custom functions take no undefined tensor: no bias travels as an empty one.
   return OneDnnLinear::apply(x, weight, bias.defined() ? bias : torch::empty({0}, x.options()));
 }

@@ -16,7 +16,8 @@ bool UsesOneDnnLinear(const torch::Tensor& x, const torch::Tensor& weight);
 
 // x [..., in], weight [out, in], bias [out] or undefined -> [..., out], differentiable in all
 // three (first-order).
-torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias);
+torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
+                     const torch::Tensor& bias);
 torch::Tensor Linear(const torch::nn::LinearImpl& layer, const torch::Tensor& x);
 
 // The blocks' feed-forward network (Linear, LayerNorm, GELU, Linear: model/srpose_model.cc's

@@ -58,8 +58,8 @@ SRPOSE_AVX512 inline __m512 MaskedScores(const ScoreTile& t, int64_t r, int64_t 
 
 // Pass 1 writes the masked scores to e and takes the maximum; pass 2 writes exp(e - max) over
 // e (weights null) or into the bf16 weights, and sums it.
-SRPOSE_AVX512 void Rows(const ScoreTile& t, float* e, int64_t ld_e, uint16_t* weights,
-                        int64_t ld_w, float* row_max, float* inv_sum) {
+SRPOSE_AVX512 void Rows(const ScoreTile& t, float* e, int64_t ld_e, uint16_t* weights, int64_t ld_w,
+                        float* row_max, float* inv_sum) {
   const __m512 lowest = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
   for (int64_t r = 0; r < t.rows; ++r) {
     float* row = e + r * ld_e;
@@ -89,8 +89,8 @@ SRPOSE_AVX512 void Rows(const ScoreTile& t, float* e, int64_t ld_e, uint16_t* we
   }
 }
 
-SRPOSE_AVX512 void Weights(const ScoreTile& t, const float* row_max, const float* inv_sum,
-                           float* p, int64_t ld_p) {
+SRPOSE_AVX512 void Weights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
+                           int64_t ld_p) {
   for (int64_t r = 0; r < t.rows; ++r) {
     const __m512 max = _mm512_set1_ps(row_max[r]), scale = _mm512_set1_ps(inv_sum[r]);
     for (int64_t c = 0; c < t.cols; c += kLanes) {
@@ -101,9 +101,8 @@ SRPOSE_AVX512 void Weights(const ScoreTile& t, const float* row_max, const float
   }
 }
 
-SRPOSE_AVX512 void ScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p,
-                                  const float* d, float* dp, int64_t ld_dp, float* dprior,
-                                  int64_t ld_dprior) {
+SRPOSE_AVX512 void ScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d,
+                                  float* dp, int64_t ld_dp, float* dprior, int64_t ld_dprior) {
   for (int64_t r = 0; r < t.rows; ++r) {
     const __m512 dr = _mm512_set1_ps(d[r]);
     float* g_row = dp + r * ld_dp;
@@ -170,8 +169,8 @@ void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum,
   Weights(t, row_max, inv_sum, p, ld_p);
 }
 
-void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d,
-                        float* dp, int64_t ld_dp, float* dprior, int64_t ld_dprior) {
+void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
+                        int64_t ld_dp, float* dprior, int64_t ld_dprior) {
   CheckAvx512("TileScoreGradients");
   ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior);
 }

@@ -42,7 +42,7 @@ void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum,
                  int64_t ld_p);
 // Backward: over dp [rows, cols] in place, g = (dp - d[r]) p keep, the gradient of the masked
 // scores; dprior += g raw where dprior is given; then g prior (the gradient of raw).
-void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d,
-                        float* dp, int64_t ld_dp, float* dprior, int64_t ld_dprior);
+void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
+                        int64_t ld_dp, float* dprior, int64_t ld_dprior);
 
 }  // namespace srpose

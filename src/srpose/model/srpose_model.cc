@@ -178,9 +178,8 @@ SelfBlockImpl::Heads SelfBlockImpl::Project(const torch::Tensor& x,
                          .view({H, dh, 3})
                          .permute({2, 0, 1})
                          .reshape(-1);
-  const auto qkv =
-      Linear(x, Wqkv->weight.index_select(0, order), Wqkv->bias.index_select(0, order))
-          .view({B, M, 3, H, dh});
+  const auto qkv = Linear(x, Wqkv->weight.index_select(0, order), Wqkv->bias.index_select(0, order))
+                       .view({B, M, 3, H, dh});
   auto q = qkv.select(2, 0);
   auto k = qkv.select(2, 1);
   if (encoding.defined()) {
@@ -197,8 +196,9 @@ torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor
   const Heads h = Project(x, encoding);
   torch::Tensor context;
   if (!kUseSdpa && TakesFusedAttention(attention_, h.q, M)) {
-    context = FusedAttention({h.q, h.k, h.v, {}, key_mask, 1.0 / std::sqrt(double(head_dim_)),
-                              KeyMask::kAdd, KernelWorkers(workers_.get())});
+    const double scale = 1.0 / std::sqrt(double(head_dim_));
+    const auto workers = KernelWorkers(workers_.get());
+    context = FusedAttention({h.q, h.k, h.v, {}, key_mask, scale, KeyMask::kAdd, workers});
   } else {
     const auto mask = key_mask.defined() ? key_mask.view({B, 1, 1, M}) : key_mask;
     context = SelfAttention(h.q, h.k, h.v, mask, kUseSdpa);
