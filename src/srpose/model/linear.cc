@@ -3,6 +3,7 @@
 #include <torch/csrc/autograd/custom_function.h>
 #include <torch/torch.h>
 
+#include "srpose/core/error.h"
 #include "srpose/core/onednn.h"
 #include "srpose/core/torch_compat.h"
 
@@ -12,13 +13,11 @@ namespace {
 using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
-// c [m, n] = op(a) op(b) + beta c for contiguous float32 matrices (row-major; ta / tb 'T'
-// reads a [k, m] / b [n, k] transposed).
-void Gemm(char ta, char tb, const torch::Tensor& a, const torch::Tensor& b, float beta,
-          torch::Tensor& c) {
-  const int64_t m = c.size(0), n = c.size(1), k = ta == 'N' ? a.size(1) : a.size(0);
-  OneDnnSgemm(ta, tb, m, n, k, 1.0f, a.data_ptr<float>(), a.size(1), b.data_ptr<float>(), b.size(1),
-              beta, c.data_ptr<float>(), n);
+// out = a b (+ out when `accumulate`) through oneDNN's GEMM, which reads transposed views
+// as they are (float32, non-empty operands: UsesOneDnnLinear and the callers see to it).
+void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, bool accumulate) {
+  SRPOSE_CHECK(OneDnnGemmInto(out, a, b, 1.0, accumulate), "Linear: oneDNN's GEMM refused ",
+               a.sizes(), " x ", b.sizes());
 }
 
 class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
@@ -31,8 +30,8 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     auto y = torch::empty({rows.size(0), out}, x.options());
     const bool has_bias = bias.numel() > 0;
     if (has_bias) y.copy_(bias.expand({rows.size(0), out}));
-    if (rows.size(0) > 0 && in > 0) {
-      Gemm('N', 'T', rows, w, has_bias ? 1.0f : 0.0f, y);
+    if (rows.size(0) > 0 && in > 0 && out > 0) {
+      Product(y, rows, w.t(), has_bias);
     } else if (!has_bias) {
       y.zero_();
     }
@@ -49,17 +48,17 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     const auto& w = saved[1];
     const auto dy = grads[0].reshape({-1, w.size(0)}).contiguous();
     torch::Tensor dx, dw, db;
-    const bool empty = dy.size(0) == 0 || w.size(0) == 0;
+    const bool empty = dy.size(0) == 0 || w.numel() == 0;
     if (ctx->needs_input_grad(0)) {
       dx = torch::zeros({dy.size(0), w.size(1)}, dy.options());
-      if (!empty) Gemm('N', 'N', dy, w, 0.0f, dx);
+      if (!empty) Product(dx, dy, w, false);
       auto sizes = grads[0].sizes().vec();
       sizes.back() = w.size(1);
       dx = dx.view(sizes);
     }
     if (ctx->needs_input_grad(1)) {
       dw = torch::zeros_like(w);
-      if (!empty) Gemm('T', 'N', dy, rows, 0.0f, dw);
+      if (!empty) Product(dw, dy.t(), rows, false);
     }
     if (ctx->saved_data["bias"].toBool() && ctx->needs_input_grad(2)) db = dy.sum(0);
     return {dx, dw, db};
