@@ -17,6 +17,7 @@ option(SRPOSE_NATIVE "Optimise for the build machine (-march=native); off in wha
 set(SRPOSE_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
 option(SRPOSE_FUZZ "libFuzzer binaries of the parsers (clang only; scripts/fuzz.sh)" OFF)
 option(SRPOSE_PYTHON "The srpose Python module (python/; needs pybind11)" ON)
+option(SRPOSE_TCMALLOC "Link the srpose executable and the tests with gperftools' tcmalloc where found (freed tensors are reused instead of page-faulted in afresh: a train step ~1.6x faster)" ON)
 option(SRPOSE_LLD "Link with LLVM's lld where the compiler takes it (a test binary: 0.1 s against GNU ld's 1.4)" ON)
 if(SRPOSE_LLD)
   include(CheckLinkerFlag)
@@ -63,6 +64,21 @@ find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Threads REQUIRED)
+# glibc's malloc returns every block over 32 MiB (its largest mmap threshold) to the kernel
+# when freed, so each training step page-faults its activations in again (docs/PERFORMANCE.md,
+# "The allocator"). Sanitizers bring their own malloc.
+set(SRPOSE_MALLOC_LIBRARY "")
+if(SRPOSE_TCMALLOC AND NOT SRPOSE_SANITIZE)
+  find_library(SRPOSE_TCMALLOC_LIBRARY NAMES tcmalloc_minimal libtcmalloc_minimal.so.4)
+  if(SRPOSE_TCMALLOC_LIBRARY)
+    set(SRPOSE_MALLOC_LIBRARY ${SRPOSE_TCMALLOC_LIBRARY})
+  endif()
+endif()
+if(SRPOSE_MALLOC_LIBRARY)
+  message(STATUS "srpose: malloc from ${SRPOSE_MALLOC_LIBRARY}")
+else()
+  message(STATUS "srpose: glibc's malloc (scripts/setup.sh installs libtcmalloc-minimal4)")
+endif()
 
 include(cmake/SrposeTargets.cmake)
 

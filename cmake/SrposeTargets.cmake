@@ -1,6 +1,16 @@
 # Shared compile settings for srpose targets.
 set(SRPOSE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 
+# An executable's malloc: tcmalloc where CMakeLists.txt found it, listed first among its
+# needed libraries (kept without a direct reference) so that every library's allocations
+# resolve to it. Never a shared library's: Python's heap is glibc's already.
+function(srpose_link_malloc target)
+  if(SRPOSE_MALLOC_LIBRARY)
+    target_link_options(${target} PRIVATE "LINKER:--push-state,--no-as-needed"
+                        "${SRPOSE_MALLOC_LIBRARY}" "LINKER:--pop-state")
+  endif()
+endfunction()
+
 function(srpose_compile_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
   # Every library is position-independent (the Python module links them); executables
@@ -88,6 +98,7 @@ function(srpose_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} srpose_test_main GTest::gtest)
+  srpose_link_malloc(${name})
   target_precompile_headers(${name} REUSE_FROM srpose_test_pch)
   srpose_test_compile_options(${name})
   # Fixture and binary locations are compiled into srpose_testing (tests/CMakeLists.txt).

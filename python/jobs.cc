@@ -181,6 +181,8 @@ py::dict BuildInfoDict() {
   d["cuda_version"] = info.cuda_version;
   d["blas"] = info.blas;
   d["blas_library"] = BlasLibrary();
+  // Python's heap is glibc's unless Python was started with tcmalloc preloaded (README).
+  d["malloc_library"] = MallocLibrary();
   d["gpus"] = VisibleGpus();
   return d;
 }

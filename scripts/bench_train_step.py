@@ -3,7 +3,8 @@
 
 Usage: /usr/bin/python3 scripts/bench_train_step.py [--srpose build/srpose]
            [--released-srpose PATH --released-lightglue PATH] [--batch 8] [--keypoints 1024]
-           [--layers 6] [--threads 2] [--runs 3] [--released-python PY ...] [--json FILE]
+           [--layers 6] [--threads 2] [--runs 3] [--released-python PY ...]
+           [--released-malloc LIB] [--json FILE]
 
 Runs, in one process tree and one time window, interleaved: `srpose bench --what train-step`
 in fp32 (trainer.attention=fused, the attention kernel, then =plain, the stock ops),
@@ -19,6 +20,9 @@ default /usr/bin/python3, times the released step under its own torch), then the
 forward + loss, backward, optimizer; median ms). bf16 where the CPU lacks AVX512_BF16 is refused by
 srpose ("refused: ..."); the released bf16 is its "bf16-mixed", whose model computes in
 float32 (only the loss lines autocast). Random weights of the released shapes throughout.
+--released-malloc LIB adds, after each released row, the same step with LIB preloaded (e.g.
+the tcmalloc srpose runs on: `srpose --version`'s malloc line), the allocator being the
+process's choice and not the model's.
 """
 import json
 import os
@@ -47,8 +51,12 @@ def parse_args(argv):
     p.add_argument("--layers", type=int, default=6, help="model layers (6)")
     p.add_argument("--threads", type=int, default=2, help="torch threads (2)")
     p.add_argument("--runs", type=int, default=3, help="timed steps per row (3)")
+    p.add_argument("--released-malloc",
+                   help="also time each released step with this malloc library preloaded")
     p.add_argument("--json", help="also write every row's raw JSON here")
     a = p.parse_args(argv)
+    if a.released_malloc and not os.path.isfile(a.released_malloc):
+        fail(f"--released-malloc {a.released_malloc}: no such file")
     for name in ("batch", "keypoints", "layers", "threads", "runs"):
         if getattr(a, name) < 1:
             fail(f"--{name} must be >= 1, got {getattr(a, name)}")
@@ -67,11 +75,14 @@ def srpose_row(args, precision, fused=True):
                      f"trainer.attention={'fused' if fused else 'plain'}"])
 
 
-def released_row(args, python, precision, cpu):
+def released_row(args, python, precision, cpu, malloc=None):
+    env = released_env(cpu)
+    if malloc:
+        env["LD_PRELOAD"] = malloc
     return run_json([python, os.path.join(HERE, "bench_released.py"), "--what",
                      "train-step", "--srpose-repo", args.released_srpose, "--lightglue-repo",
                      args.released_lightglue, *sizes(args), "--precision", precision,
-                     "--json"], env=released_env(cpu))
+                     "--json"], env=env)
 
 
 def rate(pairs_per_s):
@@ -117,6 +128,11 @@ def main(argv):
             key = f"released_{precision}" + (f"_{i}" if i else "")
             raw[key] = r
             rows.append((f"released, torch {r.get('torch', '?')}", precision, r))
+            if args.released_malloc:
+                r = released_row(args, python, precision, cpu, args.released_malloc)
+                raw[key + "_preloaded_malloc"] = r
+                rows.append((f"released, torch {r.get('torch', '?')}, "
+                             f"{os.path.basename(args.released_malloc)}", precision, r))
 
     print(cpu_line(cpu))
     print(f"train step: batch {args.batch} x {args.keypoints} keypoints a view, "

@@ -37,8 +37,10 @@ DEPS=$(scripts/torch_wheels.sh | tail -n 1)
 echo "gpu_bundle: OpenCV $OPENCV, torch $DEPS/torch"
 
 # Tests, examples and the Python module stay out; --gc-sections drops what is never called.
+# glibc's malloc: the lent machine has no tcmalloc to load.
 cmake -S . -B $BUILD -G Ninja -DCMAKE_BUILD_TYPE=Release -DSRPOSE_BUILD_TESTS=OFF \
-  -DSRPOSE_PYTHON=OFF -DCMAKE_PREFIX_PATH="$DEPS/torch" -DOpenCV_DIR="$OPENCV/lib/cmake/opencv4" \
+  -DSRPOSE_PYTHON=OFF -DSRPOSE_TCMALLOC=OFF \
+  -DCMAKE_PREFIX_PATH="$DEPS/torch" -DOpenCV_DIR="$OPENCV/lib/cmake/opencv4" \
   -DZLIB_LIBRARY="$LIBDIR/libz.a" -DZLIB_INCLUDE_DIR=/usr/include \
   -DCUDAToolkit_ROOT="$CUDA_HOME" -DCMAKE_CUDA_COMPILER="$CUDA_HOME/bin/nvcc" \
   -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_BUILD_WITH_INSTALL_RPATH=ON '-DCMAKE_INSTALL_RPATH=$ORIGIN/lib' \

@@ -26,7 +26,7 @@ done
 # python3-torch: the tests check that Python reads srpose's checkpoints (and the reverse).
 PACKAGES=(build-essential cmake ninja-build lld pkg-config git
   libtorch-dev libopencv-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libgtest-dev
-  nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread python3 python3-torch python3-numpy python3-opencv
+  nlohmann-json3-dev libgloo-dev zlib1g-dev libopenblas0-pthread libtcmalloc-minimal4 python3 python3-torch python3-numpy python3-opencv
   pybind11-dev python3-dev python3-pytest)
 [ "$CUDA" = 1 ] && PACKAGES+=(python3-pip unzip)
 [ "$PYTHON" = 1 ] && PACKAGES+=(python3-venv python3-pip)

@@ -22,9 +22,10 @@ fi
 
 scripts/setup.sh --python  # the build, and `pip install .` into .venv (Python.Installed)
 cd build
-# srpose's thread policy (core/runtime.h), set here so that the ~400 test processes need no
-# re-exec to get it (each would load LibTorch twice).
+# srpose's thread and allocator policy (core/runtime.h: LibraryEnvironment), set here so
+# that the ~400 test processes need no re-exec to get it (each would load LibTorch twice).
 export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE} OPENBLAS_THREAD_TIMEOUT=${OPENBLAS_THREAD_TIMEOUT:-4}
+export TCMALLOC_LARGE_ALLOC_REPORT_THRESHOLD=${TCMALLOC_LARGE_ALLOC_REPORT_THRESHOLD:-1099511627776}
 run_ctest() { ctest --output-on-failure -j "${SRPOSE_TEST_JOBS:-2}" --timeout 1200 "$@"; }
 
 if [ -n "$PROFILE" ]; then

@@ -66,7 +66,7 @@ TEST(Help, VersionNamesSrposeLibTorchCudaGpusAndBlas) {
             0)
       << out;
   const BuildInfo info = ReadBuildInfo();
-  EXPECT_EQ(out, FormatBuildInfo(info, VisibleGpus(), BlasLibrary()));
+  EXPECT_EQ(out, FormatBuildInfo(info, VisibleGpus(), BlasLibrary(), MallocLibrary()));
   EXPECT_EQ(
       out.rfind("srpose " + info.srpose_version + "\nlibtorch " + TORCH_VERSION + "\ncuda: ", 0),
       0u)

@@ -5,3 +5,5 @@ if(TARGET torch_cuda)
 else()
   target_compile_definitions(core_build_info_test PRIVATE SRPOSE_EXPECT_CUDA=0)
 endif()
+# malloc_test checks the process runs on the malloc CMake linked (empty: glibc's).
+target_compile_definitions(core_malloc_test PRIVATE SRPOSE_LINKED_MALLOC="${SRPOSE_MALLOC_LIBRARY}")

@@ -42,16 +42,16 @@ TEST(BuildInfo, FormatsOneLinePerFactAndPerGpu) {
   info.cuda_version = "13.0";
   info.blas = "mkl";
   const std::string out = FormatBuildInfo(
-      info, {"cuda:0 A, 79.2 GiB, sm_90", "cuda:1 B, 79.2 GiB, sm_90"}, "/lib/x.so");
+      info, {"cuda:0 A, 79.2 GiB, sm_90", "cuda:1 B, 79.2 GiB, sm_90"}, "/lib/x.so", "/lib/m.so");
   EXPECT_EQ(out,
             "srpose 1.2.3\nlibtorch 2.11.0\ncuda: compiled in (CUDA 13.0)\ngpus: 2\n"
             "  cuda:0 A, 79.2 GiB, sm_90\n  cuda:1 B, 79.2 GiB, sm_90\nblas: mkl (sgemm_ from "
-            "/lib/x.so)\n");
+            "/lib/x.so)\nmalloc: /lib/m.so\n");
   info.cuda_compiled = false;
   info.cuda_version.clear();
-  EXPECT_EQ(FormatBuildInfo(info, {}, "built-in"),
+  EXPECT_EQ(FormatBuildInfo(info, {}, "built-in", "/lib/libc.so.6"),
             "srpose 1.2.3\nlibtorch 2.11.0\ncuda: not compiled in\ngpus: none visible\n"
-            "blas: mkl (sgemm_ from built-in)\n");
+            "blas: mkl (sgemm_ from built-in)\nmalloc: /lib/libc.so.6\n");
 }
 
 }  // namespace

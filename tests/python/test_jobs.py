@@ -3,6 +3,8 @@
 import csv
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -152,6 +154,21 @@ def test_build_info_matches_version():
     printed = run_cli("--version").stdout
     assert info["srpose_version"] in printed and info["libtorch_version"] in printed
     assert isinstance(info["cuda_compiled"], bool) and isinstance(info["gpus"], list)
+
+
+def test_build_info_names_the_malloc_python_runs_on():
+    printed = run_cli("--version").stdout
+    linked = next(line[len("malloc: "):] for line in printed.splitlines()
+                  if line.startswith("malloc: "))
+    if not os.environ.get("LD_PRELOAD"):  # Python's own heap: glibc's
+        assert "libc.so" in srpose.build_info()["malloc_library"]
+    if "tcmalloc" not in linked:
+        pytest.skip(f"the executables run on {linked}")
+    # Preloaded, as the README says for training from Python: the module runs on it too.
+    code = "import srpose; print(srpose.build_info()['malloc_library'])"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "LD_PRELOAD": linked}, check=True)
+    assert done.stdout.strip() == linked
 
 
 def test_pictures_round_trip(pair, work, estimator):

@@ -128,6 +128,11 @@ class BenchPipelineTest(unittest.TestCase):
         self.assertEqual(no_python.returncode, 1)
         self.assertEqual(no_python.stderr.strip(), "bench_train_step: error: --released-python "
                          "/nonexistent/python: not an executable")
+        no_malloc = run("bench_train_step.py", "--srpose", SRPOSE, "--released-malloc",
+                        "/nonexistent/libm.so")
+        self.assertEqual(no_malloc.returncode, 1)
+        self.assertEqual(no_malloc.stderr.strip(), "bench_train_step: error: --released-malloc "
+                         "/nonexistent/libm.so: no such file")
 
     def test_refusals_are_one_line(self):
         half = run("bench_pipeline.py", "--srpose", SRPOSE, "--released-srpose", "/x")

@@ -414,6 +414,7 @@ void AddTiming(const BenchResult& r, const TimingOptions& timing, nlohmann::json
   if (!j->contains("precision")) (*j)["precision"] = PrecisionName(timing.precision);
   (*j)["threads"] = Threads();
   (*j)["blas"] = BlasLibrary();
+  (*j)["malloc"] = MallocLibrary();
   (*j)["runs"] = timing.runs;
   (*j)["median_ms"] = r.timing.median_ms;
   (*j)["min_ms"] = r.timing.min_ms;

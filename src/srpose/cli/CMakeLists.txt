@@ -7,6 +7,7 @@ srpose_library(srpose_cli SOURCES ${cli_sources}
 
 add_executable(srpose main.cc)
 target_link_libraries(srpose PRIVATE srpose_cli)
+srpose_link_malloc(srpose)
 target_precompile_headers(srpose REUSE_FROM srpose_pch)
 srpose_compile_options(srpose)
 set_target_properties(srpose PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -72,8 +72,9 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   if (!std::strcmp(argv[1], "--version")) {
-    const std::string info = srpose::FormatBuildInfo(srpose::ReadBuildInfo(), srpose::VisibleGpus(),
-                                                     srpose::BlasLibrary());
+    const std::string info =
+        srpose::FormatBuildInfo(srpose::ReadBuildInfo(), srpose::VisibleGpus(),
+                                srpose::BlasLibrary(), srpose::MallocLibrary());
     std::fputs(info.c_str(), stdout);
     return 0;
   }

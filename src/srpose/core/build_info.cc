@@ -52,7 +52,7 @@ std::vector<std::string> VisibleGpus() {
 }
 
 std::string FormatBuildInfo(const BuildInfo& info, const std::vector<std::string>& gpus,
-                            const std::string& blas_library) {
+                            const std::string& blas_library, const std::string& malloc_library) {
   std::string out = "srpose " + info.srpose_version + "\n";
   out += "libtorch " + info.libtorch_version + "\n";
   out += "cuda: " +
@@ -64,6 +64,7 @@ std::string FormatBuildInfo(const BuildInfo& info, const std::vector<std::string
   for (const std::string& gpu : gpus) out += "  " + gpu + "\n";
   out += "blas: " + (info.blas.empty() ? std::string("unknown") : info.blas) + " (sgemm_ from " +
          blas_library + ")\n";
+  out += "malloc: " + malloc_library + "\n";
   return out;
 }
 

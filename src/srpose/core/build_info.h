@@ -24,7 +24,8 @@ std::vector<std::string> VisibleGpus();
 std::string BuildSetting(const std::string& key);
 
 // The lines `srpose --version` prints.
+// blas_library and malloc_library: runtime.h's BlasLibrary() and MallocLibrary().
 std::string FormatBuildInfo(const BuildInfo& info, const std::vector<std::string>& gpus,
-                            const std::string& blas_library);
+                            const std::string& blas_library, const std::string& malloc_library);
 
 }  // namespace srpose

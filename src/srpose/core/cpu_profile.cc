@@ -164,7 +164,7 @@ void EnterProcessEnvironment(char** argv) {
   const CpuProfile profile = ActiveCpuProfile();
   CheckCpuRunsProfile(profile);
   bool changed = false;
-  for (const auto& [name, value] : ThreadPolicyEnvironment()) {
+  for (const auto& [name, value] : LibraryEnvironment()) {
     if (std::getenv(name.c_str())) continue;  // the user's own setting stands
     setenv(name.c_str(), value.c_str(), 1);
     changed = true;

@@ -123,10 +123,35 @@ void WarnIfReferenceBlas() {
   });
 }
 
-std::vector<std::pair<std::string, std::string>> ThreadPolicyEnvironment() {
+namespace {
+std::string ObjectDefining(void* symbol) {
+  Dl_info info{};
+  if (!symbol || !dladdr(symbol, &info) || !info.dli_fname) return "unknown";
+  std::error_code ec;
+  const auto resolved = std::filesystem::canonical(info.dli_fname, ec);
+  return ec ? std::string(info.dli_fname) : resolved.string();
+}
+}  // namespace
+
+std::string MallocLibrary() {
+  // tcmalloc says whether it owns a block malloc returned: exact, preloaded or linked. Else
+  // the next object after this code's defining malloc (a non-PIE program such as Debian's
+  // python3 answers a global lookup of malloc with its own PLT entry).
+  using Ownership = int (*)(const void*);
+  const auto owns =
+      reinterpret_cast<Ownership>(dlsym(RTLD_DEFAULT, "MallocExtension_GetOwnership"));
+  void* block = std::malloc(64);
+  const bool tcmalloc = owns && owns(block) == 1;  // MallocExtension_kOwned
+  std::free(block);
+  return ObjectDefining(tcmalloc ? reinterpret_cast<void*>(owns) : dlsym(RTLD_NEXT, "malloc"));
+}
+
+std::vector<std::pair<std::string, std::string>> LibraryEnvironment() {
   // Passive: OpenMP workers sleep between parallel regions; a short OpenBLAS timeout: its
   // workers stop spinning soon after a product.
-  return {{"OMP_WAIT_POLICY", "PASSIVE"}, {"OPENBLAS_THREAD_TIMEOUT", "4"}};
+  return {{"OMP_WAIT_POLICY", "PASSIVE"},
+          {"OPENBLAS_THREAD_TIMEOUT", "4"},
+          {"TCMALLOC_LARGE_ALLOC_REPORT_THRESHOLD", "1099511627776"}};
 }
 
 void TuneAllocator() {

@@ -45,13 +45,20 @@ std::string BlasLibrary();
 // Logs one warning per process when the BLAS is Debian's slow reference implementation.
 void WarnIfReferenceBlas();
 
+// Path of the library whose `malloc` this process runs on: gperftools' tcmalloc where the
+// srpose executable (or a test binary) was linked with it (CMake's SRPOSE_TCMALLOC), else
+// glibc's libc.
+std::string MallocLibrary();
+
 // Two idle-thread policies that suit a CPU shared by LibTorch's OpenMP pool and OpenBLAS's
 // pthread pool: without them each pool's spinning workers steal the cores the other one
-// needs (the train step ran 3x slower). Both are read when the libraries load, so
+// needs (the train step ran 3x slower). With them, tcmalloc's report of each allocation over
+// 1 GiB (a line on stderr) raised out of reach. All are read when the libraries load, so
 // EnterProcessEnvironment (cpu_profile.h) sets any the user has not set and re-executes.
-std::vector<std::pair<std::string, std::string>> ThreadPolicyEnvironment();
-// Keeps freed tensor buffers (up to 32 MiB) in the heap instead of returning them to the
-// kernel, so each step does not page-fault its activations in afresh.
+std::vector<std::pair<std::string, std::string>> LibraryEnvironment();
+// Under glibc's malloc: keeps freed tensor buffers (up to 32 MiB, glibc's limit) in the heap
+// instead of returning them to the kernel, so each step does not page-fault its activations
+// in afresh. tcmalloc (MallocLibrary) keeps every size and ignores this.
 void TuneAllocator();
 
 }  // namespace srpose
