@@ -148,7 +148,9 @@ struct Tiles {
     correction = torch::empty({workers, kRows}, o.real);
     if (o.Bf16()) tile16 = torch::empty({workers, kRows * keys}, o.q.options());
     if (o.Bf16() && !HasOneDnnBf16Gemm()) {
-      product16 = torch::empty({workers, kKeys * std::max({o.dh, o.dv, kRows})}, o.q.options());
+      // The widest product: a one-tile forward's [R, Lk] scores, or a block's [C, d].
+      const int64_t widest = std::max(kRows * keys, kKeys * std::max({o.dh, o.dv, kRows}));
+      product16 = torch::empty({workers, widest}, o.q.options());
     }
   }
   static torch::Tensor Slot(const torch::Tensor& t, int worker, int64_t rows, int64_t cols) {
