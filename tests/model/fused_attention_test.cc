@@ -18,7 +18,6 @@
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/model/fused_inference.h"
-#include "srpose/model/softmax_rows.h"
 #include "srpose/model/srpose_model.h"
 #include "testing/testing.h"
 
@@ -232,18 +231,13 @@ TEST(FusedAttention, RefusesOperandsItDoesNotTake) {
   EXPECT_FALSE(UseFusedAttention(torch::empty({1, 1, 1, 1}, torch::kMeta)));
 }
 
-// auto takes the kernel at every size where its AVX-512 softmax runs (float32 scores), else
-// from 2^25 scores (batch 8 x 4 heads x 1024 x 1024); fused wherever the kernel applies,
-// plain never; names outside the three are refused.
+// auto takes the kernel from 2^25 scores (batch 8 x 4 heads x 1024 x 1024), fused
+// wherever the kernel applies, plain never; names outside the three are refused.
 TEST(FusedAttention, EachPathTakesTheKernelWhereItSays) {
   const auto q = torch::empty({8, 4, 1024, 16});
-  const bool everywhere = HasSoftmaxRows();
   EXPECT_TRUE(TakesFusedAttention(AttentionPath::kAuto, q, 1024));
-  EXPECT_EQ(TakesFusedAttention(AttentionPath::kAuto, q, 1023), everywhere);
-  EXPECT_EQ(TakesFusedAttention(AttentionPath::kAuto, q.narrow(0, 0, 1), 128), everywhere);
-  const auto q64 = q.to(torch::kFloat64);  // the kernel's float64 softmax is ATen's
-  EXPECT_TRUE(TakesFusedAttention(AttentionPath::kAuto, q64, 1024));
-  EXPECT_FALSE(TakesFusedAttention(AttentionPath::kAuto, q64, 1023));
+  EXPECT_FALSE(TakesFusedAttention(AttentionPath::kAuto, q, 1023));
+  EXPECT_FALSE(TakesFusedAttention(AttentionPath::kAuto, q.narrow(0, 0, 4), 1024));
   EXPECT_TRUE(TakesFusedAttention(AttentionPath::kFused, q.narrow(2, 0, 3), 5));
   EXPECT_FALSE(TakesFusedAttention(AttentionPath::kPlain, q, 1024));
   EXPECT_FALSE(TakesFusedAttention(AttentionPath::kFused, q.to(torch::kBFloat16), 1024));

@@ -420,9 +420,7 @@ AttentionPath ParseAttentionPath(const std::string& name) {
 
 bool TakesFusedAttention(AttentionPath path, const torch::Tensor& q, int64_t keys) {
   if (path == AttentionPath::kPlain || !UseFusedAttention(q)) return false;
-  const bool float_softmax =
-      q.scalar_type() == torch::kFloat32 || q.scalar_type() == torch::kBFloat16;
-  return path == AttentionPath::kFused || (float_softmax && HasSoftmaxRows()) ||
+  return path == AttentionPath::kFused ||
          q.size(0) * q.size(1) * q.size(2) * keys >= kFusedAttentionMinScores;
 }
 
