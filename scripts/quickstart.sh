@@ -4,7 +4,7 @@
 # (configs/synthetic_quick_pretrain.yaml), then on keypoint-level pairs as ambiguous as
 # RootSIFT's (configs/synthetic_quick_sift_like.yaml), fine-tune on the synthetic renderer
 # (configs/synthetic_quick.yaml), evaluate on held-out rendered test pairs beside SIFT +
-# RANSAC on the same pairs, and print the table and where the curves are. About 13 min
+# RANSAC on the same pairs, and print the table and where the curves are. About 22 min
 # on a quiet 2-core machine once built (docs/RESULTS.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
