@@ -91,23 +91,30 @@ int FindBlas(dl_phdr_info* info, size_t, void* data) {
   }
   return 0;
 }
-}  // namespace
 
-std::string BlasLibrary() {
-  std::string path;
-  // The library whose sgemm_ a lookup from the global scope finds is the one LibTorch calls
-  // (libtorch_cpu also loads libopenblas.so.0 directly, even when libblas.so.3 is the
-  // reference BLAS, so "an OpenBLAS is loaded" proves nothing).
-  Dl_info info{};
-  if (void* sgemm = dlsym(RTLD_DEFAULT, "sgemm_");
-      sgemm && dladdr(sgemm, &info) && info.dli_fname) {
-    path = info.dli_fname;
-  }
-  if (path.empty()) dl_iterate_phdr(FindBlas, &path);
-  if (path.empty()) return "built-in";
+// path resolved through links such as Debian's alternatives (as given where it cannot be).
+std::string Canonical(const std::string& path) {
   std::error_code ec;
   const auto resolved = std::filesystem::canonical(path, ec);
   return ec ? path : resolved.string();
+}
+
+// The file of the loaded object that defines `symbol`, or "" when there is none.
+std::string ObjectDefining(void* symbol) {
+  Dl_info info{};
+  if (!symbol || !dladdr(symbol, &info) || !info.dli_fname) return "";
+  return Canonical(info.dli_fname);
+}
+}  // namespace
+
+std::string BlasLibrary() {
+  // The library whose sgemm_ a lookup from the global scope finds is the one LibTorch calls
+  // (libtorch_cpu also loads libopenblas.so.0 directly, even when libblas.so.3 is the
+  // reference BLAS, so "an OpenBLAS is loaded" proves nothing).
+  if (std::string path = ObjectDefining(dlsym(RTLD_DEFAULT, "sgemm_")); !path.empty()) return path;
+  std::string path;
+  dl_iterate_phdr(FindBlas, &path);
+  return path.empty() ? "built-in" : Canonical(path);
 }
 
 void WarnIfReferenceBlas() {
@@ -123,16 +130,6 @@ void WarnIfReferenceBlas() {
   });
 }
 
-namespace {
-std::string ObjectDefining(void* symbol) {
-  Dl_info info{};
-  if (!symbol || !dladdr(symbol, &info) || !info.dli_fname) return "unknown";
-  std::error_code ec;
-  const auto resolved = std::filesystem::canonical(info.dli_fname, ec);
-  return ec ? std::string(info.dli_fname) : resolved.string();
-}
-}  // namespace
-
 std::string MallocLibrary() {
   // tcmalloc says whether it owns a block malloc returned: exact, preloaded or linked. Else
   // the next object after this code's defining malloc (a non-PIE program such as Debian's
@@ -143,7 +140,9 @@ std::string MallocLibrary() {
   void* block = std::malloc(64);
   const bool tcmalloc = owns && owns(block) == 1;  // MallocExtension_kOwned
   std::free(block);
-  return ObjectDefining(tcmalloc ? reinterpret_cast<void*>(owns) : dlsym(RTLD_NEXT, "malloc"));
+  const std::string path =
+      ObjectDefining(tcmalloc ? reinterpret_cast<void*>(owns) : dlsym(RTLD_NEXT, "malloc"));
+  return path.empty() ? "unknown" : path;
 }
 
 std::vector<std::pair<std::string, std::string>> LibraryEnvironment() {
