@@ -1,7 +1,8 @@
 // model/softmax_rows.h: the fused inference's two-pass bf16 softmax against torch's softmax
 // (prior, bias, masked keys, strided rows, tails shorter than a vector), and known values;
 // the training kernel's tile passes (softmax with its statistics, the weights recomputed
-// from them, the score gradients) against the same formulas in torch.
+// from them, the score gradients) against the same formulas in torch. They run as AVX-512
+// or AVX2 + FMA, as the CPU and SRPOSE_CPU_PROFILE allow (CI runs both on AVX-512 machines).
 #include "srpose/model/softmax_rows.h"
 
 #include <gtest/gtest.h>
@@ -44,11 +45,12 @@ Result SoftmaxOf(const torch::Tensor& s, const torch::Tensor& prior, const torch
   return {scores, w * inv_sum.unsqueeze(1), w, inv_sum};
 }
 
-#define SKIP_WITHOUT_AVX512() \
-  if (!HasSoftmaxRows()) GTEST_SKIP() << "no AVX-512 here: the plain softmax is taken"
+#define SKIP_WITHOUT_SIMD() \
+  if (!HasSoftmaxRows())    \
+  GTEST_SKIP() << "neither AVX2 + FMA nor AVX-512: the plain softmax is taken"
 
 TEST(SoftmaxRows, EqualsTorchSoftmaxWithPriorAndMaskToBf16Precision) {
-  SKIP_WITHOUT_AVX512();
+  SKIP_WITHOUT_SIMD();
   torch::manual_seed(0);
   for (const int64_t cols : {5, 16, 1037}) {
     const auto s = torch::randn({9, cols}) * 4;
@@ -69,7 +71,7 @@ TEST(SoftmaxRows, EqualsTorchSoftmaxWithPriorAndMaskToBf16Precision) {
 }
 
 TEST(SoftmaxRows, Float32EqualsTorchSoftmaxToItsPrecision) {
-  SKIP_WITHOUT_AVX512();
+  SKIP_WITHOUT_SIMD();
   torch::manual_seed(1);
   for (const int64_t cols : {3, 16, 517}) {
     const auto s = torch::randn({7, cols}) * 4;
@@ -86,7 +88,7 @@ TEST(SoftmaxRows, Float32EqualsTorchSoftmaxToItsPrecision) {
 }
 
 TEST(SoftmaxRows, EqualScoresGiveOnesAndFullyMaskedRowsStayUniform) {
-  SKIP_WITHOUT_AVX512();
+  SKIP_WITHOUT_SIMD();
   const int64_t cols = 37;
   auto s = torch::full({2, cols}, 0.75f);
   s[1].fill_(-1e30);  // every key of row 1 masked (as the bias would leave it)
@@ -122,7 +124,7 @@ struct KernelTile {
 };
 
 TEST(SoftmaxRows, KernelTileSoftmaxAndItsStatistics) {
-  SKIP_WITHOUT_AVX512();
+  SKIP_WITHOUT_SIMD();
   for (const int64_t cols : {7, 512, 1030}) {
     for (const bool fill : {false, true}) {
       const KernelTile k(cols, fill, static_cast<int>(cols));
@@ -143,7 +145,7 @@ TEST(SoftmaxRows, KernelTileSoftmaxAndItsStatistics) {
 }
 
 TEST(SoftmaxRows, KernelScoreGradientsFollowTheChainRule) {
-  SKIP_WITHOUT_AVX512();
+  SKIP_WITHOUT_SIMD();
   const int64_t cols = 77;
   for (const bool fill : {false, true}) {
     const KernelTile k(cols, fill, 3);

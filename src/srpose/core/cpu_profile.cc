@@ -152,7 +152,7 @@ std::vector<std::pair<std::string, std::string>> CpuProfileEnvironment(CpuProfil
 
 void CheckCpuRunsProfile(CpuProfile profile) {
   const bool runs = profile == CpuProfile::kNative ||
-                    (profile == CpuProfile::kAvx2 && HasAll({"avx2", "fma"})) ||
+                    (profile == CpuProfile::kAvx2 && CpuHasAvx2Fma()) ||
                     (profile == CpuProfile::kAvx512 &&
                      HasAll({"avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl"}));
   SRPOSE_CHECK(runs, kProfileVariable, "=", CpuProfileName(profile), ": this CPU (",
@@ -181,6 +181,8 @@ void EnterProcessEnvironment(char** argv) {
 bool CpuProfileAllowsBf16() {
   return ActiveCpuProfile() == CpuProfile::kNative && Has("avx512bf16");
 }
+
+bool CpuHasAvx2Fma() { return HasAll({"avx2", "fma"}); }
 
 bool CpuProfileAllowsAvx512() {
   return ActiveCpuProfile() != CpuProfile::kAvx2 &&

@@ -56,6 +56,8 @@ CpuReport ReadCpuReport();
 
 // Whether the CPU has AVX-512 BF16 dot products and the active profile allows them.
 bool CpuProfileAllowsBf16();
+// Whether the CPU has AVX2 and FMA (every profile allows them: avx2 is the lowest class).
+bool CpuHasAvx2Fma();
 // Whether the CPU has AVX-512 (F, CD, BW, DQ, VL) and the active profile allows it: the
 // kernel choices that were measured to differ between the classes (features/options.h
 // detector.cpu_conv) read it.

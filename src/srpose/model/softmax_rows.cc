@@ -2,6 +2,8 @@
 
 #include <immintrin.h>
 
+#include <algorithm>
+#include <cstring>
 #include <limits>
 
 #include "srpose/core/cpu_profile.h"
@@ -15,112 +17,128 @@
 namespace srpose {
 namespace {
 
-constexpr int kLanes = 16;
+// The same passes (softmax_rows_passes.inc) compiled for AVX-512 and for AVX2 + FMA, each
+// over its struct V. Both compute exp(x) for x <= 0 as 2^n exp(r), n = round(x log2 e),
+// |r| <= ln 2 / 2, exp(r) by its Taylor polynomial of degree 6 (relative error below 2e-7,
+// under bf16's 2^-9 by far), and 0 where expf's result is subnormal or 0 (AVX-512 from -104,
+// AVX2 from -87): against a row sum of at least 1 those terms are below any float32 ulp.
+constexpr float kLog2e = 1.44269504f, kLn2High = 0.693359375f, kLn2Low = -2.12194440e-4f;
+constexpr float kTaylor[] = {1.0f / 120, 1.0f / 24, 1.0f / 6, 0.5f, 1.0f, 1.0f};
 
-#define SRPOSE_AVX512 __attribute__((target("avx512f,avx512cd,avx512bw,avx512dq,avx512vl")))
-
-// exp(x) for x <= 0: 2^n exp(r) with n = round(x log2 e) and |r| <= ln 2 / 2, exp(r) by its
-// Taylor polynomial of degree 6 (relative error below 2e-7, under bf16's 2^-9 by far).
-// Below -104 the result is 0, as expf's.
-SRPOSE_AVX512 inline __m512 ExpNonPositive(__m512 x) {
-  x = _mm512_max_ps(x, _mm512_set1_ps(-104.0f));
-  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504f)),
-                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);  // ln 2, high bits
-  r = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), r);      // ln 2, the rest
-  __m512 p = _mm512_set1_ps(1.0f / 720);
-  for (const float c : {1.0f / 120, 1.0f / 24, 1.0f / 6, 0.5f, 1.0f, 1.0f}) {
-    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(c));
+#pragma GCC push_options
+#pragma GCC target("avx512f,avx512cd,avx512bw,avx512dq,avx512vl")
+namespace avx512 {
+struct V {
+  using F = __m512;
+  using Mask = __mmask16;
+  static constexpr int64_t kLanes = 16;
+  static Mask Tail(int64_t cols, int64_t c) {
+    return cols - c >= kLanes ? 0xffff : static_cast<Mask>((1u << (cols - c)) - 1);
   }
-  return _mm512_scalef_ps(p, n);
-}
-
-// float32 -> bf16, round to nearest even (finite inputs).
-SRPOSE_AVX512 inline __m256i ToBf16(__m512 x) {
-  const __m512i bits = _mm512_castps_si512(x);
-  const __m512i odd = _mm512_and_si512(_mm512_srli_epi32(bits, 16), _mm512_set1_epi32(1));
-  const __m512i rounded = _mm512_add_epi32(bits, _mm512_add_epi32(odd, _mm512_set1_epi32(0x7fff)));
-  return _mm512_cvtepi32_epi16(_mm512_srli_epi32(rounded, 16));
-}
-
-SRPOSE_AVX512 inline __mmask16 Tail(int64_t cols, int64_t c) {
-  return cols - c >= kLanes ? 0xffff : static_cast<__mmask16>((1u << (cols - c)) - 1);
-}
-
-// The masked scores of row r at columns [c, c + 16) (lanes beyond k are 0).
-SRPOSE_AVX512 inline __m512 MaskedScores(const ScoreTile& t, int64_t r, int64_t c, __mmask16 k) {
-  __m512 x = _mm512_maskz_loadu_ps(k, t.raw + r * t.ld_raw + c);
-  if (t.prior) x = _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, t.prior + r * t.ld_prior + c));
-  if (t.keep) x = _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, t.keep + c));
-  if (t.bias) x = _mm512_add_ps(x, _mm512_maskz_loadu_ps(k, t.bias + c));
-  return x;
-}
-
-// Pass 1 writes the masked scores to e and takes the maximum; pass 2 writes exp(e - max) over
-// e (weights null) or into the bf16 weights, and sums it.
-SRPOSE_AVX512 void Rows(const ScoreTile& t, float* e, int64_t ld_e, uint16_t* weights, int64_t ld_w,
-                        float* row_max, float* inv_sum) {
-  const __m512 lowest = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
-  for (int64_t r = 0; r < t.rows; ++r) {
-    float* row = e + r * ld_e;
-    __m512 m = lowest;
-    for (int64_t c = 0; c < t.cols; c += kLanes) {
-      const __mmask16 k = Tail(t.cols, c);
-      const __m512 x = MaskedScores(t, r, c, k);
-      _mm512_mask_storeu_ps(row + c, k, x);
-      m = _mm512_mask_max_ps(m, k, m, x);
-    }
-    const float row_maximum = _mm512_reduce_max_ps(m);
-    const __m512 max = _mm512_set1_ps(row_maximum);
-    __m512 sum = _mm512_setzero_ps();
-    uint16_t* w = weights ? weights + r * ld_w : nullptr;
-    for (int64_t c = 0; c < t.cols; c += kLanes) {
-      const __mmask16 k = Tail(t.cols, c);
-      const __m512 x = ExpNonPositive(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, row + c), max));
-      if (w) {
-        _mm256_mask_storeu_epi16(w + c, k, ToBf16(x));
-      } else {
-        _mm512_mask_storeu_ps(row + c, k, x);
-      }
-      sum = _mm512_mask_add_ps(sum, k, sum, x);
-    }
-    if (row_max) row_max[r] = row_maximum;
-    inv_sum[r] = 1.0f / _mm512_reduce_add_ps(sum);
+  static F Load(Mask k, const float* p) { return _mm512_maskz_loadu_ps(k, p); }
+  static void Store(Mask k, float* p, F x) { _mm512_mask_storeu_ps(p, k, x); }
+  static F Set(float x) { return _mm512_set1_ps(x); }
+  static F Add(F a, F b) { return _mm512_add_ps(a, b); }
+  static F Sub(F a, F b) { return _mm512_sub_ps(a, b); }
+  static F Mul(F a, F b) { return _mm512_mul_ps(a, b); }
+  static F Fmadd(F a, F b, F c) { return _mm512_fmadd_ps(a, b, c); }
+  static F MaxIn(F m, Mask k, F x) { return _mm512_mask_max_ps(m, k, m, x); }
+  static F AddIn(F s, Mask k, F x) { return _mm512_mask_add_ps(s, k, s, x); }
+  static float ReduceMax(F x) { return _mm512_reduce_max_ps(x); }
+  static float ReduceAdd(F x) { return _mm512_reduce_add_ps(x); }
+  static constexpr float kExpFloor = -104.0f;
+  static F Max(F a, F b) { return _mm512_max_ps(a, b); }
+  static F Round(F x) {
+    return _mm512_roundscale_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   }
-}
-
-SRPOSE_AVX512 void Weights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
-                           int64_t ld_p) {
-  for (int64_t r = 0; r < t.rows; ++r) {
-    const __m512 max = _mm512_set1_ps(row_max[r]), scale = _mm512_set1_ps(inv_sum[r]);
-    for (int64_t c = 0; c < t.cols; c += kLanes) {
-      const __mmask16 k = Tail(t.cols, c);
-      const __m512 x = ExpNonPositive(_mm512_sub_ps(MaskedScores(t, r, c, k), max));
-      _mm512_mask_storeu_ps(p + r * ld_p + c, k, _mm512_mul_ps(x, scale));
-    }
+  static F Fnmadd(F a, F b, F c) { return _mm512_fnmadd_ps(a, b, c); }
+  // p 2^n (scalef takes any n: below the floor the result is already 0).
+  static F Ldexp(F p, F n, F) { return _mm512_scalef_ps(p, n); }
+  // float32 -> bf16, round to nearest even (finite inputs), the first n lanes.
+  static void StoreBf16(Mask k, int64_t, uint16_t* p, F x) {
+    const __m512i bits = _mm512_castps_si512(x);
+    const __m512i odd = _mm512_and_si512(_mm512_srli_epi32(bits, 16), _mm512_set1_epi32(1));
+    const __m512i rounded =
+        _mm512_add_epi32(bits, _mm512_add_epi32(odd, _mm512_set1_epi32(0x7fff)));
+    _mm256_mask_storeu_epi16(p, k, _mm512_cvtepi32_epi16(_mm512_srli_epi32(rounded, 16)));
   }
-}
+};
+#include "softmax_rows_passes.inc"
+}  // namespace avx512
+#pragma GCC pop_options
 
-SRPOSE_AVX512 void ScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d,
-                                  float* dp, int64_t ld_dp, float* dprior, int64_t ld_dprior) {
-  for (int64_t r = 0; r < t.rows; ++r) {
-    const __m512 dr = _mm512_set1_ps(d[r]);
-    float* g_row = dp + r * ld_dp;
-    for (int64_t c = 0; c < t.cols; c += kLanes) {
-      const __mmask16 k = Tail(t.cols, c);
-      __m512 g = _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, g_row + c), dr),
-                               _mm512_maskz_loadu_ps(k, p + r * ld_p + c));
-      if (t.keep) g = _mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, t.keep + c));
-      if (dprior) {
-        float* out = dprior + r * ld_dprior + c;
-        const __m512 raw = _mm512_maskz_loadu_ps(k, t.raw + r * t.ld_raw + c);
-        _mm512_mask_storeu_ps(out, k, _mm512_fmadd_ps(g, raw, _mm512_maskz_loadu_ps(k, out)));
-      }
-      if (t.prior) g = _mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, t.prior + r * t.ld_prior + c));
-      _mm512_mask_storeu_ps(g_row + c, k, g);
-    }
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+namespace avx2 {
+struct V {
+  using F = __m256;
+  // The tail's lanes; full vectors take plain loads and stores (AMD's masked stores are
+  // microcoded, several times slower).
+  struct Mask {
+    __m256i lanes;
+    bool full;
+  };
+  static constexpr int64_t kLanes = 8;
+  static Mask Tail(int64_t cols, int64_t c) {
+    const auto n = static_cast<int>(std::min(kLanes, cols - c));
+    return {_mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)),
+            n == kLanes};
   }
-}
+  static F Load(Mask k, const float* p) {
+    return k.full ? _mm256_loadu_ps(p) : _mm256_maskload_ps(p, k.lanes);
+  }
+  static void Store(Mask k, float* p, F x) {
+    k.full ? _mm256_storeu_ps(p, x) : _mm256_maskstore_ps(p, k.lanes, x);
+  }
+  static F Set(float x) { return _mm256_set1_ps(x); }
+  static F Add(F a, F b) { return _mm256_add_ps(a, b); }
+  static F Sub(F a, F b) { return _mm256_sub_ps(a, b); }
+  static F Mul(F a, F b) { return _mm256_mul_ps(a, b); }
+  static F Fmadd(F a, F b, F c) { return _mm256_fmadd_ps(a, b, c); }
+  static F MaxIn(F m, Mask k, F x) {
+    const F max = _mm256_max_ps(m, x);
+    return k.full ? max : _mm256_blendv_ps(m, max, _mm256_castsi256_ps(k.lanes));
+  }
+  static F AddIn(F s, Mask k, F x) {
+    return Add(s, k.full ? x : _mm256_and_ps(x, _mm256_castsi256_ps(k.lanes)));
+  }
+  static float ReduceMax(F x) {
+    __m128 m = _mm_max_ps(_mm256_castps256_ps128(x), _mm256_extractf128_ps(x, 1));
+    m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+    return _mm_cvtss_f32(_mm_max_ss(m, _mm_shuffle_ps(m, m, 1)));
+  }
+  static float ReduceAdd(F x) {
+    __m128 s = _mm_add_ps(_mm256_castps256_ps128(x), _mm256_extractf128_ps(x, 1));
+    s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+    return _mm_cvtss_f32(_mm_add_ss(s, _mm_shuffle_ps(s, s, 1)));
+  }
+  static constexpr float kExpFloor = -87.0f;  // 2^n stays a normal float
+  static F Max(F a, F b) { return _mm256_max_ps(a, b); }
+  static F Round(F x) { return _mm256_round_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC); }
+  static F Fnmadd(F a, F b, F c) { return _mm256_fnmadd_ps(a, b, c); }
+  // p 2^n through the exponent bits, 0 where x is below the floor.
+  static F Ldexp(F p, F n, F x) {
+    const __m256i two_n =
+        _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+    return _mm256_andnot_ps(_mm256_cmp_ps(x, Set(kExpFloor), _CMP_LT_OQ),
+                            Mul(p, _mm256_castsi256_ps(two_n)));
+  }
+  static void StoreBf16(Mask, int64_t n, uint16_t* p, F x) {
+    const __m256i bits = _mm256_castps_si256(x);
+    const __m256i odd = _mm256_and_si256(_mm256_srli_epi32(bits, 16), _mm256_set1_epi32(1));
+    const __m256i rounded =
+        _mm256_add_epi32(bits, _mm256_add_epi32(odd, _mm256_set1_epi32(0x7fff)));
+    const __m256i high = _mm256_srli_epi32(rounded, 16);
+    // packus interleaves 128-bit lanes: 64-bit words 0 and 2 hold lanes 0-3 and 4-7.
+    const __m256i packed = _mm256_permute4x64_epi64(_mm256_packus_epi32(high, high), 0x08);
+    alignas(16) uint16_t lanes[8];
+    _mm_store_si128(reinterpret_cast<__m128i*>(lanes), _mm256_castsi256_si128(packed));
+    std::memcpy(p, lanes, static_cast<size_t>(n) * sizeof(uint16_t));
+  }
+};
+#include "softmax_rows_passes.inc"
+}  // namespace avx2
+#pragma GCC pop_options
 
 ScoreTile InPlace(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                   int64_t rows, int64_t cols) {
@@ -135,44 +153,60 @@ ScoreTile InPlace(float* s, int64_t ld_s, const float* prior, int64_t ld_p, cons
   return t;
 }
 
-void CheckAvx512(const char* what) {
-  SRPOSE_CHECK(HasSoftmaxRows(), what, " needs AVX-512 (F, CD, BW, DQ, VL)");
-}
-
-}  // namespace
-
-bool HasSoftmaxRows() {
+bool Avx512() {
   static const bool avx512 = CpuProfileAllowsAvx512();
   return avx512;
 }
 
+bool Avx2() {
+  static const bool avx2 = CpuHasAvx2Fma();
+  return avx2;
+}
+
+void CheckAvailable(const char* what) {
+  SRPOSE_CHECK(HasSoftmaxRows(), what, " needs AVX2 and FMA, or AVX-512 (F, CD, BW, DQ, VL)");
+}
+
+}  // namespace
+
+bool HasSoftmaxRows() { return Avx512() || Avx2(); }
+
+bool SoftmaxRowsRunAvx512() { return Avx512(); }
+
 void SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                  int64_t rows, int64_t cols, float* inv_sum) {
-  CheckAvx512("SoftmaxRows");
-  Rows(InPlace(s, ld_s, prior, ld_p, bias, rows, cols), s, ld_s, nullptr, 0, nullptr, inv_sum);
+  CheckAvailable("SoftmaxRows");
+  const ScoreTile t = InPlace(s, ld_s, prior, ld_p, bias, rows, cols);
+  Avx512() ? avx512::Rows(t, s, ld_s, nullptr, 0, nullptr, inv_sum)
+           : avx2::Rows(t, s, ld_s, nullptr, 0, nullptr, inv_sum);
 }
 
 void Bf16SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                      int64_t rows, int64_t cols, uint16_t* weights, int64_t ld_w, float* inv_sum) {
-  CheckAvx512("Bf16SoftmaxRows");
-  Rows(InPlace(s, ld_s, prior, ld_p, bias, rows, cols), s, ld_s, weights, ld_w, nullptr, inv_sum);
+  CheckAvailable("Bf16SoftmaxRows");
+  const ScoreTile t = InPlace(s, ld_s, prior, ld_p, bias, rows, cols);
+  Avx512() ? avx512::Rows(t, s, ld_s, weights, ld_w, nullptr, inv_sum)
+           : avx2::Rows(t, s, ld_s, weights, ld_w, nullptr, inv_sum);
 }
 
 void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum) {
-  CheckAvx512("TileSoftmax");
-  Rows(t, e, ld_e, nullptr, 0, row_max, inv_sum);
+  CheckAvailable("TileSoftmax");
+  Avx512() ? avx512::Rows(t, e, ld_e, nullptr, 0, row_max, inv_sum)
+           : avx2::Rows(t, e, ld_e, nullptr, 0, row_max, inv_sum);
 }
 
 void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
                  int64_t ld_p) {
-  CheckAvx512("TileWeights");
-  Weights(t, row_max, inv_sum, p, ld_p);
+  CheckAvailable("TileWeights");
+  Avx512() ? avx512::Weights(t, row_max, inv_sum, p, ld_p)
+           : avx2::Weights(t, row_max, inv_sum, p, ld_p);
 }
 
 void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
                         int64_t ld_dp, float* dprior, int64_t ld_dprior) {
-  CheckAvx512("TileScoreGradients");
-  ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior);
+  CheckAvailable("TileScoreGradients");
+  Avx512() ? avx512::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior)
+           : avx2::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior);
 }
 
 }  // namespace srpose

@@ -1,14 +1,17 @@
 // The fused inference's row softmax over a score tile in two passes per row (the prior, the
 // mask bias and the maximum; then the exponentials and their sum), the normalisation left to
-// the product with V: AVX-512, where the CPU and SRPOSE_CPU_PROFILE allow it.
+// the product with V, and the training kernel's tile passes: AVX-512 where the CPU and
+// SRPOSE_CPU_PROFILE allow it, else AVX2 + FMA.
 #pragma once
 
 #include <cstdint>
 
 namespace srpose {
 
-// Whether this CPU runs the functions below (core/cpu_profile.h CpuProfileAllowsAvx512).
+// Whether this CPU runs the functions below: AVX2 and FMA, or AVX-512.
 bool HasSoftmaxRows();
+// Whether they run as AVX-512 (core/cpu_profile.h CpuProfileAllowsAvx512), else as AVX2.
+bool SoftmaxRowsRunAvx512();
 
 // For each of `rows` rows of `cols` float32 scores s (row stride ld_s): s = s * prior + bias
 // (prior [rows, cols] with row stride ld_p, bias [cols]; either may be null), then
