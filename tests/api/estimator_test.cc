@@ -169,15 +169,13 @@ TEST_F(Estimator, BatchEqualsEstimateAndReadsAndDetectsASharedImageOnce) {
       });
   ASSERT_EQ(got.size(), 4u);
   EXPECT_EQ(order, (std::vector<size_t>{0, 1, 2, 3}));
-  // Equal up to the last bits, not bitwise: while a regression runs, OpenBLAS is
-  // single-threaded process-wide (ScopedSingleThreadBlas), so a detection that overlaps it
-  // on the lookahead thread takes its products with another BLAS thread count, whose sums
-  // differ in the last bit on some CPUs (1.2e-7 in the pose on a Zen 5). Keypoints are exact.
+  // Bitwise: a detection on the lookahead thread overlaps the regression, which leaves
+  // OpenBLAS's process-wide thread count alone, so the overlap changes no product.
   for (size_t i = 0; i < pairs.size(); ++i) {
     const PoseResult one =
         scene_->Estimate(ReadImage(pairs[i].image0), kK, ReadImage(pairs[i].image1), kK);
     ASSERT_TRUE(got[i].valid) << got[i].reason;
-    EXPECT_LT(PoseDiff(got[i], one), 1e-6) << i;
+    EXPECT_EQ(PoseDiff(got[i], one), 0.0) << i;
     EXPECT_EQ(got[i].keypoints0, one.keypoints0) << i;
   }
   // a and b are read and detected for pair 0, c for pair 1; pairs 2 and 3 cost nothing.
@@ -192,7 +190,7 @@ TEST_F(Estimator, BatchEqualsEstimateAndReadsAndDetectsASharedImageOnce) {
     o.lookahead = lookahead;
     const std::vector<PoseResult> again = scene_->EstimateBatch(pairs, o);
     for (size_t i = 0; i < pairs.size(); ++i) {
-      EXPECT_LT(PoseDiff(again[i], got[i]), 1e-6) << "lookahead " << lookahead << " pair " << i;
+      EXPECT_EQ(PoseDiff(again[i], got[i]), 0.0) << "lookahead " << lookahead << " pair " << i;
     }
   }
   std::printf(

@@ -1,15 +1,19 @@
 // The fused CPU attention kernel (model/fused_attention.h): its forward and gradients equal
 // those of the plain autograd ops, for self- and cross-attention shapes, several key blocks,
 // masks of both kinds, the prior and its gradient; the whole model's gradients equal the
-// plain path's; the worker count changes no bit; bad operands are refused.
+// plain path's; the worker count changes no bit; OpenBLAS's process-wide thread count stays
+// as other threads set it; bad operands are refused.
 #include "srpose/model/fused_attention.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <atomic>
+#include <exception>
 #include <map>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "model/model_testing.h"
@@ -18,6 +22,7 @@
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/model/fused_inference.h"
+#include "srpose/model/softmax_rows.h"
 #include "srpose/model/srpose_model.h"
 #include "testing/testing.h"
 
@@ -214,6 +219,41 @@ TEST(FusedAttention, OneWorkerAndTwoGiveTheSameBits) {
   }
 }
 
+// OpenBLAS's thread count is one process-wide setting: a product another thread runs
+// meanwhile (a prefetching loader's detection, the estimator's lookahead) would take its
+// split, and last bits, from the timing if the kernel or the fused inference changed it.
+// This thread samples the count while another runs both, forward and backward.
+TEST(FusedAttention, LeavesOpenBlasThreadCountToOtherThreads) {
+  if (BlasThreads() == 0) GTEST_SKIP() << "the BLAS in use is not OpenBLAS";
+  const int threads = Threads();
+  SetThreads(2);
+  const int count = BlasThreads();
+  std::atomic<bool> done{false};
+  std::exception_ptr error;
+  std::thread work([&] {
+    try {
+      const Case c{2, 4, 150, 700, 16, true, true, KeyMask::kFill};
+      for (int i = 0; i < 3; ++i) RunCase(c, torch::kFloat32, true);
+      torch::NoGradGuard no_grad;  // the fused inference
+      SRPose model(testing::SmallOptions(), 16);
+      model->eval();
+      for (int i = 0; i < 3; ++i) model->forward(testing::RandomInput(2, 300, 280, 16));
+    } catch (...) {
+      error = std::current_exception();
+    }
+    done = true;
+  });
+  int64_t samples = 0, changed = 0;
+  while (!done) {
+    ++samples;
+    changed += BlasThreads() != count;
+  }
+  work.join();
+  SetThreads(threads);
+  if (error) std::rethrow_exception(error);
+  EXPECT_EQ(changed, 0) << "of " << samples << " samples";
+}
+
 TEST(FusedAttention, RefusesOperandsItDoesNotTake) {
   const Case c{1, 2, 8, 8, 4, false, false, KeyMask::kAdd};
   const Leaves l = MakeLeaves(c, torch::kFloat32, 1);
@@ -231,13 +271,18 @@ TEST(FusedAttention, RefusesOperandsItDoesNotTake) {
   EXPECT_FALSE(UseFusedAttention(torch::empty({1, 1, 1, 1}, torch::kMeta)));
 }
 
-// auto takes the kernel from 2^25 scores (batch 8 x 4 heads x 1024 x 1024), fused
-// wherever the kernel applies, plain never; names outside the three are refused.
+// auto takes the kernel at every size where its AVX-512 softmax runs (float32 scores), else
+// from 2^25 scores (batch 8 x 4 heads x 1024 x 1024); fused wherever the kernel applies,
+// plain never; names outside the three are refused.
 TEST(FusedAttention, EachPathTakesTheKernelWhereItSays) {
   const auto q = torch::empty({8, 4, 1024, 16});
+  const bool everywhere = SoftmaxRowsRunAvx512();
   EXPECT_TRUE(TakesFusedAttention(AttentionPath::kAuto, q, 1024));
-  EXPECT_FALSE(TakesFusedAttention(AttentionPath::kAuto, q, 1023));
-  EXPECT_FALSE(TakesFusedAttention(AttentionPath::kAuto, q.narrow(0, 0, 4), 1024));
+  EXPECT_EQ(TakesFusedAttention(AttentionPath::kAuto, q, 1023), everywhere);
+  EXPECT_EQ(TakesFusedAttention(AttentionPath::kAuto, q.narrow(0, 0, 1), 128), everywhere);
+  const auto q64 = q.to(torch::kFloat64);  // the kernel's float64 softmax is ATen's
+  EXPECT_TRUE(TakesFusedAttention(AttentionPath::kAuto, q64, 1024));
+  EXPECT_FALSE(TakesFusedAttention(AttentionPath::kAuto, q64, 1023));
   EXPECT_TRUE(TakesFusedAttention(AttentionPath::kFused, q.narrow(2, 0, 3), 5));
   EXPECT_FALSE(TakesFusedAttention(AttentionPath::kPlain, q, 1024));
   EXPECT_FALSE(TakesFusedAttention(AttentionPath::kFused, q.to(torch::kBFloat16), 1024));

@@ -92,8 +92,13 @@ TEST(EndToEnd, NoneDetectsAndTrainsExactlyLikeTheFrozenPath) {
     EXPECT_TRUE(torch::equal(batch[i].descriptors1, want.descriptors1)) << i;
     EXPECT_FALSE(batch[i].descriptors0.requires_grad());
   }
-  Train(TinySetup(frozen.get(), dir + "/frozen"));
+  // The attention kernel in both: in the frozen run the prefetching loader detects the next
+  // batch while the step's kernel runs, and must find its products as the none run does.
+  TrainSetup f = TinySetup(frozen.get(), dir + "/frozen");
+  f.trainer.attention = "fused";
+  Train(f);
   TrainSetup s = TinySetup(none.source.get(), dir + "/none");
+  s.trainer.attention = "fused";
   s.detector = &none.detector;
   Train(s);
   const Checkpoint a = LoadCheckpoint(dir + "/frozen/last.ckpt");

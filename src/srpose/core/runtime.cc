@@ -58,30 +58,6 @@ int SetBlasThreads(int threads) {
 }
 
 namespace {
-struct BlasScopes {
-  std::mutex mutex;
-  int depth = 0;
-  int saved = 0;  // the count before the outermost scope (0: not OpenBLAS)
-};
-BlasScopes& ActiveBlasScopes() {
-  static BlasScopes scopes;
-  return scopes;
-}
-}  // namespace
-
-ScopedSingleThreadBlas::ScopedSingleThreadBlas() {
-  BlasScopes& s = ActiveBlasScopes();
-  std::lock_guard<std::mutex> lock(s.mutex);
-  if (s.depth++ == 0) s.saved = SetBlasThreads(1);
-}
-
-ScopedSingleThreadBlas::~ScopedSingleThreadBlas() {
-  BlasScopes& s = ActiveBlasScopes();
-  std::lock_guard<std::mutex> lock(s.mutex);
-  if (--s.depth == 0 && s.saved > 0) SetBlasThreads(s.saved);
-}
-
-namespace {
 int FindBlas(dl_phdr_info* info, size_t, void* data) {
   const std::string name = info->dlpi_name ? info->dlpi_name : "";
   if (name.find("libblas") != std::string::npos || name.find("openblas") != std::string::npos ||

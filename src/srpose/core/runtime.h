@@ -18,23 +18,13 @@ int DefaultThreads(int processes);
 
 // OpenBLAS's own thread count (its pthread pool, separate from LibTorch's OpenMP pool);
 // 0 when the BLAS in use is not OpenBLAS. SetBlasThreads returns the previous count and
-// does nothing without OpenBLAS.
+// does nothing without OpenBLAS. The count is one process-wide setting: set it before work
+// starts (SetThreads), never around work, or products other threads run meanwhile (a
+// prefetching loader's detection, the estimator's lookahead) change split and last bits with
+// the timing. Serial workers get single-threaded products from oneDNN instead
+// (core/onednn.h: it threads with the calling thread's OpenMP count).
 int BlasThreads();
 int SetBlasThreads(int threads);
-
-// OpenBLAS single-threaded for a scope: while a WorkerPool's tasks are themselves the
-// parallel split (each calls the BLAS from its own worker). OpenBLAS's count is one
-// process-wide setting, so concurrent scopes (two threads regressing at once) share it: the
-// first to enter sets 1, the last to leave restores the count from before (a scope that
-// restored it while another still ran would let that one's workers each start OpenBLAS
-// threads of their own). Products other threads run meanwhile run single-threaded too.
-class ScopedSingleThreadBlas {
- public:
-  ScopedSingleThreadBlas();
-  ~ScopedSingleThreadBlas();
-  ScopedSingleThreadBlas(const ScopedSingleThreadBlas&) = delete;
-  ScopedSingleThreadBlas& operator=(const ScopedSingleThreadBlas&) = delete;
-};
 
 // Parses "cpu", "cuda" or "cuda:N"; refuses CUDA when this LibTorch was built without it.
 torch::Device ParseDevice(const std::string& name);

@@ -287,8 +287,10 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
   }
 }
 
-// Runs fn(task, worker) on a pool of serial workers with OpenBLAS single-threaded (the tasks
-// are the parallel split), or on this thread when there is one core.
+// Runs fn(task, worker) on a pool of serial workers (the tasks are the parallel split: their
+// oneDNN products and ATen ops run single-threaded), or on this thread when there is one core.
+// OpenBLAS's process-wide count stays as it is (core/runtime.h says why): only float64
+// products or a LibTorch without dnnl_sgemm reach OpenBLAS from the workers.
 class TaskRunner {
  public:
   // `workers`: a pool of Threads() serial workers, or null (then one is made when needed).
@@ -300,7 +302,6 @@ class TaskRunner {
   int workers() const { return workers_; }
   const std::shared_ptr<WorkerPool>& pool() const { return pool_; }
   void Run(int64_t tasks, const std::function<void(int64_t, int)>& fn) {
-    const ScopedSingleThreadBlas single_thread_blas;
     if (pool_) {
       pool_->Run(tasks, fn);
       return;
@@ -420,7 +421,9 @@ AttentionPath ParseAttentionPath(const std::string& name) {
 
 bool TakesFusedAttention(AttentionPath path, const torch::Tensor& q, int64_t keys) {
   if (path == AttentionPath::kPlain || !UseFusedAttention(q)) return false;
-  return path == AttentionPath::kFused ||
+  const bool float_softmax =
+      q.scalar_type() == torch::kFloat32 || q.scalar_type() == torch::kBFloat16;
+  return path == AttentionPath::kFused || (float_softmax && SoftmaxRowsRunAvx512()) ||
          q.size(0) * q.size(1) * q.size(2) * keys >= kFusedAttentionMinScores;
 }
 

@@ -46,10 +46,13 @@ enum class AttentionPath {
 };
 AttentionPath ParseAttentionPath(const std::string& name);  // "auto", "fused", "plain"
 
-// kAuto's bound: from 2^25 score entries (128 MiB in float32; batch 8 of the paper's
-// 1024 keypoints, 4 heads) the plain path keeps half a GiB per block for backward, and the
-// kernel's memory saving outweighs its cost: with dh 16-64 its tiles' products run below
-// the batched products' rate, and backward recomputes the scores (docs/PERFORMANCE.md).
+// kAuto's bound where the kernel's softmax is not AVX-512 (AVX2 passes, float64): from 2^25
+// score entries (128 MiB in float32; batch 8 of the paper's 1024 keypoints, 4 heads) the
+// plain path keeps half a GiB per block for backward, and the kernel's memory saving
+// outweighs its cost: with dh 16-64 its tiles' products run below the batched products'
+// rate, and backward recomputes the scores. With the AVX-512 softmax passes the kernel is
+// the faster path from 128 keypoints up, and kAuto takes it at every size
+// (docs/PERFORMANCE.md, "The allocator, and auto attention").
 constexpr int64_t kFusedAttentionMinScores = int64_t{1} << 25;
 
 // Whether attention of q [B, H, Lq, dh] over `keys` keys takes the kernel on `path`.

@@ -9,7 +9,6 @@
 #include "srpose/core/error.h"
 #include "srpose/core/onednn.h"
 #include "srpose/core/precision.h"
-#include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/model/softmax_rows.h"
 
@@ -28,9 +27,9 @@ namespace srpose {
 //   is the row softmax of the transposed problem: its tiles recompute a1 a0^T against the
 //   transposed prior (one extra M N d product) instead of a strided softmax over M;
 // - the blocks run on the model's WorkerPool (core/worker_pool.h), its workers with
-//   OpenBLAS and LibTorch single-threaded, so no two thread pools fight over the cores and
-//   no spinning thread steals them (at::parallel_for would not help here: its OpenMP pragma
-//   is compiled into the caller, and srpose is built without -fopenmp).
+//   products (oneDNN's) and ATen ops single-threaded, so no two thread pools fight over the
+//   cores and no spinning thread steals them (at::parallel_for would not help here: its
+//   OpenMP pragma is compiled into the caller, and srpose is built without -fopenmp).
 namespace {
 
 constexpr int64_t kTileRows = 128;   // attention query rows per tile
@@ -411,7 +410,6 @@ torch::Tensor KeyBias(const torch::Tensor& mask) {
 
 void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTokens* t,
                     torch::Tensor* attention01, WorkerPool* pool) {
-  const ScopedSingleThreadBlas single_thread_blas;
   FusedInference f;
   f.gemm = AutocastEnabled(at::kCPU) ? torch::kBFloat16 : torch::kFloat32;
   const ScopedAutocast explicit_types(AutocastState{});  // the products choose their types

@@ -50,8 +50,9 @@ struct TrainerOptions {
   // set_recompute_layers): the paper's batch 32 x 1024 step then fits a 24 GiB machine.
   bool recompute_layers = false;
   // CPU float32 attention (SRPoseImpl::set_attention): "fused" (the kernel: no [B, H, M, N]
-  // scores kept for backward), "plain" (the stock ops, the same math) or "auto" (fused from
-  // 2^25 scores per attention, model/fused_attention.h).
+  // scores kept for backward), "plain" (the stock ops, the same math) or "auto" (fused at
+  // every size where the kernel's AVX-512 softmax runs, else from 2^25 scores per attention:
+  // model/fused_attention.h).
   std::string attention = "auto";
   std::string device = "cpu";  // with several processes "cuda" is cuda:LOCAL_RANK
   // How long the rendezvous and each collective wait for the other ranks (Gloo and NCCL).
