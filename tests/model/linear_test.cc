@@ -72,10 +72,42 @@ TEST(Linear, OtherOperandsTakeLibTorchsLinear) {
   const auto x = torch::randn({5, 8}, torch::kFloat64), w = torch::randn({3, 8}, torch::kFloat64);
   EXPECT_FALSE(UsesOneDnnLinear(x, w));
   EXPECT_TRUE(torch::equal(Linear(x, w, {}), torch::nn::functional::linear(x, w)));
-  const auto xf = x.to(torch::kFloat32), wf = w.to(torch::kFloat32);
   const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
-  EXPECT_FALSE(UsesOneDnnLinear(xf, wf));
-  EXPECT_TRUE(torch::equal(Linear(xf, wf, {}), torch::nn::functional::linear(xf, wf)));
+  EXPECT_FALSE(UsesOneDnnLinear(x, w));  // float64 stays float64 under autocast
+  EXPECT_TRUE(torch::equal(Linear(x, w, {}), torch::nn::functional::linear(x, w)));
+}
+
+// Under CPU bf16 autocast: the products of the bf16-rounded operands, accumulated in float32
+// into float32 outputs (no bf16 rounding of y, dW or db); dx in x's dtype.
+TEST(Linear, Bf16AutocastTakesOneDnnsBf16GemmIntoFloat32Outputs) {
+  if (!HasOneDnnBf16Gemm()) GTEST_SKIP() << "the loaded oneDNN runs no bf16 GEMM here";
+  torch::manual_seed(6);
+  const auto w0 = torch::randn({48, 40}), b0 = torch::randn({48});
+  const auto round = [](const torch::Tensor& t) {
+    return t.to(torch::kBFloat16).to(torch::kFloat32);
+  };
+  for (const auto& x0 : {torch::randn({3, 70, 40}), torch::randn({3, 70, 40}, torch::kBFloat16)}) {
+    const auto x = x0.clone().requires_grad_(), w = w0.clone().requires_grad_(),
+               b = b0.clone().requires_grad_();
+    torch::Tensor y;
+    {
+      const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
+      EXPECT_TRUE(UsesOneDnnLinear(x, w));
+      y = Linear(x, w, b);
+    }
+    ASSERT_EQ(y.scalar_type(), torch::kFloat32);
+    const auto xr = round(x0.to(torch::kFloat32)), wr = round(w0);
+    EXPECT_LT(MaxDiff(y, torch::nn::functional::linear(xr, wr, b0)), 1e-6);
+    const auto gy = torch::linspace(-1, 2, y.numel()).view(y.sizes());
+    (y * gy).sum().backward();
+    ASSERT_EQ(x.grad().scalar_type(), x0.scalar_type());
+    const auto dx = torch::matmul(round(gy), wr);
+    const double dx_tolerance = x0.scalar_type() == torch::kBFloat16 ? 4e-3 : 1e-6;  // rounded
+    EXPECT_LT(MaxDiff(x.grad().to(torch::kFloat32), dx), dx_tolerance);
+    const auto dw = torch::matmul(round(gy).reshape({-1, 48}).t(), xr.reshape({-1, 40}));
+    EXPECT_LT(MaxDiff(w.grad(), dw), 1e-6);
+    EXPECT_LT(MaxDiff(b.grad(), gy.reshape({-1, 48}).sum(0)), 1e-6);
+  }
 }
 
 TEST(Linear, ShapesThatDoNotFitAreRefusedAsLibTorchRefusesThem) {

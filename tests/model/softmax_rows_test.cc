@@ -1,7 +1,8 @@
 // model/softmax_rows.h: the fused inference's two-pass bf16 softmax against torch's softmax
 // (prior, bias, masked keys, strided rows, tails shorter than a vector), and known values;
 // the training kernel's tile passes (softmax with its statistics, the weights recomputed
-// from them, the score gradients) against the same formulas in torch. They run as AVX-512
+// from them, the score gradients, and their bf16 operands rounded as torch rounds) against
+// the same formulas in torch. They run as AVX-512
 // or AVX2 + FMA, as the CPU and SRPOSE_CPU_PROFILE allow (CI runs both on AVX-512 machines).
 #include "srpose/model/softmax_rows.h"
 
@@ -43,6 +44,10 @@ Result SoftmaxOf(const torch::Tensor& s, const torch::Tensor& prior, const torch
   EXPECT_TRUE(torch::equal(weights.narrow(1, cols, 5), torch::zeros({rows, 5}, torch::kBFloat16)));
   const auto w = bf16 ? weights.narrow(1, 0, cols).to(torch::kFloat32) : scores;
   return {scores, w * inv_sum.unsqueeze(1), w, inv_sum};
+}
+
+uint16_t* Bits(torch::Tensor& bf16) {
+  return reinterpret_cast<uint16_t*>(bf16.data_ptr<at::BFloat16>());
 }
 
 #define SKIP_WITHOUT_SIMD() \
@@ -140,6 +145,20 @@ TEST(SoftmaxRows, KernelTileSoftmaxAndItsStatistics) {
                   cols);
       EXPECT_LT((p - want).abs().max().item<double>(), 1e-6) << cols;
       EXPECT_TRUE(torch::all(p.masked_select(k.keep.expand({6, cols}) == 0) == 0).item<bool>());
+      // bf16 operands: the same weights, rounded to nearest even, from the same pass, and
+      // the forward's exponentials into bf16 with the masked scores left in e.
+      auto p2 = torch::zeros({6, cols});
+      auto p16 = torch::zeros({6, cols + 4}, torch::kBFloat16);
+      TileWeights(k.tile, max.data_ptr<float>(), inv_sum.data_ptr<float>(), p2.data_ptr<float>(),
+                  cols, Bits(p16), p16.stride(0));
+      EXPECT_TRUE(torch::equal(p2, p)) << cols;
+      EXPECT_TRUE(torch::equal(p16.narrow(1, 0, cols), p.to(torch::kBFloat16))) << cols;
+      EXPECT_TRUE(torch::equal(p16.narrow(1, cols, 4), torch::zeros({6, 4}, torch::kBFloat16)));
+      auto scores = torch::zeros({6, cols}), e16 = torch::zeros({6, cols}, torch::kBFloat16);
+      TileSoftmax(k.tile, scores.data_ptr<float>(), cols, max.data_ptr<float>(),
+                  inv_sum.data_ptr<float>(), Bits(e16), cols);
+      EXPECT_TRUE(torch::equal(scores, k.masked)) << cols;
+      EXPECT_TRUE(torch::equal(e16, e.to(torch::kBFloat16))) << cols;
     }
   }
 }
@@ -158,6 +177,15 @@ TEST(SoftmaxRows, KernelScoreGradientsFollowTheChainRule) {
     if (fill) masked_grad = masked_grad * k.keep;
     EXPECT_LT((dprior - (1 + masked_grad * k.raw)).abs().max().item<double>(), 1e-5);
     EXPECT_LT((g - masked_grad * k.prior).abs().max().item<double>(), 1e-6);
+    // Into a bf16 operand instead: g rounded to nearest even, dp left as it was.
+    auto dp_kept = dp.clone(), dprior2 = torch::ones({6, cols});
+    auto g16 = torch::zeros({6, cols}, torch::kBFloat16);
+    TileScoreGradients(k.tile, p.data_ptr<float>(), cols, d.data_ptr<float>(),
+                       dp_kept.data_ptr<float>(), cols, dprior2.data_ptr<float>(), cols, Bits(g16),
+                       cols);
+    EXPECT_TRUE(torch::equal(dp_kept, dp));
+    EXPECT_TRUE(torch::equal(dprior2, dprior));
+    EXPECT_TRUE(torch::equal(g16, g.to(torch::kBFloat16)));
   }
 }
 

@@ -165,6 +165,14 @@ struct Tiles {
     if (!tile16.defined()) return x;
     return Slot(tile16, worker, x.size(0), x.size(1)).copy_(x);
   }
+  // This worker's bf16 tile [rows, cols] for the passes to write a product's operand into,
+  // and its first entry (bf16 as uint16_t); null where the operands are float.
+  torch::Tensor Bf16Slot(int worker, int64_t rows, int64_t cols) const {
+    return tile16.defined() ? Slot(tile16, worker, rows, cols) : tile16;
+  }
+  static uint16_t* Bits(const torch::Tensor& t) {
+    return t.defined() ? reinterpret_cast<uint16_t*>(t.data_ptr<at::BFloat16>()) : nullptr;
+  }
 };
 
 // The tensors a forward leaves: ctx [B, Lq, H dv]; the row maximum and the reciprocal of
@@ -182,9 +190,12 @@ void ForwardOneTile(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t
   auto s = Tiles::Slot(t.s, worker, R, o.Lk);
   const auto scratch = t.Scratch(worker);
   Product(s, o.q[b][h].narrow(0, r0, R), o.k[b][h].t(), o.scale, false, scratch);
+  // bf16 operands: the weights go straight into the product's bf16 operand.
+  const auto weights16 = t.Bf16Slot(worker, R, o.Lk);
   TileSoftmax(o.Tile(b, r0, R, 0, o.Lk, s), s.data_ptr<float>(), o.Lk,
-              out.max[b][h].narrow(0, r0, R).data_ptr<float>(), inv_sum.data_ptr<float>());
-  Product(acc, t.Operand(s, worker), o.v[b][h], 1, false, scratch);
+              out.max[b][h].narrow(0, r0, R).data_ptr<float>(), inv_sum.data_ptr<float>(),
+              Tiles::Bits(weights16), o.Lk);
+  Product(acc, weights16.defined() ? weights16 : s, o.v[b][h], 1, false, scratch);
   acc.mul_(inv_sum.unsqueeze(1));
 }
 
@@ -259,14 +270,22 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
         auto raw = Tiles::Slot(t.raw, worker, R, C);
         Product(raw, qr, kc.t(), o.scale, false, scratch);
         const ScoreTile tile = o.Tile(b, r0, R, c0, C, raw);
-        TileWeights(tile, m.data_ptr<float>(), inv_l.data_ptr<float>(), p.data_ptr<float>(), C);
-        Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, true, scratch);
+        // bf16 operands: the passes write p's and then dS's bf16 operand into one tile (dV's
+        // product has read p's by the time dS's is written).
+        const auto operand16 = t.Bf16Slot(worker, R, C);
+        TileWeights(tile, m.data_ptr<float>(), inv_l.data_ptr<float>(), p.data_ptr<float>(), C,
+                    Tiles::Bits(operand16), C);
+        Product(dv.narrow(0, c0, C), (operand16.defined() ? operand16 : p).t(), dor, 1, true,
+                scratch);
         Product(ds, dor, vc.t(), 1, false, scratch);
         float* dprior = g.dprior.defined()
                             ? g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).data_ptr<float>()
                             : nullptr;
         TileScoreGradients(tile, p.data_ptr<float>(), C, dr.data_ptr<float>(), ds.data_ptr<float>(),
-                           C, dprior, o.Lk);
+                           C, dprior, o.Lk, Tiles::Bits(operand16), C);
+        const auto ds_operand = operand16.defined() ? operand16 : ds;
+        Product(dqr, ds_operand, kc, o.scale, true, scratch);
+        Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
       } else {
         auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
         o.Scores(b, h, r0, R, c0, C, p, raw, scratch);
@@ -279,10 +298,10 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
           g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).addcmul_(ds, raw);
         }
         if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
+        const auto ds_operand = t.Operand(ds, worker);
+        Product(dqr, ds_operand, kc, o.scale, true, scratch);
+        Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
       }
-      const auto ds_operand = t.Operand(ds, worker);
-      Product(dqr, ds_operand, kc, o.scale, true, scratch);
-      Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
     }
   }
 }

@@ -20,14 +20,39 @@ void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, 
                a.sizes(), " x ", b.sizes());
 }
 
+// The products' operand dtype for x and weight: float32 outside autocast (dnnl_sgemm), bf16
+// under CPU bf16 autocast (dnnl_gemm_bf16bf16f32, float32 accumulation into float32
+// outputs), or undefined where LibTorch's linear takes them.
+c10::optional<torch::ScalarType> OneDnnOperands(const torch::Tensor& x,
+                                                const torch::Tensor& weight) {
+  if (!x.device().is_cpu() || !weight.device().is_cpu() ||
+      weight.scalar_type() != torch::kFloat32 || x.dim() < 1 || weight.dim() != 2 ||
+      x.size(-1) != weight.size(1)) {
+    return c10::nullopt;
+  }
+  if (!AutocastEnabled(at::kCPU)) {
+    if (x.scalar_type() == torch::kFloat32 && HasOneDnnSgemm()) return torch::kFloat32;
+    return c10::nullopt;
+  }
+  const bool bf16_input = x.scalar_type() == torch::kFloat32 || x.scalar_type() == torch::kBFloat16;
+  if (AutocastDtype(at::kCPU) == torch::kBFloat16 && bf16_input && HasOneDnnBf16Gemm()) {
+    return torch::kBFloat16;
+  }
+  return c10::nullopt;
+}
+
+// y = x W^T + b with the products' operands in `gemm` (float32, or bf16 copies of x and W,
+// which backward keeps: half the memory of float32 ones); y, dW and db are float32, dx x's
+// dtype.
 class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
  public:
   static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& x,
-                               const torch::Tensor& weight, const torch::Tensor& bias) {
+                               const torch::Tensor& weight, const torch::Tensor& bias,
+                               torch::ScalarType gemm) {
     const int64_t in = weight.size(1), out = weight.size(0);
-    const auto rows = x.reshape({-1, in}).contiguous();
-    const auto w = weight.contiguous();
-    auto y = torch::empty({rows.size(0), out}, x.options());
+    const auto rows = x.reshape({-1, in}).to(gemm).contiguous();
+    const auto w = weight.to(gemm).contiguous();
+    auto y = torch::empty({rows.size(0), out}, weight.options());
     const bool has_bias = bias.numel() > 0;
     if (has_bias) y.copy_(bias.expand({rows.size(0), out}));
     if (rows.size(0) > 0 && in > 0 && out > 0) {
@@ -37,6 +62,7 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     }
     ctx->save_for_backward({rows, w});
     ctx->saved_data["bias"] = has_bias;
+    ctx->saved_data["x_dtype"] = static_cast<int64_t>(x.scalar_type());
     auto sizes = x.sizes().vec();
     sizes.back() = out;
     return y.view(sizes);
@@ -46,32 +72,34 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     const auto saved = ctx->get_saved_variables();
     const auto& rows = saved[0];
     const auto& w = saved[1];
-    const auto dy = grads[0].reshape({-1, w.size(0)}).contiguous();
+    const auto dy = grads[0].reshape({-1, w.size(0)});
+    const auto dy_operand = dy.to(w.scalar_type()).contiguous();
     torch::Tensor dx, dw, db;
     const bool empty = dy.size(0) == 0 || w.numel() == 0;
     if (ctx->needs_input_grad(0)) {
-      dx = torch::zeros({dy.size(0), w.size(1)}, dy.options());
-      if (!empty) Product(dx, dy, w, false);
+      dx = torch::zeros({dy.size(0), w.size(1)}, dy.options().dtype(torch::kFloat32));
+      if (!empty) Product(dx, dy_operand, w, false);
       auto sizes = grads[0].sizes().vec();
       sizes.back() = w.size(1);
-      dx = dx.view(sizes);
+      const auto x_dtype = static_cast<torch::ScalarType>(ctx->saved_data["x_dtype"].toInt());
+      dx = dx.view(sizes).to(x_dtype);
     }
     if (ctx->needs_input_grad(1)) {
-      dw = torch::zeros_like(w);
-      if (!empty) Product(dw, dy.t(), rows, false);
+      dw = torch::zeros(w.sizes(), dx.defined() ? dx.options().dtype(torch::kFloat32)
+                                                : dy.options().dtype(torch::kFloat32));
+      if (!empty) Product(dw, dy_operand.t(), rows, false);
     }
-    if (ctx->saved_data["bias"].toBool() && ctx->needs_input_grad(2)) db = dy.sum(0);
-    return {dx, dw, db};
+    if (ctx->saved_data["bias"].toBool() && ctx->needs_input_grad(2)) {
+      db = dy.sum(0, false, torch::kFloat32);
+    }
+    return {dx, dw, db, torch::Tensor()};
   }
 };
 
 }  // namespace
 
 bool UsesOneDnnLinear(const torch::Tensor& x, const torch::Tensor& weight) {
-  return HasOneDnnSgemm() && x.device().is_cpu() && weight.device().is_cpu() &&
-         x.scalar_type() == torch::kFloat32 && weight.scalar_type() == torch::kFloat32 &&
-         !AutocastEnabled(at::kCPU) && x.dim() >= 1 && weight.dim() == 2 &&
-         x.size(-1) == weight.size(1);
+  return OneDnnOperands(x, weight).has_value();
 }
 
 torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
@@ -79,11 +107,11 @@ torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
   // Shapes that do not fit go to LibTorch's linear too, which refuses them by name.
   const bool bias_fits = !bias.defined() || (bias.dim() == 1 && bias.size(0) == weight.size(0) &&
                                              bias.scalar_type() == torch::kFloat32);
-  if (!UsesOneDnnLinear(x, weight) || !bias_fits) {
-    return torch::nn::functional::linear(x, weight, bias);
-  }
+  const auto gemm = OneDnnOperands(x, weight);
+  if (!gemm || !bias_fits) return torch::nn::functional::linear(x, weight, bias);
   // LibTorch 1.13's custom functions take no undefined tensor: no bias travels as an empty one.
-  return OneDnnLinear::apply(x, weight, bias.defined() ? bias : torch::empty({0}, x.options()));
+  return OneDnnLinear::apply(x, weight, bias.defined() ? bias : torch::empty({0}, weight.options()),
+                             *gemm);
 }
 
 torch::Tensor Linear(const torch::nn::LinearImpl& layer, const torch::Tensor& x) {

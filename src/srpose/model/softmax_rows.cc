@@ -189,24 +189,26 @@ void Bf16SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, c
            : avx2::Rows(t, s, ld_s, weights, ld_w, nullptr, inv_sum);
 }
 
-void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum) {
+void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum,
+                 uint16_t* weights, int64_t ld_w) {
   CheckAvailable("TileSoftmax");
-  Avx512() ? avx512::Rows(t, e, ld_e, nullptr, 0, row_max, inv_sum)
-           : avx2::Rows(t, e, ld_e, nullptr, 0, row_max, inv_sum);
+  Avx512() ? avx512::Rows(t, e, ld_e, weights, ld_w, row_max, inv_sum)
+           : avx2::Rows(t, e, ld_e, weights, ld_w, row_max, inv_sum);
 }
 
 void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
-                 int64_t ld_p) {
+                 int64_t ld_p, uint16_t* p16, int64_t ld_p16) {
   CheckAvailable("TileWeights");
-  Avx512() ? avx512::Weights(t, row_max, inv_sum, p, ld_p)
-           : avx2::Weights(t, row_max, inv_sum, p, ld_p);
+  Avx512() ? avx512::Weights(t, row_max, inv_sum, p, ld_p, p16, ld_p16)
+           : avx2::Weights(t, row_max, inv_sum, p, ld_p, p16, ld_p16);
 }
 
 void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
-                        int64_t ld_dp, float* dprior, int64_t ld_dprior) {
+                        int64_t ld_dp, float* dprior, int64_t ld_dprior, uint16_t* g16,
+                        int64_t ld_g16) {
   CheckAvailable("TileScoreGradients");
-  Avx512() ? avx512::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior)
-           : avx2::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior);
+  Avx512() ? avx512::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior, g16, ld_g16)
+           : avx2::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior, g16, ld_g16);
 }
 
 }  // namespace srpose

@@ -38,14 +38,19 @@ struct ScoreTile {
 };
 
 // Forward: e = exp(score - max) (row stride ld_e; e may be raw itself), row_max[r] = max and
-// inv_sum[r] = 1 / sum of e. Only where HasSoftmaxRows().
-void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum);
-// Backward, from the forward's statistics: p = exp(score - row_max) inv_sum.
+// inv_sum[r] = 1 / sum of e. With bf16 `weights` (row stride ld_w) e goes there, rounded to
+// nearest even, and e itself keeps the masked scores. Only where HasSoftmaxRows().
+void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum,
+                 uint16_t* weights = nullptr, int64_t ld_w = 0);
+// Backward, from the forward's statistics: p = exp(score - row_max) inv_sum, and where p16
+// is given also its bf16 copy (a product's operand: no second pass over p).
 void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
-                 int64_t ld_p);
+                 int64_t ld_p, uint16_t* p16 = nullptr, int64_t ld_p16 = 0);
 // Backward: over dp [rows, cols] in place, g = (dp - d[r]) p keep, the gradient of the masked
-// scores; dprior += g raw where dprior is given; then g prior (the gradient of raw).
+// scores; dprior += g raw where dprior is given; then g prior (the gradient of raw), written
+// over dp or, where g16 is given, rounded into g16 instead.
 void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
-                        int64_t ld_dp, float* dprior, int64_t ld_dprior);
+                        int64_t ld_dp, float* dprior, int64_t ld_dprior, uint16_t* g16 = nullptr,
+                        int64_t ld_g16 = 0);
 
 }  // namespace srpose

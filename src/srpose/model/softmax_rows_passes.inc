@@ -56,20 +56,24 @@ void Rows(const ScoreTile& t, float* e, int64_t ld_e, uint16_t* weights, int64_t
   }
 }
 
+// p = exp(score - max) / sum, and its bf16 copy into p16 where given.
 void Weights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
-             int64_t ld_p) {
+             int64_t ld_p, uint16_t* p16, int64_t ld_p16) {
   for (int64_t r = 0; r < t.rows; ++r) {
     const V::F max = V::Set(row_max[r]), scale = V::Set(inv_sum[r]);
     for (int64_t c = 0; c < t.cols; c += V::kLanes) {
       const V::Mask k = V::Tail(t.cols, c);
-      const V::F x = ExpNonPositive(V::Sub(MaskedScores(t, r, c, k), max));
-      V::Store(k, p + r * ld_p + c, V::Mul(x, scale));
+      const V::F x = V::Mul(ExpNonPositive(V::Sub(MaskedScores(t, r, c, k), max)), scale);
+      V::Store(k, p + r * ld_p + c, x);
+      if (p16) V::StoreBf16(k, std::min(V::kLanes, t.cols - c), p16 + r * ld_p16 + c, x);
     }
   }
 }
 
+// g over dp, or rounded into g16 where given.
 void ScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
-                    int64_t ld_dp, float* dprior, int64_t ld_dprior) {
+                    int64_t ld_dp, float* dprior, int64_t ld_dprior, uint16_t* g16,
+                    int64_t ld_g16) {
   for (int64_t r = 0; r < t.rows; ++r) {
     const V::F dr = V::Set(d[r]);
     float* g_row = dp + r * ld_dp;
@@ -82,7 +86,11 @@ void ScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const floa
         V::Store(k, out, V::Fmadd(g, V::Load(k, t.raw + r * t.ld_raw + c), V::Load(k, out)));
       }
       if (t.prior) g = V::Mul(g, V::Load(k, t.prior + r * t.ld_prior + c));
-      V::Store(k, g_row + c, g);
+      if (g16) {
+        V::StoreBf16(k, std::min(V::kLanes, t.cols - c), g16 + r * ld_g16 + c, g);
+      } else {
+        V::Store(k, g_row + c, g);
+      }
     }
   }
 }
