@@ -3,6 +3,8 @@
 #include <torch/csrc/autograd/custom_function.h>
 #include <torch/torch.h>
 
+#include <optional>
+
 #include "srpose/core/error.h"
 #include "srpose/core/onednn.h"
 #include "srpose/core/torch_compat.h"
@@ -23,22 +25,22 @@ void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, 
 // The products' operand dtype for x and weight: float32 outside autocast (dnnl_sgemm), bf16
 // under CPU bf16 autocast (dnnl_gemm_bf16bf16f32, float32 accumulation into float32
 // outputs), or undefined where LibTorch's linear takes them.
-c10::optional<torch::ScalarType> OneDnnOperands(const torch::Tensor& x,
+std::optional<torch::ScalarType> OneDnnOperands(const torch::Tensor& x,
                                                 const torch::Tensor& weight) {
   if (!x.device().is_cpu() || !weight.device().is_cpu() ||
       weight.scalar_type() != torch::kFloat32 || x.dim() < 1 || weight.dim() != 2 ||
       x.size(-1) != weight.size(1)) {
-    return c10::nullopt;
+    return std::nullopt;
   }
   if (!AutocastEnabled(at::kCPU)) {
     if (x.scalar_type() == torch::kFloat32 && HasOneDnnSgemm()) return torch::kFloat32;
-    return c10::nullopt;
+    return std::nullopt;
   }
   const bool bf16_input = x.scalar_type() == torch::kFloat32 || x.scalar_type() == torch::kBFloat16;
   if (AutocastDtype(at::kCPU) == torch::kBFloat16 && bf16_input && HasOneDnnBf16Gemm()) {
     return torch::kBFloat16;
   }
-  return c10::nullopt;
+  return std::nullopt;
 }
 
 // y = x W^T + b with the products' operands in `gemm` (float32, or bf16 copies of x and W,
