@@ -78,8 +78,14 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     const auto dy_operand = dy.to(w.scalar_type()).contiguous();
     torch::Tensor dx, dw, db;
     const bool empty = dy.size(0) == 0 || w.numel() == 0;
+    // A product writes every entry of its output without reading it (beta 0): only a product
+    // with nothing to sum needs zeros.
+    const auto output = [&](torch::IntArrayRef sizes) {
+      const auto options = dy.options().dtype(torch::kFloat32);
+      return empty ? torch::zeros(sizes, options) : torch::empty(sizes, options);
+    };
     if (ctx->needs_input_grad(0)) {
-      dx = torch::zeros({dy.size(0), w.size(1)}, dy.options().dtype(torch::kFloat32));
+      dx = output({dy.size(0), w.size(1)});
       if (!empty) Product(dx, dy_operand, w, false);
       auto sizes = grads[0].sizes().vec();
       sizes.back() = w.size(1);
@@ -87,8 +93,7 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
       dx = dx.view(sizes).to(x_dtype);
     }
     if (ctx->needs_input_grad(1)) {
-      dw = torch::zeros(w.sizes(), dx.defined() ? dx.options().dtype(torch::kFloat32)
-                                                : dy.options().dtype(torch::kFloat32));
+      dw = output(w.sizes());
       if (!empty) Product(dw, dy_operand.t(), rows, false);
     }
     if (ctx->saved_data["bias"].toBool() && ctx->needs_input_grad(2)) {
