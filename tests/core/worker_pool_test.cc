@@ -33,21 +33,27 @@ TEST(WorkerPool, RunsEveryTaskOnceAndRethrowsTheFirstError) {
 }
 
 // One thread per worker also after ATen's first parallel op in that thread, which sets the
-// thread's OpenMP count to the process's (here 2) unless the pool came first.
+// thread's OpenMP count to the process's (here 2) unless the pool came first. Below autograd
+// entirely: a view made in a task carries no autograd view record (a plain pool's does).
 TEST(WorkerPool, SerialWorkersRunWithoutAutogradOnOneThread) {
   const int process_threads = at::get_num_threads();
   at::set_num_threads(2);
-  WorkerPool pool(2, true);
-  std::atomic<int> grad{0}, threads{0};
+  WorkerPool pool(2, true), plain(2);
+  std::atomic<int> grad{0}, threads{0}, views{0}, plain_views{0};
   const auto large = torch::ones({1 << 20});
-  pool.Run(4, [&](int64_t, int) {
+  const auto weights = torch::ones({4, 8}).requires_grad_();
+  plain.Run(4, [&](int64_t task, int) { plain_views += weights[task].is_view() ? 1 : 0; });
+  EXPECT_EQ(plain_views.load(), 4);
+  pool.Run(4, [&](int64_t task, int) {
     grad += torch::GradMode::is_enabled() ? 1 : 0;
+    views += weights[task].is_view() ? 1 : 0;
     threads = std::max(threads.load(), at::get_num_threads());
     EXPECT_EQ(large.sum().item<float>(), 1 << 20);  // above ATen's parallel grain
     threads = std::max(threads.load(), at::get_num_threads());
   });
   at::set_num_threads(process_threads);
   EXPECT_EQ(grad.load(), 0);
+  EXPECT_EQ(views.load(), 0);
   EXPECT_EQ(threads.load(), 1);
 }
 

@@ -66,7 +66,14 @@ void WorkerPool::Work(int worker, bool serial_ops) {
     if (auto set = reinterpret_cast<SetIntFn>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"))) set(1);
   }
   std::optional<torch::NoGradGuard> no_grad;
-  if (serial_ops) no_grad.emplace();
+  // Below autograd too: a task's many views and in-place ops on its tiles (dozens per tile)
+  // skip autograd's view and version bookkeeping, which nothing here is ever differentiated
+  // through.
+  std::optional<at::AutoDispatchBelowADInplaceOrView> below_autograd;
+  if (serial_ops) {
+    no_grad.emplace();
+    below_autograd.emplace();
+  }
   if (serial_ops) FlushSubnormals();
   uint64_t seen = 0;
   std::unique_lock<std::mutex> lock(mutex_);

@@ -20,9 +20,10 @@ namespace srpose {
 
 class WorkerPool {
  public:
-  // serial_ops: each worker runs LibTorch (OpenMP) single-threaded, without autograd and
-  // with subnormal floats flushed to zero, for tasks that are themselves the parallel
-  // split of one inference computation (the fused regressor).
+  // serial_ops: each worker runs LibTorch (OpenMP) single-threaded, below autograd (no grad
+  // mode, no view or version records) and with subnormal floats flushed to zero, for tasks
+  // that are themselves the parallel split of one computation (the fused regressor, the
+  // attention kernel, SuperPoint's bands).
   explicit WorkerPool(int workers, bool serial_ops = false);
   ~WorkerPool();
   WorkerPool(const WorkerPool&) = delete;
