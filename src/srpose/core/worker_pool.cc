@@ -73,8 +73,8 @@ void WorkerPool::Work(int worker, bool serial_ops) {
   if (serial_ops) {
     no_grad.emplace();
     below_autograd.emplace();
+    FlushSubnormals();
   }
-  if (serial_ops) FlushSubnormals();
   uint64_t seen = 0;
   std::unique_lock<std::mutex> lock(mutex_);
   while (true) {

@@ -165,11 +165,12 @@ struct Tiles {
     if (!tile16.defined()) return x;
     return Slot(tile16, worker, x.size(0), x.size(1)).copy_(x);
   }
-  // This worker's bf16 tile [rows, cols] for the passes to write a product's operand into,
-  // and its first entry (bf16 as uint16_t); null where the operands are float.
+  // This worker's bf16 tile [rows, cols] for the passes to write a product's operand into;
+  // undefined where the operands are float.
   torch::Tensor Bf16Slot(int worker, int64_t rows, int64_t cols) const {
     return tile16.defined() ? Slot(tile16, worker, rows, cols) : tile16;
   }
+  // t's first entry as the passes take bf16 (uint16_t), or null for an undefined t.
   static uint16_t* Bits(const torch::Tensor& t) {
     return t.defined() ? reinterpret_cast<uint16_t*>(t.data_ptr<at::BFloat16>()) : nullptr;
   }
@@ -265,6 +266,7 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
       auto p = Tiles::Slot(t.s, worker, R, C), ds = Tiles::Slot(t.ds, worker, R, C);
       const auto scratch = t.Scratch(worker);
       const auto vc = v.narrow(0, c0, C), kc = k.narrow(0, c0, C);
+      torch::Tensor ds_operand;  // dS as the products' operand
       if (o.TwoPass()) {
         // p from the statistics, then dS in one pass over dP (dprior beside it).
         auto raw = Tiles::Slot(t.raw, worker, R, C);
@@ -283,9 +285,7 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
                             : nullptr;
         TileScoreGradients(tile, p.data_ptr<float>(), C, dr.data_ptr<float>(), ds.data_ptr<float>(),
                            C, dprior, o.Lk, Tiles::Bits(operand16), C);
-        const auto ds_operand = operand16.defined() ? operand16 : ds;
-        Product(dqr, ds_operand, kc, o.scale, true, scratch);
-        Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
+        ds_operand = operand16.defined() ? operand16 : ds;
       } else {
         auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
         o.Scores(b, h, r0, R, c0, C, p, raw, scratch);
@@ -298,10 +298,10 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
           g.dprior[b].narrow(0, r0, R).narrow(1, c0, C).addcmul_(ds, raw);
         }
         if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
-        const auto ds_operand = t.Operand(ds, worker);
-        Product(dqr, ds_operand, kc, o.scale, true, scratch);
-        Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
+        ds_operand = t.Operand(ds, worker);
       }
+      Product(dqr, ds_operand, kc, o.scale, true, scratch);
+      Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
     }
   }
 }
