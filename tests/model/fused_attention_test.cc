@@ -168,6 +168,11 @@ TEST(FusedAttention, Bf16AutocastStaysWithinThePlainAutocastError) {
       EXPECT_LT(fused_error, 3e-2) << name;
       EXPECT_GT(fused_error, 0) << name << ": the products did not run in bf16";
       EXPECT_LT(fused_error, (HasOneDnnBf16Gemm() ? 2 : 3) * plain_error + 1e-3) << name;
+      // oneDNN's products accumulate into float32, and nothing rounds the results to bf16.
+      const auto rounded = (fused.*part).to(torch::kBFloat16).to(torch::kFloat32);
+      if (HasOneDnnBf16Gemm()) {
+        EXPECT_TRUE(rounded.ne(fused.*part).any().item<bool>()) << name;
+      }
     }
   }
   const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));

@@ -16,6 +16,7 @@
 #include "srpose/core/worker_pool.h"
 #include "srpose/model/fused_inference.h"
 #include "srpose/model/softmax_rows.h"
+#include "srpose/model/task_runner.h"
 
 namespace srpose {
 
@@ -38,6 +39,12 @@ torch::Tensor Placeholder(const torch::Tensor& t, const torch::Tensor& like) {
   return t.defined() ? t : torch::empty({0}, like.options());
 }
 bool Given(const torch::Tensor& t) { return t.defined() && t.numel() > 0; }
+
+// t as a product's operand: in `dtype`, its last stride 1 (oneDNN's GEMMs read rows).
+torch::Tensor ProductOperand(const torch::Tensor& t, torch::ScalarType dtype) {
+  const auto cast = t.to(dtype);
+  return cast.stride(-1) == 1 ? cast : cast.contiguous();
+}
 
 // out = alpha a b, or out += alpha a b (`accumulate`). float32 and bf16 operands (CPU bf16
 // autocast) go through oneDNN's GEMMs into out (its kernels follow the CPU's ISA, whatever
@@ -306,45 +313,17 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
   }
 }
 
-// Runs fn(task, worker) on a pool of serial workers (the tasks are the parallel split: their
-// oneDNN products and ATen ops run single-threaded), or on this thread when there is one core.
-// OpenBLAS's process-wide count stays as it is (core/runtime.h says why): only float64
-// products or a LibTorch without dnnl_sgemm reach OpenBLAS from the workers.
-class TaskRunner {
- public:
-  // `workers`: a pool of Threads() serial workers, or null (then one is made when needed).
-  explicit TaskRunner(std::shared_ptr<WorkerPool> workers) : workers_(std::max(1, Threads())) {
-    if (workers_ == 1) return;
-    pool_ = workers && workers->size() == workers_ ? std::move(workers)
-                                                   : std::make_shared<WorkerPool>(workers_, true);
-  }
-  int workers() const { return workers_; }
-  const std::shared_ptr<WorkerPool>& pool() const { return pool_; }
-  void Run(int64_t tasks, const std::function<void(int64_t, int)>& fn) {
-    if (pool_) {
-      pool_->Run(tasks, fn);
-      return;
-    }
-    for (int64_t i = 0; i < tasks; ++i) fn(i, 0);
-  }
-
- private:
-  int workers_;
-  std::shared_ptr<WorkerPool> pool_;
-};
-
-// The forward's pool, kept for the backward (autograd keeps only IValues).
-struct PoolCapsule : torch::CustomClassHolder {
-  explicit PoolCapsule(std::shared_ptr<WorkerPool> p) : pool(std::move(p)) {}
-  std::shared_ptr<WorkerPool> pool;
-};
-
 class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFunction> {
  public:
-  static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q, const torch::Tensor& k,
-                               const torch::Tensor& v, const torch::Tensor& prior,
-                               const torch::Tensor& key_mask, double scale, bool fill,
+  // q, k, v in any floating dtype; `gemm`: the products' operand dtype (bf16 under CPU bf16
+  // autocast). The gradients come back in the scores' dtype, never rounded to bf16.
+  static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q_in,
+                               const torch::Tensor& k_in, const torch::Tensor& v_in,
+                               const torch::Tensor& prior, const torch::Tensor& key_mask,
+                               double scale, bool fill, torch::ScalarType gemm,
                                std::shared_ptr<WorkerPool> workers) {
+    const auto q = ProductOperand(q_in, gemm), k = ProductOperand(k_in, gemm),
+               v = ProductOperand(v_in, gemm);
     const Operands o(q, k, v, prior, key_mask, scale, fill ? KeyMask::kFill : KeyMask::kAdd);
     RowStatistics out;
     out.ctx = torch::empty({o.B, o.Lq, o.H * o.dv}, o.real);
@@ -362,8 +341,7 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
     ctx->saved_data["scale"] = scale;
     ctx->saved_data["fill"] = fill;
     ctx->saved_data["prior_grad"] = Given(prior) && prior.requires_grad();
-    ctx->saved_data["workers"] =
-        c10::IValue::make_capsule(c10::make_intrusive<PoolCapsule>(runner.pool()));
+    ctx->saved_data["workers"] = SavePool(runner.pool());
     return out.ctx;
   }
 
@@ -383,8 +361,7 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
     g.dv = torch::zeros({o.B, o.Lk, o.H * o.dv}, o.real);
     const bool prior_grad = ctx->saved_data["prior_grad"].toBool();
     if (prior_grad) g.dprior = torch::zeros({o.B, o.Lq, o.Lk}, o.real);
-    const auto capsule = ctx->saved_data["workers"].toCapsule();
-    TaskRunner runner(static_cast<PoolCapsule*>(capsule.get())->pool);
+    TaskRunner runner(SavedPool(ctx->saved_data["workers"]));
     Tiles tiles(runner.workers(), o);
     // Tasks own disjoint slices of the gradients: (element, head), or whole elements when
     // the heads sum into one dprior.
@@ -395,11 +372,13 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
         BackwardHead(o, saved, dctx_operand, d, bh / o.H, bh % o.H, worker, tiles, g);
       }
     });
+    // Autograd casts each gradient to its input's dtype where they differ.
     const auto heads = [&](const torch::Tensor& t, int64_t width) {
-      return t.view({o.B, t.size(1), o.H, width}).transpose(1, 2).to(o.q.scalar_type());
+      return t.view({o.B, t.size(1), o.H, width}).transpose(1, 2);
     };
-    return {heads(g.dq, o.dh), heads(g.dk, o.dh), heads(g.dv, o.dv), g.dprior,
-            torch::Tensor(),   torch::Tensor(),   torch::Tensor(),   torch::Tensor()};
+    return {heads(g.dq, o.dh), heads(g.dk, o.dh), heads(g.dv, o.dv),
+            g.dprior,          torch::Tensor(),   torch::Tensor(),
+            torch::Tensor(),   torch::Tensor(),   torch::Tensor()};
   }
 };
 
@@ -456,14 +435,9 @@ torch::Tensor FusedAttention(const AttentionProblem& p) {
   // them; the prior, the softmax and the context stay float32.
   const auto dtype = AutocastEnabled(at::kCPU) ? torch::kBFloat16 : p.q.scalar_type();
   const auto real = dtype == torch::kBFloat16 ? torch::kFloat32 : dtype;
-  const auto operand = [&](const torch::Tensor& t) {
-    const auto cast = t.to(dtype);
-    return cast.stride(-1) == 1 ? cast : cast.contiguous();
-  };
   const auto ctx = FusedAttentionFunction::apply(
-      operand(p.q), operand(p.k), operand(p.v),
-      p.prior.defined() ? p.prior.to(real) : Placeholder(p.prior, p.q),
-      Placeholder(p.key_mask, p.q), p.scale, p.mask_mode == KeyMask::kFill, p.workers);
+      p.q, p.k, p.v, p.prior.defined() ? p.prior.to(real) : Placeholder(p.prior, p.q),
+      Placeholder(p.key_mask, p.q), p.scale, p.mask_mode == KeyMask::kFill, dtype, p.workers);
   return ctx.view({p.q.size(0), p.q.size(2), p.q.size(1), p.v.size(3)}).transpose(1, 2);
 }
 
