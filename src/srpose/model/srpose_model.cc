@@ -244,9 +244,16 @@ std::pair<torch::Tensor, torch::Tensor> PlainCrossContexts(
 
 }  // namespace
 
+bool CrossBlockImpl::TakesKernel(const torch::Tensor& x0, int64_t keys) const {
+  // The kernel's choice reads the queries' shape [B, H, M, *], dtype and device only.
+  const auto heads = x0.unsqueeze(1).expand({x0.size(0), num_heads_, x0.size(1), x0.size(2)});
+  return TakesFusedAttention(attention_, heads, keys);
+}
+
 std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
     const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& prior,
-    const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01) {
+    const torch::Tensor& mask0, const torch::Tensor& mask1, torch::Tensor* attention01,
+    const torch::Tensor& prior_t) {
   const double scale = std::pow(double(head_dim_), -0.25);
   const auto a0 = SplitHeads(Linear(*to_qk, x0), num_heads_),
              a1 = SplitHeads(Linear(*to_qk, x1), num_heads_);
@@ -255,10 +262,10 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
   torch::Tensor c0, c1;  // view 0's context over view 1's values, and the reverse
   if (!attention01 && TakesFusedAttention(attention_, a0, x1.size(1))) {
     // The column softmax (attn10) is the row softmax of the transposed problem.
-    const auto prior_t = prior.defined() ? prior.transpose(1, 2) : prior;
+    const auto prior10 = prior_t.defined() || !prior.defined() ? prior_t : prior.transpose(1, 2);
     const auto workers = KernelWorkers(workers_.get());
     c0 = FusedAttention({a0, a1, b1, prior, mask1, scale * scale, KeyMask::kFill, workers});
-    c1 = FusedAttention({a1, a0, b0, prior_t, mask0, scale * scale, KeyMask::kFill, workers});
+    c1 = FusedAttention({a1, a0, b0, prior10, mask0, scale * scale, KeyMask::kFill, workers});
   } else {
     std::tie(c0, c1) =
         PlainCrossContexts(a0 * scale, a1 * scale, b0, b1, prior, mask0, mask1, attention01);
@@ -281,15 +288,13 @@ struct SRPoseImpl::Layer : torch::nn::Module {
   }
 
   // The plain formulation: x = {x0, x1} in, updated tokens out.
-  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& x0, const torch::Tensor& x1,
-                                                  const torch::Tensor& e0, const torch::Tensor& e1,
-                                                  const torch::Tensor& prior,
-                                                  const torch::Tensor& mask0,
-                                                  const torch::Tensor& mask1,
-                                                  torch::Tensor* attention01) {
+  std::pair<torch::Tensor, torch::Tensor> forward(
+      const torch::Tensor& x0, const torch::Tensor& x1, const torch::Tensor& e0,
+      const torch::Tensor& e1, const torch::Tensor& prior, const torch::Tensor& mask0,
+      const torch::Tensor& mask1, torch::Tensor* attention01, const torch::Tensor& prior_t) {
     auto y0 = self_attn(x0, e0, mask0);
     auto y1 = self_attn(x1, e1, mask1);
-    if (cross_attn) return cross_attn->forward(y0, y1, prior, mask0, mask1, attention01);
+    if (cross_attn) return cross_attn->forward(y0, y1, prior, mask0, mask1, attention01, prior_t);
     return {second_self(y0, e0, mask0), second_self(y1, e1, mask1)};
   }
 
@@ -371,6 +376,12 @@ void SRPoseImpl::RunLayers(torch::Tensor& x0, torch::Tensor& x1, const torch::Te
                            const torch::Tensor& mask0, const torch::Tensor& mask1,
                            bool want_attention, PoseOutput* out) {
   const bool recompute = recompute_layers_ && torch::GradMode::is_enabled();
+  // The cross blocks' kernel reads the prior transposed: one contiguous copy for all layers.
+  torch::Tensor prior_t;
+  const auto& first = transformers->ptr<Layer>(0)->cross_attn;
+  if (prior.defined() && first && first->TakesKernel(x0, x1.size(1))) {
+    prior_t = prior.transpose(1, 2).contiguous();
+  }
   for (size_t l = 0; l < transformers->size(); ++l) {
     const auto layer = transformers->ptr<Layer>(l);
     const bool attention = want_attention && l + 1 == transformers->size();
@@ -379,15 +390,16 @@ void SRPoseImpl::RunLayers(torch::Tensor& x0, torch::Tensor& x1, const torch::Te
       // The node holds the layer, so the graph stays valid if the caller drops the model.
       const variable_list y = RunRecomputed(
           [layer](const variable_list& v) {
-            const auto [y0, y1] = layer->forward(v[0], v[1], v[2], v[3], v[4], v[5], v[6], nullptr);
+            const auto [y0, y1] =
+                layer->forward(v[0], v[1], v[2], v[3], v[4], v[5], v[6], nullptr, v[7]);
             return variable_list{y0, y1};
           },
-          {x0, x1, e0, e1, prior, mask0, mask1});
+          {x0, x1, e0, e1, prior, mask0, mask1, prior_t});
       x0 = y[0];
       x1 = y[1];
     } else {
       std::tie(x0, x1) = layer->forward(x0, x1, e0, e1, prior, mask0, mask1,
-                                        attention ? &out->cross_attention01 : nullptr);
+                                        attention ? &out->cross_attention01 : nullptr, prior_t);
     }
   }
 }

@@ -95,11 +95,16 @@ class CrossBlockImpl : public torch::nn::Module {
   // ModelOptions::cross_init_logit); 0 keeps LibTorch's default initialisation.
   CrossBlockImpl(int d_model, int num_heads, double init_logit = 0);
   // prior [B, M, N] or undefined (no guidance); masks [B, M] / [B, N] or undefined.
+  // prior_t: the prior transposed and contiguous, which the kernel's view-1 problem reads
+  // (a caller with several blocks makes it once); undefined: made here when needed.
   std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& x0, const torch::Tensor& x1,
                                                   const torch::Tensor& prior,
                                                   const torch::Tensor& mask0,
                                                   const torch::Tensor& mask1,
-                                                  torch::Tensor* attention01 = nullptr);
+                                                  torch::Tensor* attention01 = nullptr,
+                                                  const torch::Tensor& prior_t = {});
+  // Whether forward on x0 [B, M, d] against `keys` view-1 tokens takes the attention kernel.
+  bool TakesKernel(const torch::Tensor& x0, int64_t keys) const;
   void set_attention(AttentionPath path) { attention_ = path; }
   void set_workers(std::shared_ptr<LazyWorkerPool> workers) { workers_ = std::move(workers); }
 
