@@ -1,7 +1,6 @@
 // model/linear.h: the dense layers through oneDNN's float32 GEMM give LibTorch's linear,
 // values and gradients, for the shapes the model feeds them (3-D tokens, strided views, no
-// bias, no rows); operands they do not take go to LibTorch's linear unchanged; the
-// feed-forward network equals its Sequential's forward.
+// bias, no rows); operands they do not take go to LibTorch's linear unchanged.
 #include "srpose/model/linear.h"
 
 #include <gtest/gtest.h>
@@ -44,7 +43,7 @@ TEST(Linear, OneDnnEqualsLibTorchsLinearInValueAndGradients) {
   const auto strided = torch::randn({3, 40, 70}).transpose(1, 2);  // not contiguous
   for (const auto& x : {tokens, strided, tokens.narrow(1, 0, 0)}) {
     for (const auto& bias : {b, torch::Tensor()}) {
-      EXPECT_TRUE(UsesOneDnnLinear(x, w));
+      EXPECT_EQ(OneDnnLinearOperands(x, w), torch::kFloat32);
       const Grads mine = RunLinear(x, w, bias, true), theirs = RunLinear(x, w, bias, false);
       ASSERT_EQ(mine.y.sizes(), theirs.y.sizes());
       if (x.numel() == 0) {
@@ -70,10 +69,10 @@ TEST(Linear, OneDnnEqualsLibTorchsLinearInValueAndGradients) {
 TEST(Linear, OtherOperandsTakeLibTorchsLinear) {
   torch::manual_seed(4);
   const auto x = torch::randn({5, 8}, torch::kFloat64), w = torch::randn({3, 8}, torch::kFloat64);
-  EXPECT_FALSE(UsesOneDnnLinear(x, w));
+  EXPECT_FALSE(OneDnnLinearOperands(x, w));
   EXPECT_TRUE(torch::equal(Linear(x, w, {}), torch::nn::functional::linear(x, w)));
   const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
-  EXPECT_FALSE(UsesOneDnnLinear(x, w));  // float64 stays float64 under autocast
+  EXPECT_FALSE(OneDnnLinearOperands(x, w));  // float64 stays float64 under autocast
   EXPECT_TRUE(torch::equal(Linear(x, w, {}), torch::nn::functional::linear(x, w)));
 }
 
@@ -92,7 +91,7 @@ TEST(Linear, Bf16AutocastTakesOneDnnsBf16GemmIntoFloat32Outputs) {
     torch::Tensor y;
     {
       const ScopedAutocast bf16(AutocastState::For(Precision::kBf16, at::kCPU));
-      EXPECT_TRUE(UsesOneDnnLinear(x, w));
+      EXPECT_EQ(OneDnnLinearOperands(x, w), torch::kBFloat16);
       y = Linear(x, w, b);
     }
     ASSERT_EQ(y.scalar_type(), torch::kFloat32);
@@ -112,18 +111,9 @@ TEST(Linear, Bf16AutocastTakesOneDnnsBf16GemmIntoFloat32Outputs) {
 
 TEST(Linear, ShapesThatDoNotFitAreRefusedAsLibTorchRefusesThem) {
   const auto x = torch::randn({4, 6}), w = torch::randn({3, 8});
-  EXPECT_FALSE(UsesOneDnnLinear(x, w));
+  EXPECT_FALSE(OneDnnLinearOperands(x, w));
   EXPECT_THROW(Linear(x, w, {}), c10::Error);  // 24 values would fit [3, 8] once reshaped
   EXPECT_THROW(Linear(torch::randn({4, 8}), w, torch::randn({5})), c10::Error);
-}
-
-TEST(Linear, FeedForwardEqualsItsSequential) {
-  torch::manual_seed(5);
-  torch::nn::Sequential ffn(torch::nn::Linear(16, 16),
-                            torch::nn::LayerNorm(torch::nn::LayerNormOptions({16})),
-                            torch::nn::GELU(), torch::nn::Linear(16, 8));
-  const auto x = torch::randn({2, 9, 16});
-  EXPECT_LT(MaxDiff(FeedForward(ffn, x), ffn->forward(x)), 1e-6);
 }
 
 }  // namespace

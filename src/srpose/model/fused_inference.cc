@@ -10,6 +10,7 @@
 #include "srpose/core/onednn.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/torch_compat.h"
+#include "srpose/model/norm_gelu.h"
 #include "srpose/model/softmax_rows.h"
 
 namespace srpose {
@@ -78,10 +79,10 @@ struct FusedInference {
   torch::Tensor heads16;                    // [3, B L d] storage of the three below
   torch::Tensor q_heads, k_heads, v_heads;  // [B, H, L, dh] views: qkv's columns by head
   torch::Tensor a16;                        // [workers, kBlockRows * 3d] a block's operand
-  torch::Tensor s16;          // [workers, kTileRows * max(M, N)] a tile's weights (and scores)
-  torch::Tensor o16, c16;     // without oneDNN's GEMM: a block's product, a tile's context
-  torch::Tensor inv_sum;      // [workers, kTileRows]: 1 / a tile's softmax row sums
-  bool softmax_rows = false;  // the scores' softmax in two passes (softmax_rows.h)
+  torch::Tensor s16;        // [workers, kTileRows * max(M, N)] a tile's weights (and scores)
+  torch::Tensor o16, c16;   // without oneDNN's GEMM: a block's product, a tile's context
+  torch::Tensor inv_sum;    // [workers, kTileRows]: 1 / a tile's softmax row sums
+  bool row_passes = false;  // the vectorised row passes run (softmax_rows.h, norm_gelu.h)
 
   bool Bf16() const { return gemm == torch::kBFloat16; }
   torch::Tensor Operand(const torch::Tensor& t) const { return Bf16() ? t.to(gemm) : t; }
@@ -116,17 +117,57 @@ struct FusedInference {
     }
     auto a_16 = Slot(a16, worker, a.size(0), a.size(1));
     a_16.copy_(a);
+    Bf16Linear(out, bias, a_16, wt, worker, accumulate);
+  }
+
+  // Linear's bf16 half, from a's bf16 copy a_16.
+  void Bf16Linear(torch::Tensor out, const torch::Tensor& bias, const torch::Tensor& a_16,
+                  const torch::Tensor& wt, int worker, bool accumulate) {
     if (Gemm(out, a_16, wt, 1, accumulate)) {
       out.add_(bias);
       return;
     }
-    auto product = Slot(o16, worker, a.size(0), wt.size(1));
+    auto product = Slot(o16, worker, a_16.size(0), wt.size(1));
     at::addmm_out(product, bias, a_16, wt);
     if (accumulate) {
       out.add_(product);
     } else {
       out.copy_(product);
     }
+  }
+
+  // rows += gelu(LayerNorm(hidden)) wt + bias for one block on `worker`: the row passes write
+  // the product's operand (bf16: its copy) in one go where they run, else ATen's ops over
+  // `in`.
+  void NormGeluLinear(torch::Tensor rows, const torch::Tensor& hidden, torch::Tensor in,
+                      const torch::nn::LayerNormImpl& norm, double eps, torch::Tensor mean,
+                      torch::Tensor rstd, const torch::Tensor& bias, const torch::Tensor& wt,
+                      int worker) {
+    if (!row_passes) {
+      at::native_layer_norm_out(in, mean, rstd, hidden, {hidden.size(1)}, norm.weight, norm.bias,
+                                eps);
+      at::gelu_(in);
+      Linear(rows, bias, in, wt, worker, true);
+      return;
+    }
+    NormGeluRows r;
+    r.h = hidden.data_ptr<float>();
+    r.ld_h = hidden.stride(0);
+    r.rows = hidden.size(0);
+    r.width = hidden.size(1);
+    r.gamma = norm.weight.data_ptr<float>();
+    r.beta = norm.bias.data_ptr<float>();
+    if (!Bf16()) {
+      NormGeluForward(r, static_cast<float>(eps), in.data_ptr<float>(), in.stride(0), nullptr, 0,
+                      mean.data_ptr<float>(), rstd.data_ptr<float>());
+      Linear(rows, bias, in, wt, worker, true);
+      return;
+    }
+    auto g16 = Slot(a16, worker, r.rows, r.width);
+    NormGeluForward(r, static_cast<float>(eps), nullptr, 0,
+                    reinterpret_cast<uint16_t*>(g16.data_ptr<at::BFloat16>()), r.width,
+                    mean.data_ptr<float>(), rstd.data_ptr<float>());
+    Bf16Linear(rows, bias, g16, wt, worker, true);
   }
 
   // The bf16 operands of the attention products: q_heads, k_heads and v_heads = qkv's
@@ -213,7 +254,7 @@ struct FusedInference {
   // the caller's plain path).
   bool AttendTwoPass(const AttentionJob& job, int64_t h, const AttentionTile& tile, int worker,
                      torch::Tensor& s, torch::Tensor o) {
-    if (!softmax_rows || job.attention.defined() || (Bf16() && !onednn)) return false;
+    if (!row_passes || job.attention.defined() || (Bf16() && !onednn)) return false;
     const int64_t keys = s.size(1), dh = o.size(1);
     if (Bf16()) {
       Gemm(s, job.q16[h].narrow(0, tile.row0, tile.rows), job.k16[h].t(), job.scale, false);
@@ -303,9 +344,7 @@ struct FusedInference {
       in.narrow(1, 0, d).copy_(rows);
       Linear(in.narrow(1, d, d), bo, c.narrow(0, begin, n), wo, worker, false);
       Linear(hidden, b0, in, w0, worker, false);
-      at::native_layer_norm_out(in, mean, rstd, hidden, {2 * d}, norm.weight, norm.bias, eps);
-      at::gelu_(in);
-      Linear(rows, b3, in, w3, worker, true);
+      NormGeluLinear(rows, hidden, in, norm, eps, mean, rstd, b3, w3, worker);
     });
   }
 
@@ -439,8 +478,8 @@ void RunFusedLayers(const std::vector<FusedLayer>& layers, int d_model, FusedTok
   f.ffn_mean = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.ffn_rstd = torch::empty({workers, kBlockRows, 1}, f.X.options());
   f.scores = torch::empty({workers, kTileRows * std::max(f.M, f.N)}, f.X.options());
-  f.softmax_rows = HasSoftmaxRows();
-  if (f.softmax_rows) f.inv_sum = torch::empty({workers, kTileRows}, f.X.options());
+  f.row_passes = HasSoftmaxRows();
+  if (f.row_passes) f.inv_sum = torch::empty({workers, kTileRows}, f.X.options());
   f.onednn = f.Bf16() ? HasOneDnnBf16Gemm() : HasOneDnnSgemm();
   if (f.Bf16()) {
     const auto bf16 = f.X.options().dtype(torch::kBFloat16);

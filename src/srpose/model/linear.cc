@@ -15,13 +15,6 @@ namespace {
 using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
-// out = a b (+ out when `accumulate`) through oneDNN's GEMM, which reads transposed views
-// as they are (float32, non-empty operands: UsesOneDnnLinear and the callers see to it).
-void Product(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b, bool accumulate) {
-  SRPOSE_CHECK(OneDnnGemmInto(out, a, b, 1.0, accumulate), "Linear: oneDNN's GEMM refused ",
-               a.sizes(), " x ", b.sizes());
-}
-
 // The products' operand dtype for x and weight: float32 outside autocast (dnnl_sgemm), bf16
 // under CPU bf16 autocast (dnnl_gemm_bf16bf16f32, float32 accumulation into float32
 // outputs), or undefined where LibTorch's linear takes them.
@@ -58,7 +51,7 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     const bool has_bias = bias.numel() > 0;
     if (has_bias) y.copy_(bias.expand({rows.size(0), out}));
     if (rows.size(0) > 0 && in > 0 && out > 0) {
-      Product(y, rows, w.t(), has_bias);
+      DenseProduct(y, rows, w.t(), has_bias);
     } else if (!has_bias) {
       y.zero_();
     }
@@ -86,7 +79,7 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     };
     if (ctx->needs_input_grad(0)) {
       dx = output({dy.size(0), w.size(1)});
-      if (!empty) Product(dx, dy_operand, w, false);
+      if (!empty) DenseProduct(dx, dy_operand, w, false);
       auto sizes = grads[0].sizes().vec();
       sizes.back() = w.size(1);
       const auto x_dtype = static_cast<torch::ScalarType>(ctx->saved_data["x_dtype"].toInt());
@@ -94,7 +87,7 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     }
     if (ctx->needs_input_grad(1)) {
       dw = output(w.sizes());
-      if (!empty) Product(dw, dy_operand.t(), rows, false);
+      if (!empty) DenseProduct(dw, dy_operand.t(), rows, false);
     }
     if (ctx->saved_data["bias"].toBool() && ctx->needs_input_grad(2)) {
       db = dy.sum(0, false, torch::kFloat32);
@@ -105,8 +98,15 @@ class OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
 
 }  // namespace
 
-bool UsesOneDnnLinear(const torch::Tensor& x, const torch::Tensor& weight) {
-  return OneDnnOperands(x, weight).has_value();
+void DenseProduct(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b,
+                  bool accumulate) {
+  SRPOSE_CHECK(OneDnnGemmInto(out, a, b, 1.0, accumulate), "Linear: oneDNN's GEMM refused ",
+               a.sizes(), " x ", b.sizes());
+}
+
+std::optional<torch::ScalarType> OneDnnLinearOperands(const torch::Tensor& x,
+                                                      const torch::Tensor& weight) {
+  return OneDnnOperands(x, weight);
 }
 
 torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
@@ -123,14 +123,6 @@ torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
 
 torch::Tensor Linear(const torch::nn::LinearImpl& layer, const torch::Tensor& x) {
   return Linear(x, layer.weight, layer.bias);
-}
-
-torch::Tensor FeedForward(torch::nn::Sequential ffn, const torch::Tensor& x) {
-  const auto layers = ffn->begin();
-  auto h = Linear(*ffn->ptr<torch::nn::LinearImpl>(0), x);
-  h = layers[1].forward(h);  // LayerNorm
-  h = layers[2].forward(h);  // GELU
-  return Linear(*ffn->ptr<torch::nn::LinearImpl>(3), h);
 }
 
 }  // namespace srpose

@@ -7,24 +7,29 @@
 // torch::nn::functional::linear, as before.
 #pragma once
 
-#include <torch/nn/modules/container/sequential.h>
 #include <torch/nn/modules/linear.h>
 #include <torch/types.h>
 
+#include <optional>
+
 namespace srpose {
 
-// Whether Linear below takes one of oneDNN's GEMMs for these operands (under the current
-// autocast state).
-bool UsesOneDnnLinear(const torch::Tensor& x, const torch::Tensor& weight);
+// The operand dtype of the oneDNN GEMM Linear below takes for these operands under the
+// current autocast state (float32, or bf16 under CPU bf16 autocast), or none where it takes
+// LibTorch's linear.
+std::optional<torch::ScalarType> OneDnnLinearOperands(const torch::Tensor& x,
+                                                      const torch::Tensor& weight);
+
+// out = a b, or out += a b (`accumulate`), through oneDNN's GEMM, which reads transposed
+// views as they are: Linear's products, for non-empty operands in the dtype
+// OneDnnLinearOperands gave; a layout it does not take is refused by name.
+void DenseProduct(torch::Tensor out, const torch::Tensor& a, const torch::Tensor& b,
+                  bool accumulate);
 
 // x [..., in], weight [out, in], bias [out] or undefined -> [..., out], differentiable in all
 // three (first-order).
 torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
                      const torch::Tensor& bias);
 torch::Tensor Linear(const torch::nn::LinearImpl& layer, const torch::Tensor& x);
-
-// The blocks' feed-forward network (Linear, LayerNorm, GELU, Linear: model/srpose_model.cc's
-// MakeFfn) on x, its two products through Linear.
-torch::Tensor FeedForward(torch::nn::Sequential ffn, const torch::Tensor& x);
 
 }  // namespace srpose

@@ -1,13 +1,17 @@
-#include "srpose/model/softmax_rows.h"
-
+// The model's vectorised row passes: the softmaxes of softmax_rows.h and the LayerNorm + GELU
+// of norm_gelu.h, each one source (softmax_rows_passes.inc, norm_gelu_passes.inc) compiled
+// for AVX-512 and for AVX2 + FMA.
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 
 #include "srpose/core/cpu_profile.h"
 #include "srpose/core/error.h"
+#include "srpose/model/norm_gelu.h"
+#include "srpose/model/softmax_rows.h"
 
 // GCC 12 warns that the reductions' and roundings' own _mm512_undefined_*() placeholders may
 // be used uninitialised once inlined (a false positive of its intrinsics headers).
@@ -17,13 +21,14 @@
 namespace srpose {
 namespace {
 
-// The same passes (softmax_rows_passes.inc) compiled for AVX-512 and for AVX2 + FMA, each
+// The same passes (the two .inc files) compiled for AVX-512 and for AVX2 + FMA, each
 // over its struct V. Both compute exp(x) for x <= 0 as 2^n exp(r), n = round(x log2 e),
 // |r| <= ln 2 / 2, exp(r) by its Taylor polynomial of degree 6 (relative error below 2e-7,
 // under bf16's 2^-9 by far), and 0 where expf's result is subnormal or 0 (AVX-512 from -104,
 // AVX2 from -87): against a row sum of at least 1 those terms are below any float32 ulp.
 constexpr float kLog2e = 1.44269504f, kLn2High = 0.693359375f, kLn2Low = -2.12194440e-4f;
 constexpr float kTaylor[] = {1.0f / 120, 1.0f / 24, 1.0f / 6, 0.5f, 1.0f, 1.0f};
+constexpr float kSqrtHalf = 0.707106781f, kInvSqrt2Pi = 0.398942280f;
 
 #pragma GCC push_options
 #pragma GCC target("avx512f,avx512cd,avx512bw,avx512dq,avx512vl")
@@ -52,6 +57,13 @@ struct V {
     return _mm512_roundscale_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   }
   static F Fnmadd(F a, F b, F c) { return _mm512_fnmadd_ps(a, b, c); }
+  static F Div(F a, F b) { return _mm512_div_ps(a, b); }
+  static F Abs(F x) { return _mm512_abs_ps(x); }
+  // |magnitude| with the sign of x.
+  static F CopySign(F magnitude, F x) {
+    const F sign = _mm512_set1_ps(-0.0f);
+    return _mm512_or_ps(_mm512_andnot_ps(sign, magnitude), _mm512_and_ps(sign, x));
+  }
   // p 2^n (scalef takes any n: below the floor the result is already 0).
   static F Ldexp(F p, F n, F) { return _mm512_scalef_ps(p, n); }
   // float32 -> bf16, round to nearest even (finite inputs), the first n lanes.
@@ -64,6 +76,8 @@ struct V {
   }
 };
 #include "softmax_rows_passes.inc"
+// After the softmax passes: the GELU takes their exponential.
+#include "norm_gelu_passes.inc"
 }  // namespace avx512
 #pragma GCC pop_options
 
@@ -116,6 +130,13 @@ struct V {
   static F Max(F a, F b) { return _mm256_max_ps(a, b); }
   static F Round(F x) { return _mm256_round_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC); }
   static F Fnmadd(F a, F b, F c) { return _mm256_fnmadd_ps(a, b, c); }
+  static F Div(F a, F b) { return _mm256_div_ps(a, b); }
+  static F Abs(F x) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), x); }
+  // |magnitude| with the sign of x.
+  static F CopySign(F magnitude, F x) {
+    const F sign = _mm256_set1_ps(-0.0f);
+    return _mm256_or_ps(_mm256_andnot_ps(sign, magnitude), _mm256_and_ps(sign, x));
+  }
   // p 2^n through the exponent bits, 0 where x is below the floor.
   static F Ldexp(F p, F n, F x) {
     const __m256i two_n =
@@ -137,6 +158,8 @@ struct V {
   }
 };
 #include "softmax_rows_passes.inc"
+// After the softmax passes: the GELU takes their exponential.
+#include "norm_gelu_passes.inc"
 }  // namespace avx2
 #pragma GCC pop_options
 
@@ -163,8 +186,23 @@ bool Avx2() {
   return avx2;
 }
 
-void CheckAvailable(const char* what) {
+// One ISA's passes.
+struct Passes {
+  decltype(&avx512::Rows) rows;
+  decltype(&avx512::Weights) weights;
+  decltype(&avx512::ScoreGradients) score_gradients;
+  decltype(&avx512::NormGelu) norm_gelu;
+  decltype(&avx512::NormGeluGrad) norm_gelu_grad;
+};
+
+// The passes this CPU runs (what: the entry point refused where it has neither ISA).
+const Passes& Isa(const char* what) {
+  static const Passes wide{avx512::Rows, avx512::Weights, avx512::ScoreGradients, avx512::NormGelu,
+                           avx512::NormGeluGrad};
+  static const Passes narrow{avx2::Rows, avx2::Weights, avx2::ScoreGradients, avx2::NormGelu,
+                             avx2::NormGeluGrad};
   SRPOSE_CHECK(HasSoftmaxRows(), what, " needs AVX2 and FMA, or AVX-512 (F, CD, BW, DQ, VL)");
+  return Avx512() ? wide : narrow;
 }
 
 }  // namespace
@@ -175,40 +213,43 @@ bool SoftmaxRowsRunAvx512() { return Avx512(); }
 
 void SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                  int64_t rows, int64_t cols, float* inv_sum) {
-  CheckAvailable("SoftmaxRows");
   const ScoreTile t = InPlace(s, ld_s, prior, ld_p, bias, rows, cols);
-  Avx512() ? avx512::Rows(t, s, ld_s, nullptr, 0, nullptr, inv_sum)
-           : avx2::Rows(t, s, ld_s, nullptr, 0, nullptr, inv_sum);
+  Isa("SoftmaxRows").rows(t, s, ld_s, nullptr, 0, nullptr, inv_sum);
 }
 
 void Bf16SoftmaxRows(float* s, int64_t ld_s, const float* prior, int64_t ld_p, const float* bias,
                      int64_t rows, int64_t cols, uint16_t* weights, int64_t ld_w, float* inv_sum) {
-  CheckAvailable("Bf16SoftmaxRows");
   const ScoreTile t = InPlace(s, ld_s, prior, ld_p, bias, rows, cols);
-  Avx512() ? avx512::Rows(t, s, ld_s, weights, ld_w, nullptr, inv_sum)
-           : avx2::Rows(t, s, ld_s, weights, ld_w, nullptr, inv_sum);
+  Isa("Bf16SoftmaxRows").rows(t, s, ld_s, weights, ld_w, nullptr, inv_sum);
 }
 
 void TileSoftmax(const ScoreTile& t, float* e, int64_t ld_e, float* row_max, float* inv_sum,
                  uint16_t* weights, int64_t ld_w) {
-  CheckAvailable("TileSoftmax");
-  Avx512() ? avx512::Rows(t, e, ld_e, weights, ld_w, row_max, inv_sum)
-           : avx2::Rows(t, e, ld_e, weights, ld_w, row_max, inv_sum);
+  Isa("TileSoftmax").rows(t, e, ld_e, weights, ld_w, row_max, inv_sum);
 }
 
 void TileWeights(const ScoreTile& t, const float* row_max, const float* inv_sum, float* p,
                  int64_t ld_p, uint16_t* p16, int64_t ld_p16) {
-  CheckAvailable("TileWeights");
-  Avx512() ? avx512::Weights(t, row_max, inv_sum, p, ld_p, p16, ld_p16)
-           : avx2::Weights(t, row_max, inv_sum, p, ld_p, p16, ld_p16);
+  Isa("TileWeights").weights(t, row_max, inv_sum, p, ld_p, p16, ld_p16);
 }
 
 void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const float* d, float* dp,
                         int64_t ld_dp, float* dprior, int64_t ld_dprior, uint16_t* g16,
                         int64_t ld_g16) {
-  CheckAvailable("TileScoreGradients");
-  Avx512() ? avx512::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior, g16, ld_g16)
-           : avx2::ScoreGradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior, g16, ld_g16);
+  Isa("TileScoreGradients")
+      .score_gradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior, g16, ld_g16);
+}
+
+void NormGeluForward(const NormGeluRows& n, float eps, float* y, int64_t ld_y, uint16_t* y16,
+                     int64_t ld_y16, float* mean, float* rstd) {
+  Isa("NormGeluForward").norm_gelu(n, eps, y, ld_y, y16, ld_y16, mean, rstd);
+}
+
+void NormGeluBackward(const NormGeluRows& n, const float* mean, const float* rstd, const float* dy,
+                      int64_t ld_dy, float* dh, int64_t ld_dh, uint16_t* dh16, int64_t ld_dh16,
+                      float* dgamma, float* dbeta, float* dsum) {
+  Isa("NormGeluBackward")
+      .norm_gelu_grad(n, mean, rstd, dy, ld_dy, dh, ld_dh, dh16, ld_dh16, dgamma, dbeta, dsum);
 }
 
 }  // namespace srpose

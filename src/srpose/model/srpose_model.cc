@@ -15,6 +15,7 @@
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
 #include "srpose/geometry/rotation.h"
+#include "srpose/model/feed_forward.h"
 #include "srpose/model/fused_attention.h"
 #include "srpose/model/fused_inference.h"
 #include "srpose/model/linear.h"
@@ -204,7 +205,7 @@ torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor
     context = SelfAttention(h.q, h.k, h.v, mask, kUseSdpa);
   }
   const auto message = Linear(*out_proj, MergeHeads(context));
-  return x + FeedForward(ffn, torch::cat({x, message}, -1));
+  return x + FeedForward(ffn, x, message, KernelWorkers(workers_.get()));
 }
 
 CrossBlockImpl::CrossBlockImpl(int d_model, int num_heads, double init_logit)
@@ -270,8 +271,9 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
     std::tie(c0, c1) =
         PlainCrossContexts(a0 * scale, a1 * scale, b0, b1, prior, mask0, mask1, attention01);
   }
-  return {x0 + FeedForward(ffn, torch::cat({x0, Linear(*to_out, MergeHeads(c0))}, -1)),
-          x1 + FeedForward(ffn, torch::cat({x1, Linear(*to_out, MergeHeads(c1))}, -1))};
+  const auto workers = KernelWorkers(workers_.get());
+  return {x0 + FeedForward(ffn, x0, Linear(*to_out, MergeHeads(c0)), workers),
+          x1 + FeedForward(ffn, x1, Linear(*to_out, MergeHeads(c1)), workers)};
 }
 
 // One layer: a self block, then a guided cross block (or a second self block when the
