@@ -159,6 +159,24 @@ TEST(ModelInvariants, ReleasedBoxPaddingAttendsSoTheShorterPairDependsOnItsBatch
   EXPECT_LT(MaxAbsDiff(Forward(masked, one).translation, Forward(released, one).translation), 1e-6);
 }
 
+// The prior S without a gradient to keep (frozen or cached descriptors) comes from one GEMM
+// that writes 0.5 n0 n1^T + 0.5; with one (a trainable detector) from autograd's ops: the
+// same pose either way, in training mode and in evaluation.
+TEST(ModelInvariants, PriorWithoutDescriptorGradientsEqualsTheAutogradPrior) {
+  SRPose model(testing::SmallOptions(), 16);
+  const PoseInput in = testing::RandomInput(2, 33, 41, 16);
+  PoseInput trainable = in;
+  trainable.descriptors0 = in.descriptors0.clone().requires_grad_();
+  trainable.descriptors1 = in.descriptors1.clone().requires_grad_();
+  model->train();
+  const PoseOutput frozen = model->forward(in), tracked = model->forward(trainable);
+  ASSERT_TRUE(tracked.rotation.requires_grad());
+  EXPECT_LT(MaxAbsDiff(frozen.rotation, tracked.rotation), 1e-5);
+  EXPECT_LT(MaxAbsDiff(frozen.translation, tracked.translation), 1e-5);
+  const PoseOutput evaluated = Forward(model, in);
+  EXPECT_LT(MaxAbsDiff(evaluated.translation, tracked.translation), 1e-5);
+}
+
 TEST(ModelInvariants, SixDRotationIsOrthonormalWithDetOne) {
   const auto r6 = torch::randn({1000, 6}, torch::kFloat64) * 3;
   const auto R = geometry::Rotation6dToMatrix(r6);

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "srpose/core/error.h"
+#include "srpose/core/onednn.h"
 #include "srpose/core/precision.h"
 #include "srpose/core/runtime.h"
 #include "srpose/core/torch_compat.h"
@@ -179,16 +180,17 @@ SelfBlockImpl::Heads SelfBlockImpl::Project(const torch::Tensor& x,
                          .view({H, dh, 3})
                          .permute({2, 0, 1})
                          .reshape(-1);
-  const auto qkv = Linear(x, Wqkv->weight.index_select(0, order), Wqkv->bias.index_select(0, order))
-                       .view({B, M, 3, H, dh});
-  auto q = qkv.select(2, 0);
-  auto k = qkv.select(2, 1);
+  auto qkv = Linear(x, Wqkv->weight.index_select(0, order), Wqkv->bias.index_select(0, order))
+                 .view({B, M, 3, H, dh});
   if (encoding.defined()) {
-    const auto e = encoding.unsqueeze(2);  // shared by every head
-    q = q + e;
-    k = k + e;
+    // q + e and k + e, e shared by every head, in one add over the three blocks.
+    const auto& e = encoding;
+    qkv = qkv + torch::stack({e, e, torch::zeros_like(e)}, 2).unsqueeze(3);
   }
-  return {q.transpose(1, 2), k.transpose(1, 2), qkv.select(2, 2).transpose(1, 2)};
+  // unbind's backward stacks the three gradients in one go (three selects would each zero
+  // a [B, M, 3, H, dh] gradient and then add them up).
+  const auto parts = qkv.unbind(2);
+  return {parts[0].transpose(1, 2), parts[1].transpose(1, 2), parts[2].transpose(1, 2)};
 }
 
 torch::Tensor SelfBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& encoding,
@@ -442,6 +444,20 @@ torch::Tensor DescriptorPrior(const torch::Tensor& desc0, const torch::Tensor& d
   const ScopedAutocast fp32(AutocastState{});
   const auto n0 = desc0 / desc0.norm(2, -1, true).clamp_min(1e-12);
   const auto n1 = desc1 / desc1.norm(2, -1, true).clamp_min(1e-12);
+  const bool constant =
+      !torch::GradMode::is_enabled() || (!n0.requires_grad() && !n1.requires_grad());
+  if (constant && n0.numel() > 0 && n1.numel() > 0 &&
+      OneDnnLinearOperands(n0, n1[0]) == torch::kFloat32) {
+    // Without a gradient to keep: S = 0.5 n0 n1^T + 0.5 straight from oneDNN's GEMM, one
+    // pass over [B, M, N] instead of a product and two more.
+    auto s = torch::full({n0.size(0), n0.size(1), n1.size(1)}, 0.5, n0.options());
+    for (int64_t b = 0; b < n0.size(0); ++b) {
+      auto element = s[b];
+      SRPOSE_CHECK(OneDnnGemmInto(element, n0[b], n1[b].t(), 0.5, true),
+                   "descriptor prior: oneDNN's GEMM refused ", n0[b].sizes(), " x ", n1[b].sizes());
+    }
+    return s;
+  }
   return (torch::matmul(n0, n1.transpose(1, 2)) + 1.0) / 2.0;
 }
 
