@@ -105,6 +105,10 @@ struct Operands {
   // The scores' softmax, forward and backward, in fused passes (AVX-512, float32 scores).
   bool TwoPass() const { return real.dtype() == torch::kFloat32 && HasSoftmaxRows(); }
   bool OneTileForward() const { return TwoPass() && Lk <= kOneTileKeys; }
+  // Backward's row block: bf16 operands run only where the CPU has native bf16, whose cores
+  // have at least 1 MiB of L2 (Zen 4 and 5, Sapphire Rapids): there 128 rows, the products
+  // twice as deep.
+  int64_t BackwardRows() const { return Bf16() ? 2 * kRows : kRows; }
 
   // The tile of rows [r0, r0 + R), keys [c0, c0 + C) of element b over `raw` (scale q k^T,
   // [R, C] rows contiguous), for softmax_rows.h.
@@ -148,15 +152,16 @@ struct Tiles {
 
   Tiles(int workers, const Operands& o) {
     const int64_t keys = o.OneTileForward() ? std::max(kKeys, o.Lk) : kKeys;
-    s = torch::empty({workers, kRows * keys}, o.real);
-    ds = torch::empty({workers, kRows * kKeys}, o.real);
-    raw = torch::empty({workers, kRows * kKeys}, o.real);
+    const int64_t tile = std::max(kRows * keys, o.BackwardRows() * kKeys);
+    s = torch::empty({workers, tile}, o.real);
+    ds = torch::empty({workers, o.BackwardRows() * kKeys}, o.real);
+    raw = torch::empty({workers, o.BackwardRows() * kKeys}, o.real);
     block_max = torch::empty({workers, kRows}, o.real);
     correction = torch::empty({workers, kRows}, o.real);
-    if (o.Bf16()) tile16 = torch::empty({workers, kRows * keys}, o.q.options());
+    if (o.Bf16()) tile16 = torch::empty({workers, tile}, o.q.options());
     if (o.Bf16() && !HasOneDnnBf16Gemm()) {
       // The widest product: a one-tile forward's [R, Lk] scores, or a block's [C, d].
-      const int64_t widest = std::max(kRows * keys, kKeys * std::max({o.dh, o.dv, kRows}));
+      const int64_t widest = std::max(tile, kKeys * std::max({o.dh, o.dv, o.BackwardRows()}));
       product16 = torch::empty({workers, widest}, o.q.options());
     }
   }
@@ -261,8 +266,8 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
   const auto dout = dctx[b].narrow(1, h * o.dv, o.dv);
   auto dq = g.dq[b].narrow(1, h * o.dh, o.dh), dk = g.dk[b].narrow(1, h * o.dh, o.dh),
        dv = g.dv[b].narrow(1, h * o.dv, o.dv);
-  for (int64_t r0 = 0; r0 < o.Lq; r0 += kRows) {
-    const int64_t R = std::min(kRows, o.Lq - r0);
+  for (int64_t r0 = 0; r0 < o.Lq; r0 += o.BackwardRows()) {
+    const int64_t R = std::min(o.BackwardRows(), o.Lq - r0);
     const auto qr = q.narrow(0, r0, R), dor = dout.narrow(0, r0, R);
     const auto m = saved.max[b][h].narrow(0, r0, R).unsqueeze(1);
     const auto inv_l = saved.inv_sum[b][h].narrow(0, r0, R).unsqueeze(1);
