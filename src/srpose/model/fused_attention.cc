@@ -251,8 +251,8 @@ void ForwardRows(const Operands& o, int64_t b, int64_t h, int64_t r0, int64_t R,
   acc.mul_(l);
 }
 
-// The gradients one head of one element adds: dq, dk, dv [B, L, H d] and, when defined,
-// dprior [B, Lq, Lk] (summed over heads: callers give each task all heads of an element).
+// The gradients one head of one element writes: dq, dk, dv [B, L, H d] and, when defined,
+// dprior [B, Lq, Lk] (zeros the heads add to: callers give each task all heads of an element).
 struct Gradients {
   torch::Tensor dq, dk, dv, dprior;
 };
@@ -289,7 +289,7 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
         const auto operand16 = t.Bf16Slot(worker, R, C);
         TileWeights(tile, m.data_ptr<float>(), inv_l.data_ptr<float>(), p.data_ptr<float>(), C,
                     Tiles::Bits(operand16), C);
-        Product(dv.narrow(0, c0, C), (operand16.defined() ? operand16 : p).t(), dor, 1, true,
+        Product(dv.narrow(0, c0, C), (operand16.defined() ? operand16 : p).t(), dor, 1, r0 > 0,
                 scratch);
         Product(ds, dor, vc.t(), 1, false, scratch);
         float* dprior = g.dprior.defined()
@@ -302,7 +302,7 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
         auto raw = g.dprior.defined() ? Tiles::Slot(t.raw, worker, R, C) : torch::Tensor();
         o.Scores(b, h, r0, R, c0, C, p, raw, scratch);
         p.sub_(m).exp_().mul_(inv_l);
-        Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, true, scratch);
+        Product(dv.narrow(0, c0, C), t.Operand(p, worker).t(), dor, 1, r0 > 0, scratch);
         Product(ds, dor, vc.t(), 1, false, scratch);
         ds.sub_(dr).mul_(p);  // the gradient of the masked scores
         if (o.keep.defined()) ds.mul_(o.keep[b].narrow(0, c0, C));
@@ -312,8 +312,8 @@ void BackwardHead(const Operands& o, const RowStatistics& saved, const torch::Te
         if (o.prior.defined()) ds.mul_(o.prior[b].narrow(0, r0, R).narrow(1, c0, C));
         ds_operand = t.Operand(ds, worker);
       }
-      Product(dqr, ds_operand, kc, o.scale, true, scratch);
-      Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, true, scratch);
+      Product(dqr, ds_operand, kc, o.scale, c0 > 0, scratch);
+      Product(dk.narrow(0, c0, C), ds_operand.t(), qr, o.scale, r0 > 0, scratch);
     }
   }
 }
@@ -361,9 +361,15 @@ class FusedAttentionFunction : public torch::autograd::Function<FusedAttentionFu
         (dctx * saved.ctx).view({o.B, o.Lq, o.H, o.dv}).sum(-1).transpose(1, 2).contiguous();
     const auto dctx_operand = o.Bf16() ? dctx.to(torch::kBFloat16) : dctx;
     Gradients g;
-    g.dq = torch::zeros({o.B, o.Lq, o.H * o.dh}, o.real);
-    g.dk = torch::zeros({o.B, o.Lk, o.H * o.dh}, o.real);
-    g.dv = torch::zeros({o.B, o.Lk, o.H * o.dv}, o.real);
+    // The first row block writes dk and dv, the first key block dq (no zeros to add to),
+    // unless there are no tiles at all.
+    const auto gradient = [&](int64_t length, int64_t width) {
+      return o.Lq > 0 && o.Lk > 0 ? torch::empty({o.B, length, o.H * width}, o.real)
+                                  : torch::zeros({o.B, length, o.H * width}, o.real);
+    };
+    g.dq = gradient(o.Lq, o.dh);
+    g.dk = gradient(o.Lk, o.dh);
+    g.dv = gradient(o.Lk, o.dv);
     const bool prior_grad = ctx->saved_data["prior_grad"].toBool();
     if (prior_grad) g.dprior = torch::zeros({o.B, o.Lq, o.Lk}, o.real);
     TaskRunner runner(SavedPool(ctx->saved_data["workers"]));
