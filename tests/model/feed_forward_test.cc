@@ -20,7 +20,6 @@
 #include "srpose/core/worker_pool.h"
 #include "srpose/model/linear.h"
 #include "srpose/model/norm_gelu.h"
-#include "srpose/model/softmax_rows.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -29,7 +28,7 @@ namespace {
 namespace nn = torch::nn;
 
 #define SRPOSE_ROW_PASSES_OR_SKIP() \
-  if (!HasSoftmaxRows()) GTEST_SKIP() << "neither AVX2 + FMA nor AVX-512: the modules run"
+  if (!HasNormGeluRows()) GTEST_SKIP() << "neither AVX2 + FMA nor AVX-512: the modules run"
 
 // d = 18: 2d = 36 columns leave a tail on 16 and on 8 lanes.
 nn::Sequential MakeFfn(int d, double beta_shift = 0) {

@@ -11,10 +11,12 @@
 #include <fstream>
 #include <memory>
 
+#include "model/model_testing.h"
 #include "srpose/core/config.h"
 #include "srpose/core/file_io.h"
 #include "srpose/core/precision.h"
 #include "srpose/model/checkpoint.h"
+#include "srpose/model/srpose_model.h"
 #include "testing/testing.h"
 
 namespace srpose {
@@ -161,7 +163,12 @@ TEST(Trainer, ResumeFromTheCheckpointTheJobReadIsBitIdentical) {
   ExpectSameWeights(a, b);
 }
 
-// trainer.recompute_layers changes what backward keeps, not what it computes.
+// trainer.recompute_layers changes what backward keeps, not what it computes: the same
+// parameters to float rounding, and the same function. One direction has no gradient in
+// exact arithmetic: the self blocks' key bias (rows 3i + 1 of the interleaved Wqkv bias:
+// softmax ignores a shift common to every key), whose rounding-level gradients Adam turns
+// into steps of about the learning rate, different in each run; the outputs show that the
+// difference changes nothing.
 TEST(Trainer, RecomputeLayersTrainsTheSameParameters) {
   SyntheticKeypointSource train(TinyData(8), "train");
   const std::string a = testing::TempDir() + "/plain", b = testing::TempDir() + "/recompute";
@@ -177,8 +184,21 @@ TEST(Trainer, RecomputeLayersTrainsTheSameParameters) {
   ASSERT_EQ(ca.model_state.size(), cb.model_state.size());
   double moved = 0;
   for (const auto& [key, tensor] : ca.model_state) {
-    EXPECT_LT(testing::MaxAbsDiff(tensor, cb.model_state.at(key)), 1e-5) << key;
+    const bool key_bias = key.find("self_attn.Wqkv.bias") != std::string::npos;
+    const auto part = [&](const torch::Tensor& t) {
+      // The query and value rows of the interleaved bias: every third row is a key's.
+      return key_bias ? t.view({-1, 3}).index_select(1, torch::tensor({0, 2})) : t;
+    };
+    EXPECT_LT(testing::MaxAbsDiff(part(tensor), part(cb.model_state.at(key))), 1e-5) << key;
   }
+  SRPose ma = BuildModel(ca, "plain"), mb = BuildModel(cb, "recompute");
+  ma->eval();
+  mb->eval();
+  torch::NoGradGuard no_grad;
+  const PoseInput in = testing::RandomInput(2, 40, 40, train.descriptor_dim());
+  const PoseOutput oa = ma->forward(in), ob = mb->forward(in);
+  EXPECT_LT(testing::MaxAbsDiff(oa.rotation, ob.rotation), 1e-5);
+  EXPECT_LT(testing::MaxAbsDiff(oa.translation, ob.translation), 1e-5);
   // The runs did train: the initial weights (Setup seeds, then builds the model) moved.
   torch::manual_seed(static_cast<uint64_t>(plain.trainer.seed));
   SRPose fresh(plain.model, train.descriptor_dim());

@@ -8,7 +8,6 @@
 
 #include "srpose/model/linear.h"
 #include "srpose/model/norm_gelu.h"
-#include "srpose/model/softmax_rows.h"
 #include "srpose/model/task_runner.h"
 
 namespace srpose {
@@ -147,7 +146,7 @@ std::optional<torch::ScalarType> FusedOperands(const torch::nn::Sequential& ffn,
   const auto f32 = [](const torch::Tensor& t) {
     return t.defined() && t.scalar_type() == torch::kFloat32 && t.device().is_cpu();
   };
-  if (!HasSoftmaxRows() || !f32(x) || !f32(message) || x.sizes() != message.sizes() ||
+  if (!HasNormGeluRows() || !f32(x) || !f32(message) || x.sizes() != message.sizes() ||
       x.numel() == 0 || !f32(m.l0.bias) || !f32(m.l3.bias) || !f32(m.norm.weight) ||
       !f32(m.norm.bias) || m.norm.options.normalized_shape().size() != 1 ||
       m.l0.weight.size(1) != 2 * x.size(-1) || m.l3.weight.size(1) != m.l0.weight.size(0) ||

@@ -1,5 +1,5 @@
 // The feed-forward network's middle, gelu(LayerNorm(h)), as one pass over each row forward
-// and one backward (AVX-512, or AVX2 + FMA: HasSoftmaxRows() in softmax_rows.h), instead of
+// and one backward (AVX-512, or AVX2 + FMA: HasNormGeluRows() below), instead of
 // ATen's LayerNorm, GELU and the bf16 copy of the next product's operand, each a pass over
 // the [tokens, 2d] activations. The exact GELU, 0.5 a (1 + erf(a / sqrt 2)), with erf by
 // Abramowitz and Stegun 7.1.26 (absolute error below 1.5e-7, as ATen's vectorised erf).
@@ -8,6 +8,9 @@
 #include <cstdint>
 
 namespace srpose {
+
+// Whether the passes below run here (AVX2 + FMA, or AVX-512); elsewhere they refuse.
+bool HasNormGeluRows();
 
 // Rows [0, rows) of h (row stride ld_h), `width` wide, and the LayerNorm's affine gamma and
 // beta [width].

@@ -240,6 +240,8 @@ void TileScoreGradients(const ScoreTile& t, const float* p, int64_t ld_p, const 
       .score_gradients(t, p, ld_p, d, dp, ld_dp, dprior, ld_dprior, g16, ld_g16);
 }
 
+bool HasNormGeluRows() { return HasSoftmaxRows(); }
+
 void NormGeluForward(const NormGeluRows& n, float eps, float* y, int64_t ld_y, uint16_t* y16,
                      int64_t ld_y16, float* mean, float* rstd) {
   Isa("NormGeluForward").norm_gelu(n, eps, y, ld_y, y16, ld_y16, mean, rstd);
