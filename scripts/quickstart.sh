@@ -4,7 +4,7 @@
 # (configs/synthetic_quick_pretrain.yaml), then on keypoint-level pairs as ambiguous as
 # RootSIFT's (configs/synthetic_quick_sift_like.yaml), fine-tune on the synthetic renderer
 # (configs/synthetic_quick.yaml), evaluate on held-out rendered test pairs beside SIFT +
-# RANSAC on the same pairs, and print the table and where the curves are. About 13 to 16
+# RANSAC on the same pairs, and print the table and where the curves are. About 11 to 16
 # min on a 2-core AVX-512 machine once built (Zen 5), 22 or more without AVX-512, where
 # training keeps the plain attention ops at these sizes (docs/RESULTS.md).
 set -euo pipefail
