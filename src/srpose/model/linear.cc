@@ -10,16 +10,11 @@
 #include "srpose/core/torch_compat.h"
 
 namespace srpose {
-namespace {
 
-using torch::autograd::AutogradContext;
-using torch::autograd::variable_list;
-
-// The products' operand dtype for x and weight: float32 outside autocast (dnnl_sgemm), bf16
-// under CPU bf16 autocast (dnnl_gemm_bf16bf16f32, float32 accumulation into float32
-// outputs), or undefined where LibTorch's linear takes them.
-std::optional<torch::ScalarType> OneDnnOperands(const torch::Tensor& x,
-                                                const torch::Tensor& weight) {
+// float32 outside autocast (dnnl_sgemm), bf16 under CPU bf16 autocast
+// (dnnl_gemm_bf16bf16f32, float32 accumulation into float32 outputs).
+std::optional<torch::ScalarType> OneDnnLinearOperands(const torch::Tensor& x,
+                                                      const torch::Tensor& weight) {
   if (!x.device().is_cpu() || !weight.device().is_cpu() ||
       weight.scalar_type() != torch::kFloat32 || x.dim() < 1 || weight.dim() != 2 ||
       x.size(-1) != weight.size(1)) {
@@ -35,6 +30,11 @@ std::optional<torch::ScalarType> OneDnnOperands(const torch::Tensor& x,
   }
   return std::nullopt;
 }
+
+namespace {
+
+using torch::autograd::AutogradContext;
+using torch::autograd::variable_list;
 
 // y = x W^T + b with the products' operands in `gemm` (float32, or bf16 copies of x and W,
 // which backward keeps: half the memory of float32 ones); y, dW and db are float32, dx x's
@@ -104,17 +104,12 @@ void DenseProduct(torch::Tensor out, const torch::Tensor& a, const torch::Tensor
                a.sizes(), " x ", b.sizes());
 }
 
-std::optional<torch::ScalarType> OneDnnLinearOperands(const torch::Tensor& x,
-                                                      const torch::Tensor& weight) {
-  return OneDnnOperands(x, weight);
-}
-
 torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& weight,
                      const torch::Tensor& bias) {
   // Shapes that do not fit go to LibTorch's linear too, which refuses them by name.
   const bool bias_fits = !bias.defined() || (bias.dim() == 1 && bias.size(0) == weight.size(0) &&
                                              bias.scalar_type() == torch::kFloat32);
-  const auto gemm = OneDnnOperands(x, weight);
+  const auto gemm = OneDnnLinearOperands(x, weight);
   if (!gemm || !bias_fits) return torch::nn::functional::linear(x, weight, bias);
   // LibTorch 1.13's custom functions take no undefined tensor: no bias travels as an empty one.
   return OneDnnLinear::apply(x, weight, bias.defined() ? bias : torch::empty({0}, weight.options()),

@@ -184,8 +184,7 @@ SelfBlockImpl::Heads SelfBlockImpl::Project(const torch::Tensor& x,
                  .view({B, M, 3, H, dh});
   if (encoding.defined()) {
     // q + e and k + e, e shared by every head, in one add over the three blocks.
-    const auto& e = encoding;
-    qkv = qkv + torch::stack({e, e, torch::zeros_like(e)}, 2).unsqueeze(3);
+    qkv = qkv + torch::stack({encoding, encoding, torch::zeros_like(encoding)}, 2).unsqueeze(3);
   }
   // unbind's backward stacks the three gradients in one go (three selects would each zero
   // a [B, M, 3, H, dh] gradient and then add them up).
@@ -263,17 +262,16 @@ std::pair<torch::Tensor, torch::Tensor> CrossBlockImpl::forward(
   const auto b0 = SplitHeads(Linear(*to_v, x0), num_heads_),
              b1 = SplitHeads(Linear(*to_v, x1), num_heads_);
   torch::Tensor c0, c1;  // view 0's context over view 1's values, and the reverse
-  if (!attention01 && TakesFusedAttention(attention_, a0, x1.size(1))) {
+  const auto workers = KernelWorkers(workers_.get());
+  if (!attention01 && TakesKernel(x0, x1.size(1))) {
     // The column softmax (attn10) is the row softmax of the transposed problem.
     const auto prior10 = prior_t.defined() || !prior.defined() ? prior_t : prior.transpose(1, 2);
-    const auto workers = KernelWorkers(workers_.get());
     c0 = FusedAttention({a0, a1, b1, prior, mask1, scale * scale, KeyMask::kFill, workers});
     c1 = FusedAttention({a1, a0, b0, prior10, mask0, scale * scale, KeyMask::kFill, workers});
   } else {
     std::tie(c0, c1) =
         PlainCrossContexts(a0 * scale, a1 * scale, b0, b1, prior, mask0, mask1, attention01);
   }
-  const auto workers = KernelWorkers(workers_.get());
   return {x0 + FeedForward(ffn, x0, Linear(*to_out, MergeHeads(c0)), workers),
           x1 + FeedForward(ffn, x1, Linear(*to_out, MergeHeads(c1)), workers)};
 }
@@ -446,8 +444,10 @@ torch::Tensor DescriptorPrior(const torch::Tensor& desc0, const torch::Tensor& d
   const auto n1 = desc1 / desc1.norm(2, -1, true).clamp_min(1e-12);
   const bool constant =
       !torch::GradMode::is_enabled() || (!n0.requires_grad() && !n1.requires_grad());
-  if (constant && n0.numel() > 0 && n1.numel() > 0 &&
-      OneDnnLinearOperands(n0, n1[0]) == torch::kFloat32) {
+  const auto cpu_float = [](const torch::Tensor& t) {
+    return t.device().is_cpu() && t.scalar_type() == torch::kFloat32 && t.numel() > 0;
+  };
+  if (constant && cpu_float(n0) && cpu_float(n1) && HasOneDnnSgemm()) {
     // Without a gradient to keep: S = 0.5 n0 n1^T + 0.5 straight from oneDNN's GEMM, one
     // pass over [B, M, N] instead of a product and two more.
     auto s = torch::full({n0.size(0), n0.size(1), n1.size(1)}, 0.5, n0.options());
